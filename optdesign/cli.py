@@ -1,0 +1,126 @@
+"""Command-line interface: ``optdesign <command> …``.
+
+Every error raised on purpose by the package (:class:`OptdesignError`) is printed as one line
+on stderr and the process exits with status 2, never with a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import Callable
+
+from optdesign.errors import OptdesignError
+
+COMMANDS: dict[str, tuple[Callable, Callable, str]] = {}
+
+
+def command(name: str, help: str):
+    """Register ``add_arguments`` / ``run`` of a sub-command."""
+
+    def wrap(add_arguments):
+        def deco(run):
+            COMMANDS[name] = (add_arguments, run, help)
+            return run
+
+        return deco
+
+    return wrap
+
+
+# --- optdesign robots ------------------------------------------------------------------
+def _robots_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("names", nargs="*", help="robot names or TOML paths (default: all)")
+
+
+@command("robots", "table of the robot chains: DoF, convention, limits, torques")(_robots_args)
+def _robots(args) -> int:
+    from optdesign.config import data_dir
+    from optdesign.robots import read_chain_spec
+
+    names = args.names or sorted(p.stem for p in data_dir("robots").glob("*.toml"))
+    for name in names:
+        s = read_chain_spec(name)
+        print(f"## {s.name}: {s.title}")
+        print(f"DoF {s.nq}, {s.convention} DH, design variables {list(s.design_names)}, "
+              f"κ̃ = {s.kappa_max:g} (L = {s.length_scale:g} m)")
+        print(f"source: {s.source}")
+        print("| joint | type | a [m] | α [deg] | d [m] | θ_off [deg] | limits | effort |")
+        print("|---|---|---|---|---|---|---|---|")
+        for j in s.joints:
+            if j.type == "revolute":
+                lim = f"[{math.degrees(j.lower):.0f}, {math.degrees(j.upper):.0f}] deg"
+                eff = f"{j.effort:g} Nm"
+            else:
+                lim = f"[{j.lower:.3f}, {j.upper:.3f}] m"
+                eff = f"{j.effort:g} N"
+            print(f"| {j.name} | {j.type} | {_fmt(j.a)} | {math.degrees(j.alpha):.1f} | "
+                  f"{_fmt(j.d)} | {math.degrees(j.theta):.1f} | {lim} | {eff} |")
+        print()
+    return 0
+
+
+# --- optdesign patient -----------------------------------------------------------------
+def _patient_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", nargs="?", default="average", help="patient name or TOML path")
+    p.add_argument("--plot", metavar="OUT.png", help="write the Figure-2-style plot here")
+
+
+@command("patient", "the patient model: points, windows, λ; optional plot")(_patient_args)
+def _patient(args) -> int:
+    from optdesign.patient import load_patient
+    from optdesign.patient.plot import patient_table, plot_patient
+
+    patient = load_patient(args.file)
+    print(patient_table(patient))
+    if args.plot:
+        plot_patient(patient, args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _fmt(v) -> str:
+    return v if isinstance(v, str) else f"{v:.4f}"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every registered sub-command."""
+    _load_plugins()
+    parser = argparse.ArgumentParser(prog="optdesign", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, (add_arguments, run, help) in COMMANDS.items():
+        p = sub.add_parser(name, help=help, description=help)
+        add_arguments(p)
+        p.set_defaults(_run=run)
+    return parser
+
+
+#: Modules that register further sub-commands with :func:`command`.
+COMMAND_MODULES: tuple[str, ...] = ()
+
+
+def _load_plugins() -> None:
+    """Import the modules that register further sub-commands (study, bench, …)."""
+    import importlib
+
+    for mod in COMMAND_MODULES:
+        importlib.import_module(mod)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``optdesign`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except OptdesignError as exc:
+        print(f"optdesign {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("optdesign: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,150 @@
+"""Reading and validating TOML data files (robots, patients, studies).
+
+Every accessor names the file and the dotted key in its error, says what was expected
+and what was found (see :class:`optdesign.errors.ConfigError`).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from optdesign.errors import ConfigError
+
+_MISSING = object()
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def data_dir(kind: str) -> Path:
+    """Folder of the bundled data files of a kind (``robots``, ``patient``, ``studies``)."""
+    return REPO_ROOT / kind
+
+
+def resolve_data_file(name_or_path: str | Path, kind: str) -> Path:
+    """Resolve a short name (``ur5``) or a path to a TOML file of the given kind.
+
+    Raises:
+        ConfigError: If neither a file of that name in ``<repo>/<kind>/`` nor the path exists;
+            the message lists the valid names.
+    """
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        if not p.is_file():
+            raise ConfigError(p, "<file>", "an existing TOML file", "no such file")
+        return p
+    candidate = data_dir(kind) / f"{name_or_path}.toml"
+    if candidate.is_file():
+        return candidate
+    names = sorted(f.stem for f in data_dir(kind).glob("*.toml"))
+    raise ConfigError(
+        name_or_path, "<name>", f"a {kind} name in {names} or a path to a .toml file", "unknown"
+    )
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file; syntax errors become :class:`ConfigError`."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(path, "<syntax>", "valid TOML", str(exc)) from None
+    except OSError as exc:
+        raise ConfigError(path, "<file>", "a readable file", exc.strerror) from None
+
+
+class Table:
+    """A TOML table bound to its file and key prefix, with typed accessors."""
+
+    def __init__(self, data: dict[str, Any], path: str | Path, prefix: str = ""):
+        if not isinstance(data, dict):
+            raise ConfigError(path, prefix or "<root>", "a table", type(data).__name__)
+        self.data, self.path, self.prefix = data, Path(path), prefix
+
+    def key(self, name: str) -> str:
+        """Dotted name of a key of this table."""
+        return f"{self.prefix}.{name}" if self.prefix else name
+
+    def error(self, name: str, expected: str, found: Any) -> ConfigError:
+        """Build the error for key ``name``."""
+        return ConfigError(self.path, self.key(name), expected, found)
+
+    def has(self, name: str) -> bool:
+        """Whether the key is present."""
+        return name in self.data
+
+    def raw(self, name: str, default: Any = _MISSING) -> Any:
+        """Value of a key, or ``default``; missing without default raises."""
+        if name not in self.data:
+            if default is _MISSING:
+                raise self.error(name, "a value", "missing")
+            return default
+        return self.data[name]
+
+    def number(self, name: str, default: Any = _MISSING, *, positive: bool = False) -> float:
+        """A finite real number (ints accepted)."""
+        v = self.raw(name, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise self.error(name, "a finite number", repr(v))
+        if positive and v <= 0:
+            raise self.error(name, "a positive number", repr(v))
+        return float(v)
+
+    def integer(self, name: str, default: Any = _MISSING, *, minimum: int | None = None) -> int:
+        """An integer, optionally bounded below."""
+        v = self.raw(name, default)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.error(name, "an integer", repr(v))
+        if minimum is not None and v < minimum:
+            raise self.error(name, f"an integer >= {minimum}", repr(v))
+        return v
+
+    def string(self, name: str, default: Any = _MISSING, *, choices: tuple | None = None) -> str:
+        """A string, optionally one of ``choices``."""
+        v = self.raw(name, default)
+        if not isinstance(v, str):
+            raise self.error(name, "a string", repr(v))
+        if choices is not None and v not in choices:
+            raise self.error(name, f"one of {list(choices)}", repr(v))
+        return v
+
+    def boolean(self, name: str, default: Any = _MISSING) -> bool:
+        """A boolean."""
+        v = self.raw(name, default)
+        if not isinstance(v, bool):
+            raise self.error(name, "true or false", repr(v))
+        return v
+
+    def vector(self, name: str, length: int | None = None, default: Any = _MISSING) -> list[float]:
+        """A list of finite numbers, optionally of a fixed length."""
+        v = self.raw(name, default)
+        want = f"a list of {length} numbers" if length else "a list of numbers"
+        if not isinstance(v, list) or (length is not None and len(v) != length):
+            raise self.error(name, want, repr(v))
+        for x in v:
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise self.error(name, want, repr(v))
+        return [float(x) for x in v]
+
+    def table(self, name: str, default: Any = _MISSING) -> Table:
+        """A sub-table."""
+        v = self.raw(name, default)
+        if not isinstance(v, dict):
+            raise self.error(name, "a table", repr(v) if not isinstance(v, list) else "a list")
+        return Table(v, self.path, self.key(name))
+
+    def tables(self, name: str) -> list[Table]:
+        """An array of tables (``[[name]]``)."""
+        v = self.raw(name)
+        if not isinstance(v, list) or not v or not all(isinstance(x, dict) for x in v):
+            raise self.error(name, "a non-empty array of tables", repr(v)[:60])
+        return [Table(x, self.path, f"{self.key(name)}[{i}]") for i, x in enumerate(v)]
+
+    def unknown_keys(self, allowed: set[str]) -> None:
+        """Reject keys not in ``allowed`` (catches typos in data files)."""
+        extra = sorted(set(self.data) - allowed)
+        if extra:
+            raise self.error(extra[0], f"one of the keys {sorted(allowed)}", "an unknown key")

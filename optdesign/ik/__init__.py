@@ -1,0 +1,1 @@
+"""Inverse kinematics: batched damped least squares, seeds, closed-form UR5 branches."""

@@ -1,0 +1,71 @@
+"""Constant joint placements of a chain under a design, shared by every back end.
+
+Each DH row becomes ``placement_i · J(q_i)`` with ``J`` a rotation about (revolute) or a
+translation along (prismatic) the local z axis, so that
+
+    ``T_0C(q) = P_0 J(q_0) P_1 J(q_1) … P_{n-1} J(q_{n-1}) P_tip``
+
+where ``P_i = post_{i-1} · pre_i`` and, per convention (SPEC §1),
+standard ``pre_i = Rz(θ_i^off)``, ``post_i = Tz(d_i) Tx(a_i) Rx(α_i)``;
+modified ``pre_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i^off)``, ``post_i = Tz(d_i)``.
+``P_tip = post_{n-1} · T_p · Tz(‖GC‖)`` with ``T_p`` of paper 001, eq. 2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from optdesign.robots.spec import ChainSpec
+from optdesign.robots.transforms import rot_x, rot_z, trans
+
+
+@dataclass(frozen=True)
+class ChainGeometry:
+    """Numeric placements of a chain.
+
+    Attributes:
+        placements: (n, 4, 4) ``P_i``, pose of joint i's frame in the previous joint's frame.
+        tip: (4, 4) ``P_tip``, probe frame at C in the last joint's frame.
+        flange: (4, 4) ``post_{n-1}``, the terminal DH frame Σ_n in the last joint's frame.
+        prismatic: (n,) whether each joint is prismatic.
+    """
+
+    placements: np.ndarray
+    tip: np.ndarray
+    flange: np.ndarray
+    prismatic: np.ndarray
+
+
+def probe_transform(spec: ChainSpec, design: Mapping[str, float]) -> np.ndarray:
+    """``T_p`` (paper 001, eq. 2): ``Rx(β)`` with translation ``p_G`` from Σ_n to G."""
+    r = spec.resolve
+    t = spec.tool
+    T = rot_x(r(t.beta, design))
+    T[:3, 3] = (r(t.x, design), r(t.y, design), r(t.z, design))
+    return T
+
+
+def pre_post(spec: ChainSpec, design: Mapping[str, float]) -> tuple[list, list]:
+    """The ``pre_i`` and ``post_i`` transforms of every row (see module docstring)."""
+    pre, post = [], []
+    for j in spec.joints:
+        a, d = spec.resolve(j.a, design), spec.resolve(j.d, design)
+        if spec.convention == "standard":
+            pre.append(rot_z(j.theta))
+            post.append(trans(z=d) @ trans(x=a) @ rot_x(j.alpha))
+        else:
+            pre.append(rot_x(j.alpha) @ trans(x=a) @ rot_z(j.theta))
+            post.append(trans(z=d))
+    return pre, post
+
+
+def chain_geometry(spec: ChainSpec, design: Mapping[str, float]) -> ChainGeometry:
+    """Placements ``P_i`` and ``P_tip`` of the chain under ``design``."""
+    pre, post = pre_post(spec, design)
+    placements = [pre[0]] + [post[i - 1] @ pre[i] for i in range(1, spec.nq)]
+    tip = post[-1] @ probe_transform(spec, design) @ trans(z=spec.tool.contact_offset)
+    prismatic = np.array([j.type == "prismatic" for j in spec.joints])
+    return ChainGeometry(np.array(placements), tip, post[-1], prismatic)

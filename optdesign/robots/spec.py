@@ -1,0 +1,202 @@
+"""Chain definition read from a robot TOML file (``robots/*.toml``).
+
+A chain is a list of Denavit–Hartenberg rows in one of two conventions (SPEC §1):
+
+* ``standard``: ``A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)``;
+* ``modified`` (Craig): ``A_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i) Tz(d_i)``, where row ``i``
+  of the file carries the ``a_{i-1}, α_{i-1}`` that precede joint ``i``.
+
+followed by the probe transform ``T_p`` (paper 001, eq. 2) and the contact offset
+``‖GC‖`` along ``z_p``. Any of ``a``, ``d`` of a row and ``x, y, z, beta`` of the tool may be
+the name of a design variable instead of a number (UR5+1: row 6's ``d`` is ``z_G``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+from optdesign.config import Table, load_toml, resolve_data_file
+from optdesign.errors import ConfigError, InputError
+
+CONVENTIONS = ("standard", "modified")
+JOINT_TYPES = ("revolute", "prismatic")
+
+#: A number, or the name of a design variable.
+Param = float | str
+
+
+@dataclass(frozen=True)
+class JointRow:
+    """One DH row: its joint and the constant geometry around it (SI units, radians)."""
+
+    name: str
+    type: str
+    a: Param
+    alpha: float
+    d: Param
+    theta: float
+    lower: float
+    upper: float
+    effort: float
+
+
+@dataclass(frozen=True)
+class ToolSpec:
+    """Probe transform ``T_p`` (paper 001, eq. 2) and the contact offset ``‖GC‖`` [m]."""
+
+    x: Param
+    y: Param
+    z: Param
+    beta: Param
+    contact_offset: float
+
+
+@dataclass(frozen=True)
+class ChainSpec:
+    """A serial chain as read from its data file."""
+
+    path: Path
+    name: str
+    title: str
+    convention: str
+    source: str
+    joints: tuple[JointRow, ...]
+    tool: ToolSpec
+    design_defaults: Mapping[str, float]
+    length_scale: float
+    kappa_max: float
+    extra: Mapping[str, object] = field(default_factory=dict)
+
+    @property
+    def nq(self) -> int:
+        """Number of joints."""
+        return len(self.joints)
+
+    @property
+    def design_names(self) -> tuple[str, ...]:
+        """Names of the end-effector design variables, in file order."""
+        return tuple(self.design_defaults)
+
+    def resolve(self, value: Param, design: Mapping[str, float]) -> float:
+        """Numeric value of a parameter under a design."""
+        return float(design[value]) if isinstance(value, str) else float(value)
+
+    def check_design(self, design: Mapping[str, float] | None) -> dict[str, float]:
+        """Complete a (partial) design with the defaults; reject unknown names.
+
+        Args:
+            design: Named design values in [m] and [rad], or None for the defaults.
+
+        Raises:
+            InputError: An unknown design name or a non-finite value.
+        """
+        out = dict(self.design_defaults)
+        for k, v in (design or {}).items():
+            if k not in out:
+                raise InputError(
+                    f"robot '{self.name}' has no design variable '{k}'; "
+                    f"valid: {list(self.design_names)}"
+                )
+            if not math.isfinite(float(v)):
+                raise InputError(f"design variable '{k}' must be finite, got {v!r}")
+            out[k] = float(v)
+        return out
+
+
+def _param(t: Table, key: str, design: Mapping[str, float], default=None) -> Param:
+    v = t.raw(key, default) if default is not None else t.raw(key)
+    if isinstance(v, str):
+        if v not in design:
+            raise t.error(key, f"a number or a design variable in {sorted(design)}", repr(v))
+        return v
+    return t.number(key, default) if default is not None else t.number(key)
+
+
+def _angle(t: Table, key: str, design: Mapping[str, float], default: float | None = None):
+    """An angle given as ``key`` [rad] (number or design name) or ``key_deg`` [deg]."""
+    if t.has(f"{key}_deg"):
+        if t.has(key):
+            raise t.error(key, f"only one of '{key}' and '{key}_deg'", "both")
+        return math.radians(t.number(f"{key}_deg"))
+    if t.has(key):
+        return _param(t, key, design)
+    if default is None:
+        raise t.error(f"{key}_deg", "an angle in degrees", "missing")
+    return default
+
+
+def _joint(t: Table, design: Mapping[str, float]) -> JointRow:
+    t.unknown_keys(
+        {"name", "type", "a", "alpha_deg", "d", "theta_deg", "limits_deg", "limits", "effort"}
+    )
+    kind = t.string("type", choices=JOINT_TYPES)
+    if kind == "revolute":
+        lim = [math.radians(v) for v in t.vector("limits_deg", 2)]
+        key = "limits_deg"
+    else:
+        lim = t.vector("limits", 2)
+        key = "limits"
+    if not lim[0] < lim[1]:
+        raise t.error(key, "[lower, upper] with lower < upper", t.raw(key))
+    alpha = math.radians(t.number("alpha_deg"))
+    return JointRow(
+        name=t.string("name"),
+        type=kind,
+        a=_param(t, "a", design),
+        alpha=alpha,
+        d=_param(t, "d", design),
+        theta=math.radians(t.number("theta_deg", 0.0)),
+        lower=lim[0],
+        upper=lim[1],
+        effort=t.number("effort", positive=True),
+    )
+
+
+def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
+    """Read and validate a robot data file.
+
+    Args:
+        name_or_path: A name in ``robots/`` (``ur5``, ``ur5p1``, ``panda``, ``panda_axis``,
+            ``pa10``) or a path to a TOML file.
+
+    Raises:
+        ConfigError: Naming the file, the key, what was expected and what was found.
+    """
+    path = resolve_data_file(name_or_path, "robots")
+    root = Table(load_toml(path), path)
+    root.unknown_keys(
+        {"name", "title", "convention", "source", "design", "tool", "index", "joints", "dynamics"}
+    )
+    dtab = root.table("design", {})
+    design = {k: dtab.number(k) for k in dtab.data}
+    joints = tuple(_joint(t, design) for t in root.tables("joints"))
+    names = [j.name for j in joints]
+    if len(set(names)) != len(names):
+        raise ConfigError(path, "joints.name", "unique joint names", names)
+    tt = root.table("tool")
+    tt.unknown_keys({"x", "y", "z", "beta", "beta_deg", "contact_offset"})
+    tool = ToolSpec(
+        x=_param(tt, "x", design),
+        y=_param(tt, "y", design),
+        z=_param(tt, "z", design),
+        beta=_angle(tt, "beta", design),
+        contact_offset=tt.number("contact_offset", 0.04),
+    )
+    it = root.table("index")
+    it.unknown_keys({"length_scale", "kappa_max"})
+    return ChainSpec(
+        path=path,
+        name=root.string("name"),
+        title=root.string("title", ""),
+        convention=root.string("convention", choices=CONVENTIONS),
+        source=root.string("source", ""),
+        joints=joints,
+        tool=tool,
+        design_defaults=design,
+        length_scale=it.number("length_scale", positive=True),
+        kappa_max=it.number("kappa_max", positive=True),
+        extra={k: root.data[k] for k in ("dynamics",) if k in root.data},
+    )

@@ -1,0 +1,59 @@
+"""Homogeneous transforms (NumPy) used to build chains: ``Rx, Rz, Tx, Tz`` and the DH rows."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def rot_x(t: float) -> np.ndarray:
+    """4×4 rotation about x by ``t`` [rad]."""
+    c, s = np.cos(t), np.sin(t)
+    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
+
+
+def rot_z(t: float) -> np.ndarray:
+    """4×4 rotation about z by ``t`` [rad]."""
+    c, s = np.cos(t), np.sin(t)
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+def trans(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
+    """4×4 translation by ``(x, y, z)`` [m]."""
+    T = np.eye(4)
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def rigid_inverse(T: np.ndarray) -> np.ndarray:
+    """Inverse of rigid transform(s) ``(..., 4, 4)``."""
+    R = T[..., :3, :3]
+    Ti = np.zeros_like(T)
+    Ti[..., :3, :3] = np.swapaxes(R, -1, -2)
+    Ti[..., :3, 3] = -np.einsum("...ji,...j->...i", R, T[..., :3, 3])
+    Ti[..., 3, 3] = 1.0
+    return Ti
+
+
+def is_rigid(T: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Whether each ``(..., 4, 4)`` matrix is a proper rigid transform within ``tol``."""
+    T = np.asarray(T, dtype=float)
+    R = T[..., :3, :3]
+    ortho = np.abs(np.einsum("...ki,...kj->...ij", R, R) - np.eye(3)).max(axis=(-1, -2)) < tol
+    det = np.abs(np.linalg.det(R) - 1.0) < tol
+    last = np.abs(T[..., 3, :] - np.array([0, 0, 0, 1.0])).max(axis=-1) < tol
+    finite = np.isfinite(T).all(axis=(-1, -2))
+    return ortho & det & last & finite
+
+
+def rotation_angle(R: np.ndarray) -> np.ndarray:
+    """Rotation angle [rad] of rotation matrices ``(..., 3, 3)`` (norm of the log map).
+
+    Uses ``atan2(‖vee(R - Rᵀ)‖/2, (tr R - 1)/2)``, accurate near 0 and near π (SPEC §5:
+    the skew part alone vanishes for a pose turned by 180°).
+    """
+    tr = np.trace(R, axis1=-2, axis2=-1)
+    w = np.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
+        axis=-1,
+    )
+    return np.arctan2(0.5 * np.linalg.norm(w, axis=-1), 0.5 * (tr - 1.0))

@@ -1,0 +1,106 @@
+"""Force index μ̃ (paper 001 eqs. 7–8, SPEC §4): Rayleigh-quotient minimum and its scaling."""
+
+import numpy as np
+import pytest
+from conftest import ROBOTS
+
+from optdesign.index import (
+    W_U_PROBE,
+    condition_number,
+    force_index,
+    mu_tilde,
+    probe_frame_jacobian,
+    rayleigh_quotient,
+    torque_weights,
+    uniformity,
+    wrench_weights,
+)
+from optdesign.robots import load_robot
+
+
+def probe_jacobians(name, rng, n=20):
+    robot = load_robot(name)
+    out = []
+    for q in robot.random_configurations(n, rng):
+        T = robot.fk(q)
+        out.append(probe_frame_jacobian(robot.jacobian(q), T[:3, :3]))
+    return robot, np.array(out)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_mu_tilde_is_the_minimum_of_the_rayleigh_quotient(name, rng):
+    """Rule: μ̃ ≤ μ(w) for every wrench w, with equality at the returned eigen-wrench."""
+    robot, Jp = probe_jacobians(name, rng)
+    w_t = torque_weights(robot.effort)
+    mu, w_star = mu_tilde(Jp, w_t, W_U_PROBE, return_wrench=True)
+    W = rng.normal(size=(Jp.shape[0], 5000, 6))
+    quotients = rayleigh_quotient(Jp[:, None], w_t, W_U_PROBE, W)
+    # eigh is accurate to ~1e-16 of the largest eigenvalue: allow that much below μ̃.
+    scale = np.linalg.norm(Jp, axis=(1, 2)) ** 2 * w_t.max()
+    tol = 1e-13 * scale
+    assert (quotients >= mu[:, None] - tol[:, None]).all(), "a wrench beat the minimum"
+    np.testing.assert_allclose(
+        rayleigh_quotient(Jp, w_t, W_U_PROBE, w_star) - mu, 0.0, atol=tol.max()
+    )
+    np.testing.assert_allclose(np.einsum("ni,i,ni->n", w_star, W_U_PROBE, w_star), 1.0)
+
+
+def test_scaling_wu_by_c_scales_mu_by_one_over_c(rng):
+    """Rule: μ̃(c W_u) = μ̃(W_u) / c (the quotient's denominator is linear in W_u)."""
+    robot, Jp = probe_jacobians("ur5", rng)
+    w_t = torque_weights(robot.effort)
+    for c in (0.1, 3.0, 250.0):
+        # Well-conditioned samples only: near a singularity μ̃ is at eigh's round-off level.
+        ok = mu_tilde(Jp, w_t, W_U_PROBE) > 1e-6
+        np.testing.assert_allclose(
+            mu_tilde(Jp, w_t, c * W_U_PROBE)[ok], mu_tilde(Jp, w_t, W_U_PROBE)[ok] / c, rtol=1e-9
+        )
+
+
+def test_wu_weights_follow_spec_probe_frame_order():
+    """Rule (SPEC §4): axial force 12 N on z_p, lateral forces 5 N, moments 0.5 and 0.02 Nm."""
+    np.testing.assert_array_equal(wrench_weights(), [5, 5, 12, 0.5, 0.5, 0.02])
+    np.testing.assert_array_equal(W_U_PROBE, wrench_weights())
+
+
+def test_index_is_invariant_to_the_base_frame_but_not_to_the_probe_frame(rng):
+    """Rule: μ̃ uses the probe-frame wrench: a base-frame rotation leaves it, a probe one not."""
+    robot, _ = probe_jacobians("ur5", rng, 1)
+    q = robot.random_configurations(1, rng)[0]
+    J, R = robot.jacobian(q), robot.fk(q)[:3, :3]
+    w_t = torque_weights(robot.effort)
+    Q = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    Q *= np.sign(np.linalg.det(Q))
+    J_rot = np.vstack([Q @ J[:3], Q @ J[3:]])
+    mu_a = mu_tilde(probe_frame_jacobian(J, R), w_t)
+    mu_b = mu_tilde(probe_frame_jacobian(J_rot, Q @ R), w_t)
+    assert mu_a == pytest.approx(mu_b, rel=1e-12)
+    mu_c = mu_tilde(probe_frame_jacobian(J, R @ Q), w_t)
+    assert abs(mu_c - mu_a) / mu_a > 1e-6
+
+
+def test_force_index_matches_manual_generalised_eigenvalue(rng):
+    """Rule: force_index(robot, q) = min eig of W_u⁻¹ J W_t Jᵀ (paper 001 eq. 8)."""
+    robot = load_robot("panda")
+    q = robot.random_configurations(1, rng)[0]
+    T = robot.fk(q)
+    Jp = probe_frame_jacobian(robot.jacobian(q), T[:3, :3])
+    A = np.linalg.inv(np.diag(W_U_PROBE)) @ Jp @ np.diag(1 / robot.effort) @ Jp.T
+    assert force_index(robot, q) == pytest.approx(np.linalg.eigvals(A).real.min(), rel=1e-10)
+
+
+def test_condition_number_is_frame_independent_and_infinite_at_singularity(rng):
+    """Rule: κ(diag(I/L, I) J) ignores rotations of the frame; UR5 wrist q5 = 0 is singular."""
+    robot = load_robot("ur5")
+    q = robot.random_configurations(1, rng)[0]
+    J = robot.jacobian(q)
+    Q = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    k = condition_number(J, 0.5)
+    assert condition_number(np.vstack([Q @ J[:3], Q @ J[3:]]), 0.5) == pytest.approx(k)
+    q[4] = 0.0
+    assert condition_number(robot.jacobian(q), 0.5) > 1e12
+
+
+def test_uniformity_is_max_over_min():
+    """Rule (eq. 16): ε = max μ̃ / min μ̃."""
+    assert uniformity([2.0, 8.0, 4.0]) == 4.0

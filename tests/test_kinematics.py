@@ -1,0 +1,152 @@
+"""Kinematics: the two back ends agree, Jacobians match FK, chains match reference URDFs."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import ROBOTS
+
+from optdesign.reference_models import urdf_path
+from optdesign.robots import load_robot
+from optdesign.robots.symbolic import symbolic_kinematics
+from optdesign.robots.transforms import rotation_angle
+
+
+def random_design(robot, rng):
+    """A design drawn inside the paper's bounds (SPEC §2)."""
+    d = {}
+    for k in robot.design:
+        if k in ("x_G", "y_G"):
+            d[k] = rng.uniform(-0.15, 0.15)
+        elif k == "z_G":
+            d[k] = rng.uniform(0.05, 0.30)
+        elif k == "beta":
+            d[k] = rng.uniform(-3 * np.pi / 4, 3 * np.pi / 4)
+    return d
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_pinocchio_and_casadi_agree_to_1e12(name, rng):
+    """Rule: FK and Jacobian of C from Pinocchio and from CasADi agree to 1e-12."""
+    for _ in range(5):
+        robot = load_robot(name)
+        robot = robot.with_design(**random_design(robot, rng))
+        sym = symbolic_kinematics(robot.spec)
+        p = [robot.design[k] for k in sym.design_names]
+        for q in robot.random_configurations(10, rng):
+            np.testing.assert_allclose(np.array(sym.pose(q, p)), robot.fk(q), atol=1e-12, rtol=0)
+            np.testing.assert_allclose(
+                np.array(sym.jacobian(q, p)), robot.jacobian(q), atol=1e-12, rtol=0
+            )
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_jacobian_matches_finite_differences_of_fk(name, rng):
+    """Rule: each column of J is the derivative of (p_C, rotation) along that joint."""
+    robot = load_robot(name)
+    robot = robot.with_design(**random_design(robot, rng))
+    h = 1e-6
+    for q in robot.random_configurations(5, rng):
+        J = robot.jacobian(q)
+        for i in range(robot.nq):
+            dq = np.zeros(robot.nq)
+            dq[i] = h
+            Tp, Tm = robot.fk(q + dq), robot.fk(q - dq)
+            v = (Tp[:3, 3] - Tm[:3, 3]) / (2 * h)
+            dR = Tp[:3, :3] @ Tm[:3, :3].T          # ≈ exp([ω] 2h)
+            w = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]]) / (4 * h)
+            np.testing.assert_allclose(J[:3, i], v, atol=1e-7)
+            np.testing.assert_allclose(J[3:, i], w, atol=1e-7)
+
+
+def test_ur5_matches_example_robot_data_urdf_within_1mm(rng):
+    """Rule (SPEC §1): Table 1 standard DH ≈ ur5_robot.urdf `base`→`tool0` within 1 mm."""
+    model = pin.buildModelFromUrdf(str(urdf_path("ur_description/urdf/ur5_robot.urdf")))
+    data = model.createData()
+    robot = load_robot("ur5")
+    worst_p = worst_r = 0.0
+    for q in robot.random_configurations(200, rng):
+        pin.framesForwardKinematics(model, data, q)
+        T_base = data.oMf[model.getFrameId("base")].homogeneous
+        T_tool0 = data.oMf[model.getFrameId("tool0")].homogeneous
+        T = np.linalg.inv(T_base) @ T_tool0
+        F = robot.flange_pose(q)
+        worst_p = max(worst_p, np.linalg.norm(T[:3, 3] - F[:3, 3]))
+        worst_r = max(worst_r, float(rotation_angle(T[:3, :3].T @ F[:3, :3])))
+    assert worst_p < 1e-3, f"position differs by {worst_p * 1e3:.3f} mm"
+    assert worst_r < 1e-9, f"orientation differs by {worst_r:.2e} rad"
+
+
+def test_panda_matches_example_robot_data_urdf_to_1e9(rng):
+    """Rule (SPEC §1): Table 1 modified DH = panda.urdf `panda_link8` to 1e-9."""
+    model = pin.buildModelFromUrdf(str(urdf_path("panda_description/urdf/panda.urdf")))
+    data = model.createData()
+    robot = load_robot("panda")
+    for q in robot.random_configurations(200, rng):
+        qq = np.zeros(model.nq)
+        qq[:7] = q
+        pin.framesForwardKinematics(model, data, qq)
+        T = data.oMf[model.getFrameId("panda_link8")].homogeneous
+        np.testing.assert_allclose(robot.flange_pose(q), T, atol=1e-9, rtol=0)
+
+
+def test_panda_axis_is_panda_translated_along_world_y(rng):
+    """Rule (SPEC §1): the linear axis moves the Panda base along world Y, nothing else."""
+    panda, axis = load_robot("panda"), load_robot("panda_axis")
+    for q in panda.random_configurations(20, rng):
+        s = rng.uniform(-0.45, 0.45)
+        T_axis = axis.fk(np.concatenate([[s], q]))
+        T = panda.fk(q)
+        T[1, 3] += s
+        np.testing.assert_allclose(T_axis, T, atol=1e-12)
+
+
+def pa10_featherstone_fk(th, l1=0.317, l2=0.450, l3=0.480, l6=0.070):
+    """PA10-6C end-effector pose from paper 002, eqs. 6.1–6.10 (written independently)."""
+    def rz(t):
+        c, s = np.cos(t), np.sin(t)
+        return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+    def rmx(t):  # R(-X, t)
+        c, s = np.cos(t), np.sin(t)
+        return np.array([[1, 0, 0], [0, c, s], [0, -s, c]])
+
+    t1, t2, t3, t4, t5, t6 = th
+    R = rz(t1) @ rmx(t2 + t3) @ rz(t4) @ rmx(t5) @ rz(t6)
+    dv = np.cos(t2) * l2 + np.cos(t2 + t3) * l3
+    dh = np.sin(t2) * l2 + np.sin(t2 + t3) * l3
+    p = np.array([-np.sin(t1) * dh, np.cos(t1) * dh, l1 + dv]) + R @ [0, 0, l6]
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, p
+    return T, dh
+
+
+def test_pa10_dh_table_reproduces_featherstone_kinematics(rng):
+    """Rule (paper 002 eqs. 6.1–6.10, 6.24): same pose, and |det J| = |d^h l2 l3 s3 s5|."""
+    robot = load_robot("pa10")
+    for q in robot.random_configurations(100, rng):
+        T, dh = pa10_featherstone_fk(q)
+        np.testing.assert_allclose(robot.flange_pose(q), T, atol=1e-12)
+        # det J is independent of the reference point; take J at the flange (tool = 0).
+        J = load_robot("pa10", {"x_G": 0, "y_G": 0, "z_G": -0.04}).jacobian(q)
+        expected = dh * 0.450 * 0.480 * np.sin(q[2]) * np.sin(q[4])
+        assert abs(abs(np.linalg.det(J)) - abs(expected)) < 1e-12
+
+
+def test_ur5p1_reduces_to_ur5_geometry_when_theta7_is_zero(rng):
+    """Rule (SPEC §1): row 6** is row 6 with α=-π/2 and d6 = z_G.
+
+    With θ7 = 0 and T_p = Rx(π/2), UR5+1 equals a UR5 with d6 = z_G and the tool offset
+    (x_G, y_G, 0) seen through Rx(-π/2).
+    """
+    ur5p1 = load_robot("ur5p1", {"x_G": 0.03, "y_G": -0.02, "z_G": 0.2})
+    # Rx(-π/2) (row 6**) · Rx(π/2) (β) = I, so probe frame = UR5 flange frame with d6 = z_G
+    # and the offset (x_G, y_G, 0) seen through Rx(-π/2): (x_G, 0, -y_G).
+    ur5 = load_robot("ur5", {"x_G": 0.03, "y_G": 0.0, "z_G": 0.02, "beta": 0.0})
+    spec = ur5.spec
+    from dataclasses import replace
+
+    rows = list(spec.joints)
+    rows[5] = replace(rows[5], d=0.2)
+    ur5 = type(ur5)(replace(spec, joints=tuple(rows)), ur5.design)
+    for q in ur5.random_configurations(20, rng):
+        np.testing.assert_allclose(ur5p1.fk(np.concatenate([q, [0.0]])), ur5.fk(q), atol=1e-12)
