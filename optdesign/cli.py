@@ -97,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 #: Modules that register further sub-commands with :func:`command`.
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = ("optdesign.bench.cli",)
 
 
 def _load_plugins() -> None:
@@ -122,5 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # run through the package module so registrations are shared
+    from optdesign.cli import main as _main
+
+    sys.exit(_main())

@@ -120,3 +120,17 @@ def force_index(robot, q: np.ndarray, w_u: np.ndarray = W_U_PROBE) -> float:
     T = robot.fk(q)
     J_p = probe_frame_jacobian(robot.jacobian(q), T[:3, :3])
     return float(mu_tilde(J_p, torque_weights(robot.effort), w_u))
+
+
+def mu_kappa_at(geometry, Q: np.ndarray, w_t: np.ndarray, w_u: np.ndarray = W_U_PROBE,
+                length_scale: float = 0.5):
+    """μ̃ and κ at configurations ``Q`` (…, n) of a chain with placements ``geometry``.
+
+    Returns:
+        (mu, kappa), each of shape ``Q.shape[:-1]``.
+    """
+    from optdesign.ik.batch import fk_jacobian_batch
+
+    T, J = fk_jacobian_batch(geometry, Q)
+    mu = mu_tilde(probe_frame_jacobian(J, T[..., :3, :3]), w_t, w_u)
+    return mu, condition_number(J, length_scale)

@@ -24,7 +24,7 @@ def test_cli_bad_input_prints_one_line_and_exits_2(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\nconvention = "sideways"\n')
     r = subprocess.run(
-        [sys.executable, "-m", "optdesign.cli", "robots", str(bad)],
+        [sys.executable, "-m", "optdesign", "robots", str(bad)],
         capture_output=True, text=True, cwd=ROOT,
     )
     assert r.returncode == 2

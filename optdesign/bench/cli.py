@@ -1,0 +1,38 @@
+"""The ``optdesign bench NAME`` command: dispatches to ``optdesign.bench.<name>``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+from optdesign.bench import BENCHMARKS
+from optdesign.cli import command
+from optdesign.errors import OptdesignError
+
+
+def _module(name: str):
+    try:
+        return importlib.import_module(f"optdesign.bench.{name}")
+    except ModuleNotFoundError as exc:
+        if exc.name == f"optdesign.bench.{name}":
+            raise OptdesignError(f"benchmark '{name}' is not available yet") from None
+        raise
+
+
+def _args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", choices=BENCHMARKS, help="which benchmark")
+    p.add_argument("--out", default="results/bench", help="output folder")
+    p.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    p.add_argument("rest", nargs=argparse.REMAINDER, help="options of the benchmark")
+
+
+@command("bench", "run a benchmark side by side with its reference; writes results/bench/")(_args)
+def _bench(args) -> int:
+    mod = _module(args.name)
+    sub = argparse.ArgumentParser(prog=f"optdesign bench {args.name}")
+    if hasattr(mod, "add_arguments"):
+        mod.add_arguments(sub)
+    extra = sub.parse_args(args.rest)
+    for k, v in vars(extra).items():
+        setattr(args, k, v)
+    return mod.run(args)

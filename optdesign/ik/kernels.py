@@ -1,0 +1,391 @@
+"""Compiled (Numba) kernels of the damped least-squares IK: FK, Jacobian of C, pose error.
+
+The chain is given as its constant placements (see :mod:`optdesign.robots.geometry`):
+``T_0C(q) = P_0 J(q_0) … P_{n-1} J(q_{n-1}) P_tip``, each ``J`` a rotation about or a
+translation along the local z axis. One call solves many (target, seed) pairs in parallel,
+so the Python overhead is paid once per batch.
+
+Weighted damped least squares (Nakamura & Hanafusa 1986, the method paper 001 cites):
+
+    Δq = W_q⁻¹ Jᵀ (J W_q⁻¹ Jᵀ + λ² W_e⁻¹)⁻¹ e
+
+which minimises ``‖e − J Δq‖²_{W_e} + λ² ‖Δq‖²_{W_q}``. ``e = (p_t − p, log(R_t Rᵀ))`` is the
+pose error in the base frame (position [m], rotation vector [rad]). Damping schedules λ²:
+
+* ``DAMP_ERROR`` (Chan & Lawrence 1988, error-damped; with Sugihara's bias):
+  ``λ² = g · ½ eᵀ W_e e + b``;
+* ``DAMP_NAKAMURA`` (Nakamura & Hanafusa 1986, manipulability-based):
+  ``λ² = λ₀² (1 − w/w₀)²`` if ``w = √det(J W_q⁻¹ Jᵀ) < w₀`` else 0;
+* ``DAMP_CONSTANT`` (Wampler 1986, fixed damping): ``λ² = λ₀²``.
+
+Joints at a limit whose step would push outwards are frozen (their ``W_q⁻¹`` entry set to
+zero and the step recomputed); every step is projected onto the joint limits and accepted
+only if it lowers
+``½ eᵀ W_e e`` (backtracking by halving, at most ``MAX_HALVINGS`` times). A run that makes
+little progress (E falls by less than 10 % for ``MAX_SLOW`` iterations in a row) is abandoned
+as stalled, so a hopeless seed costs few iterations.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+DAMP_ERROR = 0
+DAMP_NAKAMURA = 1
+DAMP_CONSTANT = 2
+
+STATUS_CONVERGED = 0
+STATUS_NO_CONVERGENCE = 1
+STATUS_LIMIT_BOUND = 2
+STATUS_SINGULAR = 3
+
+MAX_HALVINGS = 12
+MAX_STEP = 0.6  # largest joint step per iteration [rad] / [m]
+SLOW_RATIO = 0.9  # an iteration that keeps more than this share of E is "slow"
+MAX_SLOW = 8  # consecutive slow iterations before a run is abandoned as stalled
+
+
+@nb.njit(cache=True, inline="always")
+def _mul_rigid(A, B, out):
+    """Out = A @ B for rigid 4×4 transforms (last row implied)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+        out[i, 3] = A[i, 0] * B[0, 3] + A[i, 1] * B[1, 3] + A[i, 2] * B[2, 3] + A[i, 3]
+
+
+@nb.njit(cache=True)
+def fk_jacobian(P, tip, prismatic, q, T, J, tmp, axes, origins):
+    """Pose ``T`` (4×4) of C and its geometric Jacobian ``J`` (6×n, v then ω, base frame)."""
+    n = q.shape[0]
+    for i in range(4):
+        for j in range(4):
+            T[i, j] = 1.0 if i == j else 0.0
+    for k in range(n):
+        _mul_rigid(T, P[k], tmp)
+        for i in range(3):
+            axes[k, i] = tmp[i, 2]
+            origins[k, i] = tmp[i, 3]
+        if prismatic[k]:
+            for i in range(3):
+                for j in range(3):
+                    T[i, j] = tmp[i, j]
+                T[i, 3] = tmp[i, 3] + q[k] * tmp[i, 2]
+        else:
+            c = math.cos(q[k])
+            s = math.sin(q[k])
+            for i in range(3):
+                T[i, 0] = c * tmp[i, 0] + s * tmp[i, 1]
+                T[i, 1] = -s * tmp[i, 0] + c * tmp[i, 1]
+                T[i, 2] = tmp[i, 2]
+                T[i, 3] = tmp[i, 3]
+    _mul_rigid(T, tip, tmp)
+    for i in range(3):
+        for j in range(4):
+            T[i, j] = tmp[i, j]
+    px, py, pz = T[0, 3], T[1, 3], T[2, 3]
+    for k in range(n):
+        zx, zy, zz = axes[k, 0], axes[k, 1], axes[k, 2]
+        if prismatic[k]:
+            J[0, k], J[1, k], J[2, k] = zx, zy, zz
+            J[3, k], J[4, k], J[5, k] = 0.0, 0.0, 0.0
+        else:
+            rx, ry, rz = px - origins[k, 0], py - origins[k, 1], pz - origins[k, 2]
+            J[0, k] = zy * rz - zz * ry
+            J[1, k] = zz * rx - zx * rz
+            J[2, k] = zx * ry - zy * rx
+            J[3, k], J[4, k], J[5, k] = zx, zy, zz
+
+
+@nb.njit(cache=True)
+def pose_error(Tt, T, e):
+    """``e = (p_t − p, log(R_t Rᵀ))``; returns (‖e_p‖ [m], rotation angle [rad])."""
+    for i in range(3):
+        e[i] = Tt[i, 3] - T[i, 3]
+    # M = R_t Rᵀ (scalars: no allocation in the inner loop)
+    m00 = Tt[0, 0] * T[0, 0] + Tt[0, 1] * T[0, 1] + Tt[0, 2] * T[0, 2]
+    m01 = Tt[0, 0] * T[1, 0] + Tt[0, 1] * T[1, 1] + Tt[0, 2] * T[1, 2]
+    m02 = Tt[0, 0] * T[2, 0] + Tt[0, 1] * T[2, 1] + Tt[0, 2] * T[2, 2]
+    m10 = Tt[1, 0] * T[0, 0] + Tt[1, 1] * T[0, 1] + Tt[1, 2] * T[0, 2]
+    m11 = Tt[1, 0] * T[1, 0] + Tt[1, 1] * T[1, 1] + Tt[1, 2] * T[1, 2]
+    m12 = Tt[1, 0] * T[2, 0] + Tt[1, 1] * T[2, 1] + Tt[1, 2] * T[2, 2]
+    m20 = Tt[2, 0] * T[0, 0] + Tt[2, 1] * T[0, 1] + Tt[2, 2] * T[0, 2]
+    m21 = Tt[2, 0] * T[1, 0] + Tt[2, 1] * T[1, 1] + Tt[2, 2] * T[1, 2]
+    m22 = Tt[2, 0] * T[2, 0] + Tt[2, 1] * T[2, 1] + Tt[2, 2] * T[2, 2]
+    wx = m21 - m12
+    wy = m02 - m20
+    wz = m10 - m01
+    s = 0.5 * math.sqrt(wx * wx + wy * wy + wz * wz)
+    c = 0.5 * (m00 + m11 + m22 - 1.0)
+    theta = math.atan2(s, c)
+    if s > 1e-7 or c > 0.0:
+        f = 0.5 if s < 1e-12 else 0.5 * theta / s  # θ/(2 sin θ) → 1/2 as θ → 0
+        e[3], e[4], e[5] = f * wx, f * wy, f * wz
+    else:  # θ ≈ π: |axis| from the diagonal, relative signs from the symmetric part,
+        # overall sign from the (small) skew part w = 2 sin θ a
+        d = 1.0 - c
+        ax = math.sqrt(max(0.0, (m00 - c) / d))
+        ay = math.sqrt(max(0.0, (m11 - c) / d))
+        az = math.sqrt(max(0.0, (m22 - c) / d))
+        if ax >= ay and ax >= az:
+            ay = math.copysign(ay, m01 + m10)
+            az = math.copysign(az, m02 + m20)
+        elif ay >= az:
+            ax = math.copysign(ax, m01 + m10)
+            az = math.copysign(az, m12 + m21)
+        else:
+            ax = math.copysign(ax, m02 + m20)
+            ay = math.copysign(ay, m12 + m21)
+        if ax * wx + ay * wy + az * wz < 0.0:
+            ax, ay, az = -ax, -ay, -az
+        e[3], e[4], e[5] = theta * ax, theta * ay, theta * az
+    return math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), theta
+
+
+@nb.njit(cache=True)
+def _cholesky_solve(A, b, x):
+    """Solve the SPD system A x = b in place (A is overwritten); False if not SPD."""
+    n = A.shape[0]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        if s <= 0.0:
+            return False
+        A[j, j] = math.sqrt(s)
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / A[j, j]
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= A[i, k] * x[k]
+        x[i] = s / A[i, i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= A[k, i] * x[k]
+        x[i] = s / A[i, i]
+    return True
+
+
+@nb.njit(cache=True)
+def _normal_matrix(J, wq, A):
+    """A = J diag(wq) Jᵀ (6×6)."""
+    n = J.shape[1]
+    for i in range(6):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += J[i, k] * wq[k] * J[j, k]
+            A[i, j] = s
+            A[j, i] = s
+
+
+@nb.njit(cache=True)
+def _sqrt_det(A):
+    """√det(A) of a symmetric PSD 6×6 matrix via Cholesky (0 if not positive definite)."""
+    B = A.copy()
+    w = 1.0
+    for j in range(6):
+        s = B[j, j]
+        for k in range(j):
+            s -= B[j, k] * B[j, k]
+        if s <= 0.0:
+            return 0.0
+        B[j, j] = math.sqrt(s)
+        w *= B[j, j]
+        for i in range(j + 1, 6):
+            t = B[i, j]
+            for k in range(j):
+                t -= B[i, k] * B[j, k]
+            B[i, j] = t / B[j, j]
+    return w
+
+
+@nb.njit(cache=True)
+def _weighted_energy(e, w_e):
+    E = 0.0
+    for i in range(6):
+        E += w_e[i] * e[i] * e[i]
+    return 0.5 * E
+
+
+@nb.njit(cache=True)
+def solve_one(P, tip, prismatic, lower, upper, Tt, q, w_e, wq_inv, tol_p, tol_r, max_iter,
+              damping, lam0, w0, bias, gain, J):
+    """Solve one target from the seed in ``q`` (overwritten with the result).
+
+    Returns (status, iterations, position error [m], rotation error [rad]).
+    """
+    n = q.shape[0]
+    T = np.empty((4, 4))
+    tmp = np.empty((4, 4))
+    axes = np.empty((n, 3))
+    origins = np.empty((n, 3))
+    e = np.empty(6)
+    e_new = np.empty(6)
+    A = np.empty((6, 6))
+    y = np.empty(6)
+    dq = np.empty(n)
+    q_new = np.empty(n)
+    J_new = np.empty((6, n))
+    wq = np.empty(n)
+    for k in range(n):
+        q[k] = min(max(q[k], lower[k]), upper[k])
+    fk_jacobian(P, tip, prismatic, q, T, J, tmp, axes, origins)
+    ep, er = pose_error(Tt, T, e)
+    E = _weighted_energy(e, w_e)
+    it = 0
+    slow = 0
+    status = STATUS_NO_CONVERGENCE
+    while True:
+        if ep < tol_p and er < tol_r:
+            status = STATUS_CONVERGED
+            break
+        if it >= max_iter:
+            break
+        it += 1
+        # joints at a limit whose step would push outwards are frozen (active set)
+        for k in range(n):
+            wq[k] = wq_inv[k]
+        singular = False
+        for _pass in range(n + 1):
+            _normal_matrix(J, wq, A)
+            if damping == DAMP_ERROR:
+                lam2 = gain * E + bias
+            elif damping == DAMP_NAKAMURA:
+                w = _sqrt_det(A)  # w = √det(J W_q⁻¹ Jᵀ)
+                lam2 = lam0 * lam0 * (1.0 - w / w0) ** 2 if w < w0 else 0.0
+                lam2 += bias
+            else:
+                lam2 = lam0 * lam0
+            for i in range(6):
+                A[i, i] += lam2 / w_e[i]
+            if not _cholesky_solve(A, e, y):
+                singular = True
+                break
+            frozen = False
+            for k in range(n):
+                s = 0.0
+                for i in range(6):
+                    s += J[i, k] * y[i]
+                dq[k] = wq[k] * s
+                if wq[k] > 0.0 and ((q[k] <= lower[k] and dq[k] < 0.0)
+                                    or (q[k] >= upper[k] and dq[k] > 0.0)):
+                    wq[k] = 0.0
+                    frozen = True
+            if not frozen:
+                break
+        if singular:
+            status = STATUS_SINGULAR
+            break
+        big = 0.0
+        for k in range(n):
+            big = max(big, abs(dq[k]))
+        if big > MAX_STEP:
+            for k in range(n):
+                dq[k] *= MAX_STEP / big
+        alpha = 1.0
+        accepted = False
+        for _h in range(MAX_HALVINGS):
+            for k in range(n):
+                q_new[k] = min(max(q[k] + alpha * dq[k], lower[k]), upper[k])
+            fk_jacobian(P, tip, prismatic, q_new, T, J_new, tmp, axes, origins)
+            ep_new, er_new = pose_error(Tt, T, e_new)
+            E_new = _weighted_energy(e_new, w_e)
+            if E_new < E:
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            # stalled: at a limit pushing outwards, or a local minimum / singular region
+            status = STATUS_NO_CONVERGENCE
+            for k in range(n):
+                if (q[k] <= lower[k] and dq[k] < 0.0) or (q[k] >= upper[k] and dq[k] > 0.0):
+                    status = STATUS_LIMIT_BOUND
+            break
+        slow = slow + 1 if E_new > SLOW_RATIO * E else 0
+        for k in range(n):
+            q[k] = q_new[k]
+        for i in range(6):
+            e[i] = e_new[i]
+            for k in range(n):
+                J[i, k] = J_new[i, k]
+        ep, er, E = ep_new, er_new, E_new
+        if slow >= MAX_SLOW and not (ep < tol_p and er < tol_r):
+            break  # stalled in a local minimum of E (or creeping along a limit)
+    if status == STATUS_NO_CONVERGENCE:
+        for k in range(n):
+            if q[k] <= lower[k] + 1e-12 or q[k] >= upper[k] - 1e-12:
+                status = STATUS_LIMIT_BOUND
+    return status, it, ep, er
+
+
+@nb.njit(cache=True, parallel=True)
+def solve_pairs(P, tip, prismatic, lower, upper, targets, seeds, target_of, seed_of, w_e,
+                wq_inv, tol_p, tol_r, max_iter, damping, lam0, w0, bias, gain,
+                q_out, status, iters, pos_err, rot_err, J_out):
+    """Solve every (target_of[k], seed_of[k]) pair in parallel; results indexed by k."""
+    m = target_of.shape[0]
+    n = lower.shape[0]
+    for k in nb.prange(m):
+        q = seeds[seed_of[k]].copy()
+        J = np.empty((6, n))
+        st, it, ep, er = solve_one(P, tip, prismatic, lower, upper, targets[target_of[k]], q,
+                                   w_e, wq_inv, tol_p, tol_r, max_iter, damping, lam0, w0,
+                                   bias, gain, J)
+        q_out[k] = q
+        status[k] = st
+        iters[k] = it
+        pos_err[k] = ep
+        rot_err[k] = er
+        J_out[k] = J
+
+
+@nb.njit(cache=True, parallel=True)
+def solve_first(P, tip, prismatic, lower, upper, targets, seeds, w_e, wq_inv, tol_p, tol_r,
+                max_iter, damping, lam0, w0, bias, gain, q_out, status, iters, pos_err,
+                rot_err, used):
+    """Per target, try the seeds in order and stop at the first converged one."""
+    N = targets.shape[0]
+    S = seeds.shape[0]
+    n = lower.shape[0]
+    for t in nb.prange(N):
+        J = np.empty((6, n))
+        total = 0
+        for s in range(S):
+            q = seeds[s].copy()
+            st, it, ep, er = solve_one(P, tip, prismatic, lower, upper, targets[t], q, w_e,
+                                       wq_inv, tol_p, tol_r, max_iter, damping, lam0, w0,
+                                       bias, gain, J)
+            total += it
+            q_out[t] = q
+            status[t] = st
+            pos_err[t] = ep
+            rot_err[t] = er
+            used[t] = s + 1
+            if st == STATUS_CONVERGED:
+                break
+        iters[t] = total
+
+
+@nb.njit(cache=True, parallel=True)
+def batch_fk_jacobian(P, tip, prismatic, Q, T_out, J_out):
+    """Pose of C and its Jacobian (base frame) for every row of ``Q`` (M, n)."""
+    M = Q.shape[0]
+    n = Q.shape[1]
+    for k in nb.prange(M):
+        tmp = np.empty((4, 4))
+        axes = np.empty((n, 3))
+        origins = np.empty((n, 3))
+        T = np.empty((4, 4))
+        J = np.empty((6, n))
+        fk_jacobian(P, tip, prismatic, Q[k], T, J, tmp, axes, origins)
+        T_out[k] = T
+        J_out[k] = J

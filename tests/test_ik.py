@@ -1,0 +1,141 @@
+"""Batched DLS IK: round trips, honest failures, bad input, closed-form certification."""
+
+import numpy as np
+import pytest
+from conftest import ROBOTS
+
+from optdesign.errors import InputError, JointLimitError
+from optdesign.ik import default_seeds, solve_ik
+from optdesign.ik.batch import fk_jacobian_batch
+from optdesign.ik.certify import certify, closed_form_solutions
+from optdesign.index import W_U_PROBE, mu_kappa_at, torque_weights
+from optdesign.robots import load_robot
+from optdesign.robots.transforms import rotation_angle
+
+
+def reachable_targets(robot, rng, n):
+    Q = robot.random_configurations(n, rng)
+    T, _ = fk_jacobian_batch(robot.geometry, Q)
+    return Q, T
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_round_trip_reachable_targets_are_solved_within_tolerance_and_limits(name, rng):
+    """Rule: FK of random in-limit q is solved; every success meets 1e-9 and the limits."""
+    robot = load_robot(name)
+    _, T = reachable_targets(robot, rng, 300)
+    res = solve_ik(robot, T, seeds=6)
+    assert res.success_rate >= 0.95, f"{name}: only {res.success_rate:.3f} solved"
+    q = res.q[res.success]
+    assert ((q >= robot.lower) & (q <= robot.upper)).all()
+    # independent check of every claimed success through Pinocchio FK
+    Ts = T[np.nonzero(res.success)[0]]
+    for qi, Ti in zip(q[::7], Ts[::7]):
+        F = robot.fk(qi)
+        assert np.linalg.norm(F[:3, 3] - Ti[:3, 3]) < 1e-9
+        assert rotation_angle(Ti[:3, :3].T @ F[:3, :3]) < 1e-9
+    assert (res.pos_err[res.success] < 1e-9).all() and (res.rot_err[res.success] < 1e-9).all()
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_unreachable_targets_are_failures_never_successes(name, rng):
+    """Rule: targets 3 m from the base are failures with a reason, never successes."""
+    robot = load_robot(name)
+    _, T = reachable_targets(robot, rng, 50)
+    far = T.copy()
+    far[:, :3, 3] *= 3.0 / np.linalg.norm(far[:, :3, 3], axis=1, keepdims=True)
+    res = solve_ik(robot, far, seeds=6)
+    assert not res.success.any()
+    assert all(res.failure_reason(i) in ("no convergence", "limit-bound", "singular")
+               for i in range(len(far)))
+
+
+def test_stop_at_first_agrees_with_all_seeds(rng):
+    """Rule: stop_at_first solves a target iff some seed of the full run solves it."""
+    robot = load_robot("ur5p1")
+    _, T = reachable_targets(robot, rng, 200)
+    full = solve_ik(robot, T, seeds=6)
+    first = solve_ik(robot, T, seeds=6, stop_at_first=True)
+    np.testing.assert_array_equal(full.any_success, first.any_success)
+
+
+@pytest.mark.parametrize("damping", ["chan_lawrence", "nakamura", "wampler"])
+def test_every_damping_schedule_converges_on_reachable_targets(damping, rng):
+    """Rule: the three schedules of the issue all solve most reachable UR5 targets."""
+    robot = load_robot("ur5")
+    _, T = reachable_targets(robot, rng, 100)
+    res = solve_ik(robot, T, seeds=6, damping=damping, max_iter=300)
+    assert res.success_rate >= 0.9
+
+
+def test_seeds_are_deterministic_within_limits_and_differ_by_seed():
+    """Rule: same seed → same seeds; another seed → others; all inside the limits."""
+    robot = load_robot("panda")
+    a, b, c = default_seeds(robot, 6, 1), default_seeds(robot, 6, 1), default_seeds(robot, 6, 2)
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, c)
+    assert ((a >= robot.lower) & (a <= robot.upper)).all() and a.shape == (6, 7)
+
+
+def test_distinct_solutions_are_deduplicated_modulo_2pi(rng):
+    """Rule: distinct() never returns two solutions equal modulo 2π."""
+    robot = load_robot("ur5")
+    _, T = reachable_targets(robot, rng, 20)
+    res = solve_ik(robot, T, seeds=24)
+    for i in range(len(T)):
+        d = res.distinct(i)
+        assert len(d) <= res.success[i].sum()
+        for a in range(len(d)):
+            for b in range(a):
+                diff = (d[a] - d[b] + np.pi) % (2 * np.pi) - np.pi
+                assert np.abs(diff).max() >= 1e-6
+
+
+def test_bad_input_raises_package_errors(rng):
+    """Rule: non-rigid targets, wrong seed length, seeds outside limits are InputErrors."""
+    robot = load_robot("panda")
+    _, T = reachable_targets(robot, rng, 2)
+    bad = T.copy()
+    bad[0, :3, :3] *= 1.1
+    with pytest.raises(InputError, match="target 0 is not a rigid"):
+        solve_ik(robot, bad)
+    with pytest.raises(InputError, match="shape"):
+        solve_ik(robot, T[:, :3, :])
+    with pytest.raises(InputError, match=r"\(S, 7\)"):
+        solve_ik(robot, T, seeds=np.zeros((3, 6)))
+    seeds = default_seeds(robot, 2)
+    seeds[1, 3] = 0.5  # joint 4 of the Panda must be negative
+    with pytest.raises(JointLimitError, match=r"seeds\[1\]\[3\]"):
+        solve_ik(robot, T, seeds=seeds)
+
+
+@pytest.mark.parametrize("name", ["ur5", "ur5p1"])
+def test_closed_form_branches_reproduce_the_target(name, rng):
+    """Rule: every valid closed-form branch (UR5: 8; UR5+1: 8 per θ7) maps back to the target."""
+    design = {"x_G": 0.02, "y_G": -0.03, "z_G": 0.15}
+    if name == "ur5":
+        design["beta"] = -1.1
+    robot = load_robot(name, design)
+    _, T = reachable_targets(robot, rng, 40)
+    q, valid = closed_form_solutions(robot, T, theta7=np.linspace(-2, 2, 9))
+    Tq, _ = fk_jacobian_batch(robot.geometry, np.where(valid[..., None], q, 0.0))
+    err = np.abs(Tq - T[:, None]).max(axis=(-1, -2))
+    assert valid.any(axis=1).all() and (err[valid] < 1e-9).all()
+    if name == "ur5":
+        assert (valid.sum(axis=1) == 8).mean() > 0.5
+
+
+def test_certification_flags_a_multistart_that_missed_the_best_branch(rng):
+    """Rule: found_best is True for the closed-form optimum itself, False for a worse μ̃."""
+    robot = load_robot("ur5", {"x_G": 0.02, "y_G": -0.02, "z_G": 0.16, "beta": -1.15})
+    _, T = reachable_targets(robot, rng, 30)
+    kappa_max = robot.kappa_max
+    q, valid = closed_form_solutions(robot, T)
+    mu, kappa = mu_kappa_at(robot.geometry, np.where(valid[..., None], q, 0),
+                            torque_weights(robot.effort), W_U_PROBE, robot.length_scale)
+    mu = np.where(valid & (kappa < kappa_max), mu, np.inf)
+    cert_best = certify(robot, T, mu.min(axis=1), kappa_max=kappa_max, w_u=W_U_PROBE)
+    ok = np.isfinite(cert_best.mu_closed_form)
+    assert cert_best.found_best[ok].all()
+    cert_worse = certify(robot, T, mu.min(axis=1) * 1.01, kappa_max=kappa_max, w_u=W_U_PROBE)
+    assert not cert_worse.found_best[ok].any()
