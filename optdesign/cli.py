@@ -97,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 #: Modules that register further sub-commands with :func:`command`.
-COMMAND_MODULES: tuple[str, ...] = ("optdesign.bench.cli",)
+COMMAND_MODULES: tuple[str, ...] = ("optdesign.bench.cli", "optdesign.cli_study")
 
 
 def _load_plugins() -> None:

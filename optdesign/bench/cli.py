@@ -30,6 +30,9 @@ def _args(p: argparse.ArgumentParser) -> None:
 def _bench(args) -> int:
     mod = _module(args.name)
     sub = argparse.ArgumentParser(prog=f"optdesign bench {args.name}")
+    # the common options are accepted after the name too (``bench ik --quick``)
+    sub.add_argument("--quick", action="store_true", default=argparse.SUPPRESS)
+    sub.add_argument("--out", default=argparse.SUPPRESS)
     if hasattr(mod, "add_arguments"):
         mod.add_arguments(sub)
     extra = sub.parse_args(args.rest)

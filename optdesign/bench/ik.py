@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from optdesign.errors import OptdesignError
+from optdesign.robots.transforms import rotation_angle
 
 TOL_POS = 1e-9  # [m], success threshold of the verification and of our engine
 TOL_ROT = 1e-9  # [rad]
@@ -32,8 +33,6 @@ THROUGHPUT_TARGET = 100_000.0  # [solves/s], batched engine on the 2-core machin
 
 def add_arguments(p) -> None:
     """Options of ``optdesign bench ik``."""
-    import argparse
-
     p.add_argument("--robots", default="ur5,panda", help="comma-separated robot names")
     p.add_argument("--targets", type=int, help="targets per robot (default 10000; quick 200)")
     p.add_argument("--seeds", type=int, default=6, help="seed budget S (searches per target)")
@@ -47,22 +46,9 @@ def add_arguments(p) -> None:
                    help="processes of the parallel rtb variant (default: usable CPUs)")
     p.add_argument("--skip-rtb", action="store_true",
                    help="our engine only, for smoke tests; the report says so")
-    # accepted after the benchmark name as well (``bench ik --quick``); SUPPRESS keeps the
-    # values given before it
-    p.add_argument("--quick", action="store_true", default=argparse.SUPPRESS,
-                   help=argparse.SUPPRESS)
-    p.add_argument("--out", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
 
 
 # --- verification ----------------------------------------------------------------------
-def rotation_angle(R: np.ndarray) -> np.ndarray:
-    """Angle [rad] of rotations (..., 3, 3) by the log map, accurate near 0 (atan2 form)."""
-    v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                  R[..., 1, 0] - R[..., 0, 1]], axis=-1)
-    c = (np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0
-    return np.arctan2(np.linalg.norm(v, axis=-1) / 2.0, c)
-
-
 def verify(robot, targets: np.ndarray, q: np.ndarray, claimed: np.ndarray) -> dict:
     """Re-check claimed solutions by our FK.
 
@@ -243,14 +229,16 @@ def _targets_met(rec: dict) -> list[str]:
            f"({ours['solves_per_s_median']:,.0f})"]
     ref = [r for r in rec["rows"] if "mode" in r]
     if ref:
-        best = max(ref, key=lambda r: r["solves_per_s_median"])
-        fast = best["ratio_ours_over_this"] >= THROUGHPUT_RATIO_TARGET
-        good = ours["success_verified"] >= best["success_verified"]
-        out.append(f"≥ {THROUGHPUT_RATIO_TARGET:g}× the fastest rtb variant ({best['engine']}) "
-                   f"at equal or better success: {'met' if fast and good else 'NOT met'} "
-                   f"(ratio {best['ratio_ours_over_this']:.2f}, success "
-                   f"{100 * ours['success_verified']:.2f}% vs "
-                   f"{100 * best['success_verified']:.2f}%)")
+        fastest = max(ref, key=lambda r: r["solves_per_s_median"])
+        surest = max(ref, key=lambda r: r["success_verified"])
+        fast = fastest["ratio_ours_over_this"] >= THROUGHPUT_RATIO_TARGET
+        good = ours["success_verified"] >= surest["success_verified"]
+        out.append(f"≥ {THROUGHPUT_RATIO_TARGET:g}× every rtb variant at equal or better "
+                   f"success than every rtb variant: {'met' if fast and good else 'NOT met'} "
+                   f"(throughput ratio {fastest['ratio_ours_over_this']:.2f}× vs the fastest, "
+                   f"{fastest['engine']}: {'met' if fast else 'NOT met'}; success "
+                   f"{100 * ours['success_verified']:.2f}% vs the best, {surest['engine']}, "
+                   f"{100 * surest['success_verified']:.2f}%: {'met' if good else 'NOT met'})")
     return out
 
 

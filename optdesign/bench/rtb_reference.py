@@ -147,8 +147,9 @@ class RtbWorker:
         self._proc.stdin.flush()
         line = self._proc.stdout.readline()
         if not line:
-            err = self._proc.stderr.read()[-2000:]
-            raise _error(f"rtb worker ({self.python}) died: {err.strip() or 'no message'}")
+            err = self._proc.stderr.read()[-2000:].strip() or "no message"
+            hint = f"; {INSTALL_HINT}" if "No module named" in err else ""
+            raise _error(f"rtb worker ({self.python}) died: {err}{hint}")
         reply = json.loads(line)
         if not reply.get("ok"):
             hint = f"; {INSTALL_HINT}" if "No module named" in reply.get("error", "") else ""

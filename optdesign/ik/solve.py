@@ -62,6 +62,40 @@ def check_seeds(robot, seeds) -> np.ndarray:
     return np.ascontiguousarray(S)
 
 
+def kernel_options(tol_pos=TOL_POS, tol_rot=TOL_ROT, max_iter=100, damping="chan_lawrence",
+                   lam0=0.05, w0=1e-3, bias=1e-6, gain=0.01, w_e=None, w_q=None, n=6) -> tuple:
+    """The option tuple of the kernels (see :func:`solve_ik` for the meaning)."""
+    w_e = np.ones(6) if w_e is None else np.asarray(w_e, dtype=float)
+    w_q = np.ones(n) if w_q is None else np.asarray(w_q, dtype=float)
+    return (w_e, 1.0 / w_q, float(tol_pos), float(tol_rot), int(max_iter), DAMPING[damping],
+            float(lam0), float(w0), float(bias), float(gain))
+
+
+def run_all_pairs(args: tuple, opts: tuple):
+    """Solve every (target, seed) pair with the kernel; no validation (internal, hot path).
+
+    Args:
+        args: ``(placements, tip, prismatic, lower, upper, targets (N,4,4), seeds (S,n))``.
+        opts: From :func:`kernel_options`.
+
+    Returns:
+        Flat arrays over the N·S pairs (target-major): q, status, iterations, position
+        error, rotation error, Jacobian.
+    """
+    T, S = args[5], args[6]
+    N, nS, n = T.shape[0], S.shape[0], S.shape[1]
+    m = N * nS
+    target_of = np.repeat(np.arange(N), nS)
+    seed_of = np.tile(np.arange(nS), N)
+    q = np.empty((m, n))
+    status = np.empty(m, dtype=np.int64)
+    iters = np.empty(m, dtype=np.int64)
+    pe, re = np.empty(m), np.empty(m)
+    J = np.empty((m, 6, n))
+    solve_pairs(*args, target_of, seed_of, *opts, q, status, iters, pe, re, J)
+    return q, status, iters, pe, re, J
+
+
 def solve_ik(
     robot,
     targets: np.ndarray,
@@ -118,8 +152,7 @@ def solve_ik(
     g = robot.geometry
     args = (np.ascontiguousarray(g.placements), np.ascontiguousarray(g.tip),
             np.ascontiguousarray(g.prismatic), robot.lower.copy(), robot.upper.copy(), T, S)
-    opts = (w_e, 1.0 / w_q, float(tol_pos), float(tol_rot), int(max_iter), DAMPING[damping],
-            float(lam0), float(w0), float(bias), float(gain))
+    opts = kernel_options(tol_pos, tol_rot, max_iter, damping, lam0, w0, bias, gain, w_e, w_q, n)
     if stop_at_first:
         q = np.empty((N, n))
         status = np.empty(N, dtype=np.int64)
@@ -129,15 +162,7 @@ def solve_ik(
         solve_first(*args, *opts, q, status, iters, pe, re, used)
         shape, jac = (N, 1), None
     else:
-        m = N * nS
-        target_of = np.repeat(np.arange(N), nS)
-        seed_of = np.tile(np.arange(nS), N)
-        q = np.empty((m, n))
-        status = np.empty(m, dtype=np.int64)
-        iters = np.empty(m, dtype=np.int64)
-        pe, re = np.empty(m), np.empty(m)
-        J = np.empty((m, 6, n))
-        solve_pairs(*args, target_of, seed_of, *opts, q, status, iters, pe, re, J)
+        q, status, iters, pe, re, J = run_all_pairs(args, opts)
         shape = (N, nS)
         jac = J.reshape(N, nS, 6, n) if return_jacobian else None
     status = status.reshape(shape)

@@ -1,0 +1,1 @@
+"""Outer optimisation: MultiStart of local solvers (nested) and the lifted NLP."""

@@ -1,0 +1,213 @@
+"""Study settings read from ``studies/*.toml`` (robots, patient, bounds, weights, solvers)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from optdesign.config import REPO_ROOT, Table, load_toml, resolve_data_file
+from optdesign.errors import ConfigError
+from optdesign.index import wrench_weights
+from optdesign.robots import read_chain_spec
+
+METHODS = ("nested", "lifted")
+LOCAL_SOLVERS = ("L-BFGS-B", "Powell", "Nelder-Mead")
+PLACEMENT = ("x_s", "y_s", "z_s")
+_ANGLES = ("beta",)
+
+
+@dataclass(frozen=True)
+class IKSettings:
+    """Inner IK settings (paper 001 §3.6)."""
+
+    seeds: int = 6
+    seed: int = 0
+    tol_pos: float = 1e-9
+    tol_rot: float = 1e-9
+    max_iter: int = 100
+    damping: str = "chan_lawrence"
+
+
+@dataclass(frozen=True)
+class MultistartSettings:
+    """Outer MultiStart settings (paper 001 §4)."""
+
+    starts: int = 64
+    local_solver: str = "L-BFGS-B"
+    max_local_iterations: int = 150
+    max_local_evaluations: int = 400
+    function_tolerance: float = 1e-7
+    x_tolerance: float = 1e-4
+    fd_step: float = 1e-5
+
+
+@dataclass(frozen=True)
+class LiftedSettings:
+    """Lifted NLP settings (CasADi + IPOPT)."""
+
+    starts: int = 6
+    max_iter: int = 500
+    tol: float = 1e-10
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study configuration.
+
+    Attributes:
+        bounds: Named design bounds ``(lower, upper)`` in [m] and [rad].
+        w_u: (6,) probe-frame wrench weights (SPEC §4).
+        kappa_max: Per-robot overrides of κ̃.
+        published: Table 2 values per robot (design in SI units, ``M``, ``epsilon``).
+    """
+
+    path: Path
+    name: str
+    description: str
+    patient: str
+    robots: tuple[str, ...]
+    methods: tuple[str, ...]
+    seed: int
+    output: Path
+    bounds: Mapping[str, tuple[float, float]]
+    w_u: np.ndarray
+    penalty: float
+    penalty_mode: str
+    kappa_max: Mapping[str, float]
+    ik: IKSettings
+    multistart: MultistartSettings
+    lifted: LiftedSettings
+    published: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    raw: Mapping[str, object] = field(default_factory=dict)
+
+    def variables(self, robot_name: str) -> tuple[str, ...]:
+        """Optimisation variables of a robot: ``x_s, y_s, z_s`` then its design names."""
+        spec = read_chain_spec(robot_name)
+        return PLACEMENT + spec.design_names
+
+    def bounds_of(self, robot_name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of :meth:`variables`, each (n_x,)."""
+        names = self.variables(robot_name)
+        missing = [n for n in names if n not in self.bounds]
+        if missing:
+            raise ConfigError(self.path, f"bounds.{missing[0]}", "a [lower, upper] pair", "missing")
+        lo = np.array([self.bounds[n][0] for n in names])
+        hi = np.array([self.bounds[n][1] for n in names])
+        return lo, hi
+
+    def with_overrides(self, **kw) -> Study:
+        """A copy with some fields replaced (e.g. ``seed``, ``output``)."""
+        return replace(self, **kw)
+
+
+def _pair(t: Table, key: str) -> tuple[float, float]:
+    lo, hi = t.vector(key, 2)
+    if not lo < hi:
+        raise t.error(key, "[lower, upper] with lower < upper", [lo, hi])
+    return lo, hi
+
+
+def _settings(t: Table | None, cls, ints=(), strings=None):
+    if t is None:
+        return cls()
+    allowed = set(cls.__dataclass_fields__)
+    t.unknown_keys(allowed)
+    kw = {}
+    for k in t.data:
+        default = getattr(cls(), k)
+        if isinstance(default, str):
+            kw[k] = t.string(k, choices=(strings or {}).get(k))
+        elif isinstance(default, int):
+            kw[k] = t.integer(k, minimum=1 if k not in ("seed",) else 0)
+        else:
+            kw[k] = t.number(k, positive=True)
+    return cls(**kw)
+
+
+def load_study(name_or_path: str | Path) -> Study:
+    """Read and validate a study file (``studies/<name>.toml`` or a path).
+
+    Raises:
+        ConfigError: Naming the file, the key, what was expected and what was found.
+    """
+    path = resolve_data_file(name_or_path, "studies")
+    root = Table(load_toml(path), path)
+    root.unknown_keys({"name", "description", "patient", "robots", "methods", "seed", "output",
+                       "bounds", "index", "ik", "multistart", "lifted", "published"})
+    robots = root.raw("robots")
+    if not isinstance(robots, list) or not robots or not all(isinstance(r, str) for r in robots):
+        raise root.error("robots", "a non-empty list of robot names", repr(robots))
+    for r in robots:
+        try:
+            read_chain_spec(r)
+        except ConfigError as exc:
+            raise root.error("robots", f"robot names or files ({exc})", repr(r)) from None
+    methods = root.raw("methods", ["nested"])
+    if not isinstance(methods, list) or not methods or any(m not in METHODS for m in methods):
+        raise root.error("methods", f"a list drawn from {list(METHODS)}", repr(methods))
+    if "nested" not in methods:
+        raise root.error("methods", "a list containing 'nested' (the lifted NLP starts there)",
+                         repr(methods))
+    bt = root.table("bounds")
+    bounds: dict[str, tuple[float, float]] = {}
+    for k in bt.data:
+        if k.endswith("_deg"):
+            lo, hi = _pair(bt, k)
+            bounds[k[:-4]] = (math.radians(lo), math.radians(hi))
+        else:
+            bounds[k] = _pair(bt, k)
+    it = root.table("index", {})
+    it.unknown_keys({"axial_force", "lateral_force", "lateral_moment", "axial_moment",
+                     "penalty", "penalty_mode", "kappa_max"})
+    w_u = wrench_weights(
+        it.number("axial_force", 12.0, positive=True),
+        it.number("lateral_force", 5.0, positive=True),
+        it.number("lateral_moment", 0.5, positive=True),
+        it.number("axial_moment", 0.02, positive=True),
+    )
+    kt = it.table("kappa_max", {})
+    kappa = {k: kt.number(k, positive=True) for k in kt.data}
+    pt = root.table("published", {})
+    published = {}
+    for rname in pt.data:
+        t = pt.table(rname)
+        vals = {}
+        for k in t.data:
+            v = t.number(k)
+            if k.endswith("_deg"):
+                vals[k[:-4]] = math.radians(v)
+            elif k == "M_1e4":
+                vals["M"] = v * 1e-4
+            else:
+                vals[k] = v
+        published[rname] = vals
+    out = Path(root.string("output", f"results/{root.string('name')}"))
+    study = Study(
+        path=path,
+        name=root.string("name"),
+        description=root.string("description", ""),
+        patient=root.string("patient", "average"),
+        robots=tuple(robots),
+        methods=tuple(methods),
+        seed=root.integer("seed", 0, minimum=0),
+        output=out if out.is_absolute() else REPO_ROOT / out,
+        bounds=bounds,
+        w_u=w_u,
+        penalty=it.number("penalty", 1e8, positive=True),
+        penalty_mode=it.string("penalty_mode", "flat", choices=("flat", "graded")),
+        kappa_max=kappa,
+        ik=_settings(root.table("ik") if root.has("ik") else None, IKSettings,
+                     strings={"damping": ("chan_lawrence", "nakamura", "wampler")}),
+        multistart=_settings(root.table("multistart") if root.has("multistart") else None,
+                             MultistartSettings, strings={"local_solver": LOCAL_SOLVERS}),
+        lifted=_settings(root.table("lifted") if root.has("lifted") else None, LiftedSettings),
+        published=published,
+        raw=root.data,
+    )
+    for r in study.robots:
+        study.bounds_of(r)  # every variable of every robot must have bounds
+    return study

@@ -1,0 +1,119 @@
+"""``summary.md``: Table 2 layout, ours beside the paper's, and the headline claims checked."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from optdesign.study.config import Study
+
+
+def _g(v, fmt="{:.4g}"):
+    return "–" if v is None else fmt.format(v)
+
+
+def _claims(rows: dict[str, dict], records: dict[str, dict]) -> list[str]:
+    out = []
+    ur5, ur5p1, panda = rows.get("ur5"), rows.get("ur5p1"), rows.get("panda")
+    if ur5 and ur5p1:
+        ours = 1 - ur5p1["M"] / ur5["M"]
+        paper = 1 - 1.97 / 5.56
+        verdict = ("reproduced" if abs(ours - paper) <= 0.10 else
+                   "reproduced in direction only" if ours > 0 else "not reproduced")
+        out.append(f"- **UR5+1 improves M over UR5 by ~65 %** (paper: {paper:.1%}): ours "
+                   f"{ours:.1%} → {verdict} (criterion: within ±10 points).")
+    if ur5 and panda:
+        r = panda["M"] / ur5["M"]
+        verdict = "reproduced" if 0.8 <= r <= 1.25 else "not reproduced"
+        out.append(f"- **Panda's M is close to UR5's** (paper: 5.28 vs 5.56, ratio 0.95): ours "
+                   f"ratio {r:.2f} → {verdict} (criterion: ratio in [0.8, 1.25]).")
+    if ur5 and ur5p1 and panda and all(x["epsilon"] for x in (ur5, ur5p1, panda)):
+        eps = {k: rows[k]["epsilon"] for k in ("ur5", "ur5p1", "panda")}
+        ok = eps["ur5p1"] < eps["ur5"] < eps["panda"]
+        out.append("- **ε smallest for UR5+1, largest for Panda** (paper: 3.23 < 8.54 < 14.1): "
+                   f"ours UR5+1 {eps['ur5p1']:.3g}, UR5 {eps['ur5']:.3g}, Panda "
+                   f"{eps['panda']:.3g} → {'reproduced' if ok else 'not reproduced'}.")
+    on = {k: r["on_bound"] for k, r in records.items()}
+    if any(on.values()):
+        where = "; ".join(f"{k}: {', '.join(v)}" for k, v in on.items() if v)
+        out.append(f"- **No optimum lies on a bound**: not reproduced — on a bound: {where}.")
+    else:
+        out.append("- **No optimum lies on a bound**: reproduced (no variable within 1e-6 of "
+                   "its range of a bound).")
+    return out
+
+
+def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], out_dir: Path,
+                     timings: dict, command: str) -> None:
+    """Write ``summary.md``."""
+    by = {r["robot"]: r for r in rows}
+    L = [f"# Study `{study.name}` — results", "",
+         f"Produced by `{command}` (seed {study.seed}, {study.multistart.starts} starts per "
+         f"robot, local solver {study.multistart.local_solver}, methods "
+         f"{', '.join(study.methods)}). Check with `optdesign check {out_dir.name}` "
+         "(relative path from `results/`).", "",
+         "## Table 2 layout: ours beside the paper's", "",
+         "M in 1e-4; ε on the 48-point grid (paper's definition), ε₂₁ on the 21 points.", "",
+         "| robot | source | x_s | y_s | z_s | x_G | y_G | z_G | β [deg] | M [1e-4] | ε | ε₂₁ |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        name = r["robot"]
+        L.append(f"| {name} | ours ({r['method']}) | {_g(r['x_s'], '{:.3f}')} | "
+                 f"{_g(r['y_s'], '{:.3f}')} | {_g(r['z_s'], '{:.3f}')} | {_g(r['x_G'], '{:.3f}')}"
+                 f" | {_g(r['y_G'], '{:.3f}')} | {_g(r['z_G'], '{:.3f}')} | "
+                 f"{_g(r['beta_deg'], '{:.1f}')} | {r['M'] * 1e4:.3f} | "
+                 f"{_g(r['epsilon'], '{:.3g}')} | {_g(r['epsilon_21'], '{:.3g}')} |")
+        pub = study.published.get(name)
+        if pub:
+            beta = f"{math.degrees(pub['beta']):.1f}" if "beta" in pub else "–"
+            L.append(f"| {name} | paper Table 2 | {pub['x_s']:.2f} | {pub['y_s']:.2f} | "
+                     f"{pub['z_s']:.2f} | {pub['x_G']:.3f} | {pub['y_G']:.3f} | {pub['z_G']:.3f} | "
+                     f"{beta} | {pub['M'] * 1e4:.2f} | {pub['epsilon']:.3g} | – |")
+    L += ["", "## Headline claims of paper 001", ""] + _claims(by, records)
+    L += ["", "## Nested (paper's method) vs lifted NLP", "",
+          "Every lifted design is re-evaluated by the nested evaluator: with the paper's six "
+          "IK seeds, and with the lifted joints added as seeds (which verifies that those "
+          "configurations exist and are κ-feasible).", "",
+          "| robot | nested best M [1e-4] | nested wall [s] | feasible / distinct minima | "
+          "lifted best M re-verified [1e-4] | with paper seeds only [1e-4] | lifted wall [s] | "
+          "lifted vs nested |", "|---|---|---|---|---|---|---|---|"]
+    for name, r in records.items():
+        n = r["nested"]
+        ok = [s for s in r["lifted"]["starts"] if s["M_reverified"] is not None]
+        if ok:
+            b = min(ok, key=lambda s: s["M_reverified"])
+            gain = 1 - b["M_reverified"] / n["best_M"]
+            lifted = f"{b['M_reverified'] * 1e4:.4f}"
+            paper_seeds = f"{b['M_paper_seeds'] * 1e4:.4f}"
+            cmp = f"{gain:+.1%} lower M" if gain >= 0 else f"{-gain:.1%} higher M"
+        else:
+            lifted = paper_seeds = "–"
+            cmp = "no successful lift"
+        lw = r["lifted"]["wall_time"]
+        L.append(f"| {name} | {n['best_M'] * 1e4:.4f} | {n['wall_time']:.1f} | "
+                 f"{n['feasible_minima']} / {n['distinct_minima']} | {lifted} | {paper_seeds} | "
+                 f"{_g(lw, '{:.1f}')} | {cmp} |")
+    L += ["", "## Closed-form certification of the chosen IK branches", ""]
+    for name, r in records.items():
+        c = r["certification"]
+        if c is None:
+            L.append(f"- {name}: no closed form (certification not available).")
+            continue
+        L.append(f"- {name}: {c['found_best_count']}/21 points use the best κ-feasible "
+                 f"closed-form branch ({c['kind']}); Σ λ μ̃ over the closed-form best branches "
+                 f"= {c['M_closed_form'] * 1e4:.4f}e-4 vs chosen {r['M'] * 1e4:.4f}e-4.")
+    L += ["", "## The published optima evaluated in our model (SPEC §5)", "",
+          "Table 2's y_s and z_s lie outside the bounds the paper states (y_s ≥ 0.10, "
+          "z_s ≤ 0.10). We evaluate the published designs as printed and under two sign "
+          "readings of p_s.", "",
+          "| robot | reading of p_s | p_s [m] | inside bounds | feasible points | "
+          "M [1e-4] | ε₂₁ |", "|---|---|---|---|---|---|---|"]
+    for name, r in records.items():
+        for conv, v in r["published"].items():
+            d = v["design"]
+            ps = f"({d['x_s']:.2f}, {d['y_s']:.2f}, {d['z_s']:.2f})"
+            M = f"{v['M'] * 1e4:.3f}" if v["feasible_points"] == 21 else f"{v['M']:.3g} (penalised)"
+            L.append(f"| {name} | {conv} | {ps} | {'yes' if v['inside_bounds'] else 'no'} | "
+                     f"{v['feasible_points']}/21 | {M} | {_g(v['epsilon_21'], '{:.3g}')} |")
+    L += ["", "## Timing", "", f"Wall time per robot and method [s]: {timings}", ""]
+    (out_dir / "summary.md").write_text("\n".join(L))

@@ -1,0 +1,195 @@
+"""Running a study: nested MultiStart, lifted NLP, re-verification, per-robot records.
+
+For every robot of the study:
+
+1. ``nested`` (the paper's method): MultiStart of a local solver on the nested evaluator
+   (Algorithm 1), minima merged with FunctionTolerance / XTolerance.
+2. ``lifted``: the best distinct nested minima are lifted into one NLP (CasADi + IPOPT) over
+   design, joints and wrenches; every lifted design is re-evaluated by the nested evaluator
+   (with the paper's six seeds, and with the lifted joints added as seeds).
+3. The final design (best re-verified M) is evaluated on the 48-point grid (ε) and certified
+   by the closed-form IK where it exists (UR5, UR5+1).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from optdesign.errors import OptdesignError
+from optdesign.optimize.multistart import merge_minima, multistart, start_points
+from optdesign.study.config import Study
+from optdesign.study.evaluator import Evaluation, NestedEvaluator
+
+
+def make_evaluator(study: Study, robot_name: str) -> NestedEvaluator:
+    """Objective factory for worker processes (picklable arguments)."""
+    return NestedEvaluator(study, robot_name)
+
+
+class Progress:
+    """A one-line progress bar on stderr (``[robot] stage k/n best …``)."""
+
+    def __init__(self, label: str, total: int, stream=sys.stderr, enabled: bool = True):
+        self.label, self.total, self.done, self.stream = label, total, 0, stream
+        self.enabled = enabled
+        self.best = float("inf")
+        self.t0 = time.perf_counter()
+
+    def step(self, f: float | None = None) -> None:
+        """Advance by one item, remembering the best objective seen."""
+        self.done += 1
+        if f is not None:
+            self.best = min(self.best, f)
+        if self.enabled:
+            n = 24
+            k = int(n * self.done / max(self.total, 1))
+            bar = "#" * k + "." * (n - k)
+            self.stream.write(f"\r{self.label} [{bar}] {self.done}/{self.total} "
+                              f"best M={self.best:.5g} {time.perf_counter() - self.t0:.0f}s")
+            if self.done == self.total:
+                self.stream.write("\n")
+            self.stream.flush()
+
+
+@dataclass
+class RobotOutcome:
+    """Everything the study found for one robot (turned into ``<robot>.json``)."""
+
+    robot: str
+    evaluator: NestedEvaluator
+    runs: list
+    minima: list
+    lifted: list
+    final_method: str
+    final: Evaluation
+    grid: Evaluation
+    certification: object | None
+    published: dict
+    wall_time: dict
+
+
+def _lift_all(study: Study, ev: NestedEvaluator, minima, progress_enabled: bool) -> list[dict]:
+    """Lift the best feasible nested minima; re-verify each with the nested evaluator."""
+    from optdesign.optimize.lifted import LiftedProblem, initial_guess
+
+    feasible = [m for m in minima if m.f < study.penalty]
+    chosen = feasible[: study.lifted.starts]
+    if not chosen:
+        return []
+    problem = LiftedProblem(ev, study.lifted)
+    bar = Progress(f"[{ev.spec.name}] lifted", len(chosen), enabled=progress_enabled)
+    out = []
+    for m in chosen:
+        q0 = initial_guess(ev, m.x)
+        res = problem.solve(m.x, q0)
+        rec = {"start_M": float(m.f), "start_x": m.x, "result": res}
+        if res.success:
+            paper = ev.evaluate(res.x)
+            with_q = ev.evaluate(res.x, extra_seeds=res.q)
+            rec.update(M_paper_seeds=paper.M, M_reverified=with_q.M, evaluation=with_q)
+        bar.step(rec.get("M_reverified"))
+        out.append(rec)
+    return out
+
+
+def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: bool = True,
+              log: Callable[[str], None] = print) -> RobotOutcome:
+    """Run the study's methods for one robot (see module docstring).
+
+    Args:
+        study: The study.
+        robot_name: One of its robots.
+        pool: A :func:`~optdesign.optimize.multistart.worker_pool` for the local solves.
+        progress_enabled: Show a progress bar on stderr.
+        log: Where to report notable outcomes.
+    """
+    ev = make_evaluator(study, robot_name)
+    ms = study.multistart
+    seed = study.seed + 1000 * study.robots.index(robot_name)
+    starts = start_points(ev.lower, ev.upper, ms.starts, seed)
+    bar = Progress(f"[{robot_name}] nested", len(starts), enabled=progress_enabled)
+    t0 = time.perf_counter()
+    runs = multistart(make_evaluator, (study, robot_name), starts, ev.lower, ev.upper,
+                      pool=pool, progress=lambda r: bar.step(r.f),
+                      method=ms.local_solver, max_iter=ms.max_local_iterations,
+                      max_evaluations=ms.max_local_evaluations,
+                      fd_step=ms.fd_step, f_scale=1e4)
+    minima = merge_minima(runs, ms.function_tolerance, ms.x_tolerance)
+    wall = {"nested": time.perf_counter() - t0}
+    if minima[0].f >= study.penalty:
+        log(f"[{robot_name}] every start ended infeasible (best M = {minima[0].f:.3g} ≥ "
+            f"penalty {study.penalty:g}); recorded as infeasible")
+    best_nested = ev.evaluate(minima[0].x)
+    final_method, final = "nested", best_nested
+    lifted: list[dict] = []
+    if "lifted" in study.methods:
+        t1 = time.perf_counter()
+        lifted = _lift_all(study, ev, minima, progress_enabled)
+        wall["lifted"] = time.perf_counter() - t1
+        ok = [r for r in lifted if "evaluation" in r]
+        if ok:
+            best = min(ok, key=lambda r: r["M_reverified"])
+            if best["M_reverified"] < final.M:
+                final_method, final = "lifted", best["evaluation"]
+    grid_ev = NestedEvaluator(study, robot_name, points="grid48")
+    grid = grid_ev.evaluate(final.x, extra_seeds=_finite_rows(final.q))
+    cert = certify_design(ev, final)
+    published = evaluate_published(study, ev, robot_name)
+    return RobotOutcome(robot_name, ev, runs, minima, lifted, final_method, final, grid, cert,
+                        published, wall)
+
+
+def _finite_rows(q: np.ndarray) -> np.ndarray | None:
+    rows = q[np.isfinite(q).all(axis=1)]
+    return rows if len(rows) else None
+
+
+def certify_design(ev: NestedEvaluator, evaluation: Evaluation):
+    """Closed-form certification of a design's 21 IK choices (UR5, UR5+1), else None."""
+    from optdesign.ik.certify import certify
+    from optdesign.robots import Robot
+
+    if ev.spec.name not in ("ur5", "ur5p1"):
+        return None
+    p_s, design = ev.split(evaluation.x)
+    robot = Robot(ev.spec, design)
+    return certify(robot, ev.points.poses(p_s), evaluation.mu, kappa_max=ev.kappa_max,
+                   w_u=ev.w_u)
+
+
+#: Readings of Table 2's p_s considered (SPEC §5): as printed, and sign flips.
+CONVENTIONS = {
+    "as printed": np.array([1.0, 1.0, 1.0]),
+    "y_s, z_s negated": np.array([1.0, -1.0, -1.0]),
+    "p_s negated (base in patient frame)": np.array([-1.0, -1.0, -1.0]),
+}
+
+
+def evaluate_published(study: Study, ev: NestedEvaluator, robot_name: str) -> dict:
+    """Table 2's optimum of a robot evaluated in our model under each reading of p_s."""
+    pub = study.published.get(robot_name)
+    if not pub:
+        return {}
+    out = {}
+    for name, sign in CONVENTIONS.items():
+        named = dict(pub)
+        x = ev.vector({k: named[k] for k in ev.variables})
+        x[:3] = x[:3] * sign
+        inside = bool(np.all((x >= ev.lower - 1e-12) & (x <= ev.upper + 1e-12)))
+        e = ev.evaluate(x)
+        out[name] = {"x": x, "inside_bounds": inside, "evaluation": e}
+    return out
+
+
+def check_output_dir(path, force: bool) -> None:
+    """Refuse to overwrite previous results unless ``force``."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p.exists() and any(p.iterdir()) and not force:
+        raise OptdesignError(f"{p} already holds results; pass --force to overwrite them")
