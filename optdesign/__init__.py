@@ -10,6 +10,7 @@ Public API (see README):
 """
 
 from optdesign.errors import ConfigError, InputError, OptdesignError
+from optdesign.ik import solve_ik
 from optdesign.index import force_index
 from optdesign.patient import grid_targets, load_patient, optimisation_targets
 from optdesign.robots import Robot, load_robot
@@ -26,4 +27,5 @@ __all__ = [
     "load_patient",
     "load_robot",
     "optimisation_targets",
+    "solve_ik",
 ]

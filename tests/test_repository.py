@@ -31,3 +31,14 @@ def test_cli_bad_input_prints_one_line_and_exits_2(tmp_path):
     assert "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert str(bad) in r.stderr
+
+
+def test_readme_python_examples_run():
+    """Rule: the README's Python API examples run as written (in order, one namespace)."""
+    text = (ROOT / "README.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in text.split("```python")[1:]]
+    assert blocks, "README has no Python example"
+    ns: dict = {}
+    for b in blocks:
+        exec(compile(b, "README.md", "exec"), ns)  # noqa: S102
+    assert ns["res"].success.shape == (21, 6)

@@ -16,6 +16,7 @@ and counted in the titles; they never enter a colour scale.
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -43,10 +44,11 @@ def _penalty(study, record: dict) -> float:
     return float(p)
 
 
-def _label(record: dict) -> str:
-    """Short robot label, e.g. ``UR5+1`` for ``ur5p1``."""
-    name = str(record.get("robot", "?"))
-    return {"ur5": "UR5", "ur5p1": "UR5+1", "panda": "Panda"}.get(name, name)
+def _label(record: dict, key: str | None = None) -> str:
+    """Short robot label, e.g. ``UR5+1`` for ``ur5p1`` (plus the record key if different)."""
+    name = str(record.get("robot", key or "?"))
+    label = {"ur5": "UR5", "ur5p1": "UR5+1", "panda": "Panda"}.get(name, name)
+    return label if key is None or key == name else f"{label} ({key})"
 
 
 def _fmt(v: float | None, digits: int = 3) -> str:
@@ -84,7 +86,8 @@ def _save(fig, path: Path) -> Path:
 
 
 # ------------------------------------------------------------------- μ̃ on the grid
-def _draw_mu48(fig, ax, record: dict, penalty: float, study_name: str) -> None:
+def _draw_mu48(fig, ax, record: dict, penalty: float, study_name: str,
+               key: str | None = None) -> None:
     """One Figure-5 panel: μ̃ on the 48 grid points in the coronal plane (x right, y up)."""
     grid = record.get("grid48") or []
     xy = np.array([p["position_patient"][:2] for p in grid], dtype=float).reshape(-1, 2)
@@ -167,9 +170,10 @@ def _draw_mu48(fig, ax, record: dict, penalty: float, study_name: str) -> None:
              else f"ε(48) = ∞: {n_bad}/{n} grid points infeasible")
     if not ok.any():
         state = f"all {n} grid points infeasible"
-    rng = (f"\nμ̃ from {_fmt(mu[ok].min())} to {_fmt(mu[ok].max())} over the "
-           f"{int(ok.sum())} feasible grid points" if ok.any() else "")
-    ax.set_title(f"Study {study_name}: μ̃ on the 48-point grid, {_label(record)}\n"
+    rng = (f"\nμ̃ ∈ [{_fmt(mu[ok].min())}, {_fmt(mu[ok].max())}] (feasible points)"
+           if ok.any() else "")
+    head = f"Study {study_name}: " if study_name else ""
+    ax.set_title(f"{head}μ̃ on the 48-point grid, {_label(record, key)}\n"
                  f"M = {_fmt(record.get('M'))} ({record.get('method', '?')}), {state}{rng}",
                  fontsize=9)
 
@@ -179,14 +183,14 @@ def _mu48_figures(study, records: dict[str, dict], out_dir: Path) -> list[Path]:
     name = getattr(study, "name", "study")
     for robot, rec in records.items():
         fig, ax = plt.subplots(figsize=(6.4, 6.0), layout="constrained")
-        _draw_mu48(fig, ax, rec, _penalty(study, rec), name)
+        _draw_mu48(fig, ax, rec, _penalty(study, rec), name, robot)
         paths.append(_save(fig, out_dir / f"mu48_{robot}.png"))
     if records:
         n = len(records)
-        fig, axes = plt.subplots(1, n, figsize=(5.6 * n, 6.0), layout="constrained",
+        fig, axes = plt.subplots(1, n, figsize=(5.6 * n, 5.4), layout="constrained",
                                  squeeze=False)
-        for ax, rec in zip(axes[0], records.values()):
-            _draw_mu48(fig, ax, rec, _penalty(study, rec), name)
+        for ax, (robot, rec) in zip(axes[0], records.items()):
+            _draw_mu48(fig, ax, rec, _penalty(study, rec), "", robot)
         fig.suptitle(f"Study {name}: μ̃ at the 48 grid points (colour scale per robot, "
                      "as in paper 001, Figure 5)", fontsize=11)
         paths.append(_save(fig, out_dir / "mu48_all.png"))
@@ -209,7 +213,7 @@ def _minima_figure(study, records: dict[str, dict], out_dir: Path) -> Path:
     for k, (robot, rec) in enumerate(records.items()):
         pen = _penalty(study, rec)
         colour = _ROBOT_COLOURS[k % len(_ROBOT_COLOURS)]
-        labels.append(_label(rec))
+        labels.append(_label(rec, robot))
         nested = rec.get("nested") or {}
         minima = sorted(nested.get("minima") or [], key=lambda m: float(m["M"]))
         Ms = np.array([float(m["M"]) for m in minima])
@@ -268,7 +272,7 @@ def _minima_figure(study, records: dict[str, dict], out_dir: Path) -> Path:
         if n:
             ax_runs.bar(np.arange(1, n + 1) + (k - (len(records) - 1) / 2) * width, runs,
                         width=width, color=colour, edgecolor="k", lw=0.4,
-                        hatch=None, label=_label(rec))
+                        label=_label(rec, robot))
             for r in np.flatnonzero(~feas):
                 ax_runs.text(r + 1 + (k - (len(records) - 1) / 2) * width, runs[r], "×",
                              ha="center", va="bottom", fontsize=8, color=_C_INF)
@@ -442,11 +446,13 @@ def _pose_figure(study, robot_key: str, record: dict, out_dir: Path) -> Path:
         ax.set_zlabel("$z_0$ [m]", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.view_init(elev=25, azim=-60)
-    d = ", ".join(f"{k} = {v:.3g}" for k, v in design.items())
-    extra = f"; {n_bad}/{len(record.get('points') or [])} points infeasible" if n_bad else ""
-    fig.suptitle(f"Study {name}: optimal {_label(record)} design posed on the patient "
-                 f"(base frame Σ0), M = {_fmt(record.get('M'))}{extra}\n{d} [m, rad]",
-                 fontsize=10)
+    d = textwrap.fill(", ".join(f"{k} = {v:.3g}" for k, v in design.items()) + " [m, rad]",
+                      width=60 * ncol)
+    extra = (f"\n{n_bad} of the {len(record.get('points') or [])} points infeasible "
+             "(not posed)" if n_bad else "")
+    fig.suptitle(f"Study {name}: optimal {_label(record, robot_key)} design posed on "
+                 f"the patient\n(base frame Σ0), M = {_fmt(record.get('M'))}{extra}\n{d}",
+                 fontsize=10, color=_C_INF if n_bad else "k")
     return _save(fig, out_dir / f"pose_{robot_key}.png")
 
 
