@@ -61,6 +61,46 @@ def _robots(args) -> int:
     return 0
 
 
+# --- optdesign kappa -------------------------------------------------------------------
+def _kappa_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("names", nargs="*", help="robot names or TOML paths (default: all)")
+    p.add_argument("--samples", type=int, default=2000, help="random configurations")
+    p.add_argument("--seed", type=int, default=0)
+
+
+@command("kappa", "κ along the approach to each chain's wrist singularity (how κ̃ is set)")(
+    _kappa_args)
+def _kappa(args) -> int:
+    import numpy as np
+
+    from optdesign.config import data_dir
+    from optdesign.index import condition_number
+    from optdesign.robots import load_robot
+
+    names = args.names or sorted(p.stem for p in data_dir("robots").glob("*.toml"))
+    degs = (20, 10, 5, 2, 1)
+    print(f"Median κ of {args.samples} random configurations (seed {args.seed}) with the "
+          "approach joint set to θ from its singular zero; L from each robot file.")
+    print("| robot | joint | κ̃ | random q | " + " | ".join(f"{d}°" for d in degs) + " |")
+    print("|---|---|---|---|" + "---|" * len(degs))
+    for name in names:
+        r = load_robot(name)
+        Q = r.random_configurations(args.samples, np.random.default_rng(args.seed))
+        med = [float(np.median([condition_number(r.jacobian(q), r.length_scale) for q in Q]))]
+        j = r.spec.approach_joint
+        for d in degs:
+            if j is None:
+                med.append(float("nan"))
+                continue
+            Qd = Q.copy()
+            Qd[:, j - 1] = np.radians(d)
+            med.append(float(np.median([condition_number(r.jacobian(q), r.length_scale)
+                                        for q in Qd])))
+        print(f"| {name} | {j or '–'} | {r.kappa_max:g} | " + " | ".join(f"{m:.0f}" for m in med)
+              + " |")
+    return 0
+
+
 # --- optdesign patient -----------------------------------------------------------------
 def _patient_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", nargs="?", default="average", help="patient name or TOML path")
@@ -97,7 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 #: Modules that register further sub-commands with :func:`command`.
-COMMAND_MODULES: tuple[str, ...] = ("optdesign.bench.cli", "optdesign.cli_study")
+COMMAND_MODULES: tuple[str, ...] = ("optdesign.bench.cli", "optdesign.cli_study",
+                                     "optdesign.collision.cli")
 
 
 def _load_plugins() -> None:

@@ -68,6 +68,7 @@ class ChainSpec:
     design_defaults: Mapping[str, float]
     length_scale: float
     kappa_max: float
+    approach_joint: int | None = None
     extra: Mapping[str, object] = field(default_factory=dict)
 
     @property
@@ -155,6 +156,15 @@ def _joint(t: Table, design: Mapping[str, float]) -> JointRow:
     )
 
 
+def _approach_joint(t: Table, n: int) -> int | None:
+    if not t.has("approach_joint"):
+        return None
+    j = t.integer("approach_joint", minimum=1)
+    if j > n:
+        raise t.error("approach_joint", f"a joint number in 1..{n}", j)
+    return j
+
+
 def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
     """Read and validate a robot data file.
 
@@ -186,7 +196,7 @@ def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
         contact_offset=tt.number("contact_offset", 0.04),
     )
     it = root.table("index")
-    it.unknown_keys({"length_scale", "kappa_max"})
+    it.unknown_keys({"length_scale", "kappa_max", "approach_joint"})
     return ChainSpec(
         path=path,
         name=root.string("name"),
@@ -198,5 +208,6 @@ def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
         design_defaults=design,
         length_scale=it.number("length_scale", positive=True),
         kappa_max=it.number("kappa_max", positive=True),
+        approach_joint=_approach_joint(it, len(joints)),
         extra={k: root.data[k] for k in ("dynamics",) if k in root.data},
     )
