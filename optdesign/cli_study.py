@@ -91,9 +91,9 @@ def _run(args) -> int:
 
 
 def _collisions(out_dir: Path, study) -> None:
-    from optdesign.collision.cli import verify_results_dir
+    from optdesign.collision.cli import verify_results
 
-    verify_results_dir(out_dir)
+    verify_results(out_dir, command_line=f"optdesign run {study.name} (collision step)")
 
 
 def _fmt_design(d: dict) -> str:

@@ -52,6 +52,7 @@ class LiftedSettings:
     starts: int = 6
     max_iter: int = 500
     tol: float = 1e-10
+    rounds: int = 3
 
 
 @dataclass(frozen=True)

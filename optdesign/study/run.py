@@ -75,7 +75,7 @@ class RobotOutcome:
 
 def _lift_all(study: Study, ev: NestedEvaluator, minima, progress_enabled: bool) -> list[dict]:
     """Lift the best feasible nested minima; re-verify each with the nested evaluator."""
-    from optdesign.optimize.lifted import LiftedProblem, initial_guess
+    from optdesign.optimize.lifted import LiftedProblem, lift
 
     feasible = [m for m in minima if m.f < study.penalty]
     chosen = feasible[: study.lifted.starts]
@@ -85,8 +85,7 @@ def _lift_all(study: Study, ev: NestedEvaluator, minima, progress_enabled: bool)
     bar = Progress(f"[{ev.spec.name}] lifted", len(chosen), enabled=progress_enabled)
     out = []
     for m in chosen:
-        q0 = initial_guess(ev, m.x)
-        res = problem.solve(m.x, q0)
+        res = lift(ev, m.x, problem, rounds=study.lifted.rounds)
         rec = {"start_M": float(m.f), "start_x": m.x, "result": res}
         if res.success:
             paper = ev.evaluate(res.x)

@@ -1,0 +1,195 @@
+"""Transitions between target configurations: joint-space paths and lifted probe paths.
+
+* Joint path from ``q_a`` to ``q_b``: ``q(s) = q_a + s (q_b − q_a)``, sampled so that no
+  joint moves more than ``joint_step`` between samples (the configurations are used as
+  given, without wrapping revolute angles: that is the motion a controller commands).
+* Lifted path (the probe leaves the skin, travels above it and comes down):
+
+  1. *lift*: C moves back along −z_p by the lift height h, orientation fixed, tracked by
+     damped least squares from ``q_a`` (:func:`~optdesign.collision.kinematics.track`);
+  2. *move*: the pose travels from above A to above B. In Σ_S the contact point's (x, y)
+     goes linearly from A to B, z follows the chest surface ``surface_z(x)`` (plus the ends'
+     offsets from it, zero for points on the skin), the orientation turns uniformly about
+     one axis (geodesic), and C is held h back along the current −z_p; tracked from the
+     end of the lift;
+  3. *reconfigure*: a joint path from where the tracking arrived to the configuration that
+     the lift from ``q_b`` reaches (both hold the same lifted pose; they differ when the
+     tracker arrives in another IK branch, or when it failed and the move stops early);
+  4. *lower*: the lift from ``q_b``, reversed.
+
+  All four are then filled in by joint interpolation so that the ≤ ``joint_step`` rule
+  holds between every pair of consecutive samples. A lift that the tracker cannot follow
+  leaves the lifted paths of that configuration unbuilt, recorded with the reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from optdesign.collision.kinematics import batch_frames, batch_tip, rotation_exp, track
+from optdesign.collision.settings import CheckSettings
+
+PHASES = ("joint", "lift", "move", "reconfigure", "lower")
+
+
+@dataclass(frozen=True, eq=False)
+class PathSamples:
+    """Samples of one transition.
+
+    Attributes:
+        a: Index of the start configuration.
+        b: Index of the end configuration.
+        kind: ``joint`` or ``lifted``.
+        Q: (m, nq) sampled configurations (empty if the path could not be built).
+        phase: (m,) index into :data:`PHASES` of each sample.
+        note: Why the path is incomplete or how it was built (empty if nothing to say).
+        tracked: Whether the Cartesian tracking of every phase reached its poses.
+        reconfigure: Largest joint change of the reconfiguration phase [rad].
+    """
+
+    a: int
+    b: int
+    kind: str
+    Q: np.ndarray
+    phase: np.ndarray
+    note: str = ""
+    tracked: bool = True
+    reconfigure: float = 0.0
+
+    @property
+    def max_step(self) -> float:
+        """Largest joint change between consecutive samples [rad] / [m]."""
+        return float(np.abs(np.diff(self.Q, axis=0)).max()) if len(self.Q) > 1 else 0.0
+
+
+def densify(Q: np.ndarray, step: float, phase: np.ndarray | None = None):
+    """Insert joint interpolations so that no joint moves more than ``step`` per sample.
+
+    Args:
+        Q: (m, nq) configurations, in order.
+        step: Largest joint change between consecutive samples [rad] / [m].
+        phase: Optional (m,) labels; inserted samples take the label of the sample they
+            lead to.
+
+    Returns:
+        ``(Q_dense, phase_dense)``.
+    """
+    Q = np.asarray(Q, dtype=float)
+    phase = np.zeros(len(Q), dtype=int) if phase is None else np.asarray(phase)
+    if len(Q) < 2:
+        return Q.copy(), phase.copy()
+    d = np.diff(Q, axis=0)
+    n = np.maximum(np.ceil(np.abs(d).max(axis=1) / step - 1e-12).astype(int), 1)
+    seg = np.repeat(np.arange(len(d)), n)
+    frac = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + 1) / np.repeat(n, n)
+    out = np.vstack([Q[:1], Q[seg] + frac[:, None] * d[seg]])
+    return out, np.concatenate([phase[:1], phase[seg + 1]])
+
+
+def joint_path(qa: np.ndarray, qb: np.ndarray, step: float) -> np.ndarray:
+    """Linear joint path from ``qa`` to ``qb`` with joint steps ≤ ``step``, shape (m, nq)."""
+    Q, _ = densify(np.stack([qa, qb]), step)
+    return Q
+
+
+def _lift_poses(T: np.ndarray, lift: float, k: int) -> np.ndarray:
+    """(n, k+1, 4, 4): poses T moved back along −z_p by 0 … lift."""
+    u = np.linspace(0.0, 1.0, k + 1)
+    P = np.repeat(T[:, None], k + 1, axis=1)
+    P[..., :3, 3] -= (u[None, :, None] * lift) * T[:, None, :3, 2]
+    return P
+
+
+def _move_poses(Ta, Tb, patient, p_s, lift, settings: CheckSettings):
+    """Poses of the move phase for every pair, and each pair's number of steps."""
+    a_lat = patient.semi_axis_lateral
+    ca, cb = Ta[:, :3, 3] - p_s, Tb[:, :3, 3] - p_s
+    on_chest = (np.abs(ca[:, 0]) < a_lat) & (np.abs(cb[:, 0]) < a_lat)
+    w = Rotation.from_matrix(np.swapaxes(Ta[:, :3, :3], 1, 2) @ Tb[:, :3, :3]).as_rotvec()
+
+    def poses(s):  # s: (B, K) in [0, 1]
+        R = Ta[:, None, :3, :3] @ rotation_exp(s[..., None] * w[:, None, :])
+        c = ca[:, None] + s[..., None] * (cb - ca)[:, None]
+        x = np.clip(c[..., 0], -a_lat, a_lat)
+        surf = np.asarray(patient.surface_z(x))
+        za = ca[:, 2] - np.asarray(patient.surface_z(np.clip(ca[:, 0], -a_lat, a_lat)))
+        zb = cb[:, 2] - np.asarray(patient.surface_z(np.clip(cb[:, 0], -a_lat, a_lat)))
+        z_follow = surf + (1 - s) * za[:, None] + s * zb[:, None]
+        c[..., 2] = np.where(on_chest[:, None], z_follow, c[..., 2])
+        T = np.zeros(s.shape + (4, 4))
+        T[..., :3, :3], T[..., 3, 3] = R, 1.0
+        T[..., :3, 3] = p_s + c - lift * R[..., :, 2]
+        return T
+
+    fine = poses(np.repeat(np.linspace(0, 1, 65)[None], len(Ta), axis=0))
+    length = np.linalg.norm(np.diff(fine[..., :3, 3], axis=1), axis=-1).sum(axis=1)
+    angle = np.linalg.norm(w, axis=1)
+    k = np.maximum(np.ceil(np.maximum(length / settings.cart_step,
+                                      angle / settings.rot_step)).astype(int), 1)
+    K = int(k.max())
+    s = np.minimum(np.arange(K + 1)[None, :] / k[:, None], 1.0)
+    return poses(s), k, on_chest
+
+
+def lifted_paths(robot, patient, p_s, Qc: np.ndarray, pairs, lift: float,
+                 settings: CheckSettings, labels=None) -> list[PathSamples]:
+    """Lifted paths (module docstring) between configuration pairs.
+
+    Args:
+        robot: The chain.
+        patient: The patient model (its surface guides the move).
+        p_s: Origin of Σ_S in Σ_0, shape (3,) [m].
+        Qc: (n, nq) target configurations.
+        pairs: (a, b) index pairs into ``Qc``.
+        lift: Lift height h along −z_p [m].
+        settings: Steps and tracking tolerances.
+        labels: Names of the configurations used in the notes (default: their indices).
+
+    Returns:
+        One :class:`PathSamples` per pair, in order.
+    """
+    s = settings
+    opts = dict(tol_pos=s.ik_tol_pos, tol_rot=s.ik_tol_rot, iterations=s.ik_iterations,
+                damping=s.ik_damping)
+    Tc = batch_tip(robot, batch_frames(robot, Qc))
+    kl = max(int(np.ceil(lift / s.cart_step)), 1)
+    L, lift_ok = track(robot, Qc, _lift_poses(Tc, lift, kl), **opts)
+    lift_ok = lift_ok.all(axis=1)
+    pairs = [tuple(p) for p in pairs]
+    good = [p for p in pairs if lift_ok[p[0]] and lift_ok[p[1]]]
+    out = {}
+    if good:
+        A, B = (np.array(v) for v in zip(*good, strict=True))
+        Ta, Tb = Tc[A], Tc[B]
+        M, k, on_chest = _move_poses(Ta, Tb, patient, np.asarray(p_s, float), lift, s)
+        Qm, ok = track(robot, L[A, -1], M, **opts)
+        for n, (a, b) in enumerate(good):
+            okn = ok[n, : k[n] + 1]
+            last = k[n] if okn.all() else max(int(np.argmin(okn)) - 1, 0)
+            move = Qm[n, : last + 1]
+            target = L[b, -1]
+            reconf = joint_path(move[-1], target, s.joint_step)
+            seq = [L[a], move[1:], reconf[1:], L[b][::-1][1:]]
+            ph = [np.full(len(x), PHASES.index(name)) for x, name in
+                  zip(seq, ("lift", "move", "reconfigure", "lower"), strict=True)]
+            Q, phase = densify(np.vstack(seq), s.joint_step, np.concatenate(ph))
+            notes = []
+            if not okn.all():
+                notes.append(f"move tracking stopped at {last / k[n]:.0%}; joint path from there")
+            if not on_chest[n]:
+                notes.append("contact point off the chest: straight move")
+            out[(a, b)] = PathSamples(a, b, "lifted", Q, phase, "; ".join(notes),
+                                      bool(okn.all()), float(np.abs(move[-1] - target).max()))
+    result = []
+    for a, b in pairs:
+        if (a, b) in out:
+            result.append(out[(a, b)])
+            continue
+        bad = [str(labels[i]) if labels is not None else str(i) for i in (a, b)
+               if not lift_ok[i]]
+        result.append(PathSamples(a, b, "lifted", np.zeros((0, robot.nq)), np.zeros(0, int),
+                                  f"the lift at {', '.join(bad)} is not trackable", False))
+    return result
