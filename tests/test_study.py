@@ -1,0 +1,153 @@
+"""The study pipeline: config validation, determinism, no lost results, bad input."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from optdesign.errors import ConfigError
+from optdesign.optimize.multistart import LocalRun, merge_minima, start_points
+from optdesign.study.config import load_study
+from optdesign.study.evaluator import NestedEvaluator
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT = (ROOT / "studies" / "filippeschi2021.toml").read_text()
+
+
+def tiny_study(tmp_path, name="tiny", robots='["ur5p1"]', methods='["nested"]', extra=""):
+    """The default study cut down to a few cheap starts (same model, same bounds)."""
+    text = DEFAULT.replace('name = "filippeschi2021"', f'name = "{name}"')
+    text = text.replace('robots = ["ur5", "ur5p1", "panda"]', f"robots = {robots}")
+    text = text.replace('methods = ["nested", "lifted"]', f"methods = {methods}")
+    text = text.replace('output = "results/filippeschi2021"', f'output = "{tmp_path / "out"}"')
+    text = text.replace("starts = 64", "starts = 3")
+    text = text.replace("max_local_evaluations = 400", "max_local_evaluations = 40")
+    text = text.replace("starts = 6\n", "starts = 1\n")
+    p = tmp_path / f"{name}.toml"
+    p.write_text(text + extra)
+    return p
+
+
+def run_cli(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "optdesign", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd)
+
+
+def test_default_study_is_the_papers_setting():
+    """Rule (SPEC §2, §4): bounds, W_u, 6 seeds, MATLAB tolerances as in paper 001."""
+    s = load_study("filippeschi2021")
+    assert s.bounds["y_s"] == (0.10, 0.60) and s.bounds["z_s"] == (-0.40, 0.10)
+    assert s.bounds["beta"] == pytest.approx((-3 * np.pi / 4, 3 * np.pi / 4))
+    np.testing.assert_array_equal(s.w_u, [5, 5, 12, 0.5, 0.5, 0.02])
+    assert s.ik.seeds == 6 and s.multistart.function_tolerance == 1e-7
+    assert s.multistart.x_tolerance == 1e-4 and s.multistart.starts >= 64
+    assert s.variables("ur5") == ("x_s", "y_s", "z_s", "x_G", "y_G", "z_G", "beta")
+    assert s.variables("panda") == ("x_s", "y_s", "z_s", "x_G", "y_G", "z_G")
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda t: t.replace("x_s = [0.35, 0.90]", "x_s = [0.90, 0.35]"), "bounds.x_s"),
+    (lambda t: t.replace("z_G = [0.05, 0.30]\n", ""), "bounds.z_G"),
+    (lambda t: t.replace('methods = ["nested", "lifted"]', 'methods = ["annealing"]'),
+     "methods"),
+    (lambda t: t.replace("starts = 64", 'starts = "many"'), "multistart.starts"),
+    (lambda t: t.replace('robots = ["ur5", "ur5p1", "panda"]', 'robots = ["ur6"]'), "robots"),
+])
+def test_invalid_study_names_file_and_key(tmp_path, edit, key):
+    """Rule: an invalid study raises ConfigError naming the file and the key."""
+    p = tmp_path / "bad.toml"
+    p.write_text(edit(DEFAULT))
+    with pytest.raises(ConfigError) as err:
+        load_study(p)
+    assert err.value.key == key and str(p) in str(err.value)
+
+
+def test_invalid_study_on_the_cli_is_one_line_exit_2(tmp_path):
+    """Rule: the CLI prints one line and exits 2 for an invalid study, no traceback."""
+    p = tmp_path / "bad.toml"
+    p.write_text(DEFAULT.replace("x_s = [0.35, 0.90]", "x_s = [0.90, 0.35]"))
+    r = run_cli("run", p)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "bounds.x_s" in r.stderr
+
+
+def test_merge_minima_uses_matlab_tolerances():
+    """Rule: minima within FunctionTolerance and XTolerance merge; others stay distinct."""
+    def run(i, x, f):
+        return LocalRun(i, np.zeros(2), np.array(x, float), f, 1, "", 0.0)
+
+    runs = [run(0, [0, 0], 1.0), run(1, [0, 5e-5], 1.0 + 5e-8), run(2, [0, 1e-3], 1.0),
+            run(3, [0, 0], 1.0 + 1e-6)]
+    minima = merge_minima(runs, 1e-7, 1e-4)
+    assert [m.runs for m in minima] == [(0, 1), (2,), (3,)]
+
+
+def test_start_points_are_seeded_and_inside_the_bounds():
+    """Rule: same seed → same starts, other seed → other starts; all within the bounds."""
+    lo, hi = np.zeros(3), np.array([1.0, 2.0, 3.0])
+    a, b, c = start_points(lo, hi, 50, 1), start_points(lo, hi, 50, 1), start_points(lo, hi, 50, 2)
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, c) and ((a >= lo) & (a <= hi)).all()
+
+
+def test_nested_evaluator_follows_algorithm_1():
+    """Rule: μ̃_i is the best κ-feasible μ̃ over the seeds, else the penalty; M = Σ λ μ̃."""
+    s = load_study("filippeschi2021")
+    ev = NestedEvaluator(s, "ur5p1")
+    x = np.array([0.6, 0.3, -0.05, 0.0, 0.0, 0.15])
+    e = ev.evaluate(x)
+    assert e.M == pytest.approx(float(np.dot(ev.points.lam, e.mu)), rel=1e-12)
+    assert ((e.kappa < ev.kappa_max) | ~e.feasible).all()
+    # far away the robot reaches nothing: every point is penalised
+    far = ev.evaluate(np.array([0.9, 0.6, -0.4, 0.15, 0.15, 0.3]) * [4, 1, 1, 1, 1, 1])
+    assert not far.feasible.any() and (far.mu >= s.penalty).all()
+
+
+def _summary(out):
+    return json.loads((Path(out) / "summary.json").read_text())
+
+
+def test_same_seed_same_summary_other_seed_differs_and_workers_agree(tmp_path):
+    """Rule: same seed → identical summary.json; --workers 1 and 2 agree; another seed not."""
+    study = tiny_study(tmp_path)
+    outs = {}
+    for label, extra in [("a", ["--workers", "1"]), ("b", ["--workers", "2"]),
+                         ("c", ["--workers", "1", "--seed", "7"])]:
+        out = tmp_path / label
+        r = run_cli("run", study, "--out", out, "--no-figures", "--no-collisions",
+                    "--no-progress", *extra)
+        assert r.returncode == 0, r.stderr
+        outs[label] = _summary(out)
+    assert outs["a"] == outs["b"]
+    assert outs["a"]["rows"] != outs["c"]["rows"]
+
+
+def test_results_are_not_overwritten_without_force(tmp_path):
+    """Rule: a second run into a folder with results refuses (exit 2) unless --force."""
+    study = tiny_study(tmp_path)
+    out = tmp_path / "res"
+    args = ["run", study, "--out", out, "--workers", "1", "--no-figures", "--no-collisions",
+            "--no-progress"]
+    assert run_cli(*args).returncode == 0
+    before = (out / "summary.json").read_bytes()
+    r = run_cli(*args, "--seed", "9")
+    assert r.returncode == 2 and "--force" in r.stderr
+    assert (out / "summary.json").read_bytes() == before
+    assert run_cli(*args, "--seed", "9", "--force").returncode == 0
+
+
+def test_every_start_infeasible_is_a_recorded_outcome(tmp_path):
+    """Rule: a study whose every start is infeasible finishes and records it as such."""
+    text = tiny_study(tmp_path).read_text().replace("x_s = [0.35, 0.90]", "x_s = [3.0, 4.0]")
+    study = tmp_path / "far.toml"
+    study.write_text(text)
+    out = tmp_path / "far"
+    r = run_cli("run", study, "--out", out, "--workers", "1", "--no-figures",
+                "--no-collisions", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    assert "every start ended infeasible" in r.stdout
+    rec = json.loads((out / "ur5p1.json").read_text())
+    assert rec["all_feasible"] is False and rec["nested"]["feasible_minima"] == 0
