@@ -53,6 +53,7 @@ class LiftedSettings:
     max_iter: int = 500
     tol: float = 1e-10
     rounds: int = 3
+    from_starts: int = 16
 
 
 @dataclass(frozen=True)

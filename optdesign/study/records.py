@@ -139,8 +139,11 @@ def robot_record(study: Study, out) -> dict:
                    "minima": [{"M": m.f, "x": _arr(m.x), "runs": list(m.runs)}
                               for m in out.minima],
                    "evaluations": int(sum(r.n_evaluations for r in out.runs)),
-                   "wall_time": out.wall_time.get("nested")},
-        "lifted": {"starts": lifted, "wall_time": out.wall_time.get("lifted")},
+                   "wall_time": out.wall_time.get("nested"),
+                   "cost_process_seconds": out.wall_time.get("nested_cost")},
+        "lifted": {"starts": lifted, "wall_time": out.wall_time.get("lifted"),
+                   "from_starts": study.lifted.from_starts,
+                   "cost_process_seconds": out.wall_time.get("lifted_cost")},
         "certification": cert,
         "published": published,
         "version": __version__,

@@ -74,8 +74,11 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
           "Every lifted design is re-evaluated by the nested evaluator: with the paper's six "
           "IK seeds, and with the lifted joints added as seeds (which verifies that those "
           "configurations exist and are κ-feasible).", "",
-          "| robot | nested best M [1e-4] | nested wall [s] | feasible / distinct minima | "
-          "lifted best M re-verified [1e-4] | with paper seeds only [1e-4] | lifted wall [s] | "
+          "Cost is in process-seconds (the sum over local runs, independent of the number of "
+          "workers): the nested column is the whole MultiStart; the lifted column is the "
+          f"first {study.lifted.from_starts} nested runs it starts from plus its NLP solves.", "",
+          "| robot | nested best M [1e-4] | nested cost [s] | feasible / distinct minima | "
+          "lifted best M re-verified [1e-4] | with paper seeds only [1e-4] | lifted cost [s] | "
           "lifted vs nested |", "|---|---|---|---|---|---|---|---|"]
     for name, r in records.items():
         n = r["nested"]
@@ -89,8 +92,10 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
         else:
             lifted = paper_seeds = "–"
             cmp = "no successful lift"
-        lw = r["lifted"]["wall_time"]
-        L.append(f"| {name} | {n['best_M'] * 1e4:.4f} | {n['wall_time']:.1f} | "
+        lw = r["lifted"]["cost_process_seconds"]
+        if ok and lw is not None and lw > n["cost_process_seconds"]:
+            cmp += " (but at a higher cost)"
+        L.append(f"| {name} | {n['best_M'] * 1e4:.4f} | {n['cost_process_seconds']:.1f} | "
                  f"{n['feasible_minima']} / {n['distinct_minima']} | {lifted} | {paper_seeds} | "
                  f"{_g(lw, '{:.1f}')} | {cmp} |")
     L += ["", "## Closed-form certification of the chosen IK branches", ""]

@@ -6,7 +6,9 @@ For every robot of the study:
    (Algorithm 1), minima merged with FunctionTolerance / XTolerance.
 2. ``lifted``: the best distinct nested minima are lifted into one NLP (CasADi + IPOPT) over
    design, joints and wrenches; every lifted design is re-evaluated by the nested evaluator
-   (with the paper's six seeds, and with the lifted joints added as seeds).
+   (with the paper's six seeds, and with the lifted joints added as seeds). The lifted
+   method starts only from the first ``from_starts`` nested runs, so its cost (those runs
+   plus its NLP solves, in process-seconds) is compared with the full nested MultiStart.
 3. The final design (best re-verified M) is evaluated on the 48-point grid (ε) and certified
    by the closed-form IK where it exists (UR5, UR5+1).
 """
@@ -73,11 +75,17 @@ class RobotOutcome:
     wall_time: dict
 
 
-def _lift_all(study: Study, ev: NestedEvaluator, minima, progress_enabled: bool) -> list[dict]:
-    """Lift the best feasible nested minima; re-verify each with the nested evaluator."""
+def _lift_all(study: Study, ev: NestedEvaluator, runs, progress_enabled: bool) -> list[dict]:
+    """Lift the best feasible minima of the first ``from_starts`` nested runs; re-verify each.
+
+    Only the first ``from_starts`` nested starts feed the lifted method, so that its cost
+    (those runs plus the NLP solves) can be compared with the full nested MultiStart.
+    """
     from optdesign.optimize.lifted import LiftedProblem, lift
 
-    feasible = [m for m in minima if m.f < study.penalty]
+    ms = study.multistart
+    pool = merge_minima(runs[: study.lifted.from_starts], ms.function_tolerance, ms.x_tolerance)
+    feasible = [m for m in pool if m.f < study.penalty]
     chosen = feasible[: study.lifted.starts]
     if not chosen:
         return []
@@ -128,8 +136,12 @@ def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: boo
     lifted: list[dict] = []
     if "lifted" in study.methods:
         t1 = time.perf_counter()
-        lifted = _lift_all(study, ev, minima, progress_enabled)
+        lifted = _lift_all(study, ev, runs, progress_enabled)
         wall["lifted"] = time.perf_counter() - t1
+        # cost ledger in process-seconds (independent of the number of workers)
+        n_from = min(study.lifted.from_starts, len(runs))
+        wall["nested_cost"] = sum(r.wall_time for r in runs)
+        wall["lifted_cost"] = sum(r.wall_time for r in runs[:n_from]) + wall["lifted"]
         ok = [r for r in lifted if "evaluation" in r]
         if ok:
             best = min(ok, key=lambda r: r["M_reverified"])
