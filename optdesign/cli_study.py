@@ -86,7 +86,8 @@ def _run(args) -> int:
     if out.exists():
         shutil.rmtree(out)
     tmp.rename(out)
-    print(f"wrote {out} in {timings['all']:.1f} s")
+    print(f"wrote {out}: optimisation {timings['all']:.1f} s, with verification and figures "
+          f"{time.perf_counter() - t0:.1f} s")
     return 0
 
 

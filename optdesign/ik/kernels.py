@@ -43,7 +43,7 @@ STATUS_LIMIT_BOUND = 2
 STATUS_SINGULAR = 3
 
 MAX_HALVINGS = 12
-MAX_STEP = 0.6  # largest joint step per iteration [rad] / [m]
+MAX_STEP = 1.0  # largest joint step per iteration [rad] / [m]
 SLOW_RATIO = 0.9  # an iteration that keeps more than this share of E is "slow"
 MAX_SLOW = 8  # consecutive slow iterations before a run is abandoned as stalled
 

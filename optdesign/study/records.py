@@ -112,6 +112,10 @@ def robot_record(study: Study, out) -> dict:
         e = v["evaluation"]
         published[conv] = {"design": ev.named(v["x"]), "inside_bounds": v["inside_bounds"],
                            "M": e.M, "feasible_points": int(e.feasible.sum()),
+                           "unreachable_points": int(np.sum(e.n_solutions == 0)),
+                           "closed_form_unreachable": v["closed_form_unreachable"],
+                           "kappa_filtered_points": int(np.sum(~e.feasible
+                                                               & (e.n_solutions > 0))),
                            "epsilon_21": _f(e.epsilon)}
     rec.update({
         "robot": out.robot,

@@ -50,19 +50,23 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
     L = [f"# Study `{study.name}` — results", "",
          f"Produced by `{command}` (seed {study.seed}, {study.multistart.starts} starts per "
          f"robot, local solver {study.multistart.local_solver}, methods "
-         f"{', '.join(study.methods)}). Check with `optdesign check {out_dir.name}` "
-         "(relative path from `results/`).", "",
+         f"{', '.join(study.methods)}). Check with `optdesign check RESULTS_DIR` on this "
+         "folder.", "",
          "## Table 2 layout: ours beside the paper's", "",
          "M in 1e-4; ε on the 48-point grid (paper's definition), ε₂₁ on the 21 points.", "",
          "| robot | source | x_s | y_s | z_s | x_G | y_G | z_G | β [deg] | M [1e-4] | ε | ε₂₁ |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         name = r["robot"]
+        rec = records[name]
+        eps = (_g(r["epsilon"], "{:.3g}") if r["epsilon"] is not None else
+               f"∞ ({sum(not g['feasible'] for g in rec['grid48'])}/48 infeasible)")
+        eps21 = (_g(r["epsilon_21"], "{:.3g}") if r["epsilon_21"] is not None else
+                 f"∞ ({sum(not p['feasible'] for p in rec['points'])}/21 infeasible)")
         L.append(f"| {name} | ours ({r['method']}) | {_g(r['x_s'], '{:.3f}')} | "
                  f"{_g(r['y_s'], '{:.3f}')} | {_g(r['z_s'], '{:.3f}')} | {_g(r['x_G'], '{:.3f}')}"
                  f" | {_g(r['y_G'], '{:.3f}')} | {_g(r['z_G'], '{:.3f}')} | "
-                 f"{_g(r['beta_deg'], '{:.1f}')} | {r['M'] * 1e4:.3f} | "
-                 f"{_g(r['epsilon'], '{:.3g}')} | {_g(r['epsilon_21'], '{:.3g}')} |")
+                 f"{_g(r['beta_deg'], '{:.1f}')} | {r['M'] * 1e4:.4g} | {eps} | {eps21} |")
         pub = study.published.get(name)
         if pub:
             beta = f"{math.degrees(pub['beta']):.1f}" if "beta" in pub else "–"
@@ -83,19 +87,26 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
     for name, r in records.items():
         n = r["nested"]
         ok = [s for s in r["lifted"]["starts"] if s["M_reverified"] is not None]
+        def m4(v):
+            return (f"{v * 1e4:.4f}" if v < study.penalty else
+                    f"infeasible (penalised {v:.3g})")
+
         if ok:
             b = min(ok, key=lambda s: s["M_reverified"])
             gain = 1 - b["M_reverified"] / n["best_M"]
-            lifted = f"{b['M_reverified'] * 1e4:.4f}"
-            paper_seeds = f"{b['M_paper_seeds'] * 1e4:.4f}"
-            cmp = f"{gain:+.1%} lower M" if gain >= 0 else f"{-gain:.1%} higher M"
+            lifted = m4(b["M_reverified"])
+            paper_seeds = m4(b["M_paper_seeds"])
+            if n["best_M"] >= study.penalty > b["M_reverified"]:
+                cmp = "nested found no feasible design; lifted did"
+            else:
+                cmp = f"{gain:.1%} lower M" if gain >= 0 else f"{-gain:.1%} higher M"
         else:
             lifted = paper_seeds = "–"
             cmp = "no successful lift"
         lw = r["lifted"]["cost_process_seconds"]
         if ok and lw is not None and lw > n["cost_process_seconds"]:
             cmp += " (but at a higher cost)"
-        L.append(f"| {name} | {n['best_M'] * 1e4:.4f} | {n['cost_process_seconds']:.1f} | "
+        L.append(f"| {name} | {m4(n['best_M'])} | {n['cost_process_seconds']:.1f} | "
                  f"{n['feasible_minima']} / {n['distinct_minima']} | {lifted} | {paper_seeds} | "
                  f"{_g(lw, '{:.1f}')} | {cmp} |")
     L += ["", "## Closed-form certification of the chosen IK branches", ""]
@@ -112,13 +123,22 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
           "z_s ≤ 0.10). We evaluate the published designs as printed and under two sign "
           "readings of p_s.", "",
           "| robot | reading of p_s | p_s [m] | inside bounds | feasible points | "
-          "M [1e-4] | ε₂₁ |", "|---|---|---|---|---|---|---|"]
+          "unreachable / κ-filtered | unreachable by closed form | M [1e-4] | ε₂₁ |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for name, r in records.items():
         for conv, v in r["published"].items():
             d = v["design"]
             ps = f"({d['x_s']:.2f}, {d['y_s']:.2f}, {d['z_s']:.2f})"
             M = f"{v['M'] * 1e4:.3f}" if v["feasible_points"] == 21 else f"{v['M']:.3g} (penalised)"
             L.append(f"| {name} | {conv} | {ps} | {'yes' if v['inside_bounds'] else 'no'} | "
-                     f"{v['feasible_points']}/21 | {M} | {_g(v['epsilon_21'], '{:.3g}')} |")
-    L += ["", "## Timing", "", f"Wall time per robot and method [s]: {timings}", ""]
+                     f"{v['feasible_points']}/21 | {v['unreachable_points']} / "
+                     f"{v['kappa_filtered_points']} | {_g(v['closed_form_unreachable'], '{}')} | "
+                     f"{M} | {_g(v['epsilon_21'], '{:.3g}')} |")
+    L += ["", "Where the closed form exists it confirms the nested evaluator: the target poses "
+          "it cannot reach have no IK branch at all at the published design in our model. "
+          "The paper gives no patient coordinates (SPEC §3); ours (`patient/average.toml`) put "
+          "the P grid over x_S ∈ [−0.12, 0.15] m, and the unreachable poses are mostly at its "
+          "lateral edge — so the published optima do not transfer to our patient, and M values "
+          "are comparable only in order of magnitude.", "",
+          "## Timing", "", f"Wall time per robot and method [s]: {timings}", ""]
     (out_dir / "summary.md").write_text("\n".join(L))

@@ -85,8 +85,11 @@ def _lift_all(study: Study, ev: NestedEvaluator, runs, progress_enabled: bool) -
 
     ms = study.multistart
     pool = merge_minima(runs[: study.lifted.from_starts], ms.function_tolerance, ms.x_tolerance)
+    # feasible minima first; if there are too few, the least infeasible ones (the graded
+    # penalty ranks them by distance to feasibility), which the NLP may still repair
     feasible = [m for m in pool if m.f < study.penalty]
-    chosen = feasible[: study.lifted.starts]
+    rest = [m for m in pool if m.f >= study.penalty]
+    chosen = (feasible + rest)[: study.lifted.starts]
     if not chosen:
         return []
     problem = LiftedProblem(ev, study.lifted)
@@ -193,8 +196,21 @@ def evaluate_published(study: Study, ev: NestedEvaluator, robot_name: str) -> di
         x[:3] = x[:3] * sign
         inside = bool(np.all((x >= ev.lower - 1e-12) & (x <= ev.upper + 1e-12)))
         e = ev.evaluate(x)
-        out[name] = {"x": x, "inside_bounds": inside, "evaluation": e}
+        out[name] = {"x": x, "inside_bounds": inside, "evaluation": e,
+                     "closed_form_unreachable": _closed_form_unreachable(ev, x)}
     return out
+
+
+def _closed_form_unreachable(ev: NestedEvaluator, x: np.ndarray) -> int | None:
+    """Number of the 21 target poses with no closed-form IK branch (UR5, UR5+1), else None."""
+    from optdesign.ik.certify import closed_form_solutions
+    from optdesign.robots import Robot
+
+    if ev.spec.name not in ("ur5", "ur5p1"):
+        return None
+    p_s, design = ev.split(x)
+    _, valid = closed_form_solutions(Robot(ev.spec, design), ev.points.poses(p_s))
+    return int(np.sum(~valid.any(axis=1)))
 
 
 def check_output_dir(path, force: bool) -> None:

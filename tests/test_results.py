@@ -1,0 +1,72 @@
+"""The committed results of the default study: independently re-checked, and reproduced."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from optdesign.study.check import check_results
+from optdesign.study.config import load_study
+from optdesign.study.evaluator import NestedEvaluator
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results" / "filippeschi2021"
+ROBOTS = ["ur5", "ur5p1", "panda"]
+
+
+def record(name):
+    return json.loads((RESULTS / f"{name}.json").read_text())
+
+
+def test_optdesign_check_passes_on_the_committed_results():
+    """Rule: `optdesign check` recomputes every stored optimum and finds no mismatch."""
+    r = subprocess.run([sys.executable, "-m", "optdesign", "check", str(RESULTS)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert all(rep.ok for rep in check_results(RESULTS))
+
+
+def test_check_detects_a_tampered_record(tmp_path):
+    """Rule: a changed μ̃ or M in a record makes the check fail (it can fail)."""
+    rec = record("ur5p1")
+    rec["M"] *= 1.001
+    (tmp_path / "ur5p1.json").write_text(json.dumps(rec))
+    (rep,) = check_results(tmp_path)
+    assert not rep.ok and any("M recomputed" in p for p in rep.problems)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_stored_optimum_is_reproduced_by_the_nested_evaluator(name):
+    """Rule: nested evaluation seeded with the stored joints gives the stored M or better."""
+    study = load_study("filippeschi2021")
+    ev = NestedEvaluator(study, name)
+    rec = record(name)
+    x = ev.vector(rec["design"])
+    q = np.array([p["q"] for p in rec["points"] if p["feasible"]], dtype=float)
+    e = ev.evaluate(x, extra_seeds=q if len(q) else None)
+    assert e.M <= rec["M"] * (1 + 1e-9)
+    assert e.all_feasible == rec["all_feasible"]
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_warm_started_rerun_lands_on_the_stored_M(name):
+    """Rule: re-running the final method from the stored optimum lands on the stored M."""
+    study = load_study("filippeschi2021")
+    ev = NestedEvaluator(study, name)
+    rec = record(name)
+    x = ev.vector(rec["design"])
+    if rec["method"] == "lifted":
+        from optdesign.optimize.lifted import LiftedProblem
+
+        q = np.array([p["q"] for p in rec["points"]], dtype=float)
+        res = LiftedProblem(ev, study.lifted).solve(x, np.clip(q, ev.joint_lower, ev.joint_upper))
+        assert res.success, res.status
+        assert res.objective == pytest.approx(rec["M"], rel=1e-5)
+    else:
+        from optdesign.optimize.multistart import local_solve
+
+        run = local_solve(ev, x, ev.lower, ev.upper, max_evaluations=60, f_scale=1e4)
+        assert run.f == pytest.approx(rec["M"], rel=1e-5)
