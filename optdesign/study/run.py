@@ -130,7 +130,9 @@ def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: boo
                       max_evaluations=ms.max_local_evaluations,
                       fd_step=ms.fd_step, f_scale=1e4)
     minima = merge_minima(runs, ms.function_tolerance, ms.x_tolerance)
-    wall = {"nested": time.perf_counter() - t0}
+    wall = {"nested": time.perf_counter() - t0,
+            # cost ledger in process-seconds (independent of the number of workers)
+            "nested_cost": sum(r.wall_time for r in runs)}
     if minima[0].f >= study.penalty:
         log(f"[{robot_name}] every start ended infeasible (best M = {minima[0].f:.3g} ≥ "
             f"penalty {study.penalty:g}); recorded as infeasible")
@@ -141,9 +143,7 @@ def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: boo
         t1 = time.perf_counter()
         lifted = _lift_all(study, ev, runs, progress_enabled)
         wall["lifted"] = time.perf_counter() - t1
-        # cost ledger in process-seconds (independent of the number of workers)
         n_from = min(study.lifted.from_starts, len(runs))
-        wall["nested_cost"] = sum(r.wall_time for r in runs)
         wall["lifted_cost"] = sum(r.wall_time for r in runs[:n_from]) + wall["lifted"]
         ok = [r for r in lifted if "evaluation" in r]
         if ok:
