@@ -49,7 +49,7 @@ def run(args) -> int:
     verdict = "met" if wall <= TARGET_S else "NOT met"
     lines = ["# Benchmark: the default study end to end", "",
              f"Produced by `optdesign bench study{' --quick' if args.quick else ''}`, which runs "
-             f"`python -m {' '.join(cmd[1:3])} {args.study} --workers {args.workers}` in a "
+             f"`python -m optdesign run {args.study} --workers {args.workers}` in a "
              f"subprocess ({os.cpu_count()} CPUs, shared machine).", "",
              f"Wall time {wall:.1f} s against the target {TARGET_S:.0f} s: ratio "
              f"{wall / TARGET_S:.2f} → **{verdict}**.", "",
