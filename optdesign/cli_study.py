@@ -162,3 +162,44 @@ def _check(args) -> int:
         bad += not r.ok
     print(f"tolerances: pose {POSE_TOL:g} m / rad, μ̃, M, ε relative {REL_TOL:g}")
     return 1 if bad else 0
+
+
+def _sensitivity_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("results", help="results folder of a study run")
+    p.add_argument("--kappa", nargs="+", type=float, default=[30, 45, 60, 90, 120, 1e9],
+                   help="κ̃ values to evaluate")
+
+
+@command("sensitivity", "M of each stored optimum under other κ̃ (not re-optimised)")(
+    _sensitivity_args)
+def _sensitivity(args) -> int:
+    import json
+
+    import numpy as np
+
+    from optdesign.study.config import load_study
+    from optdesign.study.evaluator import NestedEvaluator
+
+    folder = Path(args.results)
+    study = load_study(folder / "study.toml")
+    lines = ["# κ̃ sensitivity of the stored optima", "",
+             f"Produced by `optdesign sensitivity {args.results}`: each robot's stored design "
+             "is re-evaluated by the nested evaluator (paper seeds plus the stored joints) with "
+             "another κ̃. The design is not re-optimised, so this shows how much of M rests on "
+             "points near the κ bound.", "",
+             "| robot | " + " | ".join(f"κ̃ = {k:g}" for k in args.kappa) + " |",
+             "|---|" + "---|" * len(args.kappa)]
+    for name in study.robots:
+        rec = json.loads((folder / f"{name}.json").read_text())
+        q = np.array([p["q"] for p in rec["points"] if p["feasible"]], dtype=float)
+        cells = []
+        for k in args.kappa:
+            ev = NestedEvaluator(study.with_overrides(kappa_max={name: k}), name)
+            e = ev.evaluate(ev.vector(rec["design"]), extra_seeds=q if len(q) else None)
+            n = int(e.feasible.sum())
+            cells.append(f"{e.M * 1e4:.4g}e-4" if n == 21 else f"{n}/21 feasible")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    text = "\n".join(lines) + "\n"
+    (folder / "kappa_sensitivity.md").write_text(text)
+    print(text)
+    return 0
