@@ -70,3 +70,19 @@ def test_warm_started_rerun_lands_on_the_stored_M(name):
 
         run = local_solve(ev, x, ev.lower, ev.upper, max_evaluations=60, f_scale=1e4)
         assert run.f == pytest.approx(rec["M"], rel=1e-5)
+
+
+def test_sensitivity_M_never_rises_as_kappa_bound_loosens(tmp_path):
+    """Rule: a looser κ̃ admits more IK solutions, so M of a fixed design cannot rise."""
+    import shutil
+
+    for f in ["study.toml", *[f"{r}.json" for r in ROBOTS]]:
+        shutil.copy(RESULTS / f, tmp_path / f)
+    r = subprocess.run([sys.executable, "-m", "optdesign", "sensitivity", str(tmp_path),
+                        "--kappa", "30", "60", "120"], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    for line in (tmp_path / "kappa_sensitivity.md").read_text().splitlines():
+        if line.startswith("| ur5") or line.startswith("| panda"):
+            vals = [float(c) if "feasible" not in c else float("inf")
+                    for c in line.strip().strip("|").split("|")[1:]]
+            assert all(b <= a * (1 + 1e-12) for a, b in zip(vals, vals[1:])), line
