@@ -12,6 +12,9 @@ from pathlib import Path
 from optdesign.cli import command
 from optdesign.errors import InputError
 
+#: κ̃ values of the sensitivity table written with every run.
+DEFAULT_KAPPAS = (30.0, 45.0, 60.0, 90.0, 120.0, 1e9)
+
 
 def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("study", help="study name in studies/ or a TOML path")
@@ -83,6 +86,7 @@ def _run(args) -> int:
         from optdesign.study.figures import write_figures
 
         write_figures(study, records, tmp)
+    write_sensitivity(tmp, DEFAULT_KAPPAS, f"optdesign run {study.name} (sensitivity step)")
     if out.exists():
         shutil.rmtree(out)
     tmp.rename(out)
@@ -166,13 +170,21 @@ def _check(args) -> int:
 
 def _sensitivity_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("results", help="results folder of a study run")
-    p.add_argument("--kappa", nargs="+", type=float, default=[30, 45, 60, 90, 120, 1e9],
+    p.add_argument("--kappa", nargs="+", type=float, default=list(DEFAULT_KAPPAS),
                    help="κ̃ values to evaluate")
 
 
 @command("sensitivity", "M of each stored optimum under other κ̃ (not re-optimised)")(
     _sensitivity_args)
 def _sensitivity(args) -> int:
+    text = write_sensitivity(Path(args.results), args.kappa,
+                             f"optdesign sensitivity {args.results}")
+    print(text)
+    return 0
+
+
+def write_sensitivity(folder: Path, kappas, command_line: str) -> str:
+    """Write ``kappa_sensitivity.md``: stored optima re-evaluated under other κ̃."""
     import json
 
     import numpy as np
@@ -180,20 +192,19 @@ def _sensitivity(args) -> int:
     from optdesign.study.config import load_study
     from optdesign.study.evaluator import NestedEvaluator
 
-    folder = Path(args.results)
     study = load_study(folder / "study.toml")
     lines = ["# κ̃ sensitivity of the stored optima", "",
-             f"Produced by `optdesign sensitivity {args.results}`: each robot's stored design "
+             f"Produced by `{command_line}`: each robot's stored design "
              "is re-evaluated by the nested evaluator (paper seeds plus the stored joints) with "
              "another κ̃. The design is not re-optimised, so this shows how much of M rests on "
              "points near the κ bound.", "",
-             "| robot | " + " | ".join(f"κ̃ = {k:g}" for k in args.kappa) + " |",
-             "|---|" + "---|" * len(args.kappa)]
+             "| robot | " + " | ".join(f"κ̃ = {k:g}" for k in kappas) + " |",
+             "|---|" + "---|" * len(kappas)]
     for name in study.robots:
         rec = json.loads((folder / f"{name}.json").read_text())
         q = np.array([p["q"] for p in rec["points"] if p["feasible"]], dtype=float)
         cells = []
-        for k in args.kappa:
+        for k in kappas:
             ev = NestedEvaluator(study.with_overrides(kappa_max={name: k}), name)
             e = ev.evaluate(ev.vector(rec["design"]), extra_seeds=q if len(q) else None)
             n = int(e.feasible.sum())
@@ -201,5 +212,4 @@ def _sensitivity(args) -> int:
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
     (folder / "kappa_sensitivity.md").write_text(text)
-    print(text)
-    return 0
+    return text

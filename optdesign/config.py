@@ -31,6 +31,8 @@ def resolve_data_file(name_or_path: str | Path, kind: str) -> Path:
             the message lists the valid names.
     """
     p = Path(name_or_path)
+    if not p.is_absolute() and not p.exists() and (REPO_ROOT / p).is_file():
+        p = REPO_ROOT / p  # paths stored in results are relative to the repository
     if p.suffix == ".toml" or p.exists():
         if not p.is_file():
             raise ConfigError(p, "<file>", "an existing TOML file", "no such file")

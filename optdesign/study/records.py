@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from optdesign import __version__
+from optdesign.config import REPO_ROOT
 from optdesign.study.config import Study
 from optdesign.study.evaluator import Evaluation, NestedEvaluator
 
@@ -38,9 +39,14 @@ def _mat(a):
 def patient_record(ev: NestedEvaluator, p_s: np.ndarray) -> dict:
     """The patient data used: file, heart, windows, placement p_s."""
     pat = ev.patient
+    path = Path(pat.path).resolve()
+    try:  # relative to the repository, so that records are portable
+        path = path.relative_to(REPO_ROOT)
+    except ValueError:
+        pass
     return {
         "name": pat.name,
-        "file": str(pat.path),
+        "file": str(path),
         "p_s": _arr(p_s),
         "semi_axis_lateral": pat.semi_axis_lateral,
         "semi_axis_vertical": pat.semi_axis_vertical,
