@@ -14,6 +14,8 @@ import math
 import numba as nb
 import numpy as np
 
+from optdesign.ik.kernels import normal_matrix
+
 
 @nb.njit(cache=True)
 def _jacobi_extremes(A):
@@ -72,13 +74,7 @@ def mu_kappa_kernel(J, R, w_t, w_u, length_scale, mu_out, kappa_out):
                     sw += R[m, j, i] * J[m, 3 + j, k]
                 Jp[i, k] = sv / math.sqrt(w_u[i])
                 Jp[3 + i, k] = sw / math.sqrt(w_u[3 + i])
-        for i in range(6):
-            for j in range(i + 1):
-                s = 0.0
-                for k in range(n):
-                    s += Jp[i, k] * w_t[k] * Jp[j, k]
-                A[i, j] = s
-                A[j, i] = s
+        normal_matrix(Jp, w_t, A)  # W_u^{-1/2} J_p W_t J_pᵀ W_u^{-1/2}
         lo, _ = _jacobi_extremes(A)
         mu_out[m] = lo
         for i in range(6):

@@ -175,7 +175,7 @@ def _cholesky_solve(A, b, x):
 
 
 @nb.njit(cache=True)
-def _normal_matrix(J, wq, A):
+def normal_matrix(J, wq, A):
     """A = J diag(wq) Jᵀ (6×6)."""
     n = J.shape[1]
     for i in range(6):
@@ -256,7 +256,7 @@ def solve_one(P, tip, prismatic, lower, upper, Tt, q, w_e, wq_inv, tol_p, tol_r,
             wq[k] = wq_inv[k]
         singular = False
         for _pass in range(n + 1):
-            _normal_matrix(J, wq, A)
+            normal_matrix(J, wq, A)
             if damping == DAMP_ERROR:
                 lam2 = gain * E + bias
             elif damping == DAMP_NAKAMURA:

@@ -23,7 +23,7 @@ from optdesign.ik.solve import kernel_options, run_all_pairs
 from optdesign.index import torque_weights
 from optdesign.index_fast import mu_kappa
 from optdesign.patient import grid_targets, load_patient, optimisation_targets
-from optdesign.robots import read_chain_spec
+from optdesign.robots import Robot, read_chain_spec
 from optdesign.robots.geometry import chain_geometry
 from optdesign.study.config import Study
 
@@ -111,12 +111,8 @@ class NestedEvaluator:
         ik = study.ik
         self._opts = kernel_options(ik.tol_pos, ik.tol_rot, ik.max_iter, ik.damping,
                                     n=self.spec.nq)
-
-        class _Limits:  # the seed helper needs limits and joint types only
-            lower, upper, nq = self.joint_lower, self.joint_upper, self.spec.nq
-            geometry = chain_geometry(self.spec, self.spec.design_defaults)
-
-        self.seeds = default_seeds(_Limits, ik.seeds, ik.seed)
+        # seeds depend only on the limits and joint types, not on the design
+        self.seeds = default_seeds(Robot(self.spec), ik.seeds, ik.seed)
         self.n_evaluations = 0
 
     def split(self, x: np.ndarray) -> tuple[np.ndarray, dict[str, float]]:
