@@ -16,6 +16,8 @@ import numpy as np
 
 from optdesign.ik.kernels import normal_matrix
 
+CHUNKS = 64  # work items of the parallel loop (each an interleaved share)
+
 
 @nb.njit(cache=True)
 def _jacobi_extremes(A):
@@ -58,45 +60,62 @@ def _jacobi_extremes(A):
 
 
 @nb.njit(cache=True)
-def mu_kappa_kernel(J, R, w_t, w_u, length_scale, mu_out, kappa_out):
+def _mu_kappa_one(J, R, w_t, w_u, length_scale, kappa_max, Jp, A):
+    """κ of one Jacobian of C, and μ̃ if κ < κ_max (else inf: the evaluator drops it)."""
+    n = J.shape[1]
+    for i in range(6):
+        si = 1.0 / length_scale if i < 3 else 1.0
+        for j in range(i + 1):
+            sj = 1.0 / length_scale if j < 3 else 1.0
+            s = 0.0
+            for k in range(n):
+                s += J[i, k] * J[j, k]
+            A[i, j] = s * si * sj
+            A[j, i] = A[i, j]
+    lo, hi = _jacobi_extremes(A)
+    kappa = math.sqrt(hi / lo) if lo > 0.0 else np.inf
+    if not kappa < kappa_max:
+        return np.inf, kappa
+    for k in range(n):
+        for i in range(3):
+            sv = 0.0
+            sw = 0.0
+            for j in range(3):
+                sv += R[j, i] * J[j, k]
+                sw += R[j, i] * J[3 + j, k]
+            Jp[i, k] = sv / math.sqrt(w_u[i])
+            Jp[3 + i, k] = sw / math.sqrt(w_u[3 + i])
+    normal_matrix(Jp, w_t, A)  # W_u^{-1/2} J_p W_t J_pᵀ W_u^{-1/2}
+    lo, _ = _jacobi_extremes(A)
+    return lo, kappa
+
+
+@nb.njit(cache=True, parallel=True)
+def mu_kappa_kernel(J, R, w_t, w_u, length_scale, kappa_max, mu_out, kappa_out):
     """μ̃ and κ of Jacobians ``J`` (M, 6, n) of C with probe orientations ``R`` (M, 3, 3)."""
     M = J.shape[0]
     n = J.shape[2]
-    Jp = np.empty((6, n))
-    A = np.empty((6, 6))
-    for m in range(M):
-        for k in range(n):
-            for i in range(3):
-                sv = 0.0
-                sw = 0.0
-                for j in range(3):
-                    sv += R[m, j, i] * J[m, j, k]
-                    sw += R[m, j, i] * J[m, 3 + j, k]
-                Jp[i, k] = sv / math.sqrt(w_u[i])
-                Jp[3 + i, k] = sw / math.sqrt(w_u[3 + i])
-        normal_matrix(Jp, w_t, A)  # W_u^{-1/2} J_p W_t J_pᵀ W_u^{-1/2}
-        lo, _ = _jacobi_extremes(A)
-        mu_out[m] = lo
-        for i in range(6):
-            si = 1.0 / length_scale if i < 3 else 1.0
-            for j in range(i + 1):
-                sj = 1.0 / length_scale if j < 3 else 1.0
-                s = 0.0
-                for k in range(n):
-                    s += J[m, i, k] * J[m, j, k]
-                A[i, j] = s * si * sj
-                A[j, i] = A[i, j]
-        lo, hi = _jacobi_extremes(A)
-        kappa_out[m] = math.sqrt(hi / lo) if lo > 0.0 else np.inf
+    n_chunks = min(M, CHUNKS)
+    for c in nb.prange(n_chunks):
+        Jp = np.empty((6, n))
+        A = np.empty((6, 6))
+        for m in range(c, M, n_chunks):
+            mu_out[m], kappa_out[m] = _mu_kappa_one(J[m], R[m], w_t, w_u, length_scale,
+                                                    kappa_max, Jp, A)
 
 
 def mu_kappa(J: np.ndarray, R: np.ndarray, w_t: np.ndarray, w_u: np.ndarray,
-             length_scale: float) -> tuple[np.ndarray, np.ndarray]:
-    """μ̃ and κ for (M, 6, n) Jacobians of C (base frame) and (M, 3, 3) probe orientations."""
+             length_scale: float, kappa_max: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+    """μ̃ and κ for (M, 6, n) Jacobians of C (base frame) and (M, 3, 3) probe orientations.
+
+    With ``kappa_max``, μ̃ is computed only where κ < κ_max and is inf elsewhere (Algorithm 1
+    drops those solutions, so their μ̃ is never used).
+    """
     J = np.ascontiguousarray(J, dtype=float)
     R = np.ascontiguousarray(R, dtype=float)
     mu = np.empty(J.shape[0])
     kappa = np.empty(J.shape[0])
-    mu_kappa_kernel(J, R, np.asarray(w_t, float), np.asarray(w_u, float), float(length_scale),
-                    mu, kappa)
+    if J.shape[0]:
+        mu_kappa_kernel(J, R, np.asarray(w_t, float), np.asarray(w_u, float),
+                        float(length_scale), float(kappa_max), mu, kappa)
     return mu, kappa

@@ -8,9 +8,10 @@ from optdesign.errors import InputError, JointLimitError
 from optdesign.ik import default_seeds, solve_ik
 from optdesign.ik.batch import fk_jacobian_batch
 from optdesign.ik.certify import certify, closed_form_solutions
+from optdesign.ik.kernels import rigid_flags, wrap_flags
 from optdesign.index import W_U_PROBE, mu_kappa_at, torque_weights
 from optdesign.robots import load_robot
-from optdesign.robots.transforms import rotation_angle
+from optdesign.robots.transforms import is_rigid, rotation_angle
 
 
 def reachable_targets(robot, rng, n):
@@ -50,13 +51,70 @@ def test_unreachable_targets_are_failures_never_successes(name, rng):
                for i in range(len(far)))
 
 
-def test_stop_at_first_agrees_with_all_seeds(rng):
-    """Rule: stop_at_first solves a target iff some seed of the full run solves it."""
+@pytest.mark.parametrize("order", ["nearest", "given"])
+def test_stop_at_first_agrees_with_all_seeds(order, rng):
+    """Rule: stop_at_first solves a target iff some seed of the full run solves it.
+
+    Whatever the order the seeds are tried in: each seed's run does not depend on the others.
+    """
     robot = load_robot("ur5p1")
     _, T = reachable_targets(robot, rng, 200)
     full = solve_ik(robot, T, seeds=6)
-    first = solve_ik(robot, T, seeds=6, stop_at_first=True)
+    first = solve_ik(robot, T, seeds=6, stop_at_first=True, seed_order=order)
     np.testing.assert_array_equal(full.any_success, first.any_success)
+
+
+def test_nearest_seed_order_tries_the_nearest_seed_first():
+    """Rule: a target at a seed's own pose is solved by that seed first, in 0 iterations."""
+    robot = load_robot("panda")
+    seeds = default_seeds(robot, 6)
+    T, _ = fk_jacobian_batch(robot.geometry, seeds[[4, 2]])
+    res = solve_ik(robot, T, seeds=seeds, stop_at_first=True, seed_order="nearest")
+    assert res.success.all()
+    np.testing.assert_array_equal(res.iterations[:, 0], 0)
+    np.testing.assert_allclose(res.q[:, 0], seeds[[4, 2]])
+    given = solve_ik(robot, T, seeds=seeds, stop_at_first=True, seed_order="given")
+    assert (given.iterations[:, 0] > 0).all()
+
+
+def test_full_turn_joints_wrap_instead_of_sticking_at_a_limit():
+    """Rule: a UR5 joint (range ±2π) pushed past +2π wraps instead of stalling at the limit.
+
+    It continues at its equivalent angle − 2π; the solution stays inside the limits.
+    """
+    robot = load_robot("ur5")
+    q_seed = np.array([2 * np.pi - 0.05, -1.2, 1.4, -1.0, 1.3, 0.4])
+    q_goal = q_seed.copy()
+    q_goal[0] += 0.4  # beyond +2π: reachable only as q_goal[0] − 2π
+    T, _ = fk_jacobian_batch(robot.geometry, q_goal[None])
+    res = solve_ik(robot, T, seeds=q_seed[None])
+    assert res.success[0, 0], res.failure_reason(0)
+    q = res.q[0, 0]
+    assert robot.lower[0] <= q[0] <= robot.upper[0]
+    assert abs(q[0] - (q_goal[0] - 2 * np.pi)) < 1e-6
+    panda = load_robot("panda")
+    assert not wrap_flags(panda.lower, panda.upper, panda.geometry.prismatic).any()
+    assert wrap_flags(robot.lower, robot.upper, robot.geometry.prismatic).all()
+
+
+def test_compiled_rigidity_check_agrees_with_the_reference(rng):
+    """Rule: the kernel's rigid-transform test gives is_rigid's verdict on every pose.
+
+    Good poses and bad ones: scaled, reflected, sheared, wrong last row, NaN.
+    """
+    robot = load_robot("ur5")
+    _, T = reachable_targets(robot, rng, 60)
+    T = T.copy()
+    T[1, :3, :3] *= 1.001
+    T[2, :3, 0] *= -1.0  # reflection, det −1
+    T[3, 0, 1] += 1e-3
+    T[4, 3, 2] = 1e-3
+    T[5, 1, 3] = np.nan
+    T[6, :3, :3] *= 1 + 1e-8  # within tolerance
+    ok = np.empty(len(T), dtype=bool)
+    rigid_flags(T, 1e-6, ok)
+    np.testing.assert_array_equal(ok, is_rigid(T, 1e-6))
+    assert not ok[1:6].any() and ok[6] and ok[0]
 
 
 @pytest.mark.parametrize("damping", ["chan_lawrence", "nakamura", "wampler"])

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from conftest import ROBOTS
 
+from optdesign.ik.batch import fk_jacobian_batch
 from optdesign.index import (
     W_U_PROBE,
     condition_number,
@@ -15,6 +16,7 @@ from optdesign.index import (
     uniformity,
     wrench_weights,
 )
+from optdesign.index_fast import mu_kappa
 from optdesign.robots import load_robot
 
 
@@ -104,3 +106,29 @@ def test_condition_number_is_frame_independent_and_infinite_at_singularity(rng):
 def test_uniformity_is_max_over_min():
     """Rule (eq. 16): ε = max μ̃ / min μ̃."""
     assert uniformity([2.0, 8.0, 4.0]) == 4.0
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_compiled_mu_kappa_matches_the_reference_definitions(name, rng):
+    """Rule: index_fast gives index.mu_tilde (to eigh's accuracy) and index.condition_number.
+
+    With κ_max, μ̃ is inf exactly where κ ≥ κ_max and unchanged elsewhere.
+    """
+    robot = load_robot(name)
+    Q = robot.random_configurations(40, rng)
+    T, J = fk_jacobian_batch(robot.geometry, Q)
+    R = T[:, :3, :3]
+    w_t = torque_weights(robot.effort)
+    mu_ref = mu_tilde(probe_frame_jacobian(J, R), w_t, W_U_PROBE)
+    kappa_ref = condition_number(J, 0.5)
+    mu, kappa = mu_kappa(J, R, w_t, W_U_PROBE, 0.5)
+    # eigh is accurate to ~1e-16 of the largest eigenvalue (the Jacobi sweeps are better)
+    scale = np.linalg.norm(probe_frame_jacobian(J, R), axis=(1, 2)) ** 2 * w_t.max()
+    np.testing.assert_allclose(mu, mu_ref, rtol=1e-9, atol=1e-13 * scale.max())
+    np.testing.assert_allclose(kappa, kappa_ref, rtol=1e-9)
+    k_max = float(np.median(kappa))
+    mu_c, kappa_c = mu_kappa(J, R, w_t, W_U_PROBE, 0.5, kappa_max=k_max)
+    np.testing.assert_array_equal(kappa_c, kappa)
+    drop = kappa >= k_max
+    assert np.isinf(mu_c[drop]).all() and drop.any()
+    np.testing.assert_array_equal(mu_c[~drop], mu[~drop])

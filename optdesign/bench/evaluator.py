@@ -65,7 +65,7 @@ def reference_evaluate(ev, x: np.ndarray, max_iter: int = 100) -> tuple[float, n
                                                         ev.w_t, ev.w_u)))
                     break
                 J = robot.jacobian(q)
-                lam2 = 0.01 * 0.5 * e @ e + 1e-6
+                lam2 = 0.01 * 0.5 * e @ e + 1e-10
                 dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), e)
                 q = np.clip(q + dq, ev.joint_lower, ev.joint_upper)
         feas.append(np.isfinite(best))

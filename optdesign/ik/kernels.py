@@ -19,11 +19,17 @@ pose error in the base frame (position [m], rotation vector [rad]). Damping sche
 * ``DAMP_CONSTANT`` (Wampler 1986, fixed damping): ``λ² = λ₀²``.
 
 Joints at a limit whose step would push outwards are frozen (their ``W_q⁻¹`` entry set to
-zero and the step recomputed); every step is projected onto the joint limits and accepted
-only if it lowers
-``½ eᵀ W_e e`` (backtracking by halving, at most ``MAX_HALVINGS`` times). A run that makes
-little progress (E falls by less than 10 % for ``MAX_SLOW`` iterations in a row) is abandoned
-as stalled, so a hopeless seed costs few iterations.
+zero and the step recomputed); revolute joints whose range spans a full turn (the UR5's ±2π)
+wrap by 2π instead, since q and q ∓ 2π are the same pose. Every step is projected onto the
+joint limits and accepted only if it lowers ``E = ½ eᵀ W_e e`` (backtracking by halving, at
+most ``MAX_HALVINGS`` trials). A run that makes little progress (E falls by less than 10 % for
+``MAX_SLOW`` iterations in a row) is abandoned as stalled, so a hopeless seed costs few
+iterations. The constants and the default bias of the error-damped schedule were chosen on
+FK of 10,000 random configurations (``optdesign bench ik``): they set how soon a seed caught
+in a local minimum of E is given up, which is where most of the time of a batch goes.
+
+The parallel loops hand each thread interleaved shares of the work, so that slow (failing)
+and fast runs spread evenly over the threads; scratch arrays are allocated once per share.
 """
 
 from __future__ import annotations
@@ -42,10 +48,13 @@ STATUS_NO_CONVERGENCE = 1
 STATUS_LIMIT_BOUND = 2
 STATUS_SINGULAR = 3
 
-MAX_HALVINGS = 12
+MAX_HALVINGS = 6
 MAX_STEP = 1.0  # largest joint step per iteration [rad] / [m]
 SLOW_RATIO = 0.9  # an iteration that keeps more than this share of E is "slow"
-MAX_SLOW = 8  # consecutive slow iterations before a run is abandoned as stalled
+MAX_SLOW = 5  # consecutive slow iterations before a run is abandoned as stalled
+TWO_PI = 2.0 * math.pi
+WRAP_MARGIN = 1e-9  # a joint wraps if its range is at least 2π + this [rad]
+PARALLEL_CHUNKS = 64  # work items of the parallel loops (each an interleaved share)
 
 
 @nb.njit(cache=True, inline="always")
@@ -217,25 +226,46 @@ def _weighted_energy(e, w_e):
 
 
 @nb.njit(cache=True)
-def solve_one(P, tip, prismatic, lower, upper, Tt, q, w_e, wq_inv, tol_p, tol_r, max_iter,
-              damping, lam0, w0, bias, gain, J):
+def work_arrays(n):
+    """Scratch arrays of :func:`solve_one` for an n-joint chain (allocated once per thread)."""
+    return (np.empty((4, 4)), np.empty((4, 4)), np.empty((n, 3)), np.empty((n, 3)),
+            np.empty(6), np.empty(6), np.empty((6, 6)), np.empty(6), np.empty(n),
+            np.empty(n), np.empty((6, n)), np.empty(n))
+
+
+@nb.njit(cache=True, inline="always")
+def _project(q, dq, alpha, lower, upper, wrap, q_new):
+    """q_new = q + α dq, wrapped by 2π on full-turn joints, then clipped to the limits."""
+    for k in range(q.shape[0]):
+        v = q[k] + alpha * dq[k]
+        if wrap[k]:
+            if v > upper[k]:
+                v -= TWO_PI
+            elif v < lower[k]:
+                v += TWO_PI
+        q_new[k] = min(max(v, lower[k]), upper[k])
+
+
+@nb.njit(cache=True)
+def wrap_flags(lower, upper, prismatic):
+    """Revolute joints whose range spans a full turn: q and q ∓ 2π are the same pose."""
+    n = lower.shape[0]
+    wrap = np.zeros(n, dtype=np.bool_)
+    for k in range(n):
+        wrap[k] = (not prismatic[k]) and upper[k] - lower[k] >= TWO_PI + WRAP_MARGIN
+    return wrap
+
+
+@nb.njit(cache=True)
+def solve_one(P, tip, prismatic, lower, upper, wrap, Tt, q, w_e, wq_inv, tol_p, tol_r,
+              max_iter, damping, lam0, w0, bias, gain, J, work):
     """Solve one target from the seed in ``q`` (overwritten with the result).
 
+    ``work`` comes from :func:`work_arrays`; ``wrap`` from :func:`wrap_flags`.
     Returns (status, iterations, position error [m], rotation error [rad]).
     """
     n = q.shape[0]
-    T = np.empty((4, 4))
-    tmp = np.empty((4, 4))
-    axes = np.empty((n, 3))
-    origins = np.empty((n, 3))
-    e = np.empty(6)
-    e_new = np.empty(6)
-    A = np.empty((6, 6))
-    y = np.empty(6)
-    dq = np.empty(n)
-    q_new = np.empty(n)
-    J_new = np.empty((6, n))
-    wq = np.empty(n)
+    T, tmp, axes, origins, e, e_new, A, y, dq, q_new, J_new, wq = work
     for k in range(n):
         q[k] = min(max(q[k], lower[k]), upper[k])
     fk_jacobian(P, tip, prismatic, q, T, J, tmp, axes, origins)
@@ -251,7 +281,8 @@ def solve_one(P, tip, prismatic, lower, upper, Tt, q, w_e, wq_inv, tol_p, tol_r,
         if it >= max_iter:
             break
         it += 1
-        # joints at a limit whose step would push outwards are frozen (active set)
+        # joints at a limit whose step would push outwards are frozen (active set);
+        # full-turn joints wrap instead and are never frozen
         for k in range(n):
             wq[k] = wq_inv[k]
         singular = False
@@ -276,8 +307,8 @@ def solve_one(P, tip, prismatic, lower, upper, Tt, q, w_e, wq_inv, tol_p, tol_r,
                 for i in range(6):
                     s += J[i, k] * y[i]
                 dq[k] = wq[k] * s
-                if wq[k] > 0.0 and ((q[k] <= lower[k] and dq[k] < 0.0)
-                                    or (q[k] >= upper[k] and dq[k] > 0.0)):
+                if wq[k] > 0.0 and not wrap[k] and ((q[k] <= lower[k] and dq[k] < 0.0)
+                                                    or (q[k] >= upper[k] and dq[k] > 0.0)):
                     wq[k] = 0.0
                     frozen = True
             if not frozen:
@@ -294,8 +325,7 @@ def solve_one(P, tip, prismatic, lower, upper, Tt, q, w_e, wq_inv, tol_p, tol_r,
         alpha = 1.0
         accepted = False
         for _h in range(MAX_HALVINGS):
-            for k in range(n):
-                q_new[k] = min(max(q[k] + alpha * dq[k], lower[k]), upper[k])
+            _project(q, dq, alpha, lower, upper, wrap, q_new)
             fk_jacobian(P, tip, prismatic, q_new, T, J_new, tmp, axes, origins)
             ep_new, er_new = pose_error(Tt, T, e_new)
             E_new = _weighted_energy(e_new, w_e)
@@ -307,7 +337,8 @@ def solve_one(P, tip, prismatic, lower, upper, Tt, q, w_e, wq_inv, tol_p, tol_r,
             # stalled: at a limit pushing outwards, or a local minimum / singular region
             status = STATUS_NO_CONVERGENCE
             for k in range(n):
-                if (q[k] <= lower[k] and dq[k] < 0.0) or (q[k] >= upper[k] and dq[k] > 0.0):
+                if not wrap[k] and ((q[k] <= lower[k] and dq[k] < 0.0)
+                                    or (q[k] >= upper[k] and dq[k] > 0.0)):
                     status = STATUS_LIMIT_BOUND
             break
         slow = slow + 1 if E_new > SLOW_RATIO * E else 0
@@ -322,7 +353,7 @@ def solve_one(P, tip, prismatic, lower, upper, Tt, q, w_e, wq_inv, tol_p, tol_r,
             break  # stalled in a local minimum of E (or creeping along a limit)
     if status == STATUS_NO_CONVERGENCE:
         for k in range(n):
-            if q[k] <= lower[k] + 1e-12 or q[k] >= upper[k] - 1e-12:
+            if not wrap[k] and (q[k] <= lower[k] + 1e-12 or q[k] >= upper[k] - 1e-12):
                 status = STATUS_LIMIT_BOUND
     return status, it, ep, er
 
@@ -334,45 +365,79 @@ def solve_pairs(P, tip, prismatic, lower, upper, targets, seeds, target_of, seed
     """Solve every (target_of[k], seed_of[k]) pair in parallel; results indexed by k."""
     m = target_of.shape[0]
     n = lower.shape[0]
-    for k in nb.prange(m):
-        q = seeds[seed_of[k]].copy()
-        J = np.empty((6, n))
-        st, it, ep, er = solve_one(P, tip, prismatic, lower, upper, targets[target_of[k]], q,
-                                   w_e, wq_inv, tol_p, tol_r, max_iter, damping, lam0, w0,
-                                   bias, gain, J)
-        q_out[k] = q
-        status[k] = st
-        iters[k] = it
-        pos_err[k] = ep
-        rot_err[k] = er
-        J_out[k] = J
+    wrap = wrap_flags(lower, upper, prismatic)
+    n_chunks = min(m, PARALLEL_CHUNKS)
+    for c in nb.prange(n_chunks):
+        work = work_arrays(n)
+        for k in range(c, m, n_chunks):  # interleaved: hard and easy pairs spread evenly
+            q = q_out[k]
+            q[:] = seeds[seed_of[k]]
+            st, it, ep, er = solve_one(P, tip, prismatic, lower, upper, wrap,
+                                       targets[target_of[k]], q, w_e, wq_inv, tol_p, tol_r,
+                                       max_iter, damping, lam0, w0, bias, gain, J_out[k], work)
+            status[k] = st
+            iters[k] = it
+            pos_err[k] = ep
+            rot_err[k] = er
+
+
+@nb.njit(cache=True)
+def seed_order(Tt, seed_positions, order):
+    """Seeds sorted by the distance of their probe position to the target's (nearest first)."""
+    S = seed_positions.shape[0]
+    d = np.empty(S)
+    for s in range(S):
+        dx = Tt[0, 3] - seed_positions[s, 0]
+        dy = Tt[1, 3] - seed_positions[s, 1]
+        dz = Tt[2, 3] - seed_positions[s, 2]
+        d[s] = dx * dx + dy * dy + dz * dz
+        order[s] = s
+    for i in range(1, S):  # insertion sort, stable (ties keep the given order)
+        j = i
+        while j > 0 and d[order[j - 1]] > d[order[j]]:
+            order[j - 1], order[j] = order[j], order[j - 1]
+            j -= 1
 
 
 @nb.njit(cache=True, parallel=True)
-def solve_first(P, tip, prismatic, lower, upper, targets, seeds, w_e, wq_inv, tol_p, tol_r,
-                max_iter, damping, lam0, w0, bias, gain, q_out, status, iters, pos_err,
-                rot_err, used):
-    """Per target, try the seeds in order and stop at the first converged one."""
+def solve_first(P, tip, prismatic, lower, upper, targets, seeds, seed_positions, w_e, wq_inv,
+                tol_p, tol_r, max_iter, damping, lam0, w0, bias, gain, q_out, status, iters,
+                pos_err, rot_err, used):
+    """Per target, try the seeds and stop at the first converged one.
+
+    With ``seed_positions`` (S, 3) (the probe position of every seed) the seeds are tried
+    nearest first; with an empty (0, 3) array, in the given order.
+    """
     N = targets.shape[0]
     S = seeds.shape[0]
     n = lower.shape[0]
-    for t in nb.prange(N):
+    wrap = wrap_flags(lower, upper, prismatic)
+    n_chunks = min(N, PARALLEL_CHUNKS)
+    for c in nb.prange(n_chunks):
+        work = work_arrays(n)
         J = np.empty((6, n))
-        total = 0
-        for s in range(S):
-            q = seeds[s].copy()
-            st, it, ep, er = solve_one(P, tip, prismatic, lower, upper, targets[t], q, w_e,
-                                       wq_inv, tol_p, tol_r, max_iter, damping, lam0, w0,
-                                       bias, gain, J)
-            total += it
-            q_out[t] = q
-            status[t] = st
-            pos_err[t] = ep
-            rot_err[t] = er
-            used[t] = s + 1
-            if st == STATUS_CONVERGED:
-                break
-        iters[t] = total
+        order = np.empty(S, dtype=np.int64)
+        for t in range(c, N, n_chunks):
+            if seed_positions.shape[0] == S:
+                seed_order(targets[t], seed_positions, order)
+            else:
+                for s in range(S):
+                    order[s] = s
+            total = 0
+            q = q_out[t]
+            for r in range(S):
+                q[:] = seeds[order[r]]
+                st, it, ep, er = solve_one(P, tip, prismatic, lower, upper, wrap, targets[t],
+                                           q, w_e, wq_inv, tol_p, tol_r, max_iter, damping,
+                                           lam0, w0, bias, gain, J, work)
+                total += it
+                status[t] = st
+                pos_err[t] = ep
+                rot_err[t] = er
+                used[t] = r + 1
+                if st == STATUS_CONVERGED:
+                    break
+            iters[t] = total
 
 
 @nb.njit(cache=True, parallel=True)
@@ -389,3 +454,33 @@ def batch_fk_jacobian(P, tip, prismatic, Q, T_out, J_out):
         fk_jacobian(P, tip, prismatic, Q[k], T, J, tmp, axes, origins)
         T_out[k] = T
         J_out[k] = J
+
+
+@nb.njit(cache=True)
+def rigid_flags(T, tol, ok):
+    """ok[k] = whether T[k] is a rigid transform within ``tol`` (compiled ``is_rigid``).
+
+    Rigid: RᵀR = I, det R = 1, last row [0 0 0 1], all entries finite.
+    """
+    for k in range(T.shape[0]):
+        A = T[k]
+        good = True
+        for i in range(4):
+            for j in range(4):
+                if not math.isfinite(A[i, j]):
+                    good = False
+        if good:
+            good = (abs(A[3, 0]) < tol and abs(A[3, 1]) < tol and abs(A[3, 2]) < tol
+                    and abs(A[3, 3] - 1.0) < tol)
+        if good:
+            for i in range(3):
+                for j in range(3):
+                    s = A[0, i] * A[0, j] + A[1, i] * A[1, j] + A[2, i] * A[2, j]
+                    if abs(s - (1.0 if i == j else 0.0)) >= tol:
+                        good = False
+        if good:
+            det = (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+                   - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+                   + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
+            good = abs(det - 1.0) < tol
+        ok[k] = good

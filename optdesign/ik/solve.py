@@ -5,18 +5,20 @@ from __future__ import annotations
 import numpy as np
 
 from optdesign.errors import InputError, JointLimitError
+from optdesign.ik.batch import fk_jacobian_batch
 from optdesign.ik.kernels import (
     DAMP_CONSTANT,
     DAMP_ERROR,
     DAMP_NAKAMURA,
     STATUS_CONVERGED,
+    rigid_flags,
     solve_first,
     solve_pairs,
 )
 from optdesign.ik.result import IKResult
 from optdesign.ik.seeds import DEFAULT_SEED_COUNT, default_seeds
-from optdesign.robots.transforms import is_rigid
 
+SEED_ORDERS = ("nearest", "given")
 DAMPING = {"chan_lawrence": DAMP_ERROR, "nakamura": DAMP_NAKAMURA, "wampler": DAMP_CONSTANT}
 
 #: Default tolerances: tight enough that the optimiser's pose constraints hold.
@@ -31,14 +33,16 @@ def check_targets(targets: np.ndarray, tol: float = 1e-6) -> np.ndarray:
         T = T[None]
     if T.ndim != 3 or T.shape[1:] != (4, 4):
         raise InputError(f"targets must have shape (N, 4, 4), got {np.shape(targets)}")
-    ok = is_rigid(T, tol)
+    T = np.ascontiguousarray(T)
+    ok = np.empty(T.shape[0], dtype=np.bool_)
+    rigid_flags(T, float(tol), ok)
     if not ok.all():
         i = int(np.flatnonzero(~ok)[0])
         raise InputError(
             f"target {i} is not a rigid transform (R orthonormal with det 1, last row "
             f"[0 0 0 1], finite) within {tol:g}"
         )
-    return np.ascontiguousarray(T)
+    return T
 
 
 def check_seeds(robot, seeds) -> np.ndarray:
@@ -63,7 +67,7 @@ def check_seeds(robot, seeds) -> np.ndarray:
 
 
 def kernel_options(tol_pos=TOL_POS, tol_rot=TOL_ROT, max_iter=100, damping="chan_lawrence",
-                   lam0=0.05, w0=1e-3, bias=1e-6, gain=0.01, w_e=None, w_q=None, n=6) -> tuple:
+                   lam0=0.05, w0=1e-3, bias=1e-10, gain=0.01, w_e=None, w_q=None, n=6) -> tuple:
     """The option tuple of the kernels (see :func:`solve_ik` for the meaning)."""
     w_e = np.ones(6) if w_e is None else np.asarray(w_e, dtype=float)
     w_q = np.ones(n) if w_q is None else np.asarray(w_q, dtype=float)
@@ -107,11 +111,12 @@ def solve_ik(
     damping: str = "chan_lawrence",
     lam0: float = 0.05,
     w0: float = 1e-3,
-    bias: float = 1e-6,
+    bias: float = 1e-10,
     gain: float = 0.01,
     task_weights=None,
     joint_weights=None,
     stop_at_first: bool = False,
+    seed_order: str = "nearest",
     return_jacobian: bool = True,
 ) -> IKResult:
     """Solve the full 6-D pose of the probe frame at C for many targets from many seeds.
@@ -133,6 +138,9 @@ def solve_ik(
         joint_weights: (n,) diagonal of W_q.
         stop_at_first: Per target, stop at the first seed that converges (S runs become
             "up to S"); the result then has S = 1 holding that run.
+        seed_order: With ``stop_at_first``: ``nearest`` tries first the seeds whose probe
+            position is nearest the target's (the same seeds, a per-target order), ``given``
+            keeps the order of ``seeds``. Without ``stop_at_first`` every seed is run.
         return_jacobian: Keep the Jacobian of C at every final q (used by the evaluator).
 
     Returns:
@@ -140,6 +148,8 @@ def solve_ik(
     """
     T = check_targets(targets)
     S = check_seeds(robot, seeds)
+    if seed_order not in SEED_ORDERS:
+        raise InputError(f"seed_order must be one of {SEED_ORDERS}, got {seed_order!r}")
     if damping not in DAMPING:
         raise InputError(f"damping must be one of {sorted(DAMPING)}, got {damping!r}")
     if not (tol_pos > 0 and tol_rot > 0 and max_iter >= 1):
@@ -159,7 +169,11 @@ def solve_ik(
         iters = np.empty(N, dtype=np.int64)
         pe, re = np.empty(N), np.empty(N)
         used = np.empty(N, dtype=np.int64)
-        solve_first(*args, *opts, q, status, iters, pe, re, used)
+        if seed_order == "nearest":
+            seed_positions = fk_jacobian_batch(g, S)[0][:, :3, 3].copy()
+        else:
+            seed_positions = np.empty((0, 3))
+        solve_first(*args, seed_positions, *opts, q, status, iters, pe, re, used)
         shape, jac = (N, 1), None
     else:
         q, status, iters, pe, re, J = run_all_pairs(args, opts)

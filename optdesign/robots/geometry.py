@@ -14,6 +14,7 @@ modified ``pre_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i^off)``, ``post_i = Tz(d_i)``
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Mapping
 
 import numpy as np
@@ -48,24 +49,45 @@ def probe_transform(spec: ChainSpec, design: Mapping[str, float]) -> np.ndarray:
     return T
 
 
+def _row_transforms(convention: str, theta: float, alpha: float, a: float,
+                    d: float) -> tuple[np.ndarray, np.ndarray]:
+    if convention == "standard":
+        return rot_z(theta), trans(z=d) @ trans(x=a) @ rot_x(alpha)
+    return rot_x(alpha) @ trans(x=a) @ rot_z(theta), trans(z=d)
+
+
 def pre_post(spec: ChainSpec, design: Mapping[str, float]) -> tuple[list, list]:
     """The ``pre_i`` and ``post_i`` transforms of every row (see module docstring)."""
     pre, post = [], []
     for j in spec.joints:
         a, d = spec.resolve(j.a, design), spec.resolve(j.d, design)
-        if spec.convention == "standard":
-            pre.append(rot_z(j.theta))
-            post.append(trans(z=d) @ trans(x=a) @ rot_x(j.alpha))
-        else:
-            pre.append(rot_x(j.alpha) @ trans(x=a) @ rot_z(j.theta))
-            post.append(trans(z=d))
+        p, q = _row_transforms(spec.convention, j.theta, j.alpha, a, d)
+        pre.append(p)
+        post.append(q)
     return pre, post
+
+
+@lru_cache(maxsize=64)
+def _placements(convention: str, rows: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """(P_0 … P_{n-1}, post_{n-1}) of numeric rows (θ, α, a, d); cached, read-only.
+
+    Optimisers evaluate thousands of designs of one chain whose rows rarely change (most
+    design variables are in the tool), so the rows' transforms are built once.
+    """
+    pre, post = zip(*(_row_transforms(convention, *r) for r in rows))
+    P = np.array([pre[0]] + [post[i - 1] @ pre[i] for i in range(1, len(rows))])
+    flange = post[-1].copy()
+    P.flags.writeable = False
+    flange.flags.writeable = False
+    return P, flange
 
 
 def chain_geometry(spec: ChainSpec, design: Mapping[str, float]) -> ChainGeometry:
     """Placements ``P_i`` and ``P_tip`` of the chain under ``design``."""
-    pre, post = pre_post(spec, design)
-    placements = [pre[0]] + [post[i - 1] @ pre[i] for i in range(1, spec.nq)]
-    tip = post[-1] @ probe_transform(spec, design) @ trans(z=spec.tool.contact_offset)
+    rows = tuple((j.theta, j.alpha, spec.resolve(j.a, design), spec.resolve(j.d, design))
+                 for j in spec.joints)
+    placements, flange = _placements(spec.convention, rows)
+    tip = flange @ probe_transform(spec, design)
+    tip[:3, 3] += tip[:3, 2] * spec.tool.contact_offset  # · Tz(‖GC‖)
     prismatic = np.array([j.type == "prismatic" for j in spec.joints])
-    return ChainGeometry(np.array(placements), tip, post[-1], prismatic)
+    return ChainGeometry(placements, tip, flange, prismatic)
