@@ -82,6 +82,10 @@ def _run(args) -> int:
     write_summary_md(study, rows, records, tmp, timings, cmd)
     if not args.no_collisions:
         _collisions(tmp, study)
+    if study.clearance is not None:
+        from optdesign.clearance.report import write_clearance_report
+
+        write_clearance_report(tmp, cmd)
     if not args.no_figures:
         from optdesign.study.figures import write_figures
 
@@ -213,3 +217,16 @@ def write_sensitivity(folder: Path, kappas, command_line: str) -> str:
     text = "\n".join(lines) + "\n"
     (folder / "kappa_sensitivity.md").write_text(text)
     return text
+
+
+def _clearance_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("results", help="results folder of a study with a [clearance] table")
+
+
+@command("clearance", "clearance.md: constrained vs unconstrained M, proxy and FCL clearances")(
+    _clearance_args)
+def _clearance(args) -> int:
+    from optdesign.clearance.report import write_clearance_report
+
+    print(write_clearance_report(Path(args.results), f"optdesign clearance {args.results}"))
+    return 0

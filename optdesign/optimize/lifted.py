@@ -32,6 +32,12 @@ J_p,i is the probe-frame Jacobian wherever the orientation constraint holds),
   relative margin (default 1e-5) so that the nested evaluator's strict test ``κ < κ̃``
   still accepts a point on which the bound is active.
 
+Clearance requirement (issue 5, the study's ``[clearance]`` table): every point also gets
+the proxy's roots ``t_ij`` and the constraints of
+:class:`~optdesign.clearance.symbolic.SymbolicClearance` (sphere cover vs chest and table
+at q_i, ≥ the required clearance plus ``nlp_margin``); the t variables come after all
+the per-point blocks. Without the table the NLP is exactly as above.
+
 The problem is built once per robot (no CasADi parameters) and the IPOPT solver is reused
 for every start. :func:`lift` initialises a start from the nested IK solutions at a
 design and solves it.
@@ -177,6 +183,13 @@ class LiftedProblem:
         self.objective_scale = float(objective_scale)
         self.length_scale = float(self.spec.length_scale)
         self._per_point = self.n + 6 + _N_CERT
+        self.clearance = None
+        if getattr(evaluator, "clearance", None) is not None:
+            from optdesign.clearance.symbolic import SymbolicClearance
+
+            self.clearance = SymbolicClearance(evaluator.clearance)
+        chest = self.clearance is not None and evaluator.clearance.settings.chest
+        self._n_t = self.clearance.size if chest else 0
         self._build()
         tol = float(settings.tol)
         ipopt = {
@@ -214,6 +227,7 @@ class LiftedProblem:
         z, lbz, ubz = [x], [ev.lower], [ev.upper]
         g, lbg, ubg = [], [], []
         obj_terms, eq_terms = [], []
+        zt, lbt, ubt = [], [], []
         free = np.full(6 + _N_CERT, np.inf)
         for i in range(N):
             q = ca.SX.sym(f"q{i}", n)
@@ -243,6 +257,19 @@ class LiftedProblem:
             g += [eq, ca.trace(E), s - t / kc2]
             lbg += [np.zeros(eq.shape[0]), [1.0], [0.0]]
             ubg += [np.zeros(eq.shape[0]), [np.inf], [np.inf]]
+            if self.clearance is not None:
+                tc = ca.SX.sym(f"tc{i}", self._n_t)
+                zt.append(tc)
+                lbt.append(np.full(self._n_t, self.clearance.t_lower))
+                ubt.append(np.full(self._n_t, np.inf))
+                c_eq, c_in, c_lo = self.clearance.point(q, p, p_s, tc)
+                eq_terms.append(c_eq)
+                g += [c_eq, c_in]
+                lbg += [np.zeros(c_eq.shape[0]), c_lo]
+                ubg += [np.zeros(c_eq.shape[0]), np.full(c_in.shape[0], np.inf)]
+        z += zt
+        lbz += lbt
+        ubz += ubt
         Z = ca.vertcat(*z)
         mu = ca.vertcat(*obj_terms)
         self._nlp = {"x": Z, "f": self.objective_scale * ca.dot(ca.DM(lam), mu),
@@ -257,7 +284,7 @@ class LiftedProblem:
     @property
     def n_variables(self) -> int:
         """Number of NLP variables."""
-        return self.n_x + self.N * self._per_point
+        return self.n_x + self.N * (self._per_point + self._n_t)
 
     def _cert_slice(self, i: int) -> slice:
         """Variables (s, u, C, t, v, K) of point i."""
@@ -267,7 +294,7 @@ class LiftedProblem:
     def unpack(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Design x, configurations q (N, n) and wrenches w (N, 6) of a variable vector."""
         z = np.asarray(z, dtype=float).ravel()
-        blocks = z[self.n_x:].reshape(self.N, self._per_point)
+        blocks = z[self.n_x:self.n_x + self.N * self._per_point].reshape(self.N, self._per_point)
         return z[:self.n_x].copy(), blocks[:, :self.n].copy(), blocks[:, self.n:self.n + 6].copy()
 
     def _scaled_A(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -322,7 +349,12 @@ class LiftedProblem:
         blocks = np.zeros((self.N, self._per_point))
         blocks[:, :self.n] = q0
         blocks[:, self.n:self.n + 6] = w0
-        return self._set_certificates(np.concatenate([x0, blocks.ravel()]), range(self.N))
+        parts = [x0, blocks.ravel()]
+        if self._n_t:
+            p_s, design = ev.split(x0)
+            parts.append(np.maximum(ev.clearance.roots(design, p_s, q0),
+                                    self.clearance.t_lower).ravel())
+        return self._set_certificates(np.concatenate(parts), range(self.N))
 
     # -- solve -------------------------------------------------------------------------
     def _kappa(self, z: np.ndarray) -> np.ndarray:

@@ -96,3 +96,38 @@ def symbolic_kinematics(spec: ChainSpec) -> SymbolicKinematics:
         jacobian=ca.Function(f"{spec.name}_jacobian", [q, p], [J], ["q", "p"], ["J"]),
         design_names=spec.design_names,
     )
+
+
+def symbolic_frames(spec: ChainSpec) -> ca.Function:
+    """``frames(q, p) -> (F_0, …, F_n, F_flange, F_G)``: the frames of a chain in Σ_0.
+
+    ``F_0`` is the base, ``F_k`` the frame after joint k − 1's motion (``Robot.joint_poses``
+    layout), ``F_flange = F_n · post_{n−1}`` the terminal DH frame Σ_n and
+    ``F_G = F_flange · T_p`` the frame at G (paper 001, eq. 2).
+    """
+    q = ca.SX.sym("q", spec.nq)
+    p = ca.SX.sym("p", len(spec.design_names))
+    sym = {name: p[i] for i, name in enumerate(spec.design_names)}
+
+    def val(v: Param):
+        return sym[v] if isinstance(v, str) else v
+
+    T = ca.SX.eye(4)
+    frames = [T]
+    post_prev = ca.SX.eye(4)
+    for i, j in enumerate(spec.joints):
+        a, d = val(j.a), val(j.d)
+        if spec.convention == "standard":
+            pre = _rz(j.theta)
+            post = _tr(z=d) @ _tr(x=a) @ _rx(j.alpha)
+        else:
+            pre = _rx(j.alpha) @ _tr(x=a) @ _rz(j.theta)
+            post = _tr(z=d)
+        T = T @ post_prev @ pre
+        T = T @ (_tr(z=q[i]) if j.type == "prismatic" else _rz(q[i]))
+        frames.append(T)
+        post_prev = post
+    t = spec.tool
+    flange = T @ post_prev
+    frames += [flange, flange @ _tr(val(t.x), val(t.y), val(t.z)) @ _rx(val(t.beta))]
+    return ca.Function(f"{spec.name}_frames", [q, p], frames)

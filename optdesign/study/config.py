@@ -9,6 +9,7 @@ from typing import Mapping
 
 import numpy as np
 
+from optdesign.clearance.settings import ClearanceSettings, parse_clearance
 from optdesign.config import REPO_ROOT, Table, load_toml, resolve_data_file
 from optdesign.errors import ConfigError
 from optdesign.index import wrench_weights
@@ -65,6 +66,7 @@ class Study:
         w_u: (6,) probe-frame wrench weights (SPEC §4).
         kappa_max: Per-robot overrides of κ̃.
         published: Table 2 values per robot (design in SI units, ``M``, ``epsilon``).
+        clearance: The minimum-clearance requirement (``[clearance]``, issue 5), or None.
     """
 
     path: Path
@@ -85,6 +87,7 @@ class Study:
     lifted: LiftedSettings
     published: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     raw: Mapping[str, object] = field(default_factory=dict)
+    clearance: ClearanceSettings | None = None
 
     def variables(self, robot_name: str) -> tuple[str, ...]:
         """Optimisation variables of a robot: ``x_s, y_s, z_s`` then its design names."""
@@ -139,7 +142,7 @@ def load_study(name_or_path: str | Path) -> Study:
     path = resolve_data_file(name_or_path, "studies")
     root = Table(load_toml(path), path)
     root.unknown_keys({"name", "description", "patient", "robots", "methods", "seed", "output",
-                       "bounds", "index", "ik", "multistart", "lifted", "published"})
+                       "bounds", "index", "ik", "multistart", "lifted", "published", "clearance"})
     robots = root.raw("robots")
     if not isinstance(robots, list) or not robots or not all(isinstance(r, str) for r in robots):
         raise root.error("robots", "a non-empty list of robot names", repr(robots))
@@ -209,6 +212,7 @@ def load_study(name_or_path: str | Path) -> Study:
         lifted=_settings(root.table("lifted") if root.has("lifted") else None, LiftedSettings),
         published=published,
         raw=root.data,
+        clearance=parse_clearance(root.table("clearance")) if root.has("clearance") else None,
     )
     for r in study.robots:
         study.bounds_of(r)  # every variable of every robot must have bounds

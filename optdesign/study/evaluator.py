@@ -9,6 +9,13 @@ Penalty modes: ``flat`` is the paper's (μ̃_i = 1e8); ``graded`` (our addition,
 file says which is used) multiplies the penalty by ``1 + shortfall_i``, a measure of how far
 point i is from feasibility, so that a local solver started in an infeasible region has a
 slope to follow instead of a plateau. Feasible designs get the same M in both modes.
+
+Clearance requirement (issue 5, the study's ``[clearance]`` table, absent by default):
+after the κ filter, a solution is kept only if its sphere proxy
+(:class:`~optdesign.clearance.spheres.ClearanceProxy`) clears the chest and the table by
+the required distance; the graded penalty then adds ``deficit / L`` (the worst shortfall
+of the proxy clearance, L the characteristic length) to the shortfall of every converged
+run. Without the table no proxy is built and every number is as before.
 """
 
 from __future__ import annotations
@@ -64,6 +71,8 @@ class Evaluation:
         pose_err: (N, 2) position [m] and rotation [rad] error of the chosen configurations.
         feasible: (N,) whether a κ-feasible IK solution exists.
         n_solutions: (N,) number of converged seeds.
+        clearance: (N,) proxy clearance margin of the chosen configurations [m] (clearance
+            minus requirement, NaN where infeasible), or None without a requirement.
     """
 
     x: np.ndarray
@@ -74,6 +83,7 @@ class Evaluation:
     pose_err: np.ndarray
     feasible: np.ndarray
     n_solutions: np.ndarray
+    clearance: np.ndarray | None = None
 
     @property
     def all_feasible(self) -> bool:
@@ -114,6 +124,12 @@ class NestedEvaluator:
         # seeds depend only on the limits and joint types, not on the design
         self.seeds = default_seeds(Robot(self.spec), ik.seeds, ik.seed)
         self.n_evaluations = 0
+        self.clearance = None
+        if study.clearance is not None:
+            from optdesign.clearance.spheres import ClearanceProxy
+
+            self.clearance = ClearanceProxy(robot_name, self.patient, study.clearance,
+                                            (self.lower[3:], self.upper[3:]))
 
     def split(self, x: np.ndarray) -> tuple[np.ndarray, dict[str, float]]:
         """``p_s`` [m] and the end-effector design of a design vector."""
@@ -151,16 +167,24 @@ class NestedEvaluator:
         if conv.size:
             R = T[conv // S, :3, :3]
             mu[conv], kappa[conv] = mu_kappa(J[conv], R, self.w_t, self.w_u,
-                                             self.spec.length_scale)
+                                             self.spec.length_scale, self.kappa_max)
         mu, kappa = mu.reshape(N, S), kappa.reshape(N, S)
         usable = ok & (kappa < self.kappa_max)
+        margin = None
+        if self.clearance is not None:
+            margin = np.full(N * S, np.nan)
+            conv_q = q.reshape(N * S, n)[conv]
+            margin[conv] = self.clearance.evaluate(design, p_s, conv_q, geometry=g).margin
+            margin = margin.reshape(N, S)
+            usable &= ok & (margin >= 0.0)
         mu_use = np.where(usable, mu, np.inf)
         best = np.argmin(mu_use, axis=1)
         idx = np.arange(N)
         feasible = usable.any(axis=1)
         penalty = np.full(N, self.study.penalty)
         if self.study.penalty_mode == "graded":
-            penalty *= 1.0 + self._shortfall(ok, kappa, pe.reshape(N, S), re.reshape(N, S))
+            penalty *= 1.0 + self._shortfall(ok, kappa, pe.reshape(N, S), re.reshape(N, S),
+                                             margin)
         mu_i = np.where(feasible, mu_use[idx, best], penalty)
         qb = q.reshape(N, S, n)[idx, best]
         self.n_evaluations += 1
@@ -173,17 +197,21 @@ class NestedEvaluator:
             pose_err=np.stack([pe.reshape(N, S)[idx, best], re.reshape(N, S)[idx, best]], 1),
             feasible=feasible,
             n_solutions=ok.sum(axis=1),
+            clearance=None if margin is None else np.where(feasible, margin[idx, best], np.nan),
         )
 
-    def _shortfall(self, ok, kappa, pe, re) -> np.ndarray:
+    def _shortfall(self, ok, kappa, pe, re, margin=None) -> np.ndarray:
         """How far each point is from feasibility (0 when feasible), for the graded penalty.
 
-        The smallest over seeds of: ``(κ − κ̃)/κ̃`` for a converged run, else
-        ``1 + ‖e_p‖/L + θ_err`` (so any converged run ranks before any failed one).
+        The smallest over seeds of: ``(κ − κ̃)/κ̃`` (plus ``max(0, −margin)/L`` under a
+        clearance requirement) for a converged run, else ``1 + ‖e_p‖/L + θ_err`` (so any
+        converged run ranks before any failed one).
         """
         L = self.spec.length_scale
-        d = np.where(ok, np.maximum(kappa - self.kappa_max, 0.0) / self.kappa_max,
-                     1.0 + pe / L + re)
+        excess = np.maximum(kappa - self.kappa_max, 0.0) / self.kappa_max
+        if margin is not None:
+            excess = excess + np.maximum(-np.nan_to_num(margin, nan=0.0), 0.0) / L
+        d = np.where(ok, excess, 1.0 + pe / L + re)
         return np.where(np.isfinite(d), d, 10.0).min(axis=1)
 
     def __call__(self, x: np.ndarray) -> float:
