@@ -43,14 +43,14 @@ def proxy_clearance(study, folder: Path, robot: str, settings) -> dict | None:
     rec = read_record(path, nq)
     valid = np.isfinite(rec.q).all(axis=1)
     if not valid.any():
-        return {"chest": None, "table": None, "margin": None, "points": 0}
+        return {"chest": None, "table": None, "margin": None, "points": 0, "of": len(valid)}
     spec = read_chain_spec(robot)
     lo, hi = study.bounds_of(robot)
     proxy = ClearanceProxy(robot, load_patient(rec.patient), settings, (lo[3:], hi[3:]))
     c = proxy.evaluate(spec.check_design(rec.design), rec.p_s, rec.q[valid])
     return {"chest": float(c.chest.min()) if settings.chest else None,
             "table": float(c.table.min()) if settings.table else None,
-            "margin": float(c.margin.min()), "points": int(valid.sum())}
+            "margin": float(c.margin.min()), "points": int(valid.sum()), "of": len(valid)}
 
 
 def fcl_summary(folder: Path, robot: str) -> dict | None:
@@ -126,7 +126,8 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
     lines = [
         "# Collision-aware optimum: what the clearance requirement costs", "",
         f"Produced by `{command_line}` from this folder's records and `collisions.json`; "
-        f"the unconstrained optimum is read from `{ref_txt}` (not re-run).", "",
+        f"the unconstrained optimum is read from `{ref_txt}` (not re-run). The optimisation's "
+        "own command (starts, seed) is quoted in `summary.md`.", "",
         f"Requirement at every target configuration: arm (links, UR5+1 added joint) ≥ "
         f"{cs.min_clearance * 1e3:.0f} mm and bracket ≥ {cs.bracket_clearance * 1e3:.0f} mm "
         f"(its last {cs.bracket_free_length * 1e3:.0f} mm before G left out) from "
@@ -147,7 +148,7 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
         def prox(p):
             if not p:
                 return "–"
-            n = "" if p["points"] == 21 else f" over {p['points']} points"
+            n = "" if p["points"] == p["of"] else f" over {p['points']}/{p['of']} points"
             return f"{_mm(p['chest'])} / {_mm(p['table'])}{n}"
 
         def fcl(f):

@@ -411,8 +411,10 @@ def initial_configurations(evaluator, x0: np.ndarray) -> tuple[np.ndarray, objec
 
     Feasible points take the evaluator's choice (best μ̃ among κ-feasible solutions).
     An infeasible point takes, among the converged runs of all seeds, the one of smallest
-    κ; if none converged, the run of smallest pose error ``‖Δp‖ + L·angle`` (L the
-    characteristic length).
+    κ (under a clearance requirement: of smallest ``max(κ − κ̃, 0)/κ̃ + deficit/L``, the
+    graded penalty's shortfall, deficit = how far the proxy clearance is below the
+    requirement); if none converged, the run of smallest pose error ``‖Δp‖ + L·angle``
+    (L the characteristic length).
 
     Returns:
         (q0 (N, n), the :class:`~optdesign.study.evaluator.Evaluation` at x0).
@@ -430,9 +432,16 @@ def initial_configurations(evaluator, x0: np.ndarray) -> tuple[np.ndarray, objec
                      max_iter=ik.max_iter, damping=ik.damping)
         kappa = condition_number(r.jacobian, ev.spec.length_scale)
         err = r.pos_err + ev.spec.length_scale * r.rot_err
+        rank = kappa
+        if getattr(ev, "clearance", None) is not None:
+            L = ev.spec.length_scale
+            Qc = np.clip(r.q.reshape(-1, ev.spec.nq), ev.joint_lower, ev.joint_upper)
+            margin = ev.clearance.evaluate(design, p_s, Qc).margin.reshape(kappa.shape)
+            rank = (np.maximum(kappa - ev.kappa_max, 0.0) / ev.kappa_max
+                    + np.maximum(-margin, 0.0) / L)
         for k, i in enumerate(bad):
             if r.success[k].any():
-                j = int(np.argmin(np.where(r.success[k], kappa[k], np.inf)))
+                j = int(np.argmin(np.where(r.success[k], rank[k], np.inf)))
             else:
                 j = int(np.argmin(err[k]))
             q0[i] = r.q[k, j]

@@ -124,7 +124,7 @@ def check_results(results_dir: Path) -> list[CheckReport]:
     if not results_dir.is_dir():
         raise OptdesignError(f"{results_dir}: no such results folder")
     files = sorted(p for p in results_dir.glob("*.json")
-                   if p.stem not in ("summary", "timings", "collisions", "config"))
+                   if p.stem not in ("summary", "timings", "collisions", "config", "clearance"))
     if not files:
         raise OptdesignError(f"{results_dir}: no <robot>.json records to check")
     return [check_record(p) for p in files]
