@@ -177,6 +177,8 @@ def test_numba_and_casadi_proxies_agree(robot):
     ("min_clearance = 0.03\ncompare_with = 3\n", "clearance.compare_with",
      "a results folder path (string)"),
     ("min_clearance = 0.03\nmargin = 0.1\n", "clearance.margin", None),
+    ("min_clearance = 0.03\nnlp_max_wall_time = -1\n", "clearance.nlp_max_wall_time",
+     "a positive number"),
 ])
 def test_clearance_table_is_validated(tmp_path, body, key, expected):
     """Rule: a bad [clearance] table raises ConfigError naming file, key, expected, found."""

@@ -34,6 +34,9 @@ class ClearanceSettings:
         segment_spacing: Largest spacing of the spheres along cylinders [m].
         nlp_margin: The lifted NLP requires ``min_clearance + nlp_margin`` so that its
             solutions, re-verified by the nested evaluator, meet the strict requirement [m].
+        nlp_max_wall_time: IPOPT wall-time cap of one lifted solve under the clearance
+            constraints [s] (some starts crawl at ~1 s per iteration; a capped solve is a
+            recorded failure, status ``Maximum_WallTime_Exceeded``).
         compare_with: Results folder of the unconstrained optimum (for ``clearance.md``),
             or None.
     """
@@ -45,6 +48,7 @@ class ClearanceSettings:
     slab_thickness: float = 0.02
     segment_spacing: float = 0.02
     nlp_margin: float = 1e-6
+    nlp_max_wall_time: float = 20.0
     compare_with: Path | None = None
 
     @property
@@ -74,7 +78,8 @@ def parse_clearance(t: Table) -> ClearanceSettings:
         ConfigError: Naming the file, the key, what was expected and what was found.
     """
     t.unknown_keys({"min_clearance", "bracket_clearance", "bracket_free_length", "obstacles",
-                    "slab_thickness", "segment_spacing", "nlp_margin", "compare_with"})
+                    "slab_thickness", "segment_spacing", "nlp_margin", "nlp_max_wall_time",
+                    "compare_with"})
     if not t.has("min_clearance"):
         raise t.error("min_clearance", "a length in [0, 1] m", "missing")
     obstacles = t.raw("obstacles", list(OBSTACLES))
@@ -96,5 +101,6 @@ def parse_clearance(t: Table) -> ClearanceSettings:
         slab_thickness=_length(t, "slab_thickness", 0.02, positive=True),
         segment_spacing=_length(t, "segment_spacing", 0.02, positive=True),
         nlp_margin=_length(t, "nlp_margin", 1e-6, positive=False),
+        nlp_max_wall_time=t.number("nlp_max_wall_time", 20.0, positive=True),
         compare_with=compare,
     )

@@ -36,7 +36,8 @@ Clearance requirement (issue 5, the study's ``[clearance]`` table): every point 
 the proxy's roots ``t_ij`` and the constraints of
 :class:`~optdesign.clearance.symbolic.SymbolicClearance` (sphere cover vs chest and table
 at q_i, ≥ the required clearance plus ``nlp_margin``); the t variables come after all
-the per-point blocks. Without the table the NLP is exactly as above.
+the per-point blocks, and each IPOPT call is capped at ``nlp_max_wall_time``. Without
+the table the NLP is exactly as above.
 
 The problem is built once per robot (no CasADi parameters) and the IPOPT solver is reused
 for every start. :func:`lift` initialises a start from the nested IK solutions at a
@@ -208,6 +209,8 @@ class LiftedProblem:
             "bound_relax_factor": 0.0,            # bounds and joint limits hold exactly
             "honor_original_bounds": "yes",
         }
+        if self.clearance is not None:
+            ipopt["max_wall_time"] = float(evaluator.clearance.settings.nlp_max_wall_time)
         ipopt.update(ipopt_options or {})
         self.solver = ca.nlpsol(f"lifted_{self.spec.name}", "ipopt", self._nlp,
                                 {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
