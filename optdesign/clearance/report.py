@@ -32,7 +32,8 @@ def proxy_clearance(study, folder: Path, robot: str, settings) -> dict | None:
         ``{"chest", "table", "margin"}`` minima over the configured points [m], and
         ``"points"``: how many points have a configuration; None if there is no record.
     """
-    from optdesign.clearance.spheres import ClearanceProxy
+    from optdesign.clearance.distance import chest_signed_distance
+    from optdesign.clearance.spheres import ClearanceProxy, extended_frames, sphere_centres
     from optdesign.patient import load_patient
     from optdesign.robots import read_chain_spec
 
@@ -47,9 +48,15 @@ def proxy_clearance(study, folder: Path, robot: str, settings) -> dict | None:
     spec = read_chain_spec(robot)
     lo, hi = study.bounds_of(robot)
     proxy = ClearanceProxy(robot, load_patient(rec.patient), settings, (lo[3:], hi[3:]))
-    c = proxy.evaluate(spec.check_design(rec.design), rec.p_s, rec.q[valid])
+    design = spec.check_design(rec.design)
+    c = proxy.evaluate(design, rec.p_s, rec.q[valid])
+    C, r = sphere_centres(proxy.model, extended_frames(spec, design, rec.q[valid]))
+    chest = chest_signed_distance(C, rec.p_s, proxy.a, proxy.b) - r
+    arm = np.array([lab != "bracket" for lab in proxy.model.labels])
     return {"chest": float(c.chest.min()) if settings.chest else None,
             "table": float(c.table.min()) if settings.table else None,
+            "arm_chest": float(chest[:, arm].min()),
+            "bracket_chest": float(chest[:, ~arm].min()) if (~arm).any() else None,
             "margin": float(c.margin.min()), "points": int(valid.sum()), "of": len(valid)}
 
 
@@ -61,6 +68,12 @@ def fcl_summary(folder: Path, robot: str) -> dict | None:
     for r in json.loads(path.read_text())["robots"]:
         if r["robot"] == robot:
             cfg = r["min_clearance"]["configurations"]
+            closest = None
+            for c in r["configurations"]:
+                cat = (c.get("categories") or {}).get("patient")
+                if cat and cat["closest"] and (closest is None
+                                               or cat["clearance"] < closest[0]):
+                    closest = (cat["clearance"], c["name"], "/".join(cat["closest"]["bodies"]))
             hits = {}
             for kind in ("joint", "lifted"):
                 ps = [t for t in r["transitions"] if t["kind"] == kind]
@@ -73,16 +86,17 @@ def fcl_summary(folder: Path, robot: str) -> dict | None:
             patient_ok = cfg["patient"] is not None and cfg["patient"] > 0
             table_ok = cfg["table"] is not None and cfg["table"] > 0
             return {"verdict": verdict, "configurations": cfg, "paths_with_contact": hits,
+                    "patient_closest": closest,
                     "configurations_clear_of_patient_and_table": bool(patient_ok and table_ok)}
     return None
 
 
-def _record_M(folder: Path, robot: str) -> tuple[float | None, str | None]:
+def _record_M(folder: Path, robot: str) -> tuple[float | None, str | None, bool]:
     path = folder / f"{robot}.json"
     if not path.exists():
-        return None, None
+        return None, None, False
     rec = json.loads(path.read_text())
-    return float(rec["M"]), rec.get("method")
+    return float(rec["M"]), rec.get("method"), bool(rec["all_feasible"])
 
 
 def clearance_rows(folder: Path) -> tuple[object, list[dict]]:
@@ -98,10 +112,9 @@ def clearance_rows(folder: Path) -> tuple[object, list[dict]]:
     ref = cs.compare_with
     rows = []
     for r in robots:
-        M_c, method = _record_M(folder, r)
-        M_u, method_u = _record_M(ref, r) if ref is not None else (None, None)
-        feasible = M_c is not None and M_c < study.penalty
-        cost = (100.0 * (M_c - M_u) / M_u) if feasible and M_u and M_u < study.penalty else None
+        M_c, method, feasible = _record_M(folder, r)
+        M_u, method_u, feasible_u = _record_M(ref, r) if ref is not None else (None, None, False)
+        cost = (100.0 * (M_c - M_u) / M_u) if feasible and feasible_u else None
         rows.append({
             "robot": r, "M": M_c, "method": method, "feasible": feasible,
             "M_unconstrained": M_u, "method_unconstrained": method_u, "cost_percent": cost,
@@ -133,15 +146,22 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
         f"(its last {cs.bracket_free_length * 1e3:.0f} mm before G left out) from "
         + " and ".join(cs.obstacles) + ", measured on the sphere proxy. Nested method: IK "
         "solutions that miss it are dropped before the best μ̃ is taken (graded penalty "
-        "otherwise); lifted NLP: one constraint per sphere and point.", "",
+        "otherwise); lifted NLP: one constraint per sphere and point. Lifted settings of "
+        f"this study: {study.lifted.starts} starts drawn from the minima of the first "
+        f"{study.lifted.from_starts} nested starts, ≤ {study.lifted.rounds} rounds, "
+        f"≤ {study.lifted.max_iter} IPOPT iterations and ≤ {cs.nlp_max_wall_time:g} s per "
+        "solve (`study.toml` says why).", "",
         "| robot | M constrained [1e-4] | method | M unconstrained [1e-4] | M cost | proxy "
-        "min clearance chest / table [mm] (unconstr.) | FCL config. robot–patient / "
-        "robot–table [mm] (unconstr.) | FCL verdict (unconstr.) |",
+        "min clearance arm–chest / bracket–chest / table [mm] (unconstr.) | FCL config. "
+        "robot–patient / robot–table [mm] (unconstr.) | FCL verdict (unconstr.) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        n_ok = r["proxy"]["points"] if r["proxy"] else 0
+        n_all = r["proxy"]["of"] if r["proxy"] else 0
         M = (f"{r['M'] * 1e4:.4g}" if r["feasible"] else
-             f"infeasible (penalised {r['M']:.3g})" if r["M"] is not None else "–")
+             f"infeasible: {n_ok}/{n_all} points (penalised M {r['M']:.3g})"
+             if r["M"] is not None else "–")
         Mu = f"{r['M_unconstrained'] * 1e4:.4g}" if r["M_unconstrained"] is not None else "–"
         cost = f"{r['cost_percent']:+.1f} %" if r["cost_percent"] is not None else "–"
 
@@ -149,13 +169,15 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
             if not p:
                 return "–"
             n = "" if p["points"] == p["of"] else f" over {p['points']}/{p['of']} points"
-            return f"{_mm(p['chest'])} / {_mm(p['table'])}{n}"
+            return (f"{_mm(p['arm_chest'])} / {_mm(p['bracket_chest'])} / "
+                    f"{_mm(p['table'])}{n}")
 
         def fcl(f):
             if not f:
                 return "–"
             c = f["configurations"]
-            return f"{_mm(c['patient'])} / {_mm(c['table'])}"
+            who = f" ({f['patient_closest'][2]})" if f.get("patient_closest") else ""
+            return f"{_mm(c['patient'])}{who} / {_mm(c['table'])}"
 
         fv = r["fcl"]["verdict"] if r["fcl"] else "not verified"
         fvu = r["fcl_unconstrained"]["verdict"] if r["fcl_unconstrained"] else "–"
@@ -189,7 +211,11 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
         "lower bounds of the FCL ones outside the chest (conservative), so FCL is the "
         "verdict; the probe is not in the proxy (it touches the skin by design).",
         "- FCL verdict: the study's collision verification of the final design "
-        "(`collisions.md`), target configurations and all transitions, every category.",
+        "(`collisions.md`), target configurations and all transitions, every category. "
+        "FCL's robot–patient category includes the whole bracket (the proxy leaves out its "
+        "last part before G) and the verdict also counts the probe body (which the task "
+        "puts against the skin), self-collisions and transitions, none of which the "
+        "requirement constrains; the per-robot lines above give each category.",
         "",
     ]
     text = "\n".join(lines)

@@ -91,7 +91,12 @@ def check_record(path: Path) -> CheckReport:
     mus = []
     for i, p in enumerate(rec["points"]):
         if not p["feasible"]:
-            mus.append(penalty)
+            # the penalty (flat) or the penalty × (1 + shortfall) (graded): not recomputable
+            # without the IK runs, so only checked to be at least the penalty
+            if float(p["mu"]) < penalty:
+                rep.problems.append(f"{p['name']}: infeasible point with μ̃ {p['mu']:.6g} "
+                                    f"below the penalty {penalty:g}")
+            mus.append(max(penalty, float(p["mu"])))
             continue
         mu, _ = mu_of(p["q"], targets.poses[i], p["name"])
         if not _close(mu, p["mu"]):
