@@ -278,3 +278,31 @@ def test_lifted_solve_respects_the_clearance(tmp_path):
     after = ev.clearance.evaluate(design, p_s, res.q).margin
     assert after.min() >= study.clearance.nlp_margin * 0.5
     assert res.kappa.max() < ev.kappa_max
+
+
+# -- report -------------------------------------------------------------------------------
+def test_clearance_report_reads_the_records(tmp_path):
+    """Rule: clearance.md's cost is (M_c − M_u)/M_u of the two records; infeasible: none.
+
+    Run on a copy of the committed collision-aware results; the stored arm configurations
+    meet the requirement by proxy wherever the robot is feasible.
+    """
+    import shutil
+
+    from optdesign.clearance.report import clearance_rows
+
+    src = ROOT / "results" / "filippeschi2021_clearance"
+    dst = tmp_path / "res"
+    shutil.copytree(src, dst)
+    study, rows = clearance_rows(dst)
+    for r in rows:
+        rec = json.loads((dst / f"{r['robot']}.json").read_text())
+        ref = json.loads((ROOT / "results" / "filippeschi2021" / f"{r['robot']}.json")
+                         .read_text())
+        assert r["feasible"] == rec["all_feasible"]
+        if r["feasible"]:
+            assert r["cost_percent"] == pytest.approx(100 * (rec["M"] - ref["M"]) / ref["M"])
+            assert r["proxy"]["margin"] >= 0
+            assert r["proxy"]["arm_chest"] >= study.clearance.min_clearance - 1e-9
+        else:
+            assert r["cost_percent"] is None
