@@ -260,16 +260,28 @@ def test_lifted_solve_respects_the_clearance(tmp_path):
     from optdesign.study.evaluator import PointSet
 
     rec, q = _stored("panda")
-    study = load_study(_study(tmp_path, "min_clearance = 0.04\n"))
-    ev = NestedEvaluator(study, "panda")
-    keep = np.array([1, 3, 10])            # E2, E4, P7: the base is 25 mm from the chest
-    pts = ev.points
-    ev.points = PointSet(tuple(pts.names[i] for i in keep), pts.positions_patient[keep],
-                         tuple(pts.nearest_window[i] for i in keep), pts.lam[keep],
-                         pts.poses_at_origin[keep])
-    x = ev.vector(rec["design"])
-    p_s, design = ev.split(x)
-    before = ev.clearance.evaluate(design, p_s, q[keep]).margin
+    keep = np.array([1, 3, 10])            # E2, E4, P7
+
+    def evaluator(requirement):
+        study = load_study(_study(tmp_path, f"min_clearance = {requirement!r}\n"))
+        ev = NestedEvaluator(study, "panda")
+        pts = ev.points
+        ev.points = PointSet(tuple(pts.names[i] for i in keep), pts.positions_patient[keep],
+                             tuple(pts.nearest_window[i] for i in keep), pts.lam[keep],
+                             pts.poses_at_origin[keep])
+        return study, ev
+
+    # the arm requirement: raised from 40 mm until the stored design violates it (the
+    # stored optimum changes whenever the study is re-run)
+    requirement = 0.04
+    for _ in range(6):
+        study, ev = evaluator(requirement)
+        x = ev.vector(rec["design"])
+        p_s, design = ev.split(x)
+        before = ev.clearance.evaluate(design, p_s, q[keep]).margin
+        if before.min() < 0:
+            break
+        requirement = round(requirement + float(before.min()) + 0.01, 4)
     assert before.min() < 0            # the start violates the requirement
     prob = LiftedProblem(ev, replace(study.lifted, max_iter=200))
     res = prob.solve(x, q[keep])

@@ -451,8 +451,50 @@ def initial_configurations(evaluator, x0: np.ndarray) -> tuple[np.ndarray, objec
     return q0, e
 
 
+def closed_form_best(evaluator, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Per point, the best κ-feasible closed-form IK branch at design ``x`` (UR5, UR5+1).
+
+    Returns (μ̃ (N,), q (N, n)) with inf / NaN where no branch is κ-feasible, or None for
+    chains without a closed form and under a clearance requirement (the closed form knows
+    nothing of clearance).
+    """
+    from optdesign.ik.certify import certify
+
+    ev = evaluator
+    if getattr(ev, "clearance", None) is not None:
+        return None
+    p_s, design = ev.split(x)
+    robot = Robot(ev.spec, design)
+    try:
+        cert = certify(robot, ev.points.poses(p_s), np.zeros(len(ev.points.names)),
+                       kappa_max=ev.kappa_max, w_u=ev.w_u)
+    except InputError:
+        return None
+    return cert.mu_closed_form, cert.q_closed_form
+
+
+def _better_branches(evaluator, x: np.ndarray, mu: np.ndarray, q: np.ndarray,
+                     extra_seeds: np.ndarray | None, closed_form: bool,
+                     tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points whose best κ-feasible μ̃ at ``x`` beats ``mu`` by more than ``tol``, and q.
+
+    Candidates: the nested IK from the paper's seeds and ``extra_seeds``, and with
+    ``closed_form`` every closed-form branch (:func:`closed_form_best`).
+    """
+    e = evaluator.evaluate(x, extra_seeds=extra_seeds)
+    cand_mu = np.where(e.feasible, e.mu, np.inf)
+    cand_q = e.q
+    cf = closed_form_best(evaluator, x) if closed_form else None
+    if cf is not None:
+        use = cf[0] < cand_mu
+        cand_mu = np.where(use, cf[0], cand_mu)
+        cand_q = np.where(use[:, None], cf[1], cand_q)
+    better = np.isfinite(cand_mu) & (cand_mu < mu * (1.0 - tol))
+    return better, np.where(better[:, None], cand_q, q)
+
+
 def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
-         rounds: int = 1, rebranch_tol: float = 1e-9) -> LiftedResult:
+         rounds: int = 1, rebranch_tol: float = 1e-9, closed_form: bool = True) -> LiftedResult:
     """Initialise from the nested IK at ``x0`` and solve the lifted NLP.
 
     The lifted NLP is local in the joints: it keeps the IK branch of every point it starts
@@ -461,6 +503,9 @@ def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
     whose best κ-feasible μ̃ is lower by more than ``rebranch_tol`` (relative) changes
     branch, and the next solve starts there. The start objective of each round is at most
     the previous optimum, so the rounds can only lower M; they stop when no point changes.
+    With ``closed_form`` (UR5, UR5+1, no clearance requirement) the closed-form branches
+    (:func:`closed_form_best`) are candidates too, also for the first solve: the branch
+    choice then no longer depends on which branches the six seeds happen to reach.
 
     Args:
         evaluator: The robot's nested evaluator.
@@ -468,6 +513,7 @@ def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
         problem: A :class:`LiftedProblem` to reuse (built from ``evaluator`` if None).
         rounds: Maximum number of lifted solves (≥ 1).
         rebranch_tol: Relative improvement of μ̃_i that makes point i change branch.
+        closed_form: Use the closed-form branches as candidates where they exist.
 
     Returns:
         The result of the last converged round (the first round's if none converged), with
@@ -479,18 +525,23 @@ def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
     if problem is None:
         problem = LiftedProblem(evaluator)
     t0 = time.perf_counter()
-    q0, _ = initial_configurations(evaluator, x0)
+    q0, e0 = initial_configurations(evaluator, x0)
+    if closed_form:
+        mu0 = np.where(e0.feasible, e0.mu, np.inf)
+        cf = closed_form_best(evaluator, x0)
+        if cf is not None:
+            use = cf[0] < mu0
+            q0 = np.where(use[:, None], cf[1], q0)
     res = problem.solve(x0, q0)
     best, history, iterations = res, list(res.history), res.iterations
     for _ in range(rounds - 1):
         if not res.success:
             break
         q_seed = np.clip(res.q, evaluator.joint_lower, evaluator.joint_upper)
-        e = evaluator.evaluate(res.x, extra_seeds=q_seed)
-        better = e.feasible & (e.mu < res.mu * (1.0 - rebranch_tol))
+        better, q_next = _better_branches(evaluator, res.x, res.mu, res.q, q_seed, closed_form,
+                                          rebranch_tol)
         if not better.any():
             break
-        q_next = np.where(better[:, None], e.q, res.q)
         res = problem.solve(res.x, q_next)
         history += res.history
         iterations += res.iterations
