@@ -3,6 +3,11 @@
 Runs ``optdesign run studies/filippeschi2021.toml`` (all robots, the study's starts, both
 methods, collision verification and figures) into a temporary folder, in a subprocess, and
 reports the wall time per phase against the 120 s target of issue 4, as a ratio.
+
+A fresh machine has no Numba cache, so the study is run twice in the same benchmark: first
+*cold* (``NUMBA_CACHE_DIR`` pointing at an empty folder, so every kernel is compiled in the
+run, as on a fresh clone) and then *warm* (the same folder, now filled). The target is
+judged on the cold run.
 """
 
 from __future__ import annotations
@@ -24,37 +29,65 @@ def add_arguments(p) -> None:
     p.add_argument("--workers", type=int, default=2, help="processes for the local solves")
 
 
+def _timed_run(cmd: list[str], out_dir: Path, numba_cache: Path) -> tuple[float, dict, dict]:
+    """Run the study once with the given Numba cache; (wall [s], timings, M per robot)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(numba_cache))
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"the study run failed (exit {proc.returncode}):\n"
+                           f"{proc.stdout}{proc.stderr}")
+    timings = json.loads((out_dir / "timings.json").read_text())
+    summary = json.loads((out_dir / "summary.json").read_text())
+    return wall, timings, {r["robot"]: r["M"] for r in summary["rows"]}
+
+
 def run(args) -> int:
-    """Time the study and write ``study.md`` / ``study.json``."""
+    """Time the study (cold, then warm Numba cache) and write ``study.md`` / ``study.json``."""
+    runs = {}
     with tempfile.TemporaryDirectory() as tmp:
-        out_dir = Path(tmp) / "run"
-        cmd = [sys.executable, "-m", "optdesign", "run", args.study, "--out", str(out_dir),
-               "--workers", str(args.workers), "--no-progress"]
-        if args.quick:
-            cmd += ["--starts", "4", "--no-figures", "--no-collisions"]
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        wall = time.perf_counter() - t0
-        if proc.returncode != 0:
-            sys.stderr.write(proc.stdout + proc.stderr)
-            return proc.returncode
-        timings = json.loads((out_dir / "timings.json").read_text())
-        summary = json.loads((out_dir / "summary.json").read_text())
+        cache = Path(tmp) / "numba-cache"
+        cache.mkdir()
+        for label in ("cold", "warm"):
+            out_dir = Path(tmp) / f"run-{label}"
+            cmd = [sys.executable, "-m", "optdesign", "run", args.study, "--out", str(out_dir),
+                   "--workers", str(args.workers), "--no-progress"]
+            if args.quick:
+                cmd += ["--starts", "4", "--no-figures", "--no-collisions"]
+            try:
+                wall, timings, m = _timed_run(cmd, out_dir, cache)
+            except RuntimeError as exc:
+                sys.stderr.write(f"{exc}\n")
+                return 1
+            runs[label] = {"wall_time": wall, "timings": timings, "M": m}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    data = {"command": " ".join(cmd[1:]), "wall_time": wall, "timings": timings,
-            "target_s": TARGET_S, "cpu_count": os.cpu_count(), "quick": bool(args.quick),
-            "M": {r["robot"]: r["M"] for r in summary["rows"]}}
+    cold, warm = runs["cold"], runs["warm"]
+    wall = cold["wall_time"]
+    data = {"command": " ".join(cmd[1:]),
+            "wall_time": wall, "wall_time_warm": warm["wall_time"], "runs": runs,
+            "timings": cold["timings"], "target_s": TARGET_S, "cpu_count": os.cpu_count(),
+            "quick": bool(args.quick), "M": cold["M"],
+            "load_average_end": os.getloadavg()}
     (out / "study.json").write_text(json.dumps(data, indent=1) + "\n")
     verdict = "met" if wall <= TARGET_S else "NOT met"
+    same = cold["M"] == warm["M"]
     lines = ["# Benchmark: the default study end to end", "",
              f"Produced by `optdesign bench study{' --quick' if args.quick else ''}`, which runs "
              f"`python -m optdesign run {args.study} --workers {args.workers}` in a "
-             f"subprocess ({os.cpu_count()} CPUs, shared machine).", "",
-             f"Wall time {wall:.1f} s against the target {TARGET_S:.0f} s: ratio "
-             f"{wall / TARGET_S:.2f} → **{verdict}**.", "",
+             f"subprocess twice ({os.cpu_count()} CPUs, shared machine; load average at the "
+             f"end {os.getloadavg()[0]:.2f}): *cold*, with an empty Numba cache so that every "
+             "kernel is compiled in the run as on a fresh clone, then *warm*, with the cache "
+             "the cold run filled. Process wall time, including imports, compilation, "
+             "collision verification and figures.", "",
+             f"Cold wall time {wall:.1f} s against the target {TARGET_S:.0f} s: ratio "
+             f"{wall / TARGET_S:.2f} → **{verdict}**. Warm: {warm['wall_time']:.1f} s "
+             f"(ratio {warm['wall_time'] / TARGET_S:.2f}). Cold and warm M "
+             f"{'identical' if same else 'DIFFER'}.", "",
+             "Cold run, per robot:", "",
              "| robot | nested [s] | lifted [s] | total [s] | M |", "|---|---|---|---|---|"]
-    for name, t in timings.items():
+    for name, t in cold["timings"].items():
         if isinstance(t, dict):
             lines.append(f"| {name} | {t.get('nested', 0):.1f} | {t.get('lifted', 0):.1f} | "
                          f"{t.get('total', 0):.1f} | {data['M'].get(name, float('nan')):.5g} |")
