@@ -150,6 +150,17 @@ class NestedEvaluator:
         """Named design values of a design vector."""
         return dict(zip(self.variables, map(float, x)))
 
+    @property
+    def infeasible_from(self) -> float:
+        """The smallest M of a design with an infeasible point: penalty × min λ_i.
+
+        Algorithm 1 gives an infeasible point μ̃_i = penalty (× (1 + shortfall) when graded),
+        weighted by its λ_i in M = Σ λ_i μ̃_i (eq. 9); λ_i < 1 at points far from the windows
+        (eqs. 10–11), so one infeasible point can leave M *below* the penalty. M ≥ this value
+        means "not every point is feasible" (feasible μ̃ are many orders of magnitude smaller).
+        """
+        return float(self.study.penalty * np.min(self.points.lam))
+
     def evaluate(self, x: np.ndarray, extra_seeds: np.ndarray | None = None) -> Evaluation:
         """Evaluate a design vector (Algorithm 1); see :class:`Evaluation`."""
         p_s, design = self.split(x)

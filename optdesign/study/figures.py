@@ -44,6 +44,11 @@ def _penalty(study, record: dict) -> float:
     return float(p)
 
 
+def _infeasible_from(study, record: dict) -> float:
+    """The smallest M of a design with an infeasible point (record, else the penalty)."""
+    return float(record.get("infeasible_from", _penalty(study, record)))
+
+
 def _label(record: dict, key: str | None = None) -> str:
     """Short robot label, e.g. ``UR5+1`` for ``ur5p1`` (plus the record key if different)."""
     name = str(record.get("robot", key or "?"))
@@ -211,7 +216,7 @@ def _minima_figure(study, records: dict[str, dict], out_dir: Path) -> Path:
     max_rank = 1
     width = 0.8 / max(1, len(records))
     for k, (robot, rec) in enumerate(records.items()):
-        pen = _penalty(study, rec)
+        pen = _infeasible_from(study, rec)
         colour = _ROBOT_COLOURS[k % len(_ROBOT_COLOURS)]
         labels.append(_label(rec, robot))
         nested = rec.get("nested") or {}
@@ -286,10 +291,10 @@ def _minima_figure(study, records: dict[str, dict], out_dir: Path) -> Path:
         ax_ok.set_ylim(1e-4, 1e-2)
     if not any_inf:
         ax_inf.set_ylim(1e8, 1e10)
-    pen0 = _penalty(study, next(iter(records.values()), {}))
-    ax_inf.set_ylabel("M [–]\n(≥ penalty)")
-    ax_inf.set_title(f"Infeasible minima (M ≥ penalty {_fmt(pen0)}: some point has no "
-                     "κ-feasible IK)", fontsize=9)
+    pen0 = _infeasible_from(study, next(iter(records.values()), {}))
+    ax_inf.set_ylabel("M [–]\n(≥ penalty × min λ)")
+    ax_inf.set_title(f"Infeasible minima (M ≥ penalty × min λ = {_fmt(pen0)}: some point has "
+                     "no κ-feasible IK)", fontsize=9)
     plt.setp(ax_inf.get_xticklabels(), visible=False)
     ax_ok.set_ylabel("M [–] (log scale)")
     ax_ok.set_xticks(range(len(records)), labels)

@@ -87,8 +87,10 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
     for name, r in records.items():
         n = r["nested"]
         ok = [s for s in r["lifted"]["starts"] if s["M_reverified"] is not None]
+        infeasible_from = float(r.get("infeasible_from", study.penalty))
+
         def m4(v):
-            return (f"{v * 1e4:.4f}" if v < study.penalty else
+            return (f"{v * 1e4:.4f}" if v < infeasible_from else
                     f"infeasible (penalised {v:.3g})")
 
         if ok:
@@ -96,7 +98,7 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
             gain = 1 - b["M_reverified"] / n["best_M"]
             lifted = m4(b["M_reverified"])
             paper_seeds = m4(b["M_paper_seeds"])
-            if n["best_M"] >= study.penalty > b["M_reverified"]:
+            if n["best_M"] >= infeasible_from > b["M_reverified"]:
                 cmp = "nested found no feasible design; lifted did"
             else:
                 cmp = f"{gain:.1%} lower M" if gain >= 0 else f"{-gain:.1%} higher M"

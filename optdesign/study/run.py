@@ -87,8 +87,8 @@ def _lift_all(study: Study, ev: NestedEvaluator, runs, progress_enabled: bool) -
     pool = merge_minima(runs[: study.lifted.from_starts], ms.function_tolerance, ms.x_tolerance)
     # feasible minima first; if there are too few, the least infeasible ones (the graded
     # penalty ranks them by distance to feasibility), which the NLP may still repair
-    feasible = [m for m in pool if m.f < study.penalty]
-    rest = [m for m in pool if m.f >= study.penalty]
+    feasible = [m for m in pool if m.f < ev.infeasible_from]
+    rest = [m for m in pool if m.f >= ev.infeasible_from]
     chosen = (feasible + rest)[: study.lifted.starts]
     if not chosen:
         return []
@@ -133,9 +133,9 @@ def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: boo
     wall = {"nested": time.perf_counter() - t0,
             # cost ledger in process-seconds (independent of the number of workers)
             "nested_cost": sum(r.wall_time for r in runs)}
-    if minima[0].f >= study.penalty:
+    if minima[0].f >= ev.infeasible_from:
         log(f"[{robot_name}] every start ended infeasible (best M = {minima[0].f:.3g} ≥ "
-            f"penalty {study.penalty:g}); recorded as infeasible")
+            f"penalty × min λ = {ev.infeasible_from:.3g}); recorded as infeasible")
     best_nested = ev.evaluate(minima[0].x)
     final_method, final = "nested", best_nested
     lifted: list[dict] = []
