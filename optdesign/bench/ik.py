@@ -177,6 +177,7 @@ def bench_robot(name: str, args, rtb_python: str | None, tmp: Path) -> dict:
             if "mode" in r:
                 worker.solve(warm, mode=r["mode"], ilimit=args.max_iter,
                              tol=ref.TOL_E_FOR_1E9, workers=r["workers"])
+        solved = {}  # verified success per target of each row's last repeat
         for _ in range(args.repeats):
             for r in rows:
                 if "mode" in r:
@@ -187,6 +188,15 @@ def bench_robot(name: str, args, rtb_python: str | None, tmp: Path) -> dict:
                     out, dt = _ours(robot, targets, seeds, args.max_iter, r["threads"])
                 r["runs"].append(_summary(robot, targets, out["q"], out["success"], dt,
                                           out["searches"], out["iterations"]))
+                solved[r["engine"]] = out
+        ok = {e: verify(robot, targets, o["q"], o["success"])["success"]
+              for e, o in solved.items()}
+        mine = ok[rows[0]["engine"]]
+        rec["unsolved_overlap"] = [
+            {"engine": e, "unsolved_by_both": int((~mine & ~v).sum()),
+             "unsolved_only_by_ours": int((~mine & v).sum()),
+             "unsolved_only_by_this": int((mine & ~v).sum())}
+            for e, v in ok.items() if e != rows[0]["engine"]]
     finally:
         if worker is not None:
             worker.close()
@@ -284,6 +294,14 @@ def write_report(out: Path, result: dict) -> None:
                 f"[{100 * r['success_reported']:.2f}%] | {r['false_successes_max']} | "
                 f"{r['ratio_ours_over_this']:.2f} | {r['pos_err_median']:.1e} | "
                 f"{r['rot_err_median']:.1e} | {srch} | {last['iterations_mean']:.1f} |")
+    L += ["", "## Unsolved targets: ours vs each other engine", "",
+          "Verified outcomes of each engine's last repeat, per target, against our first row.",
+          "", "| robot | engine | unsolved by both | only by ours | only by this engine |",
+          "|---|---|---|---|---|"]
+    for rec in result["robots"]:
+        for u in rec.get("unsolved_overlap", []):
+            L.append(f"| {rec['robot']} | {u['engine']} | {u['unsolved_by_both']} | "
+                     f"{u['unsolved_only_by_ours']} | {u['unsolved_only_by_this']} |")
     L += ["", "## Targets of issue 3", ""]
     for rec in result["robots"]:
         L += [f"- {rec['robot']}: {t}" for t in _targets_met(rec)]
