@@ -117,3 +117,35 @@ def test_start_with_nan_configurations_is_rejected(evaluator, problem):
     q0 = np.full((problem.N, problem.n), np.nan)
     with pytest.raises(InputError, match="finite"):
         problem.solve(X0, q0)
+
+
+def test_closed_form_candidates_are_kappa_feasible_and_no_worse_than_the_seeds():
+    """Rule: a closed-form candidate hits its target, has κ < κ̃ and μ̃ ≤ the seeds' best.
+
+    The closed form enumerates all 8 UR5 branches, the seeds reach only some of them.
+    """
+    from optdesign.optimize.lifted import closed_form_best
+
+    ev = NestedEvaluator(load_study("filippeschi2021"), "ur5")
+    x = np.array([0.55, 0.35, 0.0, 0.0, -0.05, 0.12, -1.0])
+    e = ev.evaluate(x)
+    assert e.feasible.sum() >= 10                 # the premise: a mostly reachable design
+    mu_cf, q_cf = closed_form_best(ev, x)
+    have = np.isfinite(mu_cf)
+    assert (have | ~e.feasible).all()             # wherever a seed found a branch, so did it
+    p_s, design = ev.split(x)
+    robot = Robot(ev.spec, design)
+    targets = ev.points.poses(p_s)
+    for i in np.flatnonzero(have):
+        T = robot.fk(q_cf[i])
+        assert np.linalg.norm(T[:3, 3] - targets[i, :3, 3]) < 1e-9
+        assert rotation_angle(targets[i, :3, :3].T @ T[:3, :3]) < 1e-9
+        J = robot.jacobian(q_cf[i])
+        assert condition_number(J, ev.spec.length_scale) < ev.kappa_max
+        J_p = probe_frame_jacobian(J, T[:3, :3])
+        assert mu_cf[i] == pytest.approx(mu_tilde(J_p, ev.w_t, ev.w_u), rel=1e-9)
+    both = have & e.feasible
+    assert (mu_cf[both] <= e.mu[both] * (1 + 1e-9)).all()
+    # no closed form for the Panda
+    assert closed_form_best(NestedEvaluator(load_study("filippeschi2021"), "panda"),
+                            np.array([0.4, 0.2, 0.0, 0.0, 0.0, 0.1])) is None
