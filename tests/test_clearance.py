@@ -318,3 +318,7 @@ def test_clearance_report_reads_the_records(tmp_path):
             assert r["proxy"]["arm_chest"] >= study.clearance.min_clearance - 1e-9
         else:
             assert r["cost_percent"] is None
+        # the listed infeasible points are the record's, each with a graded shortfall ≥ 0
+        assert [q["name"] for q in r["infeasible_points"]] == [
+            p["name"] for p in rec["points"] if not p["feasible"]]
+        assert all(q["shortfall"] >= 0 for q in r["infeasible_points"])

@@ -99,6 +99,25 @@ def _record_M(folder: Path, robot: str) -> tuple[float | None, str | None, bool]
     return float(rec["M"]), rec.get("method"), bool(rec["all_feasible"])
 
 
+def infeasible_points(folder: Path, robot: str, graded: bool) -> list[dict]:
+    """Infeasible points of ``folder/<robot>.json`` with their graded shortfall.
+
+    Under the graded penalty an infeasible point's μ̃ is ``penalty × (1 + shortfall)``
+    (:meth:`optdesign.study.evaluator.NestedEvaluator._shortfall`): below 1 when some IK run
+    converged, the shortfall is ``(κ − κ̃)/κ̃ + deficit/L`` of its best run (deficit = how far
+    the proxy clearance is below the requirement [m], L the chain's length scale).
+    """
+    path = folder / f"{robot}.json"
+    if not path.exists():
+        return []
+    rec = json.loads(path.read_text())
+    pen = float(rec["penalty"])
+    return [{"name": p["name"],
+             "shortfall": float(p["mu"]) / pen - 1.0 if graded else None,
+             "length_scale": float(rec["length_scale"])}
+            for p in rec["points"] if not p["feasible"]]
+
+
 def clearance_rows(folder: Path) -> tuple[object, list[dict]]:
     """The study of ``folder`` and one row per robot (see module docstring)."""
     from optdesign.study.config import load_study
@@ -122,6 +141,7 @@ def clearance_rows(folder: Path) -> tuple[object, list[dict]]:
             "proxy_unconstrained": proxy_clearance(study, ref, r, cs) if ref else None,
             "fcl": fcl_summary(folder, r),
             "fcl_unconstrained": fcl_summary(ref, r) if ref else None,
+            "infeasible_points": infeasible_points(folder, r, study.penalty_mode == "graded"),
         })
     return study, rows
 
@@ -184,6 +204,19 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
         lines.append(f"| {r['robot']} | {M} | {r['method']} | {Mu} | {cost} | "
                      f"{prox(r['proxy'])} ({prox(r['proxy_unconstrained'])}) | "
                      f"{fcl(r['fcl'])} ({fcl(r['fcl_unconstrained'])}) | {fv} ({fvu}) |")
+    short = [(r["robot"], q) for r in rows for q in r["infeasible_points"]]
+    if short:
+        lines += ["", "Points without a solution meeting the requirement (graded shortfall = "
+                  "(κ − κ̃)/κ̃ + deficit/L of the best converged IK run; ≥ 1: no run converged):",
+                  ""]
+        for robot, q in short:
+            if q["shortfall"] is None:
+                lines.append(f"- {robot} {q['name']}: infeasible (flat penalty: no shortfall)")
+                continue
+            extra = (f": a clearance deficit of at most "
+                     f"{q['shortfall'] * q['length_scale'] * 1e3:.1f} mm (that much if κ < κ̃)"
+                     if q["shortfall"] < 1 else "")
+            lines.append(f"- {robot} {q['name']}: shortfall {q['shortfall']:.4g}{extra}")
     lines += ["", "Per robot, FCL (configurations; self and probe-body categories, and the "
               "transitions, are not part of the requirement):", ""]
     for r in rows:
