@@ -146,6 +146,7 @@ def test_closed_form_candidates_are_kappa_feasible_and_no_worse_than_the_seeds()
         assert mu_cf[i] == pytest.approx(mu_tilde(J_p, ev.w_t, ev.w_u), rel=1e-9)
     both = have & e.feasible
     assert (mu_cf[both] <= e.mu[both] * (1 + 1e-9)).all()
+    assert (mu_cf[both] < e.mu[both] * (1 - 1e-6)).any()   # and better where seeds miss
     # no closed form for the Panda
     assert closed_form_best(NestedEvaluator(load_study("filippeschi2021"), "panda"),
                             np.array([0.4, 0.2, 0.0, 0.0, 0.0, 0.1])) is None
