@@ -91,26 +91,27 @@ def fcl_summary(folder: Path, robot: str) -> dict | None:
     return None
 
 
-def _record_M(folder: Path, robot: str) -> tuple[float | None, str | None, bool]:
-    path = folder / f"{robot}.json"
-    if not path.exists():
+def _read_json(folder: Path | None, robot: str) -> dict | None:
+    path = None if folder is None else folder / f"{robot}.json"
+    return json.loads(path.read_text()) if path is not None and path.exists() else None
+
+
+def _record_M(rec: dict | None) -> tuple[float | None, str | None, bool]:
+    if rec is None:
         return None, None, False
-    rec = json.loads(path.read_text())
     return float(rec["M"]), rec.get("method"), bool(rec["all_feasible"])
 
 
-def infeasible_points(folder: Path, robot: str, graded: bool) -> list[dict]:
-    """Infeasible points of ``folder/<robot>.json`` with their graded shortfall.
+def infeasible_points(rec: dict | None, graded: bool) -> list[dict]:
+    """Infeasible points of a ``<robot>.json`` record with their graded shortfall.
 
     Under the graded penalty an infeasible point's μ̃ is ``penalty × (1 + shortfall)``
     (:meth:`optdesign.study.evaluator.NestedEvaluator._shortfall`): below 1 when some IK run
     converged, the shortfall is ``(κ − κ̃)/κ̃ + deficit/L`` of its best run (deficit = how far
     the proxy clearance is below the requirement [m], L the chain's length scale).
     """
-    path = folder / f"{robot}.json"
-    if not path.exists():
+    if rec is None:
         return []
-    rec = json.loads(path.read_text())
     pen = float(rec["penalty"])
     return [{"name": p["name"],
              "shortfall": float(p["mu"]) / pen - 1.0 if graded else None,
@@ -131,8 +132,9 @@ def clearance_rows(folder: Path) -> tuple[object, list[dict]]:
     ref = cs.compare_with
     rows = []
     for r in robots:
-        M_c, method, feasible = _record_M(folder, r)
-        M_u, method_u, feasible_u = _record_M(ref, r) if ref is not None else (None, None, False)
+        rec = _read_json(folder, r)
+        M_c, method, feasible = _record_M(rec)
+        M_u, method_u, feasible_u = _record_M(_read_json(ref, r))
         cost = (100.0 * (M_c - M_u) / M_u) if feasible and feasible_u else None
         rows.append({
             "robot": r, "M": M_c, "method": method, "feasible": feasible,
@@ -141,7 +143,7 @@ def clearance_rows(folder: Path) -> tuple[object, list[dict]]:
             "proxy_unconstrained": proxy_clearance(study, ref, r, cs) if ref else None,
             "fcl": fcl_summary(folder, r),
             "fcl_unconstrained": fcl_summary(ref, r) if ref else None,
-            "infeasible_points": infeasible_points(folder, r, study.penalty_mode == "graded"),
+            "infeasible_points": infeasible_points(rec, study.penalty_mode == "graded"),
         })
     return study, rows
 

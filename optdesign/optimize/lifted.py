@@ -458,19 +458,20 @@ def closed_form_best(evaluator, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] 
     chains without a closed form and under a clearance requirement (the closed form knows
     nothing of clearance).
     """
-    from optdesign.ik.certify import certify
+    if getattr(evaluator, "clearance", None) is not None:
+        return None
+    cert = evaluator.certify(x)
+    return None if cert is None else (cert.mu_closed_form, cert.q_closed_form)
 
-    ev = evaluator
-    if getattr(ev, "clearance", None) is not None:
-        return None
-    p_s, design = ev.split(x)
-    robot = Robot(ev.spec, design)
-    try:
-        cert = certify(robot, ev.points.poses(p_s), np.zeros(len(ev.points.names)),
-                       kappa_max=ev.kappa_max, w_u=ev.w_u)
-    except InputError:
-        return None
-    return cert.mu_closed_form, cert.q_closed_form
+
+def _with_closed_form(evaluator, x: np.ndarray, mu: np.ndarray,
+                      q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Candidates (μ̃, q) per point: ``mu, q``, replaced where a closed-form branch is better."""
+    cf = closed_form_best(evaluator, x)
+    if cf is None:
+        return mu, q
+    use = cf[0] < mu
+    return np.where(use, cf[0], mu), np.where(use[:, None], cf[1], q)
 
 
 def _better_branches(evaluator, x: np.ndarray, mu: np.ndarray, q: np.ndarray,
@@ -482,13 +483,9 @@ def _better_branches(evaluator, x: np.ndarray, mu: np.ndarray, q: np.ndarray,
     ``closed_form`` every closed-form branch (:func:`closed_form_best`).
     """
     e = evaluator.evaluate(x, extra_seeds=extra_seeds)
-    cand_mu = np.where(e.feasible, e.mu, np.inf)
-    cand_q = e.q
-    cf = closed_form_best(evaluator, x) if closed_form else None
-    if cf is not None:
-        use = cf[0] < cand_mu
-        cand_mu = np.where(use, cf[0], cand_mu)
-        cand_q = np.where(use[:, None], cf[1], cand_q)
+    cand_mu, cand_q = np.where(e.feasible, e.mu, np.inf), e.q
+    if closed_form:
+        cand_mu, cand_q = _with_closed_form(evaluator, x, cand_mu, cand_q)
     better = np.isfinite(cand_mu) & (cand_mu < mu * (1.0 - tol))
     return better, np.where(better[:, None], cand_q, q)
 
@@ -527,11 +524,7 @@ def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
     t0 = time.perf_counter()
     q0, e0 = initial_configurations(evaluator, x0)
     if closed_form:
-        mu0 = np.where(e0.feasible, e0.mu, np.inf)
-        cf = closed_form_best(evaluator, x0)
-        if cf is not None:
-            use = cf[0] < mu0
-            q0 = np.where(use[:, None], cf[1], q0)
+        _, q0 = _with_closed_form(evaluator, x0, np.where(e0.feasible, e0.mu, np.inf), q0)
     res = problem.solve(x0, q0)
     best, history, iterations = res, list(res.history), res.iterations
     for _ in range(rounds - 1):

@@ -161,6 +161,23 @@ class NestedEvaluator:
         """
         return float(self.study.penalty * np.min(self.points.lam))
 
+    def certify(self, x: np.ndarray, mu: np.ndarray | None = None):
+        """Closed-form certification of the 21 points at design ``x`` (UR5, UR5+1), else None.
+
+        ``mu``: the μ̃ chosen per point (compared with the best closed-form branch; zeros if
+        None). Returns :class:`optdesign.ik.certify.Certification` (None for chains without
+        a closed form, which :func:`optdesign.ik.certify.ur5_parameters` detects).
+        """
+        from optdesign.ik.certify import certify
+
+        p_s, design = self.split(x)
+        mu = np.zeros(len(self.points.names)) if mu is None else mu
+        try:
+            return certify(Robot(self.spec, design), self.points.poses(p_s), mu,
+                           kappa_max=self.kappa_max, w_u=self.w_u)
+        except InputError:
+            return None
+
     def evaluate(self, x: np.ndarray, extra_seeds: np.ndarray | None = None) -> Evaluation:
         """Evaluate a design vector (Algorithm 1); see :class:`Evaluation`."""
         p_s, design = self.split(x)

@@ -165,15 +165,7 @@ def _finite_rows(q: np.ndarray) -> np.ndarray | None:
 
 def certify_design(ev: NestedEvaluator, evaluation: Evaluation):
     """Closed-form certification of a design's 21 IK choices (UR5, UR5+1), else None."""
-    from optdesign.ik.certify import certify
-    from optdesign.robots import Robot
-
-    if ev.spec.name not in ("ur5", "ur5p1"):
-        return None
-    p_s, design = ev.split(evaluation.x)
-    robot = Robot(ev.spec, design)
-    return certify(robot, ev.points.poses(p_s), evaluation.mu, kappa_max=ev.kappa_max,
-                   w_u=ev.w_u)
+    return ev.certify(evaluation.x, evaluation.mu)
 
 
 #: Readings of Table 2's p_s considered (SPEC §5): as printed, and sign flips.
