@@ -257,7 +257,6 @@ def test_lifted_solve_respects_the_clearance(tmp_path):
     measured by the Numba proxy (small case: 3 points of the Panda).
     """
     from optdesign.optimize.lifted import LiftedProblem
-    from optdesign.study.evaluator import PointSet
 
     rec, q = _stored("panda")
     keep = np.array([1, 3, 10])            # E2, E4, P7
@@ -265,10 +264,7 @@ def test_lifted_solve_respects_the_clearance(tmp_path):
     def evaluator(requirement):
         study = load_study(_study(tmp_path, f"min_clearance = {requirement!r}\n"))
         ev = NestedEvaluator(study, "panda")
-        pts = ev.points
-        ev.points = PointSet(tuple(pts.names[i] for i in keep), pts.positions_patient[keep],
-                             tuple(pts.nearest_window[i] for i in keep), pts.lam[keep],
-                             pts.poses_at_origin[keep])
+        ev.points = ev.points.take(keep)
         return study, ev
 
     # the arm requirement: raised from 40 mm until the stored design violates it (the

@@ -111,29 +111,25 @@ def test_one_infeasible_low_weight_point_is_infeasible_although_m_is_below_the_p
     """Rule: a design is infeasible iff M ≥ penalty × min λ (one point of λ < 1 adds < 1e8)."""
     from dataclasses import replace
 
-    from optdesign.study.evaluator import PointSet
-
     s = replace(load_study("filippeschi2021"), penalty_mode="flat")   # graded only adds more
     ev = NestedEvaluator(s, "ur5")
     rec = json.loads((Path(__file__).parents[1] / "results" / "filippeschi2021" /
                       "ur5.json").read_text())
     x = ev.vector(rec["design"])
-    pts = ev.points
-    i_far, i_ok = int(np.argmin(pts.lam)), int(np.argmax(pts.lam))
-    assert pts.lam[i_far] < 1.0
-    far = pts.poses_at_origin[[i_ok, i_far]].copy()
-    far[1, :3, 3] += [3.0, 0.0, 0.0]          # 3 m further: out of the UR5's reach
-    ev.points = PointSet((pts.names[i_ok], "far"), pts.positions_patient[[i_ok, i_far]],
-                         (pts.nearest_window[i_ok], pts.nearest_window[i_far]),
-                         pts.lam[[i_ok, i_far]], far)
+    lam = ev.points.lam
+    i_far, i_ok = int(np.argmin(lam)), int(np.argmax(lam))
+    assert lam[i_far] < 1.0
+    pair = ev.points.take([i_ok, i_far])
+    pair.poses_at_origin[1, :3, 3] += [3.0, 0.0, 0.0]   # 3 m further: out of the UR5's reach
+    ev.points = pair
     e = ev.evaluate(x)
     assert e.feasible.tolist() == [True, False]
     assert e.M < s.penalty                    # the old test "M < penalty" would call it feasible
-    assert ev.infeasible_from == pytest.approx(s.penalty * pts.lam[i_far])
+    assert ev.infeasible_from == pytest.approx(s.penalty * lam[i_far])
     assert e.M >= ev.infeasible_from
-    ev.points = PointSet((pts.names[i_ok],), pts.positions_patient[[i_ok]],
-                         (pts.nearest_window[i_ok],), pts.lam[[i_ok]], far[:1])
+    ev.points = pair.take([0])
     assert ev.evaluate(x).M < ev.infeasible_from
+
 
 def _summary(out):
     return json.loads((Path(out) / "summary.json").read_text())

@@ -45,6 +45,13 @@ class PointSet:
     lam: np.ndarray  # (N,)
     poses_at_origin: np.ndarray  # (N, 4, 4) poses for p_s = 0
 
+    def take(self, idx) -> PointSet:
+        """The points ``idx`` (a sequence of indices), in that order."""
+        idx = np.asarray(idx, dtype=int)
+        return PointSet(tuple(self.names[i] for i in idx), self.positions_patient[idx],
+                        tuple(self.nearest_window[i] for i in idx), self.lam[idx],
+                        self.poses_at_origin[idx])
+
     def poses(self, p_s: np.ndarray) -> np.ndarray:
         """Target poses (eq. 12) for the patient frame placed at ``p_s`` [m] (eq. 3)."""
         T = self.poses_at_origin.copy()
