@@ -147,6 +147,8 @@ def test_closed_form_candidates_are_kappa_feasible_and_no_worse_than_the_seeds()
     both = have & e.feasible
     assert (mu_cf[both] <= e.mu[both] * (1 + 1e-9)).all()
     assert (mu_cf[both] < e.mu[both] * (1 - 1e-6)).any()   # and better where seeds miss
-    # no closed form for the Panda
-    assert closed_form_best(NestedEvaluator(load_study("filippeschi2021"), "panda"),
-                            np.array([0.4, 0.2, 0.0, 0.0, 0.0, 0.1])) is None
+    # the Panda has one too (q7 sweep): a candidate wherever the seeds found a branch
+    ev_p = NestedEvaluator(load_study("filippeschi2021"), "panda")
+    x_p = np.array([0.4, 0.2, 0.0, 0.0, 0.0, 0.1])
+    mu_p, _ = closed_form_best(ev_p, x_p)
+    assert (np.isfinite(mu_p) | ~ev_p.evaluate(x_p).feasible).all()

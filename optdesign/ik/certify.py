@@ -1,14 +1,21 @@
-"""Certification of the multistart IK by the UR5's closed-form branches.
+"""Certification of the multistart IK by closed-form branches (UR5, UR5+1, Panda).
 
 For the UR5 every target has at most eight IK branches (:mod:`.analytic_ur5`); the best by
 μ̃ among the κ-feasible ones is the true optimum of the inner problem of Algorithm 1, so we
 can report whether the multistart found it. For the UR5+1, fixing θ7 leaves a UR5 with a
 tool: a θ7 sweep with the closed form gives the best μ̃ on the sweep grid (an upper bound on
-the best over the continuum, tight as the grid is refined).
+the best over the continuum, tight as the grid is refined). For the Panda, fixing q7 leaves
+the geometric closed form of He & Liu (:mod:`.analytic_panda`, up to eight algebraic
+branches, usually at most four within the limits): the same sweep over q7.
+
+Which closed form a chain has is decided by its structure, not its name: the convention and
+DOF select the candidate, and the decomposition must reproduce the chain's FK on random
+configurations (:func:`ur5_parameters`, :func:`panda_parameters`).
 
 Geometry (see :mod:`optdesign.robots.geometry`): ``T_C = T_06(q_1..6; d6) · X(θ7)`` with
 ``X = Tz(−d6) · tip`` for the UR5 and ``X = Tz(−d6) · P_7 · Rz(θ7) · tip`` for the UR5+1,
-where ``T_06`` is the standard-DH UR5 chain with ``α_6 = 0``.
+where ``T_06`` is the standard-DH UR5 chain with ``α_6 = 0``. Panda:
+``T_C = T_06(q_1..6) · P_7 · Rz(q7) · tip`` with ``T_06`` the modified-DH frame 6.
 """
 
 from __future__ import annotations
@@ -18,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from optdesign.errors import InputError
-from optdesign.ik.analytic_ur5 import ur5_fk, ur5_ik
+from optdesign.ik.analytic_panda import panda_fk6, panda_ik6
+from optdesign.ik.analytic_ur5 import ur5_fk, ur5_ik, wrap_to_limits
 from optdesign.index import mu_kappa_at, torque_weights
 from optdesign.robots.transforms import rigid_inverse, rot_z, trans
 
@@ -48,18 +56,89 @@ def tail_transform(robot, d6: float, theta7: float = 0.0) -> np.ndarray:
     return trans(z=-d6) @ g.placements[6] @ rot_z(theta7) @ g.tip
 
 
+def panda_parameters(robot) -> dict[str, float]:
+    """(d1, d3, a3, a4, d5) of a Panda-like chain; raises InputError otherwise.
+
+    The chain must be modified DH with seven revolute joints, and
+    ``T_06(q_1..6) · P_7 · Rz(q7) · tip`` (:func:`~optdesign.ik.analytic_panda.panda_fk6`)
+    must reproduce its FK (catches other tables: offsets, other twists, a moved base).
+    """
+    spec = robot.spec
+    if spec.convention != "modified" or robot.nq != 7 or robot.geometry.prismatic.any():
+        raise InputError(f"no Panda-type closed form for {robot.name}: needs 7 revolute "
+                         "joints in modified DH")
+    r = lambda v: spec.resolve(v, robot.design)  # noqa: E731
+    j = spec.joints
+    par = dict(d1=r(j[0].d), d3=r(j[2].d), a3=r(j[3].a), a4=r(j[4].a), d5=r(j[4].d))
+    rng = np.random.default_rng(0)
+    g = robot.geometry
+    for q in robot.random_configurations(3, rng):
+        T = panda_fk6(q[:6], **par) @ g.placements[6] @ rot_z(q[6]) @ g.tip
+        if np.abs(T - robot.fk(q)).max() > 1e-9:
+            raise InputError(f"{robot.name} is not a Panda-type chain; no closed form")
+    return par
+
+
+def _closed_form_kind(robot) -> tuple[str, dict[str, float]]:
+    """("ur5", parameters) or ("panda", parameters); InputError for other chains."""
+    if robot.spec.convention == "standard":
+        return "ur5", ur5_parameters(robot)
+    return "panda", panda_parameters(robot)
+
+
+def _redundancy_grid(robot, theta7) -> np.ndarray:
+    """The θ7 / q7 grid: 91 values over the joint's limits by default, else validated."""
+    if theta7 is None:
+        return np.linspace(robot.lower[6], robot.upper[6], 91)
+    grid = np.asarray(theta7, dtype=float)
+    if grid.ndim != 1 or grid.size == 0 or not np.isfinite(grid).all():
+        raise InputError(f"the q7 grid must be a non-empty 1-D array of finite angles, got "
+                         f"shape {grid.shape}")
+    return grid
+
+
+def _panda_solutions(robot, par: dict, targets, theta7) -> tuple[np.ndarray, np.ndarray]:
+    """Closed-form Panda branches over the q7 grid: (N, 8 G, 7) and (N, 8 G), q7-major."""
+    from optdesign.ik.solve import check_targets
+
+    T = check_targets(targets)
+    grid = _redundancy_grid(robot, theta7)
+    g = robot.geometry
+    c, s = np.cos(grid), np.sin(grid)
+    Rz = np.zeros((grid.size, 4, 4))
+    Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1] = c, -s, s, c
+    Rz[:, 2, 2] = Rz[:, 3, 3] = 1.0
+    X_inv = rigid_inverse(g.placements[6] @ Rz @ g.tip)              # (G, 4, 4)
+    q6, valid = panda_ik6(T[:, None] @ X_inv[None], **par)          # (N, G, 8, 6)
+    q7 = np.broadcast_to(grid[None, :, None, None], q6.shape[:-1] + (1,))
+    q, ok = wrap_to_limits(np.concatenate([q6, q7], axis=-1), robot.lower, robot.upper)
+    q, ok = q[..., 0], ok[..., 0]                                    # one copy: spans < 2π
+    valid = valid & ok.all(axis=-1)
+    q[~valid] = np.nan
+    N = T.shape[0]
+    return q.reshape(N, -1, 7), valid.reshape(N, -1)
+
+
 def closed_form_solutions(robot, targets: np.ndarray, theta7: np.ndarray | None = None):
-    """All closed-form IK solutions of ``targets`` (N, 4, 4).
+    """All closed-form IK solutions of ``targets`` (N, 4, 4) within the joint limits.
 
     Args:
-        robot: UR5 or UR5+1 chain.
+        robot: UR5, UR5+1 or Panda chain (detected by structure, module docstring).
         targets: Poses of the probe frame at C in the base frame.
-        theta7: For the UR5+1, the θ7 grid [rad] (default: 91 values over its limits).
+        theta7: For the UR5+1 (θ7) and the Panda (q7), the grid of the 7th joint [rad]
+            (default: 91 values over its limits).
 
     Returns:
-        (q, valid): (N, K, n) solutions and (N, K) validity, K = 8 × len(θ7 grid).
+        (q, valid): (N, K, n) solutions and (N, K) validity, K = 8 × len(grid), grid-major
+        (entry ``8 k + b`` is branch b at grid value k). Invalid Panda entries hold NaN.
+
+    Raises:
+        InputError: No closed form for the chain; for the Panda also malformed targets or
+            grid.
     """
-    par = ur5_parameters(robot)
+    kind, par = _closed_form_kind(robot)
+    if kind == "panda":
+        return _panda_solutions(robot, par, targets, theta7)
     targets = np.asarray(targets, dtype=float)
     if robot.nq == 6:
         T06 = targets @ rigid_inverse(tail_transform(robot, par["d6"]))
@@ -87,7 +166,7 @@ class Certification:
         n_feasible: (N,) number of κ-feasible closed-form branches.
         mu_multistart: (N,) μ̃ of the multistart's choice (inf if it found none).
         found_best: (N,) multistart within ``rtol`` of the closed-form optimum (or better,
-            which can happen only on the UR5+1's θ7 grid).
+            which can happen only on the θ7 / q7 grid of the UR5+1 and the Panda).
     """
 
     mu_closed_form: np.ndarray
@@ -100,11 +179,19 @@ class Certification:
 def certify(robot, targets: np.ndarray, mu_multistart: np.ndarray, *, kappa_max: float,
             w_u: np.ndarray, theta7: np.ndarray | None = None,
             rtol: float = 1e-6) -> Certification:
-    """Compare the multistart's best μ̃ per target with the closed-form best (module doc)."""
+    """Compare the multistart's best μ̃ per target with the closed-form best (module doc).
+
+    Raises:
+        InputError: No closed form for the chain (see :func:`closed_form_solutions`).
+    """
     q, valid = closed_form_solutions(robot, targets, theta7)
-    q_safe = np.where(valid[..., None], q, 0.0)
-    mu, kappa = mu_kappa_at(robot.geometry, q_safe, torque_weights(robot.effort), w_u,
-                            robot.length_scale)
+    # μ̃ and κ of the valid branches only (elementwise, so the same numbers as over all
+    # branches; the q7 sweep leaves most of the Panda's 728 slots per target invalid)
+    mu, kappa = np.full(valid.shape, np.inf), np.full(valid.shape, np.inf)
+    if valid.any():
+        mu[valid], kappa[valid] = mu_kappa_at(robot.geometry, q[valid],
+                                              torque_weights(robot.effort), w_u,
+                                              robot.length_scale)
     feasible = valid & (kappa < kappa_max)
     mu = np.where(feasible, mu, np.inf)
     best = np.argmin(mu, axis=1)
