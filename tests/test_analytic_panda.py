@@ -220,3 +220,39 @@ def test_bad_input_raises_input_error(panda):
     for grid in (np.array([np.nan]), np.zeros((2, 2)), np.array([])):
         with pytest.raises(InputError, match="grid"):
             closed_form_solutions(panda, T, theta7=grid)
+
+
+def test_branches_agree_with_eaik_with_q7_fixed(panda):
+    """Rule: at a fixed q7 our in-limit branches are EAIK's in-limit solutions (mod 2π, 1e-7).
+
+    EAIK (independent, subproblem decomposition) solves the Panda with joint 7 locked, from
+    the joint axes and offsets of our chain at q = 0; its pose is the flange's with the
+    zero-configuration flange orientation taken out.
+    """
+    hp = pytest.importorskip("eaik.IK_HP", reason="EAIK not installed (pip install eaik)")
+    g = panda.geometry
+    F, H, O = np.eye(4), [], []
+    for i in range(7):
+        F = F @ g.placements[i]
+        H.append(F[:3, 2].copy())
+        O.append(F[:3, 3].copy())
+    flange = F @ g.flange
+    P = [O[0]] + [O[i] - O[i - 1] for i in range(1, 7)] + [flange[:3, 3] - O[6]]
+    tip_in_flange = np.linalg.inv(g.flange) @ g.tip
+    rng = np.random.default_rng(8)
+    for q7 in (-2.0, 0.7):
+        bot = hp.HPRobot(np.array(H), np.array(P), fixed_axes=[(6, q7)])
+        Q = panda.random_configurations(50, rng)
+        Q[:, 6] = q7
+        T = fk_jacobian_batch(g, Q)[0]
+        ours, valid = closed_form_solutions(panda, T, theta7=np.array([q7]))
+        for i in range(len(T)):
+            Tf = T[i] @ np.linalg.inv(tip_in_flange)
+            Tf[:3, :3] = Tf[:3, :3] @ flange[:3, :3].T
+            sol = bot.IK(Tf)
+            theirs = np.array(sol.Q).reshape(-1, 7)[~np.array(sol.is_LS, dtype=bool)]
+            theirs = panda.lower + np.mod(theirs - panda.lower, 2 * np.pi)
+            theirs = theirs[(theirs <= panda.upper).all(axis=1)]
+            mine = ours[i][valid[i]]
+            same = np.abs(theirs[:, None] - mine[None]).max(axis=-1) < 1e-7
+            assert len(mine) and same.any(axis=0).all() and same.any(axis=1).all(), i
