@@ -9,6 +9,8 @@ from optdesign.ik import default_seeds, solve_ik
 from optdesign.ik.batch import fk_jacobian_batch
 from optdesign.ik.certify import certify, closed_form_solutions
 from optdesign.ik.kernels import rigid_flags, wrap_flags
+from optdesign.ik.result import STATUS_NOT_RUN
+from optdesign.ik.solve import DEFAULT_RESTARTS
 from optdesign.index import W_U_PROBE, mu_kappa_at, torque_weights
 from optdesign.robots import load_robot
 from optdesign.robots.transforms import is_rigid, rotation_angle
@@ -49,6 +51,72 @@ def test_unreachable_targets_are_failures_never_successes(name, rng):
     assert not res.success.any()
     assert all(res.failure_reason(i) in ("no convergence", "limit-bound", "singular")
                for i in range(len(far)))
+
+
+@pytest.mark.parametrize("name", ["ur5", "ur5p1", "panda"])
+def test_defaults_solve_999_per_mille_of_reachable_targets(name):
+    """Rule: with its defaults solve_ik solves ≥ 99.9 % of reachable targets, 0 false successes.
+
+    2000 targets (FK of uniform in-limit q): at most 2 unsolved; every claim re-checked by FK.
+    """
+    robot = load_robot(name)
+    _, T = reachable_targets(robot, np.random.default_rng(99), 2000)
+    res = solve_ik(robot, T, stop_at_first=True)
+    assert (~res.success[:, 0]).sum() <= 2
+    q = res.q[res.success[:, 0], 0]
+    Tq, _ = fk_jacobian_batch(robot.geometry, q)
+    Ts = T[res.success[:, 0]]
+    assert np.linalg.norm(Tq[:, :3, 3] - Ts[:, :3, 3], axis=1).max() < 1e-9
+    assert rotation_angle(np.swapaxes(Ts[:, :3, :3], 1, 2) @ Tq[:, :3, :3]).max() < 1e-9
+    assert ((q >= robot.lower) & (q <= robot.upper)).all()
+
+
+def test_restarts_run_only_for_the_targets_the_seeds_left_unsolved(rng):
+    """Rule: restarts leave the seeds' runs bit-identical and add one run where they all failed.
+
+    The restart column is "not run" where a seed succeeded; the restart seeds continue the
+    seeds' Halton sequence; seeds_used counts the searches.
+    """
+    robot = load_robot("panda")
+    _, T = reachable_targets(robot, rng, 400)
+    base = solve_ik(robot, T, seeds=6, restarts=0)
+    res = solve_ik(robot, T, seeds=6)
+    assert base.success.shape == (400, 6) and res.success.shape == (400, 7)
+    np.testing.assert_array_equal(res.q[:, :6], base.q)
+    np.testing.assert_array_equal(res.status[:, :6], base.status)
+    np.testing.assert_array_equal(res.jacobian[:, :6], base.jacobian)
+    solved = base.any_success
+    assert (~solved).sum() >= 3 and res.any_success.sum() > solved.sum()
+    assert (res.status[solved, 6] == STATUS_NOT_RUN).all() and np.isnan(res.q[solved, 6]).all()
+    assert (res.status[~solved, 6] != STATUS_NOT_RUN).all()
+    assert (res.seeds_used[solved] == 6).all() and (res.seeds_used[~solved] > 6).all()
+    np.testing.assert_array_equal(res.restart_seeds,
+                                  default_seeds(robot, 6 + DEFAULT_RESTARTS)[6:])
+    ok = res.success[:, 6]
+    Tq, J = fk_jacobian_batch(robot.geometry, res.q[ok, 6])
+    assert np.linalg.norm(Tq[:, :3, 3] - T[ok, :3, 3], axis=1).max() < 1e-9
+    np.testing.assert_allclose(res.jacobian[ok, 6], J, atol=1e-12)
+    assert all(res.failure_reason(i) != "not run" for i in range(len(T)))
+
+
+def test_explicit_seed_array_runs_exactly_those_seeds_unless_restarts_are_asked(rng):
+    """Rule: an explicit seed array (as the study passes) gets no restarts by default.
+
+    With ``restarts`` given, it gets the same restarts as the same seeds given as a count;
+    a negative or non-integer ``restarts`` is an InputError.
+    """
+    robot = load_robot("ur5")
+    _, T = reachable_targets(robot, rng, 300)
+    seeds = default_seeds(robot, 6)
+    plain = solve_ik(robot, T, seeds=seeds)
+    assert plain.success.shape == (300, 6) and len(plain.restart_seeds) == 0
+    asked = solve_ik(robot, T, seeds=seeds, restarts=DEFAULT_RESTARTS, stop_at_first=True)
+    count = solve_ik(robot, T, seeds=6, stop_at_first=True)
+    np.testing.assert_array_equal(asked.q, count.q)
+    np.testing.assert_array_equal(asked.seeds_used, count.seeds_used)
+    for bad in (-1, 2.5, True):
+        with pytest.raises(InputError, match="restarts"):
+            solve_ik(robot, T, restarts=bad)
 
 
 @pytest.mark.parametrize("order", ["nearest", "given"])

@@ -1,8 +1,10 @@
 """``optdesign bench ik``: batched DLS IK vs roboticstoolbox-python's C++ ``ik_LM`` (issue 3).
 
 Both engines solve the same N random reachable targets (FK of uniform in-limit configurations)
-for the pose of the same frame, the probe frame at C, with the same seed budget: S searches of
-at most ``--max-iter`` iterations each, stopping at the first success. In one run, repeats are
+for the pose of the same frame, the probe frame at C, with the same seed budget: S + R
+searches of at most ``--max-iter`` iterations each, stopping at the first success (ours: the
+S seeds, then ``solve_ik``'s R restart seeds for the targets the S seeds left unsolved; rtb:
+``slimit = S + R``, or the same S + R seeds in turn). In one run, repeats are
 interleaved (ours, then each rtb variant, then again) and the medians are quoted with their
 ratios. Every success either engine reports is re-checked here by FK (``Robot.fk``): position
 error < 1e-9 m, rotation angle (log map) < 1e-9 rad and every joint within its limits.
@@ -23,19 +25,24 @@ from pathlib import Path
 import numpy as np
 
 from optdesign.errors import OptdesignError
+from optdesign.ik.solve import DEFAULT_RESTARTS
 from optdesign.robots.transforms import rotation_angle
 
 TOL_POS = 1e-9  # [m], success threshold of the verification and of our engine
 TOL_ROT = 1e-9  # [rad]
-THROUGHPUT_RATIO_TARGET = 3.0
+THROUGHPUT_RATIO_TARGET = 10.0  # issue 9 (issue 3: 3×)
 THROUGHPUT_TARGET = 100_000.0  # [solves/s], batched engine on the 2-core machine
+SUCCESS_TARGET = 0.999  # issue 9: verified success of ours on reachable targets
 
 
 def add_arguments(p) -> None:
     """Options of ``optdesign bench ik``."""
-    p.add_argument("--robots", default="ur5,panda", help="comma-separated robot names")
+    p.add_argument("--robots", default="ur5,ur5p1,panda", help="comma-separated robot names")
     p.add_argument("--targets", type=int, help="targets per robot (default 10000; quick 200)")
-    p.add_argument("--seeds", type=int, default=6, help="seed budget S (searches per target)")
+    p.add_argument("--seeds", type=int, default=6, help="seeds S tried first per target")
+    p.add_argument("--restarts", type=int, default=DEFAULT_RESTARTS,
+                   help="restart seeds R for the targets the S seeds leave unsolved (ours: "
+                        "solve_ik's restarts; rtb gets the same budget S + R)")
     p.add_argument("--max-iter", type=int, default=100,
                    help="iterations per search (our max_iter = rtb ilimit)")
     p.add_argument("--repeats", type=int, help="timed repeats (default 5; quick 2)")
@@ -95,7 +102,8 @@ def _summary(robot, targets, q, claimed, seconds, searches, iterations) -> dict:
 
 
 # --- the two engines -------------------------------------------------------------------
-def _ours(robot, targets, seeds, max_iter: int, threads: int) -> tuple[dict, float]:
+def _ours(robot, targets, seeds, max_iter: int, threads: int,
+          restarts: int = DEFAULT_RESTARTS) -> tuple[dict, float]:
     import numba
 
     from optdesign.ik import solve_ik
@@ -105,7 +113,8 @@ def _ours(robot, targets, seeds, max_iter: int, threads: int) -> tuple[dict, flo
     try:
         t0 = time.perf_counter()
         res = solve_ik(robot, targets, seeds, tol_pos=TOL_POS, tol_rot=TOL_ROT,
-                       max_iter=max_iter, stop_at_first=True, return_jacobian=False)
+                       max_iter=max_iter, stop_at_first=True, restarts=restarts,
+                       return_jacobian=False)
         dt = time.perf_counter() - t0
     finally:
         numba.set_num_threads(prev)
@@ -129,7 +138,7 @@ def _engines(args, threads: int) -> list[dict]:
     if not args.skip_rtb:
         rows.append({"key": "rtb_restarts", "engine": "rtb ik_LM, q0 = seed 1 + own restarts",
                      "mode": "restarts", "workers": 1})
-        rows.append({"key": "rtb_seeds", "engine": "rtb ik_LM, our S seeds in turn",
+        rows.append({"key": "rtb_seeds", "engine": "rtb ik_LM, our S + R seeds in turn",
                      "mode": "seeds", "workers": 1})
         if args.rtb_workers > 1:
             rows.append({"key": "rtb_restarts_par",
@@ -152,9 +161,10 @@ def bench_robot(name: str, args, rtb_python: str | None, tmp: Path) -> dict:
     q_true = robot.random_configurations(args.targets, rng)
     targets = np.array([robot.fk(q) for q in q_true])
     seeds = default_seeds(robot, args.seeds)
+    budget = default_seeds(robot, args.seeds + args.restarts)  # rtb: the same S + R seeds
     rows = _engines(args, numba.get_num_threads())
     rec = {"robot": name, "nq": robot.nq, "design": robot.design, "n_targets": args.targets,
-           "seeds": seeds.tolist(), "rows": rows}
+           "seeds": seeds.tolist(), "restarts": args.restarts, "rows": rows}
 
     worker = None
     if not args.skip_rtb:
@@ -169,9 +179,9 @@ def bench_robot(name: str, args, rtb_python: str | None, tmp: Path) -> dict:
             rec["fk_check_configurations"] = len(q_chk)
             if not diff < 1e-9:
                 raise OptdesignError(f"{name}: rtb FK differs from ours by {diff:.3g} (> 1e-9)")
-            handle = worker.put_targets(targets, seeds)
-            warm = worker.put_targets(targets[:16], seeds)
-        _ours(robot, targets[:16], seeds, args.max_iter, 1)  # compile / load the kernels
+            handle = worker.put_targets(targets, budget)
+            warm = worker.put_targets(targets[:16], budget)
+        _ours(robot, targets[:16], seeds, args.max_iter, 1, args.restarts)  # compile the kernels
         for r in rows:
             r["runs"] = []
             if "mode" in r:
@@ -185,7 +195,8 @@ def bench_robot(name: str, args, rtb_python: str | None, tmp: Path) -> dict:
                                        tol=ref.TOL_E_FOR_1E9, workers=r["workers"])
                     dt = out["seconds"]
                 else:
-                    out, dt = _ours(robot, targets, seeds, args.max_iter, r["threads"])
+                    out, dt = _ours(robot, targets, seeds, args.max_iter, r["threads"],
+                                    args.restarts)
                 r["runs"].append(_summary(robot, targets, out["q"], out["success"], dt,
                                           out["searches"], out["iterations"]))
                 solved[r["engine"]] = out
@@ -234,9 +245,13 @@ def _environment(threads: int) -> dict:
 def _targets_met(rec: dict) -> list[str]:
     rows = {r["key"]: r for r in rec["rows"]}
     ours = rows["ours"]
+    sure = ours["success_verified"] >= SUCCESS_TARGET and not ours["false_successes_max"]
     out = [f"ours ≥ {THROUGHPUT_TARGET:,.0f} solves/s: "
            f"{'met' if ours['solves_per_s_median'] >= THROUGHPUT_TARGET else 'NOT met'} "
-           f"({ours['solves_per_s_median']:,.0f})"]
+           f"({ours['solves_per_s_median']:,.0f})",
+           f"ours ≥ {100 * SUCCESS_TARGET:.1f}% verified success with 0 false successes: "
+           f"{'met' if sure else 'NOT met'} ({100 * ours['success_verified']:.2f}%, "
+           f"{ours['false_successes_max']} false)"]
     ref = [r for r in rec["rows"] if "mode" in r]
     if ref:
         fastest = max(ref, key=lambda r: r["solves_per_s_median"])
@@ -302,27 +317,31 @@ def write_report(out: Path, result: dict) -> None:
         for u in rec.get("unsolved_overlap", []):
             L.append(f"| {rec['robot']} | {u['engine']} | {u['unsolved_by_both']} | "
                      f"{u['unsolved_only_by_ours']} | {u['unsolved_only_by_this']} |")
-    L += ["", "## Targets of issue 3", ""]
+    L += ["", "## Targets (issues 3 and 9)", ""]
     for rec in result["robots"]:
         L += [f"- {rec['robot']}: {t}" for t in _targets_met(rec)]
     L += ["", "## Settings", "",
           f"- targets: FK of {s['targets']} configurations uniform within the joint limits "
           f"(numpy default_rng({s['seed']})), the pose of the probe frame at C with the "
           "robot's default design; the same (N, 4, 4) array goes to both engines",
-          f"- seed budget: S = {s['seeds']} searches per target, stop at the first success; "
-          f"≤ {s['max_iter']} iterations per search (our `max_iter`, rtb `ilimit`)",
+          f"- seed budget: S + R = {s['seeds']} + {s['restarts']} searches per target at "
+          f"most, stop at the first success; ≤ {s['max_iter']} iterations per search (our "
+          "`max_iter`, rtb `ilimit`)",
           "- ours: `solve_ik(robot, targets, default_seeds(robot, S), tol_pos=1e-9, "
-          "tol_rot=1e-9, stop_at_first=True, return_jacobian=False)`, default damping "
-          "(Chan–Lawrence); the S seeds are the deterministic scrambled-Halton seeds",
+          "tol_rot=1e-9, stop_at_first=True, restarts=R, return_jacobian=False)`, default "
+          "damping (Chan–Lawrence): the S seeds (the paper's six), then R restart seeds only "
+          "for the targets the S left unsolved; seeds and restart seeds are the first S + R "
+          "points of the deterministic scrambled-Halton sequence",
           f"- rtb: `ETS.ik_LM(Tep, q0, ilimit={s['max_iter']}, slimit, tol={s['rtb_tol']:g}, "
           "joint_limits=True, method='chan', k=1.0)` on `DHRobot(...).ets()` built from our "
           "DH rows (RevoluteDH / RevoluteMDH) with our probe transform as `tool`; "
           f"tol = {s['rtb_tol']:g} on E = ½ eᵀe means ‖e‖ < 1e-9 (position and angle-axis), "
           "so rtb's own criterion implies ours. Variants: *own restarts*: one call per target "
-          "with q0 = our seed 1 and slimit = S (rtb draws the later q0 itself, uniformly in "
-          "the limits, from C `rand()`; `ETS.ik_LM` does not take a matrix of q0); *our S "
-          "seeds in turn*: our seeds one `slimit=1` call each until success (the identical "
-          "seed set, paying rtb's Python call overhead once per search); *processes*: the "
+          "with q0 = our seed 1 and slimit = S + R (rtb draws the later q0 itself, uniformly "
+          "in the limits, from C `rand()`; `ETS.ik_LM` does not take a matrix of q0); *our "
+          "seeds in turn*: our S + R seeds one `slimit=1` call each until success (the "
+          "identical seed set, paying rtb's Python call overhead once per search); "
+          "*processes*: the "
           "targets split in contiguous chunks over a forked `multiprocessing` pool",
           "- timing: wall clock around the solve only (ours: the `solve_ik` call including "
           "its input checks; rtb: the Python loop of `ik_LM` calls inside the worker); "
@@ -358,6 +377,8 @@ def run(args) -> int:
     args.repeats = args.repeats or (2 if args.quick else 5)
     if args.targets < 1 or args.repeats < 1 or args.seeds < 1 or args.max_iter < 1:
         raise OptdesignError("--targets, --repeats, --seeds and --max-iter must be >= 1")
+    if args.restarts < 0:
+        raise OptdesignError("--restarts must be >= 0")
     rtb_python = None if args.skip_rtb else ref.locate_python(args.rtb_python)
     threads = numba.get_num_threads()
     load0 = os.getloadavg()[0]
@@ -365,13 +386,15 @@ def run(args) -> int:
         robots = [bench_robot(n.strip(), args, rtb_python, Path(tmp))
                   for n in args.robots.split(",") if n.strip()]
     cmd = (f"optdesign bench ik --robots {args.robots} --targets {args.targets} --seeds "
-           f"{args.seeds} --max-iter {args.max_iter} --repeats {args.repeats} --seed {args.seed}"
+           f"{args.seeds} --restarts {args.restarts} --max-iter {args.max_iter} --repeats "
+           f"{args.repeats} --seed {args.seed}"
            + (" --skip-rtb" if args.skip_rtb else f" --rtb-workers {args.rtb_workers}")
            + (f" --rtb-python {args.rtb_python}" if args.rtb_python else ""))
     result = {
         "command": cmd,
         "date": datetime.datetime.now().isoformat(timespec="seconds"),
-        "settings": {"targets": args.targets, "seeds": args.seeds, "max_iter": args.max_iter,
+        "settings": {"targets": args.targets, "seeds": args.seeds, "restarts": args.restarts,
+                     "max_iter": args.max_iter,
                      "repeats": args.repeats, "seed": args.seed, "tol_pos": TOL_POS,
                      "tol_rot": TOL_ROT, "rtb_tol": ref.TOL_E_FOR_1E9, "quick": bool(args.quick),
                      "skip_rtb": bool(args.skip_rtb), "rtb_workers": args.rtb_workers},

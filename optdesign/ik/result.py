@@ -13,7 +13,11 @@ from optdesign.ik.kernels import (
     STATUS_SINGULAR,
 )
 
+#: Status of a result entry that was not run (the restart column of a target the seeds solved).
+STATUS_NOT_RUN = -1
+
 REASONS = {
+    STATUS_NOT_RUN: "not run",
     STATUS_CONVERGED: "converged",
     STATUS_NO_CONVERGENCE: "no convergence",
     STATUS_LIMIT_BOUND: "limit-bound",
@@ -24,6 +28,10 @@ REASONS = {
 @dataclass(frozen=True)
 class IKResult:
     """Outcome of :func:`optdesign.ik.solve_ik` for N targets × S seeds.
+
+    With restarts and without ``stop_at_first`` the runs are S + 1 per target: the last
+    column is the restart search (status "not run", q NaN, errors inf where the S seeds
+    solved the target); with ``stop_at_first`` the single column is the run that was kept.
 
     Attributes:
         q: (N, S, n) final configuration of every run [rad] / [m].
@@ -37,6 +45,8 @@ class IKResult:
         tol_rot: Orientation tolerance [rad].
         seeds: (S, n) the seeds used.
         revolute: (n,) which joints are revolute (for 2π-equivalence in :meth:`distinct`).
+        restart_seeds: (R, n) the restart seeds (tried only for targets no seed solved).
+        seeds_used: (N,) searches run per target (seeds and restarts), or None.
     """
 
     q: np.ndarray
@@ -50,6 +60,8 @@ class IKResult:
     tol_rot: float
     seeds: np.ndarray
     revolute: np.ndarray
+    restart_seeds: np.ndarray | None = None
+    seeds_used: np.ndarray | None = None
 
     @property
     def any_success(self) -> np.ndarray:
@@ -69,7 +81,8 @@ class IKResult:
         """None if target ``i`` was solved, else the most frequent failure reason."""
         if self.success[i].any():
             return None
-        codes, counts = np.unique(self.status[i], return_counts=True)
+        ran = self.status[i][self.status[i] != STATUS_NOT_RUN]
+        codes, counts = np.unique(ran, return_counts=True)
         return REASONS[int(codes[np.argmax(counts)])]
 
     def distinct(self, i: int, tol: float = 1e-6, modulo_2pi: bool = True) -> np.ndarray:

@@ -15,11 +15,15 @@ from optdesign.ik.kernels import (
     solve_first,
     solve_pairs,
 )
-from optdesign.ik.result import IKResult
+from optdesign.ik.result import STATUS_NOT_RUN, IKResult
 from optdesign.ik.seeds import DEFAULT_SEED_COUNT, default_seeds
 
 SEED_ORDERS = ("nearest", "given")
 DAMPING = {"chan_lawrence": DAMP_ERROR, "nakamura": DAMP_NAKAMURA, "wampler": DAMP_CONSTANT}
+
+#: Further seeds tried by default for the targets that no seed solved (``restarts=None`` with
+#: seeds given as None or a count): with the paper's six, 48 searches at most per target.
+DEFAULT_RESTARTS = 42
 
 #: Default tolerances: tight enough that the optimiser's pose constraints hold.
 TOL_POS = 1e-9  # [m]
@@ -64,6 +68,29 @@ def check_seeds(robot, seeds) -> np.ndarray:
         s, j = map(int, bad[0])
         raise JointLimitError(j, S[s, j], robot.lower[j], robot.upper[j], what=f"seeds[{s}]")
     return np.ascontiguousarray(S)
+
+
+def restart_count(seeds, restarts) -> int:
+    """Number of restart seeds of :func:`solve_ik` for its ``seeds`` and ``restarts``.
+
+    ``restarts`` itself, or by default (None) :data:`DEFAULT_RESTARTS` when ``seeds`` is None
+    or a count and 0 for an explicit seed array (exactly those seeds).
+    """
+    if restarts is None:
+        explicit = seeds is not None and not isinstance(seeds, (int, np.integer))
+        return 0 if explicit else DEFAULT_RESTARTS
+    if not isinstance(restarts, (int, np.integer)) or isinstance(restarts, bool) or restarts < 0:
+        raise InputError(f"restarts must be a count >= 0 or None, got {restarts!r}")
+    return int(restarts)
+
+
+def restart_seeds(robot, n_seeds: int, count: int) -> np.ndarray:
+    """The ``count`` restart seeds that follow ``n_seeds`` seeds, shape (count, n).
+
+    Points ``n_seeds, n_seeds + 1, …`` of the seeds' scrambled Halton sequence, so after
+    ``seeds=k`` they continue ``default_seeds(robot, k)``.
+    """
+    return np.ascontiguousarray(default_seeds(robot, n_seeds + count)[n_seeds:])
 
 
 def kernel_options(tol_pos=TOL_POS, tol_rot=TOL_ROT, max_iter=100, damping="chan_lawrence",
@@ -117,6 +144,7 @@ def solve_ik(
     joint_weights=None,
     stop_at_first: bool = False,
     seed_order: str = "nearest",
+    restarts: int | None = None,
     return_jacobian: bool = True,
 ) -> IKResult:
     """Solve the full 6-D pose of the probe frame at C for many targets from many seeds.
@@ -141,6 +169,13 @@ def solve_ik(
         seed_order: With ``stop_at_first``: ``nearest`` tries first the seeds whose probe
             position is nearest the target's (the same seeds, a per-target order), ``given``
             keeps the order of ``seeds``. Without ``stop_at_first`` every seed is run.
+        restarts: Further seeds, tried one after another (in ``seed_order``, stopping at the
+            first success) only for the targets that none of ``seeds`` solved: the next
+            points of the seeds' scrambled Halton sequence (:func:`restart_seeds`). None
+            (default): :data:`DEFAULT_RESTARTS` when ``seeds`` is None or a count, 0 when it
+            is an explicit array (then exactly those seeds run, as the nested evaluator's
+            callers expect). Without ``stop_at_first`` the restart search is one extra
+            column of the result (status "not run" where the seeds solved the target).
         return_jacobian: Keep the Jacobian of C at every final q (used by the evaluator).
 
     Returns:
@@ -148,6 +183,7 @@ def solve_ik(
     """
     T = check_targets(targets)
     S = check_seeds(robot, seeds)
+    n_restarts = restart_count(seeds, restarts)
     if seed_order not in SEED_ORDERS:
         raise InputError(f"seed_order must be one of {SEED_ORDERS}, got {seed_order!r}")
     if damping not in DAMPING:
@@ -169,27 +205,60 @@ def solve_ik(
         iters = np.empty(N, dtype=np.int64)
         pe, re = np.empty(N), np.empty(N)
         used = np.empty(N, dtype=np.int64)
-        if seed_order == "nearest":
-            seed_positions = fk_jacobian_batch(g, S)[0][:, :3, 3].copy()
-        else:
-            seed_positions = np.empty((0, 3))
-        solve_first(*args, seed_positions, *opts, q, status, iters, pe, re, used)
+        solve_first(*args, _seed_positions(g, S, seed_order), *opts, q, status, iters, pe, re,
+                    used)
         shape, jac = (N, 1), None
     else:
         q, status, iters, pe, re, J = run_all_pairs(args, opts)
         shape = (N, nS)
         jac = J.reshape(N, nS, 6, n) if return_jacobian else None
+        used = np.full(N, nS, dtype=np.int64)
     status = status.reshape(shape)
+    q, pe, re, iters = q.reshape(*shape, n), pe.reshape(shape), re.reshape(shape), \
+        iters.reshape(shape)
+    R = restart_seeds(robot, nS, n_restarts) if n_restarts else np.empty((0, n))
+    if n_restarts:
+        fail = np.flatnonzero(~(status == STATUS_CONVERGED).any(axis=1))
+        if not stop_at_first:  # one more column: the restart search
+            q = np.concatenate([q, np.full((N, 1, n), np.nan)], axis=1)
+            status = np.concatenate([status, np.full((N, 1), STATUS_NOT_RUN)], axis=1)
+            pe = np.concatenate([pe, np.full((N, 1), np.inf)], axis=1)
+            re = np.concatenate([re, np.full((N, 1), np.inf)], axis=1)
+            iters = np.concatenate([iters, np.zeros((N, 1), dtype=np.int64)], axis=1)
+            if jac is not None:
+                jac = np.concatenate([jac, np.full((N, 1, 6, n), np.nan)], axis=1)
+        if fail.size:
+            m = fail.size
+            q2, st2 = np.empty((m, n)), np.empty(m, dtype=np.int64)
+            it2, used2 = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+            pe2, re2 = np.empty(m), np.empty(m)
+            args2 = args[:5] + (np.ascontiguousarray(T[fail]), R)
+            solve_first(*args2, _seed_positions(g, R, seed_order), *opts, q2, st2, it2, pe2,
+                        re2, used2)
+            q[fail, -1], status[fail, -1], pe[fail, -1], re[fail, -1] = q2, st2, pe2, re2
+            iters[fail, -1] += it2
+            used[fail] += used2
+            if jac is not None:
+                jac[fail, -1] = fk_jacobian_batch(g, q2)[1]
     return IKResult(
-        q=q.reshape(*shape, n),
+        q=q,
         success=status == STATUS_CONVERGED,
         status=status,
-        pos_err=pe.reshape(shape),
-        rot_err=re.reshape(shape),
-        iterations=iters.reshape(shape),
+        pos_err=pe,
+        rot_err=re,
+        iterations=iters,
         jacobian=jac,
         tol_pos=float(tol_pos),
         tol_rot=float(tol_rot),
         seeds=S,
         revolute=~g.prismatic,
+        restart_seeds=R,
+        seeds_used=used,
     )
+
+
+def _seed_positions(g, S: np.ndarray, seed_order: str) -> np.ndarray:
+    """Probe positions of the seeds for the nearest-first order (empty: the given order)."""
+    if seed_order == "nearest":
+        return fk_jacobian_batch(g, S)[0][:, :3, 3].copy()
+    return np.empty((0, 3))
