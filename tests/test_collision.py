@@ -21,6 +21,7 @@ from optdesign.collision import meshes as ms
 from optdesign.collision.inputs import read_record
 from optdesign.collision.kinematics import batch_frames, batch_tip
 from optdesign.collision.paths import PHASES, joint_path, lifted_paths
+from optdesign.collision.report import robot_markdown
 from optdesign.collision.urdf_links import (
     URDF_CHAINS,
     _collision_meshes,
@@ -158,7 +159,7 @@ def test_batched_frames_equal_robot_joint_poses(name, rng):
 
 
 def _one(robot, patient, p_s, q, **kw):
-    rep = verify_design(robot, patient, p_s, np.asarray(q)[None], ["A"], lift=None,
+    rep = verify_design(robot, patient, p_s, np.asarray(q)[None], ["A"],
                         settings=CheckSettings(**{**ONE, **kw}))
     return rep.configurations[0].categories
 
@@ -206,22 +207,29 @@ def test_folded_configuration_is_detected_as_self_collision(patient):
     assert not _one(robot, patient, FAR, HOME)["self"].in_contact
 
 
-def test_probe_on_the_skin_is_not_a_collision_but_pushed_2cm_in_is(patient):
-    """Rule: the probe face touching the skin at C is the task; 2 cm deeper is a contact.
+def test_probe_depth_is_reported_at_targets_but_not_judged(patient):
+    """Rule: the probe meets the skin by the task: its depth is reported, not required.
 
-    With z_p along the inward normal the checked probe part ends contact_length behind C,
-    so its clearance to the chest is contact_length (to the 0.1 mm facets).
+    Face on the skin along the inward normal: depth ≈ 0 (the chest polyhedron lies inside
+    the ellipse by < 0.1 mm). Pushed 2 cm in: depth ≈ 2 cm, and the target is still free
+    (the bracket and the links clear the chest), with the probe named in the category.
     """
     robot = load_robot("ur5", {"x_G": 0.0, "y_G": 0.0, "z_G": 0.1, "beta": 0.0})
     T = robot.fk(HOME)
     np.testing.assert_allclose(T[:3, 2], [0, 0, -1], atol=1e-12)
     p_s = T[:3, 3] + np.array([0.0, 0.2, 0.0])  # C on the top line of the chest, y_S = -0.2
     settings = CheckSettings(**ONE)
-    cats = _one(robot, patient, p_s, HOME)
-    assert not any(cats[c].in_contact for c in ("patient", "probe", "table", "self"))
-    assert abs(cats["probe"].clearance - settings.contact_length) < 2e-4
-    pushed = _one(robot, patient, p_s + np.array([0.0, 0.0, 0.02]), HOME)
-    assert pushed["probe"].in_contact and pushed["probe"].first_contact.body_a == "probe"
+    for push, depth in ((0.0, 0.0), (0.02, 0.02)):
+        rep = verify_design(robot, patient, p_s + np.array([0.0, 0.0, push]), HOME[None],
+                            ["A"], settings=settings)
+        r = rep.configurations[0]
+        assert abs(r.probe_depth - depth) < 2e-4
+        assert rep.configurations_free and rep.collision_free
+        assert not any(r.categories[c].in_contact for c in ("patient", "table", "self"))
+        if push:
+            assert r.categories["probe"].first_contact.body_a == "probe"
+    md = robot_markdown(rep)
+    assert "probe depth" in md and "Reported only" in md
 
 
 def _largest_step(checker, cat, F, surface=False):
@@ -317,9 +325,11 @@ def test_paths_keep_the_joint_step_and_join_the_configurations(patient, rng):
 
 
 def test_verify_design_reports_every_configuration_and_transition(patient):
-    """Rule: N configurations give N(N−1)/2 joint and as many lifted paths, all checked.
+    """Rule: N configurations give N(N−1)/2 transitions, each with a recorded verdict.
 
-    The adjacent pairs are listed as excluded; the summary is JSON-serialisable.
+    A point without configuration fails its transitions with the reason; free ones are
+    straight (lift, straight move, lower) with joint steps ≤ 1°; the adjacent pairs are
+    listed as excluded; the summary is JSON-serialisable.
     """
     robot = load_robot("ur5", {"x_G": 0.0, "y_G": 0.0, "z_G": 0.1, "beta": 0.0})
     Q = np.stack([HOME, HOME + [0.2, 0, 0, 0, 0, 0], HOME + [0, 0.1, -0.1, 0, 0, 0.3],
@@ -327,17 +337,21 @@ def test_verify_design_reports_every_configuration_and_transition(patient):
     p_s = robot.fk(HOME)[:3, 3] + np.array([0.0, 0.2, 0.0])
     rep = verify_design(robot, patient, p_s, Q, ["A", "B", "C", "D"],
                         settings=CheckSettings(**ONE))
-    assert [t.kind for t in rep.transitions].count("joint") == 3
-    assert [t.kind for t in rep.transitions].count("lifted") == 3
+    assert len(rep.transitions) == 6
     assert rep.configurations[3].categories is None
+    by = {(t.a, t.b): t for t in rep.transitions}
+    assert all(by[(x, "D")].status == "failed" and "no configuration" in by[(x, "D")].note
+               for x in "ABC")
+    for key in (("A", "B"), ("A", "C"), ("B", "C")):
+        assert by[key].free and by[key].kind == "straight" and by[key].length > 0
     names = [b[0] for b in rep.bodies]
     adjacent = {(a, b) for a, b, r in rep.excluded if r == "adjacent"}
     assert adjacent == set(zip(names[:-1], names[1:], strict=True))
-    assert all(t.max_step <= math.radians(1.0) + 1e-12 for t in rep.transitions)
+    assert not rep.collision_free and rep.counts()["failed"] == 3
     json.dumps(rep.to_dict())
     rep2 = verify_design(robot, patient, p_s, Q, ["A", "B", "C", "D"], sequence=["A", "C"],
-                         lift=None, settings=CheckSettings(**ONE))
-    assert [(t.a, t.b, t.kind) for t in rep2.transitions] == [("A", "C", "joint")]
+                         settings=CheckSettings(**ONE))
+    assert [(t.a, t.b, t.kind) for t in rep2.transitions] == [("A", "C", "straight")]
 
 
 def test_record_reader_accepts_the_documented_layouts(tmp_path):

@@ -170,6 +170,7 @@ class CollisionChecker:
         self._signed = fcl.DistanceRequest(enable_signed_distance=True)
         self._unsigned = fcl.DistanceRequest()
         self.exact_calls = 0
+        self.validity_samples = 0  # samples searched by :meth:`segment_free`
 
         def with_role(role):
             return [i for i, p in enumerate(parts) if role in p.roles]
@@ -424,7 +425,8 @@ class CollisionChecker:
             cache[mkey] = np.sqrt(np.einsum("ij,ij->i", dc, dc)) + radius * dR
         return cache[mkey]
 
-    def _category(self, cat, L, frames, offset, centres=None) -> CategoryResult:
+    def _category(self, cat, L, frames, offset, centres=None,
+                  threshold: float = math.inf) -> CategoryResult:
         """First contact and minimum clearance of one group in one category.
 
         Args:
@@ -435,6 +437,8 @@ class CollisionChecker:
             frames: Frames of the chunk.
             offset: Index of the group's first sample in ``frames``.
             centres: The chunk's part sphere centres (:meth:`_centres`), if computed.
+            threshold: Initial search threshold; 0 searches contacts only (the clearance
+                returned is then that of the pairs measured, ``inf`` if none was).
 
         See the module docstring: after an FCL distance d at sample s the walk resumes at
         the first sample s' with ``Σ_{s ≤ t < s'} δ_t ≥ d − threshold`` (δ from
@@ -444,6 +448,7 @@ class CollisionChecker:
         if k == 0:
             return CategoryResult(float("inf"), None, None)
         w = _Walk(m, frames[offset:offset + m])
+        w.thr = threshold
         if centres is not None:
             w.cache["centres"] = centres[offset:offset + m]
         lmin = L.min(axis=0)
@@ -503,7 +508,8 @@ class CollisionChecker:
                 return
             if d < w.best:
                 w.best, w.best_at = d, (s, p)
-                w.thr = max(0.0, d - max(CLEARANCE_ABS_TOL, CLEARANCE_REL_TOL * d))
+                w.thr = min(w.thr, max(0.0, d - max(CLEARANCE_ABS_TOL,
+                                                    CLEARANCE_REL_TOL * d)))
             if m == 1:
                 return
             surface = self._confirmed
@@ -517,6 +523,24 @@ class CollisionChecker:
                 0.0, w.thr - (Pk[s + 1] - Pk[s] if s + 1 < len(Pk) else 0.0))
             nxt = max(bisect.bisect_left(Pk, Pk[s] + (d - thr)), s + 1)
             ptr = bisect.bisect_left(samples, nxt, ptr + 1)
+
+    def segment_free(self, Q: np.ndarray, cats=CATEGORIES) -> bool:
+        """Whether no sample of ``Q`` is in contact in any of ``cats`` (contact search only).
+
+        The same walk as :meth:`check_groups` with the threshold at 0: a sample is in
+        contact exactly when :meth:`check_groups` would report a contact there.
+
+        Args:
+            Q: (m, nq) configurations (a state or the samples of a motion).
+            cats: Categories that must be free of contact.
+        """
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        frames = batch_frames(self.robot, Q)
+        c = self._centres(frames)
+        lbs = self.lower_bounds(frames, c)
+        self.validity_samples += len(Q)
+        return not any(self._category(cat, lbs[cat], frames, 0, c, 0.0).in_contact
+                       for cat in cats)
 
     def check_groups(self, groups: list[np.ndarray], progress=None, workers: int = 1) -> list:
         """Clearances of groups of configurations.

@@ -19,50 +19,63 @@ from pathlib import Path
 from optdesign.cli import command
 from optdesign.collision.checks import CLEARANCE_ABS_TOL, CLEARANCE_REL_TOL
 from optdesign.collision.inputs import find_records, read_record
-from optdesign.collision.report import CATEGORY_TITLES, CollisionReport, robot_markdown
+from optdesign.collision.report import (
+    ARM_CATEGORIES,
+    CollisionReport,
+    robot_markdown,
+    verdict_line,
+)
 from optdesign.collision.settings import LINK_SHAPES, CheckSettings
 from optdesign.errors import InputError
 
 
-def _method_notes(settings: CheckSettings, lift: float | None) -> list[str]:
+def _method_notes(settings: CheckSettings, lift: float) -> list[str]:
     s = settings
-    lift_txt = (f"a lifted path (the probe backs off {lift * 1e3:.0f} mm along −z_p, travels "
-                "above the skin following the chest surface, and comes down; tracked by damped "
-                "least squares, joint-interpolated where the tracker arrives in another IK "
-                "branch)" if lift is not None else "no lifted path")
     return [
         "How to read this report:",
         "",
-        "- Categories: robot–patient = links, bracket, added joint, rail vs the chest; probe "
-        f"body–patient = the probe cylinder (r = {s.probe_radius * 1e3:.0f} mm) without its "
-        f"contact zone — the last {s.contact_length * 1e3:.0f} mm behind the face at C, which "
-        "touches the skin by design — vs the chest; robot–table includes the whole probe; "
-        "self = body pairs not adjacent in the chain (and not in structural contact).",
-        f"- A probe tilted by φ from the skin normal keeps its checked part off the skin "
-        f"only while tan φ < {s.contact_length * 1e3:.0f}/{s.probe_radius * 1e3:.0f} "
-        f"(φ < {math.degrees(math.atan2(s.contact_length, s.probe_radius)):.0f}°); paper "
-        "001 aims z_p at the heart, so large tilts make the probe body meet the chest.",
-        f"- Transitions: every pair of configurations (or the given sequence), each by a joint "
-        f"path (≤ {math.degrees(s.joint_step):.2f}° per joint between samples) and by "
-        f"{lift_txt}; every sample is checked.",
+        "- Verdict: a robot is collision-free when (1) at every target configuration no "
+        "link, the bracket, the added joint or the rail touches the chest, no body (the probe "
+        "included) touches the table and no pair of non-adjacent bodies touches (self; the "
+        "excluded pairs are listed per robot), and (2) every transition has a contact-free "
+        "path with the probe lifted off the skin. Clearance is required from the bracket up: "
+        "the probe body meets the skin by the task's geometry (paper 001 aims z_p at the "
+        "heart, tilting it up to ~60° from the skin normal, so its edge dips in), so its depth "
+        f"in the chest (probe cylinder r = {s.probe_radius * 1e3:.0f} mm, whole length) is "
+        "reported per target and on the lifts, not required.",
+        f"- Transitions: every pair of targets (or the given sequence). Each is the lift at A "
+        f"(C backs off {lift * 1e3:.0f} mm along −z_p, orientation fixed, tracked by damped "
+        "least squares), a move between the two lifted configurations, and the lift at B "
+        "reversed. The move is the straight joint path where it is free; otherwise OMPL's "
+        f"RRT-Connect (range {s.plan_range:.2f} rad, joint box ±{s.plan_box:.2f} rad around the "
+        "ends within the limits) plans one with the same FCL model as validity, simplified "
+        "(reduce vertices, partial shortcuts), seeded (query k: seed "
+        f"{s.plan_seed} + k), then densified and checked again. On the move every category "
+        "is required free, the probe's too. A query stops after "
+        f"{s.plan_checks} motion checks or {s.plan_time:.1f} s: status `timeout`. A "
+        "transition whose end is unusable (contact at the target or on its lift, a lift the "
+        "tracker cannot follow, a lifted configuration in contact) is `failed`, with the "
+        "reason.",
+        f"- Sampling: ≤ {math.degrees(s.joint_step):.2f}° per joint between checked samples, "
+        "on lifts, straight and planned moves and inside the planner's motion checks.",
         "- Clearance = smallest FCL distance in mm; ≤ 0 is contact (the value at the first "
         "contact; negative = penetration depth of the convex shapes). Without contact it is "
         f"the minimum over the samples to within max({CLEARANCE_ABS_TOL * 1e3:.0f} mm, "
         f"{CLEARANCE_REL_TOL:.0%}) plus the motion of one sample step. Non-convex link "
         "meshes (UR5) are checked through convex covers that contain them, and on the "
-        "meshes where the covers touch: their contacts "
-        "are the meshes' contacts, their clearances are conservative (never above the "
-        "meshes' by more than the tolerance, possibly below by up to the covers' margin, "
-        "~1–2 cm).",
+        "meshes where the covers touch: their contacts are the meshes' contacts, their "
+        "clearances are conservative (never above the meshes' by more than the tolerance, "
+        "possibly below by up to the covers' margin, ~1–2 cm).",
         f"- Link geometry: example-robot-data collision meshes ({s.link_shapes}: "
         + ("convex slab covers, contacts confirmed on the meshes" if s.link_shapes == "convex"
-           else "BVH meshes") + "); primitives where there is no mesh.",
+           else "BVH meshes") + "); primitives where there is no mesh (bracket, probe, UR5+1 "
+        "added joint).",
         "",
     ]
 
 
 def write_reports(out_dir: Path, reports: list[CollisionReport], *, command_line: str,
-                  settings: CheckSettings, lift: float | None) -> tuple[Path, Path]:
+                  settings: CheckSettings, lift: float) -> tuple[Path, Path]:
     """Write ``collisions.md`` and ``collisions.json``.
 
     Args:
@@ -70,7 +83,7 @@ def write_reports(out_dir: Path, reports: list[CollisionReport], *, command_line
         reports: One report per robot.
         command_line: The command that produced them (quoted in the markdown).
         settings: Settings used.
-        lift: Lift height used [m] (None: no lifted paths).
+        lift: Lift height used [m].
 
     Returns:
         The two paths.
@@ -78,21 +91,23 @@ def write_reports(out_dir: Path, reports: list[CollisionReport], *, command_line
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = ["# Collision verification", "",
              f"Produced by `{command_line}`.", "",
-             "| robot | verdict | config. robot/probe/table/self [mm] | joint paths with "
-             "robot contact | lifted paths with robot contact | time [s] |",
-             "|---|---|---|---|---|---|"]
+             "| robot | verdict | targets free | robot–patient / table / self at targets [mm] "
+             "| probe depth at targets, max [mm] | transitions free: straight + planned | "
+             "time-outs | failed | RRT-Connect queries (time-outs) | planning [s] | total [s] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in reports:
-        verdict = ("collision-free" if r.collision_free else
-                   "robot collision-free, probe body meets chest" if r.robot_collision_free
-                   else "not collision-free")
-        cfg = "/".join(_mm(r.min_clearance(c)) for c in CATEGORY_TITLES)
-        counts = []
-        for kind in ("joint", "lifted"):
-            ps = [t for t in r.transitions if t.kind == kind]
-            hit = sum(t.in_contact(("patient", "table", "self")) for t in ps)
-            counts.append(f"{hit}/{len(ps)}" if ps else "–")
-        lines.append(f"| {r.robot} | {verdict} | {cfg} | {counts[0]} | {counts[1]} | "
-                     f"{r.elapsed:.1f} |")
+        c = r.counts()
+        free_cfg = sum(x.categories is not None and not x.in_contact(ARM_CATEGORIES)
+                       for x in r.configurations)
+        cfg = " / ".join(_mm(r.min_clearance(k)) for k in ARM_CATEGORIES)
+        depth = max((x.probe_depth for x in r.configurations if x.probe_depth is not None),
+                    default=math.nan)
+        lines.append(
+            f"| {r.robot} | {'collision-free' if r.collision_free else 'not collision-free'} | "
+            f"{free_cfg}/{len(r.configurations)} | {cfg} | {_mm(depth)} | "
+            f"{c['straight'] + c['planned']}/{c['total']}: {c['straight']} + {c['planned']} | "
+            f"{c['timeout']} | {c['failed']} | {c['queries']} ({c['query_timeouts']}) | "
+            f"{r.plan_time:.1f} | {r.elapsed:.1f} |")
     lines += [""] + _method_notes(settings, lift)
     for r in reports:
         lines.append(robot_markdown(r))
@@ -108,22 +123,24 @@ def _mm(x: float) -> str:
     return "–" if not math.isfinite(x) else f"{x * 1e3:.1f}"
 
 
-def verify_results(results_dir: str | Path, *, lift: float | None = 0.05,
+def verify_results(results_dir: str | Path, *, lift: float = 0.05,
                    sequence=None, settings: CheckSettings | None = None,
                    patient: str | None = None, robots=None, out_dir: str | Path | None = None,
-                   plot: bool = True, command_line: str = "optdesign collide",
+                   plot: bool = True, plan: bool = True,
+                   command_line: str = "optdesign collide",
                    progress=print) -> list[CollisionReport]:
     """Verify every ``<robot>.json`` of a folder and write the reports (module docstring).
 
     Args:
         results_dir: Folder with the study's records.
-        lift: Lift height of the lifted paths [m], or None.
+        lift: Lift height of the transitions [m].
         sequence: Examination sequence (point names), or None for every pair.
         settings: Check settings.
         patient: Patient name or path replacing the records'.
         robots: Robot names to check (default: every record).
         out_dir: Output folder (default ``results_dir``).
-        plot: Draw the tightest pose of each robot.
+        plot: Draw the tightest target of each robot.
+        plan: Plan the moves whose straight path is in contact.
         command_line: Quoted in ``collisions.md``.
         progress: Called with progress lines.
 
@@ -151,10 +168,10 @@ def verify_results(results_dir: str | Path, *, lift: float | None = 0.05,
         pat = load_patient(rec.patient)
         t0 = time.perf_counter()
         rep = verify_design(robot, pat, rec.p_s, rec.q, rec.names, lift=lift,
-                            sequence=sequence, settings=settings, progress=progress)
+                            sequence=sequence, settings=settings, plan=plan,
+                            progress=progress)
         progress(f"{robot.name}: verified in {time.perf_counter() - t0:.1f} s — "
-                 + ("collision-free" if rep.collision_free else
-                    "robot collision-free" if rep.robot_collision_free else "contacts found"))
+                  + verdict_line(rep).replace("**", ""))
         reports.append(rep)
         if plot:
             fig = plot_tightest(rep, robot, pat, out_dir / f"collision_{path.stem}.png",
@@ -174,8 +191,16 @@ def _args(p: argparse.ArgumentParser) -> None:
     d = CheckSettings()
     p.add_argument("results_dir", help="folder with the study's <robot>.json records")
     p.add_argument("--lift", type=float, default=0.05,
-                   help="lift height h of the lifted paths along -z_p [m] (default 0.05)")
-    p.add_argument("--no-lifted", action="store_true", help="check joint paths only")
+                   help="lift height h before and after each move along -z_p [m] "
+                        "(default 0.05)")
+    p.add_argument("--no-plan", action="store_true",
+                   help="do not plan: moves whose straight path is in contact fail")
+    p.add_argument("--plan-time", type=float, default=d.plan_time,
+                   help=f"wall-time cap of one planning query [s] (default {d.plan_time})")
+    p.add_argument("--plan-checks", type=int, default=d.plan_checks,
+                   help=f"motion checks allowed per planning query (default {d.plan_checks})")
+    p.add_argument("--plan-seed", type=int, default=d.plan_seed,
+                   help=f"OMPL seed of the first query (default {d.plan_seed})")
     p.add_argument("--sequence", help="comma-separated point names of an examination "
                    "sequence: check consecutive transitions only (default: every pair)")
     p.add_argument("--contact-length", type=float, default=d.contact_length,
@@ -191,7 +216,7 @@ def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--patient", help="patient name or file replacing the records'")
     p.add_argument("--robots", help="comma-separated robot names (default: every record)")
     p.add_argument("--out", help="output folder (default RESULTS_DIR)")
-    p.add_argument("--no-plot", action="store_true", help="skip the tightest-pose figures")
+    p.add_argument("--no-plot", action="store_true", help="skip the tightest-target figures")
 
 
 @command("collide", "collision verification (FCL) of every configuration and transition "
@@ -200,16 +225,18 @@ def _collide(args) -> int:
     settings = replace(CheckSettings(), contact_length=args.contact_length,
                        probe_radius=args.probe_radius,
                        joint_step=math.radians(args.joint_step_deg),
-                       link_shapes=args.link_shapes, workers=args.workers)
-    if args.lift is not None and args.lift < 0:
-        raise InputError(f"--lift must be >= 0 [m], got {args.lift}")
+                       link_shapes=args.link_shapes, workers=args.workers,
+                       plan_time=args.plan_time, plan_checks=args.plan_checks,
+                       plan_seed=args.plan_seed)
+    if not args.lift > 0:
+        raise InputError(f"--lift must be > 0 [m], got {args.lift}")
     seq = [s.strip() for s in args.sequence.split(",") if s.strip()] if args.sequence else None
     robots = [s.strip() for s in args.robots.split(",")] if args.robots else None
     cmd = "optdesign collide " + " ".join(
         [args.results_dir] + [f"--{k.replace('_', '-')} {v}" for k, v in (
-            ("lift", None if args.no_lifted else args.lift), ("sequence", args.sequence),
-            ("robots", args.robots)) if v is not None])
-    verify_results(args.results_dir, lift=None if args.no_lifted else args.lift,
+            ("lift", None if args.lift == 0.05 else args.lift), ("sequence", args.sequence),
+            ("robots", args.robots)) if v is not None] + (["--no-plan"] if args.no_plan else []))
+    verify_results(args.results_dir, lift=args.lift, plan=not args.no_plan,
                    sequence=seq, settings=settings, patient=args.patient, robots=robots,
                    out_dir=args.out, plot=not args.no_plot, command_line=cmd)
     return 0

@@ -1,5 +1,9 @@
 """Transitions between target configurations: joint-space paths and lifted probe paths.
 
+* Lift (:func:`lifts`): the probe backs off the skin along −z_p by the lift height,
+  orientation fixed, tracked by damped least squares; the transitions of
+  :mod:`.verify` are lift at A, a joint path between the two lifted configurations (straight,
+  or planned by :mod:`.plan`), and the lift at B reversed.
 * Joint path from ``q_a`` to ``q_b``: ``q(s) = q_a + s (q_b − q_a)``, sampled so that no
   joint moves more than ``joint_step`` between samples (the configurations are used as
   given, without wrapping revolute angles: that is the motion a controller commands).
@@ -132,6 +136,61 @@ def _move_poses(Ta, Tb, patient, p_s, lift, settings: CheckSettings):
     K = int(k.max())
     s = np.minimum(np.arange(K + 1)[None, :] / k[:, None], 1.0)
     return poses(s), k, on_chest
+
+
+@dataclass(frozen=True, eq=False)
+class Lift:
+    """The lift of the probe off the skin at one target configuration.
+
+    Attributes:
+        Q: (m, nq) samples from the target configuration to the lifted one (joint steps
+            ≤ ``joint_step``); the lower phase is the same path reversed.
+        ok: Whether the tracker followed every pose of the lift.
+        note: Why not (empty when ``ok``).
+    """
+
+    Q: np.ndarray
+    ok: bool
+    note: str = ""
+
+    @property
+    def top(self) -> np.ndarray:
+        """The lifted configuration (probe held ``lift`` back along −z_p)."""
+        return self.Q[-1]
+
+
+def lifts(robot, Qc: np.ndarray, lift: float, settings: CheckSettings) -> list[Lift]:
+    """Lift phases of configurations: C backs off by ``lift`` along −z_p, orientation fixed.
+
+    Args:
+        robot: The chain.
+        Qc: (n, nq) target configurations.
+        lift: Lift height h [m].
+        settings: Steps and tracking tolerances.
+
+    Returns:
+        One :class:`Lift` per configuration; an untracked lift keeps the samples reached
+        and names the joints at a limit (the usual reason).
+    """
+    s = settings
+    Tc = batch_tip(robot, batch_frames(robot, Qc))
+    kl = max(int(np.ceil(lift / s.cart_step)), 1)
+    L, ok = track(robot, Qc, _lift_poses(Tc, lift, kl), tol_pos=s.ik_tol_pos,
+                  tol_rot=s.ik_tol_rot, iterations=s.ik_iterations, damping=s.ik_damping)
+    out = []
+    for i in range(len(Qc)):
+        Q, _ = densify(L[i], s.joint_step)
+        if ok[i].all():
+            out.append(Lift(Q, True))
+            continue
+        k = int(np.argmin(ok[i]))
+        q = L[i, -1]
+        lim = np.flatnonzero((np.abs(q - robot.lower) < 1e-6) | (np.abs(q - robot.upper) < 1e-6))
+        why = (f"joint {', '.join(str(j + 1) for j in lim)} at its limit" if lim.size
+               else "no convergence (near-singular)")
+        out.append(Lift(Q, False, f"lift not trackable beyond {k * lift / kl * 1e3:.0f} mm "
+                                  f"of {lift * 1e3:.0f} mm ({why})"))
+    return out
 
 
 def lifted_paths(robot, patient, p_s, Qc: np.ndarray, pairs, lift: float,

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from optdesign.collision.checks import CATEGORIES, CategoryResult, Contact
-from optdesign.collision.paths import PHASES
 
 #: Categories that concern the robot and its end-effector, not the probe's contact zone.
 ARM_CATEGORIES = ("patient", "table", "self")
@@ -40,98 +39,182 @@ class ConfigResult:
         """Whether some category among ``cats`` is in contact."""
         return bool(self.categories) and any(self.categories[c].in_contact for c in cats)
 
+    @property
+    def probe_depth(self) -> float | None:
+        """Depth of the probe body in the chest [m] (0 when clear), or None."""
+        if not self.categories:
+            return None
+        return max(0.0, -self.categories["probe"].clearance)
+
+
+@dataclass(frozen=True, eq=False)
+class EndResult:
+    """Whether transitions can start and end at a target (probe lifted off the skin).
+
+    Attributes:
+        name: Target name.
+        usable: The target, its lift and the lifted configuration are free (the probe
+            exempt at the target and on the lift, required clear at the lifted configuration).
+        reason: Why not (empty when usable).
+        lift_clearance: Smallest robot clearance (links, bracket vs chest; table; self) on
+            the lift [m], or None without a configuration.
+        top_probe_clearance: Probe–chest clearance at the lifted configuration [m], or None.
+        top: The lifted configuration, or None.
+    """
+
+    name: str
+    usable: bool
+    reason: str
+    lift_clearance: float | None
+    top_probe_clearance: float | None
+    top: np.ndarray | None
+
 
 @dataclass(frozen=True, eq=False)
 class PathResult:
-    """Check of one transition.
+    """One transition: lift at A, move between the lifted configurations, lower at B.
 
     Attributes:
         a: Start target name.
         b: End target name.
-        kind: ``joint`` or ``lifted``.
-        samples: Number of checked samples.
-        max_step: Largest joint change between consecutive samples [rad] / [m].
-        categories: ``{category: CategoryResult}``, or None if the path was not built.
-        first_phase: Phase (:data:`~optdesign.collision.paths.PHASES`) of each category's
-            first contact.
-        note: How the path was built or why it is incomplete.
-        tracked: Whether the Cartesian tracking reached every pose (lifted paths).
-        reconfigure: Largest joint change of the reconfiguration phase [rad].
+        kind: How the move was made: ``straight`` (joint path), ``planned`` (OMPL), or
+            ``–`` (not attempted: an end is unusable).
+        status: ``free``, ``timeout`` (planner budget spent) or ``failed``.
+        note: How the path was built or why it failed.
+        samples: Checked samples of the move.
+        length: Joint-space length Σ‖Δq‖₂ of lift + move + lower [rad] (NaN without path).
+        categories: ``{category: CategoryResult}`` of the move (the planned one if planned,
+            else the straight one), or None.
+        lift_clearance: Smallest robot clearance on the two lifts [m].
+        seed: OMPL seed of the first RRT-Connect bridge on its route, or None.
+        plan_status: ``route`` (a planned move along free straight moves of the roadmap),
+            ``bridge`` (its route uses an RRT-Connect bridge), or "" (not planned).
+        waypoints: Planned waypoints (k, nq) of the move, or None.
     """
 
     a: str
     b: str
     kind: str
+    status: str
+    note: str
     samples: int
-    max_step: float
+    length: float
     categories: dict[str, CategoryResult] | None
-    first_phase: dict[str, str] = field(default_factory=dict)
-    note: str = ""
-    tracked: bool = True
-    reconfigure: float = 0.0
+    lift_clearance: float = math.inf
+    seed: int | None = None
+    plan_status: str = ""
+    waypoints: np.ndarray | None = None
+
+    @property
+    def free(self) -> bool:
+        """Whether the whole transition is free of contact."""
+        return self.status == "free"
+
+    @property
+    def clearance(self) -> float:
+        """Smallest robot clearance (links, bracket; table; self) on lifts and move [m]."""
+        if not self.categories:
+            return math.nan
+        return min(self.lift_clearance, *(self.categories[c].clearance for c in ARM_CATEGORIES))
+
+    @property
+    def probe_clearance(self) -> float:
+        """Probe–chest clearance on the move [m] (NaN without a move)."""
+        return self.categories["probe"].clearance if self.categories else math.nan
 
     def in_contact(self, cats=CATEGORIES) -> bool:
-        """Whether some category among ``cats`` is in contact somewhere on the path."""
+        """Whether some category among ``cats`` is in contact on the move."""
         return bool(self.categories) and any(self.categories[c].in_contact for c in cats)
 
 
 @dataclass(frozen=True, eq=False)
 class CollisionReport:
-    """Verification of one design: every configuration and every transition.
+    """Verification of one design: every target configuration and every transition.
 
     Attributes:
         robot: Robot name.
         design: Named design values [m], [rad].
         p_s: Origin of Σ_S in Σ_0 [m].
         patient: Patient model name.
-        lift: Lift height of the lifted paths [m], or None if they were not checked.
+        lift: Lift height h of the transitions [m].
         settings: The :class:`~optdesign.collision.settings.CheckSettings` as a dict.
         bodies: ``(name, geometry source)`` of every robot body.
         excluded: ``(body_a, body_b, reason)`` of the pairs not checked for self-collision.
         configurations: One result per target.
-        transitions: One result per checked path.
-        tightest: Smallest robot clearance (categories patient, table, self) over every
-            configuration and path sample: ``where``, ``category``, ``clearance``, ``bodies``,
-            ``q``.
+        ends: Per target, whether transitions can start there.
+        transitions: One result per transition.
+        tightest: Smallest robot clearance (links and bracket vs chest, table, self) over the
+            target configurations: ``where``, ``category``, ``clearance``, ``bodies``, ``q``.
         elapsed: Wall time of the verification [s].
-        samples: Configurations checked in total (configurations + path samples).
-        exact_calls: FCL distance calls made.
+        samples: Configurations checked (targets, lifts, moves; planner checks excluded).
+        exact_calls: FCL distance calls made in this process.
+        check_time: Wall time of the first batch (targets, lifts, straight moves) [s].
+        plan_time: Wall time of the planning: bridges and shortcuts [s].
+        queries: ``(a, b, seed, PlanResult)`` of every RRT-Connect query, in order.
+        plan_samples: Configurations searched by the planner's and the shortcuts' validity
+            checks in this process.
     """
 
     robot: str
     design: dict
     p_s: np.ndarray
     patient: str
-    lift: float | None
+    lift: float
     settings: dict
     bodies: list
     excluded: list
     configurations: tuple[ConfigResult, ...]
+    ends: tuple[EndResult, ...]
     transitions: tuple[PathResult, ...]
     tightest: dict
     elapsed: float
     samples: int
     exact_calls: int
+    check_time: float = 0.0
+    plan_time: float = 0.0
+    queries: tuple = ()
+    plan_samples: int = 0
+
+    @property
+    def configurations_free(self) -> bool:
+        """Every target has a configuration free of robot contact (probe exempt)."""
+        return all(r.categories is not None and not r.in_contact(ARM_CATEGORIES)
+                   for r in self.configurations)
+
+    @property
+    def transitions_free(self) -> bool:
+        """Every transition has a contact-free path (straight or planned)."""
+        return all(t.free for t in self.transitions)
 
     @property
     def collision_free(self) -> bool:
-        """No contact in any category, in any configuration or transition."""
-        return not any(r.in_contact() for r in (*self.configurations, *self.transitions))
+        """Targets and transitions free: the issue's requirement (probe exempt at targets)."""
+        return self.configurations_free and self.transitions_free
 
     @property
     def robot_collision_free(self) -> bool:
-        """No contact of the robot (links, bracket, whole probe vs table, self, patient)."""
-        items = (*self.configurations, *self.transitions)
-        return not any(r.in_contact(ARM_CATEGORIES) for r in items)
+        """Same as :attr:`collision_free` (kept for readers of the earlier JSON)."""
+        return self.collision_free
+
+    def counts(self) -> dict:
+        """Transitions by outcome: straight, planned (free), timeout, failed, total."""
+        t = self.transitions
+        return {"straight": sum(p.free and p.kind == "straight" for p in t),
+                "planned": sum(p.free and p.kind == "planned" for p in t),
+                "timeout": sum(p.status == "timeout" for p in t),
+                "failed": sum(p.status == "failed" for p in t),
+                "queries": len(self.queries),
+                "query_timeouts": sum(r.status == "timeout" for *_, r in self.queries),
+                "total": len(t)}
 
     def min_clearance(self, category: str, kind: str | None = None) -> float:
         """Smallest clearance of a category [m].
 
-        Over the configurations (``kind=None``) or the transitions of a kind (``"joint"``,
-        ``"lifted"``).
+        Over the configurations (``kind=None``) or the moves of a kind (``"straight"``,
+        ``"planned"``) of the free transitions.
         """
         items = self.configurations if kind is None else [
-            t for t in self.transitions if t.kind == kind]
+            t for t in self.transitions if t.kind == kind and t.free]
         vals = [r.categories[category].clearance for r in items if r.categories]
         return min(vals, default=math.inf)
 
@@ -146,23 +229,39 @@ class CollisionReport:
             "settings": self.settings,
             "collision_free": self.collision_free,
             "robot_collision_free": self.robot_collision_free,
+            "configurations_free": self.configurations_free,
+            "transitions_free": self.transitions_free,
+            "transition_counts": self.counts(),
             "bodies": [{"name": n, "geometry": s} for n, s in self.bodies],
             "excluded_pairs": [{"a": a, "b": b, "reason": r} for a, b, r in self.excluded],
             "min_clearance": {
                 "configurations": {c: _num(self.min_clearance(c)) for c in CATEGORIES},
-                "joint_paths": {c: _num(self.min_clearance(c, "joint")) for c in CATEGORIES},
-                "lifted_paths": {c: _num(self.min_clearance(c, "lifted")) for c in CATEGORIES},
+                "straight_moves": {c: _num(self.min_clearance(c, "straight"))
+                                   for c in CATEGORIES},
+                "planned_moves": {c: _num(self.min_clearance(c, "planned")) for c in CATEGORIES},
             },
             "configurations": [_config_dict(r) for r in self.configurations],
+            "ends": [{"name": e.name, "usable": e.usable, "reason": e.reason,
+                      "lift_clearance": _num(e.lift_clearance),
+                      "top_probe_clearance": _num(e.top_probe_clearance), "top": _list(e.top)}
+                     for e in self.ends],
             "transitions": [_path_dict(t) for t in self.transitions],
+            "planner_queries": [{"a": a, "b": b, "seed": seed, "status": r.status,
+                                 "time_s": r.time, "motion_checks": r.checks,
+                                 "samples": r.samples, "raw_waypoints": r.raw_waypoints,
+                                 "waypoints": [_list(w) for w in r.waypoints]}
+                                for a, b, seed, r in self.queries],
             "tightest": {**self.tightest, "q": _list(self.tightest.get("q"))},
             "elapsed_s": self.elapsed,
+            "check_time_s": self.check_time,
+            "plan_time_s": self.plan_time,
             "samples": self.samples,
+            "plan_samples": self.plan_samples,
             "exact_calls": self.exact_calls,
         }
 
 
-def _num(x: float):
+def _num(x: float | None):
     return None if x is None or not math.isfinite(x) else float(x)
 
 
@@ -176,35 +275,32 @@ def _contact_dict(c: Contact | None):
     return {"sample": c.sample, "clearance": _num(c.clearance), "bodies": [c.body_a, c.body_b]}
 
 
-def _cats_dict(cats, samples: int = 1, phases=None):
+def _cats_dict(cats):
     if cats is None:
         return None
-    out = {}
-    for c, r in cats.items():
-        first = _contact_dict(r.first_contact)
-        if first is not None and samples > 1:
-            first["fraction"] = r.first_contact.sample / (samples - 1)
-            if phases:
-                first["phase"] = phases.get(c)
-        out[c] = {"clearance": _num(r.clearance), "closest": _contact_dict(r.closest),
-                  "first_contact": first}
-    return out
+    return {c: {"clearance": _num(r.clearance), "closest": _contact_dict(r.closest),
+                "first_contact": _contact_dict(r.first_contact)} for c, r in cats.items()}
 
 
 def _config_dict(r: ConfigResult) -> dict:
     return {"name": r.name, "q": _list(r.q), "probe_tilt": _num(r.probe_tilt),
-            "categories": _cats_dict(r.categories)}
+            "free": r.categories is not None and not r.in_contact(ARM_CATEGORIES),
+            "probe_depth": _num(r.probe_depth), "categories": _cats_dict(r.categories)}
 
 
 def _path_dict(t: PathResult) -> dict:
-    return {"a": t.a, "b": t.b, "kind": t.kind, "samples": t.samples,
-            "max_step": t.max_step, "tracked": t.tracked, "reconfigure": t.reconfigure,
-            "note": t.note, "categories": _cats_dict(t.categories, t.samples, t.first_phase)}
+    return {"a": t.a, "b": t.b, "kind": t.kind, "status": t.status, "note": t.note,
+            "samples": t.samples, "length": _num(t.length), "clearance": _num(t.clearance),
+            "probe_clearance": _num(t.probe_clearance),
+            "lift_clearance": _num(t.lift_clearance), "seed": t.seed,
+            "plan_status": t.plan_status,
+            "waypoints": None if t.waypoints is None else [_list(w) for w in t.waypoints],
+            "categories": _cats_dict(t.categories)}
 
 
 # --------------------------------------------------------------------------- markdown
-def _mm(x: float) -> str:
-    if not math.isfinite(x):
+def _mm(x: float | None) -> str:
+    if x is None or not math.isfinite(x):
         return "–"
     return f"{x * 1e3:.1f}"
 
@@ -218,93 +314,79 @@ def _cell(r: CategoryResult | None) -> str:
     return txt
 
 
-def _first(t: PathResult, cat: str) -> str:
-    r = t.categories[cat]
-    f = r.first_contact
-    frac = f.sample / max(t.samples - 1, 1)
-    phase = t.first_phase.get(cat, "")
-    return (f"{cat}: sample {f.sample}/{t.samples - 1} ({frac:.0%}{', ' + phase if phase else ''})"
-            f" {f.body_a}/{f.body_b}")
+def verdict_line(rep: CollisionReport) -> str:
+    """One-line verdict of a robot (targets and transitions)."""
+    free_cfg = sum(r.categories is not None and not r.in_contact(ARM_CATEGORIES)
+                   for r in rep.configurations)
+    c = rep.counts()
+    word = "**collision-free**" if rep.collision_free else "**not collision-free**"
+    return (f"{word}: {free_cfg}/{len(rep.configurations)} targets free of robot contact; "
+            f"{c['straight'] + c['planned']}/{c['total']} transitions free ({c['straight']} "
+            f"straight, {c['planned']} planned), {c['timeout']} planner time-outs, "
+            f"{c['failed']} failed")
 
 
-def robot_markdown(rep: CollisionReport, max_rows: int = 40) -> str:
+def robot_markdown(rep: CollisionReport) -> str:
     """Markdown section of one robot's verification."""
     lines = [f"## {rep.robot}", ""]
-    if rep.collision_free:
-        verdict = "**collision-free** (every configuration and every transition)"
-    elif rep.robot_collision_free:
-        verdict = ("**robot collision-free**; the probe body (outside its contact zone) "
-                   "meets the chest")
-    else:
-        verdict = "**not collision-free**"
+    c = rep.counts()
     d = ", ".join(f"{k} = {v:.4g}" for k, v in rep.design.items())
     lines += [
-        f"Verdict: {verdict}.", "",
+        f"Verdict: {verdict_line(rep)}.", "",
         f"Design: {d}; p_s = ({', '.join(f'{v:.4f}' for v in rep.p_s)}) m; patient "
-        f"`{rep.patient}`; lift h = {_mm(rep.lift) if rep.lift is not None else '–'} mm; "
-        f"{rep.samples} configurations checked in {rep.elapsed:.2f} s "
-        f"({rep.exact_calls} FCL distance calls).", "",
-        "Minimum clearance [mm] (≤ 0: contact):", "",
-        "| | " + " | ".join(CATEGORY_TITLES[c] for c in CATEGORIES) + " |",
-        "|---|" + "---|" * len(CATEGORIES),
+        f"`{rep.patient}`; lift h = {_mm(rep.lift)} mm. {rep.samples} configurations "
+        f"checked, {c['queries']} moves planned ({rep.plan_samples} configurations searched by "
+        f"the planner) in {rep.elapsed:.2f} s wall: {rep.check_time:.2f} s targets, lifts and "
+        f"straight moves, {rep.plan_time:.2f} s planning.", "",
     ]
-    for label, kind in (("configurations", None), ("joint paths", "joint"),
-                        ("lifted paths", "lifted")):
-        lines.append(f"| {label} | " + " | ".join(_mm(rep.min_clearance(c, kind))
-                                                  for c in CATEGORIES) + " |")
     t = rep.tightest
     if t:
-        lines += ["", f"Tightest robot pose: {t['where']} — {CATEGORY_TITLES[t['category']]} "
-                      f"{_mm(t['clearance'])} mm between {t['bodies'][0]} and {t['bodies'][1]}."]
-    lines += ["", "### Configurations", "",
-              "| point | " + " | ".join(CATEGORY_TITLES[c] for c in CATEGORIES)
-              + " | probe tilt [deg] |",
-              "|---|" + "---|" * (len(CATEGORIES) + 1)]
-    for r in rep.configurations:
+        lines += [f"Tightest target: {t['where']} — {CATEGORY_TITLES[t['category']]} "
+                  f"{_mm(t['clearance'])} mm between {t['bodies'][0]} and {t['bodies'][1]} "
+                  f"(`collision_{rep.robot}.png`).", ""]
+    lines += ["### Targets", "",
+              "Required: no contact in the first three columns (links, bracket, added joint, "
+              "rail vs chest; every body vs table; non-adjacent pairs). Reported only: the "
+              "probe body's depth in the chest (the task puts it on the skin, tilted).", "",
+              "| point | robot–patient [mm] | robot–table [mm] | self [mm] | verdict | probe "
+              "depth [mm] | probe tilt [deg] | transitions from here |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r, e in zip(rep.configurations, rep.ends, strict=True):
         if r.categories is None:
-            lines.append(f"| {r.name} | no configuration |" + " |" * len(CATEGORIES))
+            lines.append(f"| {r.name} | – | – | – | no configuration | – | – | {e.reason} |")
             continue
         tilt = f"{math.degrees(r.probe_tilt):.1f}" if r.probe_tilt is not None else "–"
-        lines.append(f"| {r.name} | " + " | ".join(_cell(r.categories[c]) for c in CATEGORIES)
-                     + f" | {tilt} |")
-    lines += ["", "### Transitions", ""]
-    for kind in ("joint", "lifted"):
-        paths = [p for p in rep.transitions if p.kind == kind]
-        if not paths:
-            continue
-        built = [p for p in paths if p.categories is not None]
-        hit = {c: sum(p.categories[c].in_contact for p in built) for c in CATEGORIES}
-        lines.append(f"{kind} paths: {len(paths)} ({len(built)} built, "
-                     f"{sum(p.samples for p in built)} samples, largest joint step "
-                     f"{math.degrees(max((p.max_step for p in built), default=0)):.3f} deg); "
-                     "paths with contact: "
-                     + ", ".join(f"{CATEGORY_TITLES[c]} {hit[c]}" for c in CATEGORIES) + ".")
-        if kind == "lifted":
-            untracked = [p for p in paths if not p.tracked]
-            if untracked:
-                lines.append(f"Lifted paths not fully tracked: {len(untracked)} "
-                             f"(e.g. {untracked[0].a}→{untracked[0].b}: {untracked[0].note}).")
-        lines.append("")
-        bad = [p for p in built if p.in_contact(ARM_CATEGORIES)]
-        if bad:
-            lines += [f"Robot contacts on {kind} paths (first contact per category):", "",
-                      "| path | first contact | min clearance [mm] |", "|---|---|---|"]
-            for p in bad[:max_rows]:
-                first = "; ".join(_first(p, c) for c in ARM_CATEGORIES
-                                  if p.categories[c].in_contact)
-                clear = min(p.categories[c].clearance for c in ARM_CATEGORIES)
-                lines.append(f"| {p.a}→{p.b} | {first} | {_mm(clear)} |")
-            if len(bad) > max_rows:
-                lines.append(f"| … {len(bad) - max_rows} more in collisions.json | | |")
-            lines.append("")
-    lines += ["### Model", "", "Bodies (in chain order; consecutive bodies are adjacent):", ""]
+        ok = "free" if not r.in_contact(ARM_CATEGORIES) else "**contact**"
+        end = (f"usable (probe {_mm(e.top_probe_clearance)} mm off the skin when lifted)"
+               if e.usable else e.reason)
+        lines.append(f"| {r.name} | " + " | ".join(_cell(r.categories[c])
+                                                    for c in ARM_CATEGORIES)
+                     + f" | {ok} | {_mm(r.probe_depth)} | {tilt} | {end} |")
+    lines += ["", "### Transitions", "",
+              "Lift at A, move between the lifted configurations (straight joint path, or "
+              "planned where the straight one is in contact), lower at B. Length: Σ‖Δq‖₂ of "
+              "the whole transition in joint space [rad]; clearance: smallest robot clearance "
+              "on lifts and move (links, bracket vs chest; table; self) [mm]; probe: the "
+              "probe's clearance from the chest on the move [mm].", "",
+              "| transition | path | status | length [rad] | clearance [mm] | probe [mm] | "
+              "note |", "|---|---|---|---|---|---|---|"]
+    for p in rep.transitions:
+        length = f"{p.length:.2f}" if math.isfinite(p.length) else "–"
+        status = p.status if p.free else f"**{p.status}**"
+        lines.append(f"| {p.a}→{p.b} | {p.kind} | {status} | {length} | "
+                     f"{_mm(p.clearance) if p.free else '–'} | "
+                     f"{_mm(p.probe_clearance) if p.free else '–'} | {p.note} |")
+    if rep.queries:
+        lines += ["", "RRT-Connect queries (bridges between components of the roadmap of "
+                  "free straight moves):", "",
+                  "| query | seed | status | time [s] | motion checks | waypoints (raw → "
+                  "simplified) |", "|---|---|---|---|---|---|"]
+        for a, b, seed, r in rep.queries:
+            lines.append(f"| {a}→{b} | {seed} | {r.status} | {r.time:.2f} | {r.checks} | "
+                         f"{r.raw_waypoints} → {len(r.waypoints)} |")
+    lines += ["", "### Model", "", "Bodies (in chain order; consecutive bodies are adjacent):",
+              ""]
     lines += [f"- {n}: {s}" for n, s in rep.bodies]
-    lines += ["", "Pairs not checked for self-collision:", ""]
+    lines += ["", "Pairs not checked for self-collision (every other pair of bodies is):", ""]
     lines += [f"- {a} – {b}: {r}" for a, b, r in rep.excluded]
     return "\n".join(lines) + "\n"
-
-
-def phase_names(phase: np.ndarray, cats: dict[str, CategoryResult]) -> dict[str, str]:
-    """Phase name of each category's first contact on a path."""
-    return {c: PHASES[int(phase[r.first_contact.sample])] for c, r in cats.items()
-            if r.first_contact is not None and len(phase)}

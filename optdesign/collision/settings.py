@@ -25,10 +25,11 @@ class CheckSettings:
             (lifted) path before it is tracked by IK [m].
         rot_step: Largest rotation step between two poses of a Cartesian path [rad].
         contact_length: Length of the probe's contact zone, measured from the face at C
-            back along the probe axis, that is not checked against the patient [m]. The
-            probe touching the skin at C is the task, not a collision. A probe tilted by φ
-            from the skin normal keeps its checked part off a flat skin only while
-            ``tan φ < contact_length / probe_radius``.
+            back along the probe axis, left out of the ``probe`` category [m]. Default 0:
+            the whole probe body, so that category gives the probe's depth in the chest.
+            The probe touching the skin is the task: the probe–chest pair is reported at
+            the targets and on the lift/lower phases but not required clear there; on the
+            move between the lifted configurations it must be clear (probe off the skin).
         probe_radius: Radius of the probe body, a cylinder from G to C [m].
         bracket_radius: Radius of the bracket, a cylinder from the flange origin to G [m].
         link_shapes: ``"convex"`` (default): each link mesh is cut into slabs along its long
@@ -46,13 +47,26 @@ class CheckSettings:
         ik_iterations: Damped least-squares iterations allowed per tracked pose [-].
         ik_damping: Damping λ of the tracking IK, ``dq = Jᵀ (J Jᵀ + λ² I)⁻¹ e`` [m].
         seed: Seed of the random configurations used for the structural-contact test.
-        workers: Processes sharing the path checks (forked; 1 = in this process) [-].
+        workers: Processes sharing the path checks and the planning (forked; 1 = in this
+            process) [-].
+        plan_time: Wall-time cap of one OMPL planning query (RRT-Connect and
+            simplification) [s]; reaching it gives the verdict ``timeout``.
+        plan_checks: Motion checks allowed per planning query [-] (a deterministic cap:
+            reaching it gives ``timeout`` too, the same on every machine).
+        plan_seed: Seed of OMPL's random number generator; query k (k-th transition
+            in the report's order) is seeded with ``plan_seed + k`` so that a result does
+            not depend on the order or the worker that plans it.
+        plan_box: Half-width of the planner's joint box around the two end configurations
+            [rad] / [m], intersected with the joint limits (the UR5's ±2π ranges would
+            otherwise make most samples irrelevant turns).
+        plan_range: RRT-Connect's largest extension (Euclidean, joint space) [rad]: short
+            enough to leave a lifted configuration whose probe is a few mm off the skin.
     """
 
     joint_step: float = math.radians(1.0)
     cart_step: float = 0.01
     rot_step: float = math.radians(2.0)
-    contact_length: float = 0.01
+    contact_length: float = 0.0
     probe_radius: float = 0.025
     bracket_radius: float = 0.02
     link_shapes: str = "convex"
@@ -65,11 +79,17 @@ class CheckSettings:
     ik_damping: float = 1e-2
     seed: int = 0
     workers: int = 2
+    plan_time: float = 10.0
+    plan_checks: int = 400
+    plan_seed: int = 1
+    plan_box: float = math.pi
+    plan_range: float = 0.5
 
     def __post_init__(self):
         """Reject non-physical values with the offending field named."""
         positive = ("joint_step", "cart_step", "rot_step", "probe_radius", "bracket_radius",
-                    "max_aspect", "ik_tol_pos", "ik_tol_rot", "ik_damping")
+                    "max_aspect", "ik_tol_pos", "ik_tol_rot", "ik_damping", "plan_time",
+                    "plan_box", "plan_range")
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -84,7 +104,7 @@ class CheckSettings:
                 f"got {self.link_shapes!r}"
             )
         for name, low in (("chest_sections", 8), ("structural_samples", 0), ("ik_iterations", 1),
-                          ("workers", 1)):
+                          ("workers", 1), ("plan_checks", 1), ("plan_seed", 1)):
             v = getattr(self, name)
             if not isinstance(v, int) or v < low:
                 raise InputError(f"collision setting {name} must be an integer >= {low}, got {v!r}")

@@ -1,10 +1,24 @@
 """Verification of one design: every target configuration and every transition.
 
 :func:`verify_design` builds the robot's collision model (:mod:`.geometry`), the chest and
-table at ``p_s`` (:mod:`.scene`), the transitions (:mod:`.paths`) and checks them all
-(:mod:`.checks`). Transitions join every pair of target configurations (210 for 21
-targets) or, with ``sequence``, consecutive targets of an examination sequence; each pair
-gets a joint path and, unless ``lift`` is None, a lifted path.
+table at ``p_s`` (:mod:`.scene`) and checks (:mod:`.checks`):
+
+1. *targets*: each target configuration, every category. The verdict requires no contact
+   of the links, the bracket (and added joint, rail) with the chest, of any body with the
+   table, and of any pair of non-adjacent bodies; the probe body meets the skin by the
+   task's geometry, so its depth in the chest is reported and not required;
+2. *transitions* between every pair of targets (210 for 21) or, with ``sequence``,
+   consecutive targets of an examination sequence. Each is *lift* at A (C backs off by
+   ``lift`` along −z_p, :func:`~optdesign.collision.paths.lifts`), a *move* between the two
+   lifted configurations, and the lift at B reversed. The move is the straight joint path
+   where it is free, else a path planned by OMPL (:mod:`.plan`), densified at
+   ``joint_step`` and checked again. On the move every category is required free (the
+   probe is off the skin); on the lifts every category but the probe's.
+
+A transition is *free* when both lifts and its move are. One whose end is unusable (no
+configuration, contact at the target or on its lift, a lift the tracker cannot follow, a
+lifted configuration in contact) is recorded as failed with the reason; a planner time-out
+is recorded as ``timeout``.
 """
 
 from __future__ import annotations
@@ -13,20 +27,20 @@ import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import replace
 
 import numpy as np
 
-from optdesign.collision.checks import CollisionChecker
+from optdesign.collision.checks import CATEGORIES, CollisionChecker
 from optdesign.collision.geometry import build_robot_geometry
 from optdesign.collision.kinematics import batch_frames, batch_tip
-from optdesign.collision.paths import PHASES, PathSamples, joint_path, lifted_paths
+from optdesign.collision.paths import densify, joint_path, lifts
+from optdesign.collision.plan import build_roadmap, shortcut
 from optdesign.collision.report import (
     ARM_CATEGORIES,
     CollisionReport,
     ConfigResult,
+    EndResult,
     PathResult,
-    phase_names,
 )
 from optdesign.collision.scene import build_scene
 from optdesign.collision.settings import CheckSettings
@@ -49,17 +63,15 @@ def _check_inputs(robot, q_points, names, sequence):
             j = int(bad[0])
             raise JointLimitError(j, Q[i, j], robot.lower[j], robot.upper[j],
                                   what=f"{names[i]}: q")
-    if sequence is None:
-        idx = np.flatnonzero(valid)
-        pairs = list(itertools.combinations(idx.tolist(), 2))
+    if sequence is None:  # every pair of targets, with or without a configuration
+        pairs = list(itertools.combinations(range(len(names)), 2))
     else:
         seq = [str(s) for s in sequence]
         unknown = [s for s in seq if s not in names]
         if unknown:
             raise InputError(f"sequence names {unknown} are not among the points {names}")
         ids = [names.index(s) for s in seq]
-        pairs = [(a, b) for a, b in zip(ids[:-1], ids[1:], strict=True)
-                 if valid[a] and valid[b] and a != b]
+        pairs = [(a, b) for a, b in zip(ids[:-1], ids[1:], strict=True) if a != b]
     return Q, names, valid, pairs
 
 
@@ -80,12 +92,13 @@ def verify_design(
     q_points,
     names: Sequence[str],
     *,
-    lift: float | None = 0.05,
+    lift: float = 0.05,
     sequence: Sequence[str] | None = None,
     settings: CheckSettings | None = None,
+    plan: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> CollisionReport:
-    """Check a design's target configurations and transitions for collisions.
+    """Check a design's target configurations and transitions (module docstring).
 
     Args:
         robot: The robot under the design (:func:`optdesign.load_robot`).
@@ -94,10 +107,12 @@ def verify_design(
         q_points: (N, nq) chosen IK solutions [rad] / [m]; a row of NaN marks a point
             without configuration (it is reported, not checked).
         names: The N point names (``E1`` … ``P16``).
-        lift: Lift height h of the lifted paths along −z_p [m]; None checks joint paths only.
+        lift: Lift height h along −z_p before and after each move [m] (> 0).
         sequence: Point names of an examination sequence: check the transitions between
             consecutive names only (default: every pair).
-        settings: Modelling and sampling settings (default :class:`CheckSettings`).
+        settings: Modelling, sampling and planning settings (default :class:`CheckSettings`).
+        plan: Plan the moves whose straight path is in contact (False: record them as
+            failed without planning).
         progress: Called with one-line progress messages.
 
     Returns:
@@ -111,76 +126,182 @@ def verify_design(
     settings = settings or CheckSettings()
     say = progress or (lambda msg: None)
     Q, names, valid, pairs = _check_inputs(robot, q_points, names, sequence)
-    if lift is not None and not (math.isfinite(lift) and lift >= 0):
-        raise InputError(f"lift must be a height >= 0 [m] or None, got {lift!r}")
+    if not (isinstance(lift, (int, float)) and math.isfinite(lift) and lift > 0):
+        raise InputError(f"lift must be a height > 0 [m], got {lift!r}")
     p_s = np.asarray(p_s, dtype=float)
     scene = build_scene(patient, p_s, sections=settings.chest_sections)
     geometry = build_robot_geometry(robot, settings)
     checker = CollisionChecker(geometry, scene)
-    say(f"{robot.name}: {int(valid.sum())} configurations, {len(pairs)} transitions")
+    idx = np.flatnonzero(valid)
+    say(f"{robot.name}: {len(idx)} configurations, {len(pairs)} transitions")
 
-    paths: list[PathSamples] = [
-        PathSamples(a, b, "joint", P, np.zeros(len(P), int))
-        for a, b in pairs for P in [joint_path(Q[a], Q[b], settings.joint_step)]
-    ]
-    if lift is not None and pairs:
-        idx = np.flatnonzero(valid)
-        local = {int(i): k for k, i in enumerate(idx)}
-        lifted = lifted_paths(robot, patient, p_s, Q[idx],
-                              [(local[a], local[b]) for a, b in pairs], lift, settings,
-                              labels=[names[i] for i in idx])
-        paths += [replace(p, a=int(idx[p.a]), b=int(idx[p.b])) for p in lifted]
-    groups = [Q[i][None] for i in np.flatnonzero(valid)] + [p.Q for p in paths if len(p.Q)]
-    total = sum(len(g) for g in groups)
-    say(f"{robot.name}: checking {total} samples")
-
-    def tick(done, tot):
-        say(f"{robot.name}: {done}/{tot} samples checked")
-
-    results = iter(checker.check_groups(groups, progress=tick if total > 20000 else None,
-                                        workers=settings.workers))
+    # 1. targets, lifts, lifted configurations and straight moves, in one batch
+    lift_of = dict(zip(idx.tolist(), lifts(robot, Q[idx], lift, settings), strict=True))
+    both = [k for k, (a, b) in enumerate(pairs) if valid[a] and valid[b]]
+    straight = [None] * len(pairs)
+    for k in both:
+        a, b = pairs[k]
+        straight[k] = joint_path(lift_of[a].top, lift_of[b].top, settings.joint_step)
+    groups = ([Q[i][None] for i in idx] + [lift_of[i].Q for i in idx]
+              + [lift_of[i].top[None] for i in idx] + [straight[k] for k in both])
+    res = checker.check_groups(groups, workers=settings.workers)
+    n = len(idx)
+    at_target = dict(zip(idx.tolist(), res[:n], strict=True))
+    on_lift = dict(zip(idx.tolist(), res[n:2 * n], strict=True))
+    at_top = dict(zip(idx.tolist(), res[2 * n:3 * n], strict=True))
+    on_straight = [None] * len(pairs)
+    for k, r in zip(both, res[3 * n:], strict=True):
+        on_straight[k] = r
+    samples = sum(len(g) for g in groups)
+    t_check = time.perf_counter() - t0
 
     Tc = batch_tip(robot, batch_frames(robot, np.where(valid[:, None], Q, 0.0)))
-    configs = []
+    configs, ends = [], {}
     for i, name in enumerate(names):
         if not valid[i]:
             configs.append(ConfigResult(name, None, None))
+            ends[i] = EndResult(name, False, "no configuration", None, None, None)
             continue
-        configs.append(ConfigResult(name, Q[i].copy(), next(results),
+        configs.append(ConfigResult(name, Q[i].copy(), at_target[i],
                                     _probe_tilt(patient, p_s, Tc[i])))
-    transitions = []
-    for p in paths:
-        cats = next(results) if len(p.Q) else None
-        transitions.append(PathResult(
-            names[p.a], names[p.b], p.kind, len(p.Q), p.max_step, cats,
-            phase_names(p.phase, cats) if cats else {}, p.note, p.tracked, p.reconfigure))
+        ends[i] = _end(name, at_target[i], lift_of[i], on_lift[i], at_top[i])
 
-    tightest = _tightest(configs, transitions, paths)
+    # 2. a roadmap of the lifted configurations: free straight moves, planned bridges
+    usable = [i for i in idx.tolist() if ends[i].usable]
+    free_pairs = [(a, b) for k, (a, b) in enumerate(pairs)
+                  if ends[a].usable and ends[b].usable
+                  and not _contact(on_straight[k], CATEGORIES)]
+    t1 = time.perf_counter()
+    if plan and usable:
+        say(f"{robot.name}: roadmap of {len(usable)} lifted configurations, "
+            f"{len(free_pairs)} free straight moves; bridging with OMPL RRT-Connect")
+        rm = build_roadmap(checker, {i: lift_of[i].top for i in usable}, free_pairs,
+                           settings, batch=2)
+        comp = rm.comp = rm.component()
+    else:
+        rm, comp = None, {}
+    # 3. moves in contact between connected ends: route on the roadmap, shortcut, recheck
+    routes = {}
+    for k, (a, b) in enumerate(pairs):
+        if (rm is not None and ends[a].usable and ends[b].usable
+                and _contact(on_straight[k], CATEGORIES) and comp[a] == comp[b]):
+            nodes = rm.route(a, b)
+            W = shortcut(checker, rm.waypoints(nodes), settings.joint_step)
+            routes[k] = (nodes, W)
+    t_plan = time.perf_counter() - t1
+    dense = {k: densify(W, settings.joint_step)[0] for k, (_, W) in routes.items()}
+    rechecked = dict(zip(dense, checker.check_groups(list(dense.values()),
+                                                     workers=settings.workers), strict=True))
+    samples += sum(len(v) for v in dense.values())
+
+    transitions = []
+    for k, (a, b) in enumerate(pairs):
+        transitions.append(_transition(names, a, b, ends[a], ends[b], lift_of.get(a),
+                                       lift_of.get(b), straight[k], on_straight[k], rm,
+                                       routes.get(k), dense.get(k), rechecked.get(k), plan))
     return CollisionReport(
         robot=robot.name, design=dict(robot.design), p_s=p_s.copy(), patient=patient.name,
         lift=lift, settings=settings.to_dict(),
         bodies=[(b.name, b.source) for b in geometry.bodies], excluded=list(checker.excluded),
-        configurations=tuple(configs), transitions=tuple(transitions), tightest=tightest,
-        elapsed=time.perf_counter() - t0, samples=total, exact_calls=checker.exact_calls,
+        configurations=tuple(configs), ends=tuple(ends[i] for i in range(len(names))),
+        transitions=tuple(transitions), tightest=_tightest(configs),
+        elapsed=time.perf_counter() - t0, samples=samples, exact_calls=checker.exact_calls,
+        check_time=t_check, plan_time=t_plan, queries=tuple(
+            (names[q.a], names[q.b], q.seed, q.result) for q in (rm.queries if rm else ())),
+        plan_samples=checker.validity_samples,
     )
 
 
-def _tightest(configs, transitions, paths) -> dict:
-    """The smallest robot clearance over configurations and path samples."""
+def _contact(cats: dict, which) -> bool:
+    return any(cats[c].in_contact for c in which)
+
+
+def _min_arm(cats: dict) -> float:
+    return min(cats[c].clearance for c in ARM_CATEGORIES)
+
+
+def _end(name, target, lift, on_lift, top) -> EndResult:
+    """Whether transitions can start or end at a target (module docstring)."""
+    arm = _min_arm(on_lift)
+    probe = top["probe"].clearance
+    if _contact(target, ARM_CATEGORIES):
+        c = next(target[c].first_contact for c in ARM_CATEGORIES if target[c].in_contact)
+        return EndResult(name, False, f"contact at the target ({c.body_a}/{c.body_b} "
+                                      f"{c.clearance * 1e3:.1f} mm)", arm, probe, lift.top)
+    if not lift.ok:
+        return EndResult(name, False, lift.note, arm, probe, lift.top)
+    if _contact(on_lift, ARM_CATEGORIES):
+        c = next(on_lift[c].first_contact for c in ARM_CATEGORIES if on_lift[c].in_contact)
+        return EndResult(name, False, f"contact on the lift ({c.body_a}/{c.body_b})", arm,
+                         probe, lift.top)
+    if _contact(top, CATEGORIES):
+        c = next(top[c].first_contact for c in CATEGORIES if top[c].in_contact)
+        return EndResult(name, False, f"lifted configuration in contact ({c.body_a}/"
+                                      f"{c.body_b})", arm, probe, lift.top)
+    return EndResult(name, True, "", arm, probe, lift.top)
+
+
+def _length(*paths) -> float:
+    """Joint-space length Σ‖Δq‖₂ of consecutive paths [rad] (metres for prismatic joints)."""
+    return float(sum(np.linalg.norm(np.diff(P, axis=0), axis=1).sum() for P in paths
+                     if P is not None and len(P) > 1))
+
+
+def _transition(names, a, b, end_a, end_b, lift_a, lift_b, straight, on_straight, rm, route,
+                dense, rechecked, plan) -> PathResult:
+    lifts_len = _length(lift_a.Q if lift_a else None, lift_b.Q if lift_b else None)
+    lift_clear = min((e.lift_clearance for e in (end_a, end_b)
+                      if e.lift_clearance is not None), default=math.inf)
+    common = dict(a=names[a], b=names[b], lift_clearance=lift_clear)
+    if not (end_a.usable and end_b.usable):
+        why = "; ".join(f"{e.name}: {e.reason}" for e in (end_a, end_b) if not e.usable)
+        return PathResult(**common, kind="–", status="failed", note=why, samples=0,
+                          length=math.nan, categories=None)
+    if not _contact(on_straight, CATEGORIES):
+        return PathResult(**common, kind="straight", status="free", note="",
+                          samples=len(straight), length=_length(straight) + lifts_len,
+                          categories=on_straight)
+    first = next(on_straight[c].first_contact for c in CATEGORIES if on_straight[c].in_contact)
+    hit = f"straight move in contact ({first.body_a}/{first.body_b})"
+    if not plan:
+        return PathResult(**common, kind="straight", status="failed",
+                          note=hit + "; not planned", samples=len(straight),
+                          length=_length(straight) + lifts_len, categories=on_straight)
+    if route is None:
+        comp = rm.comp
+        tried = [q for q in rm.queries if {comp[q.a], comp[q.b]} == {comp[a], comp[b]}]
+        status = "timeout" if any(q.result.status == "timeout" for q in tried) else "failed"
+        what = (", ".join(f"{names[q.a]}–{names[q.b]} {q.result.status}" for q in tried)
+                or "none left to try")
+        return PathResult(**common, kind="planned", status=status,
+                          note=f"{hit}; no path between the roadmap components of "
+                               f"{names[a]} and {names[b]} (RRT-Connect queries: {what})",
+                          samples=len(straight), length=math.nan, categories=on_straight)
+    nodes, W = route
+    via = [names[n] for n in nodes[1:-1]]
+    bridges = [q for q in rm.queries if q.result.solved and any(
+        {q.a, q.b} == {u, v} for u, v in zip(nodes[:-1], nodes[1:], strict=True))]
+    how = (f"via {', '.join(via)}" if via else "direct") + (
+        f", RRT-Connect bridge {', '.join(f'{names[q.a]}–{names[q.b]}' for q in bridges)}"
+        if bridges else "")
+    free = not _contact(rechecked, CATEGORIES)
+    return PathResult(**common, kind="planned", status="free" if free else "failed",
+                      note=(f"{hit}; roadmap {how}; {len(W)} waypoints after shortcutting"
+                            + ("" if free else "; in contact at the check resolution")),
+                      samples=len(dense), length=_length(dense) + lifts_len,
+                      categories=rechecked, waypoints=W,
+                      plan_status="bridge" if bridges else "route",
+                      seed=bridges[0].seed if bridges else None)
+
+
+def _tightest(configs) -> dict:
+    """The smallest robot clearance (links, bracket, table, self) over the target configurations."""
     best = None
     for r in configs:
         for c in ARM_CATEGORIES if r.categories else ():
             res = r.categories[c]
             if res.closest is not None and (best is None or res.clearance < best[0]):
-                best = (res.clearance, f"configuration {r.name}", c, res.closest, r.q)
-    for t, p in zip(transitions, paths, strict=True):
-        for c in ARM_CATEGORIES if t.categories else ():
-            res = t.categories[c]
-            if res.closest is not None and (best is None or res.clearance < best[0]):
-                s = res.closest.sample
-                where = (f"{t.kind} path {t.a}→{t.b}, sample {s}/{t.samples - 1} "
-                         f"({PHASES[int(p.phase[s])]})")
-                best = (res.clearance, where, c, res.closest, p.Q[s])
+                best = (res.clearance, f"target {r.name}", c, res.closest, r.q)
     if best is None:
         return {}
     d, where, cat, contact, q = best
