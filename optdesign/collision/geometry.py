@@ -156,7 +156,7 @@ class _Builder:
         self.part(body, name, T, ms.cylinder(radius, length), roles)
 
     def mesh(self, body, name, offset, path) -> None:
-        cover = ms.mesh_cover(str(path), self.s.max_aspect)
+        cover = ms.mesh_cover(str(path), self.s.max_aspect, name)
         if self.s.link_shapes == "mesh":
             self.part(body, name, offset, cover.surface)
             return

@@ -12,12 +12,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import fcl
 import numpy as np
 import trimesh
 
-from optdesign.errors import OptdesignError
+from optdesign.errors import InputError
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,18 +106,36 @@ def mesh_shape(mesh: trimesh.Trimesh) -> Shape:
     return _bounded("mesh", mesh.vertices, mesh.faces)
 
 
-def load_mesh(path) -> trimesh.Trimesh:
+class MeshError(InputError):
+    """A collision mesh is missing or unreadable.
+
+    Attributes:
+        path: The mesh file.
+        link: The link it belongs to (or None).
+    """
+
+    def __init__(self, path, problem: str, link: str | None = None):
+        self.path, self.link = Path(path), link
+        whose = f" of link {link}" if link else ""
+        super().__init__(f"collision mesh{whose} {problem}: {path} (the meshes come from "
+                         "the example-robot-data package: reinstall it, or check "
+                         "optdesign.reference_models)")
+
+
+def load_mesh(path, link: str | None = None) -> trimesh.Trimesh:
     """Load an STL collision mesh (metres) as one triangle mesh.
 
     Raises:
-        OptdesignError: The file is missing or holds no triangles.
+        MeshError: The file is missing, unreadable or holds no triangles.
     """
+    if not Path(path).is_file():
+        raise MeshError(path, "is missing", link)
     try:
         m = trimesh.load(str(path), force="mesh")
     except (OSError, ValueError) as exc:
-        raise OptdesignError(f"cannot load collision mesh {path}: {exc}") from None
+        raise MeshError(path, f"cannot be read ({exc})", link) from None
     if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
-        raise OptdesignError(f"collision mesh {path} holds no triangles")
+        raise MeshError(path, "holds no triangles", link)
     return m
 
 
@@ -204,9 +223,9 @@ class MeshCover:
 
 
 @lru_cache(maxsize=64)
-def mesh_cover(path: str, max_aspect: float) -> MeshCover:
+def mesh_cover(path: str, max_aspect: float, link: str | None = None) -> MeshCover:
     """Load a mesh and build its convex cover (cached per file and ``max_aspect``)."""
-    mesh = load_mesh(path)
+    mesh = load_mesh(path, link)
     convex_mesh = bool(mesh.is_watertight and mesh.convex_hull.volume <= 1.001 * mesh.volume)
     pieces = tuple(convex_pieces(mesh, max_aspect))
     return MeshCover(mesh_shape(mesh), pieces, convex_mesh)
