@@ -37,9 +37,10 @@ Derivation (``O_i`` the origin of frame i; axes 1, 2, 3 all pass through the sho
 
 Branches (index ``b = 4 i4 + 2 i6 + i2``): ``i4 = 0/1`` the ``+/−`` root of q4, ``i6`` that of
 q6, ``i2 = 0/1`` ``sin q2 ≥ 0 / ≤ 0`` (shoulder flip: q1, q3 turn by π). These are eight
-algebraic branches; within the Panda's joint limits (q4 ∈ [−176°, −4°]) at most one q4 root
-survives except where ``|O6 − O2|`` is within about 23° of q4's extreme, so usually at most
-four — He & Liu's four branches per q7.
+algebraic branches. Within the Panda's limits (q4 ∈ [−176°, −4°], atan2(B, A) ≈ −26.8°) both
+q4 roots survive only when their half-distance acos(·) is below 22.8°, near full stretch;
+otherwise at most four remain — He & Liu's four branches per q7. (On 2000 random in-limit
+configurations at their own q7: 1–4 branches within all limits for 88 %, 5–8 for 12 %.)
 
 Conventions at the boundaries and singularities (as :mod:`.analytic_ur5`):
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from optdesign.errors import InputError, JointLimitError
@@ -24,6 +25,8 @@ DAMPING = {"chan_lawrence": DAMP_ERROR, "nakamura": DAMP_NAKAMURA, "wampler": DA
 #: Further seeds tried by default for the targets that no seed solved (``restarts=None`` with
 #: seeds given as None or a count): with the paper's six, 48 searches at most per target.
 DEFAULT_RESTARTS = 42
+#: Up to this many targets to restart, the restart pass runs on the calling thread only.
+SERIAL_RESTARTS = 64
 
 #: Default tolerances: tight enough that the optimiser's pose constraints hold.
 TOL_POS = 1e-9  # [m]
@@ -233,8 +236,14 @@ def solve_ik(
             it2, used2 = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
             pe2, re2 = np.empty(m), np.empty(m)
             args2 = args[:5] + (np.ascontiguousarray(T[fail]), R)
-            solve_first(*args2, _seed_positions(g, R, seed_order), *opts, q2, st2, it2, pe2,
-                        re2, used2)
+            # a few failures are cheaper on this thread than waking the pool on a busy host
+            threads = numba.get_num_threads()
+            numba.set_num_threads(1 if m <= SERIAL_RESTARTS else threads)
+            try:
+                solve_first(*args2, _seed_positions(g, R, seed_order), *opts, q2, st2, it2,
+                            pe2, re2, used2)
+            finally:
+                numba.set_num_threads(threads)
             q[fail, -1], status[fail, -1], pe[fail, -1], re[fail, -1] = q2, st2, pe2, re2
             iters[fail, -1] += it2
             used[fail] += used2
