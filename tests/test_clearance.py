@@ -11,12 +11,25 @@ import pytest
 
 from optdesign.clearance.distance import chest_roots, chest_signed_distance
 from optdesign.clearance.settings import ClearanceSettings
-from optdesign.clearance.spheres import ClearanceProxy, extended_frames, sphere_centres
-from optdesign.clearance.symbolic import SymbolicClearance
+from optdesign.clearance.spheres import (
+    ClearanceProxy,
+    build_self_model,
+    extended_frames,
+    self_distances,
+    sphere_centres,
+)
+from optdesign.clearance.symbolic import (
+    SOFTMIN_LENGTH,
+    SymbolicClearance,
+    self_pair_distances_sx,
+    self_softmin_sx,
+)
 from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
+from optdesign.collision.kinematics import batch_frames
 from optdesign.errors import ConfigError
 from optdesign.patient import load_patient
 from optdesign.robots import Robot, read_chain_spec
+from optdesign.robots.symbolic import symbolic_frames
 from optdesign.study.config import load_study
 from optdesign.study.evaluator import NestedEvaluator
 
@@ -158,12 +171,140 @@ def test_numba_and_casadi_proxies_agree(robot):
     for i in range(len(Q)):
         e, g = (np.asarray(v).ravel() for v in f(Q[i], p, P_S, t[i]))
         assert np.abs(e).max() < 1e-9
-        chest, table = g[0::2], g[1::2]
+        S = px.model.size
+        chest, table = g[0:2 * S:2], g[1:2 * S:2]
         ref = chest_signed_distance(C[i], P_S, px.a, px.b) - r[i]
         np.testing.assert_allclose(chest, ref, atol=1e-10)
         assert chest.min() == pytest.approx(c.chest[i], abs=1e-10)
         assert table.min() == pytest.approx(c.table[i], abs=1e-12)
-        np.testing.assert_allclose(lower, px.required.repeat(2) + sym.margin)
+        np.testing.assert_allclose(lower[:2 * S], px.required.repeat(2) + sym.margin)
+
+
+# -- self-collision term (issue 10) -------------------------------------------------------
+def _random_case(robot, seed, n):
+    """A random design within the study bounds and n random configurations within limits."""
+    study = load_study("filippeschi2021_clearance")
+    spec = read_chain_spec(robot)
+    lo, hi = study.bounds_of(robot)
+    rng = np.random.default_rng(seed)
+    design = spec.check_design(dict(zip(spec.design_names, rng.uniform(lo[3:], hi[3:]),
+                                        strict=True)))
+    jl = np.maximum([j.lower for j in spec.joints], -np.pi)
+    ju = np.minimum([j.upper for j in spec.joints], np.pi)
+    return study, spec, design, rng.uniform(jl, ju, (n, spec.nq)), (lo[3:], hi[3:])
+
+
+def _fcl_self(spec, design, Q, model):
+    """(B, K) FCL distance of every checked body pair of the proxy (NaN: FCL skips it)."""
+    robot = Robot(spec, design)
+    ch = CollisionChecker(build_robot_geometry(robot), build_scene(PATIENT, P_S))
+    g = ch.geometry
+    assert [b.name for b in g.bodies] == list(model.bodies)
+    body = np.array([(g.parts[i].body, g.parts[j].body) for i, j in ch.pairs["self"]])
+    F = batch_frames(robot, Q)
+    out = np.full((len(Q), len(model.body_pairs)), np.nan)
+    for k, (a, b) in enumerate(model.body_pairs):
+        ks = np.flatnonzero((body[:, 0] == a) & (body[:, 1] == b))
+        if ks.size:
+            out[:, k] = [min(ch.distance("self", kk, F[s]) for kk in ks)
+                         for s in range(len(Q))]
+    return out
+
+
+def test_self_pairs_follow_the_body_adjacency():
+    """Rule: the self term checks every body pair ≥ 3 apart in the chain.
+
+    bracket and probe included; adjacent pairs and pairs with one body between them are
+    excluded, each with a reason.
+    """
+    for robot in ("ur5", "ur5p1", "panda"):
+        m = build_self_model(robot, ClearanceSettings(0.03))
+        nb = len(m.bodies)
+        assert m.bodies[-2:] == ("bracket", "probe")
+        checked = {tuple(p) for p in m.body_pairs}
+        assert checked == {(a, b) for a in range(nb) for b in range(a + 3, nb)}
+        assert len(m.excluded) == (nb - 1) + (nb - 2)
+        assert all(reason for _, _, reason in m.excluded)
+        # every sphere pair joins the two bodies of its body pair
+        np.testing.assert_array_equal(m.body[m.pairs], m.body_pairs[m.pair_body])
+
+
+def test_self_term_rejects_overlapping_links():
+    """Rule: the self term rejects two overlapping non-adjacent links (FCL confirms).
+
+    A configuration where two checked links overlap (FCL distance < 0) gets a negative
+    self distance on those pairs and a negative margin, so the nested filter drops it. The
+    UR5 elbow folded back (q3 = −3.1 rad) puts wrist 2 into the upper arm (FCL: −76 mm).
+    """
+    study = load_study("filippeschi2021_clearance")
+    spec = read_chain_spec("ur5")
+    design = spec.check_design({})
+    q = np.array([[0.0, -1.2, -3.1, 2.0, 1.2, 0.0]])
+    px = ClearanceProxy("ur5", PATIENT, study.clearance)
+    m = px.self_model
+    fcl_d = _fcl_self(spec, design, q, m)[0]
+    overlap = np.flatnonzero(fcl_d < 0)
+    assert overlap.size, "premise: FCL finds two checked links overlapping"
+    names = {m.pair_names(k) for k in overlap}
+    assert ("upper_arm_link", "wrist_2_link") in names
+    D = px.self_distances(design, q)[0]
+    assert np.all(D[overlap] < 0)
+    c = px.evaluate(design, np.array([0.5, 0.3, -0.6]), q)   # patient far away
+    assert c.self_distance[0] == pytest.approx(D.min(), abs=1e-12)
+    assert c.margin[0] < 0 and c.chest[0] > 0.03 and c.table[0] > 0.03
+    # the same configuration without the self term meets the requirement
+    px_off = ClearanceProxy("ur5", PATIENT, replace(study.clearance, self_clearance=None))
+    assert px_off.evaluate(design, np.array([0.5, 0.3, -0.6]), q).margin[0] >= 0
+
+
+@pytest.mark.parametrize("robot", ["ur5", "ur5p1", "panda"])
+def test_symbolic_self_distance_matches_numpy(robot):
+    """Rule: the symbolic (CasADi) self distance matches the NumPy/Numba one.
+
+    Every sphere-pair distance agrees to 1e-12 m, and each body pair's soft minimum (S)
+    lies in [min − τ·log(pairs), min] (a lower bound: the NLP is never laxer).
+    """
+    study, spec, design, Q, bounds = _random_case(robot, 7, 6)
+    px = ClearanceProxy(robot, PATIENT, study.clearance, bounds)
+    m = px.self_model
+    p = np.array([design[k] for k in spec.design_names])
+    qs, ps = ca.SX.sym("q", spec.nq), ca.SX.sym("p", len(p))
+    frames = symbolic_frames(spec)(qs, ps)
+    dsx = self_pair_distances_sx(m, frames)
+    f = ca.Function("f", [qs, ps], [dsx, self_softmin_sx(m, dsx)])
+    F = extended_frames(spec, design, Q)
+    C, r = sphere_centres(m, F)
+    i, j = m.pairs.T
+    ref = np.linalg.norm(C[:, i] - C[:, j], axis=-1) - r[:, i] - r[:, j]
+    D = self_distances(m, F)
+    numba = px.evaluate(design, P_S, Q).self_distance
+    n_pairs = np.bincount(m.pair_body)
+    for s in range(len(Q)):
+        d, soft = (np.asarray(v).ravel() for v in f(Q[s], p))
+        np.testing.assert_allclose(d, ref[s], atol=1e-12)
+        assert numba[s] == pytest.approx(D[s].min(), abs=1e-12)
+        assert np.all(soft <= D[s] + 1e-12)
+        assert np.all(soft >= D[s] - SOFTMIN_LENGTH * np.log(n_pairs) - 1e-12)
+
+
+@pytest.mark.parametrize("robot", ["ur5", "ur5p1", "panda"])
+def test_self_proxy_is_conservative(robot):
+    """Rule: the self proxy is conservative (accepted ⇒ FCL distance ≥ 0).
+
+    On a random design and random configurations, a body pair the proxy accepts (sphere
+    distance ≥ 0) has FCL distance ≥ 0, and no sphere distance is above the FCL distance
+    (the spheres contain the FCL parts).
+    """
+    study, spec, design, Q, bounds = _random_case(robot, 11, 40)
+    m = build_self_model(robot, study.clearance, bounds)
+    D = self_distances(m, extended_frames(spec, design, Q))
+    Fd = _fcl_self(spec, design, Q, m)
+    judged = np.isfinite(Fd)
+    assert judged.sum() > 0.9 * judged.size      # FCL skips only its structural pairs
+    accepted = judged & (D >= 0)
+    assert accepted.any() and (judged & (Fd < 0)).any()   # both cases occur
+    assert np.all(Fd[accepted] >= -1e-9)
+    assert np.all(D[judged] <= Fd[judged] + 1e-6)
 
 
 # -- configuration ------------------------------------------------------------------------
@@ -179,6 +320,10 @@ def test_numba_and_casadi_proxies_agree(robot):
     ("min_clearance = 0.03\nmargin = 0.1\n", "clearance.margin", None),
     ("min_clearance = 0.03\nnlp_max_wall_time = -1\n", "clearance.nlp_max_wall_time",
      "a positive number"),
+    ("min_clearance = 0.03\nself_collision = 1\n", "clearance.self_collision",
+     "true or false"),
+    ("min_clearance = 0.03\nself_clearance = -0.01\n", "clearance.self_clearance",
+     "a length in [0, 1] m"),
 ])
 def test_clearance_table_is_validated(tmp_path, body, key, expected):
     """Rule: a bad [clearance] table raises ConfigError naming file, key, expected, found."""
@@ -198,6 +343,9 @@ def test_clearance_table_is_read(tmp_path):
     assert s.clearance.compare_with == ROOT / "results" / "filippeschi2021"
     assert load_study("filippeschi2021").clearance is None
     assert load_study("filippeschi2021_clearance").clearance.min_clearance == 0.03
+    assert s.clearance.self_clearance == 0.005 and s.clearance.bracket_free_length == 0.0
+    off = load_study(_study(tmp_path, "min_clearance = 0.03\nself_collision = false\n", "c2"))
+    assert off.clearance.self_clearance is None
 
 
 # -- nested method ------------------------------------------------------------------------
@@ -212,7 +360,9 @@ def test_option_absent_or_inactive_leaves_every_number_unchanged(tmp_path):
     base = NestedEvaluator(load_study("filippeschi2021"), "panda")
     assert base.clearance is None
     inactive = NestedEvaluator(load_study(_study(tmp_path, "min_clearance = 0.0\n"
-                                                           "obstacles = ['table']\n")), "panda")
+                                                           "obstacles = ['table']\n"
+                                                           "self_collision = false\n")),
+                               "panda")
     x = base.vector(rec["design"])
     seeds = q[np.isfinite(q).all(axis=1)]
     for extra in (None, seeds):

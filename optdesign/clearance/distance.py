@@ -225,3 +225,86 @@ def min_margins(F, frame, local, radius, seg_a, seg_b, seg_s, seg_rho, seg_h, se
         out_min[i] = m_best
         out_chest[i] = c_best
         out_table[i] = t_best
+
+
+@nb.njit(cache=True, fastmath=_FAST)
+def self_min(F, frame, local, radius, seg_a, seg_b, seg_s, seg_rho, seg_h, seg_cut, body,
+             bp_a, bp_b, bp_start, pj, out):
+    """Per configuration, the smallest sphere–sphere distance over the checked pairs.
+
+    Args:
+        F: (B, n+3, 4, 4) extended frames (:func:`.spheres.extended_frames`).
+        frame: Fixed spheres' frames (:class:`.spheres.SelfModel`).
+        local: Their centres in those frames [m].
+        radius: Their radii [m].
+        seg_a: Segment spheres' first frames.
+        seg_b: Their second frames.
+        seg_s: Their positions along the segment [-].
+        seg_rho: Their cylinder radii [m].
+        seg_h: Their piece length as a fraction of the covered length [-].
+        seg_cut: Length left out at the second end [m].
+        body: (S,) body of every sphere (fixed ones first).
+        bp_a: (K,) first body of every checked body pair.
+        bp_b: (K,) second body.
+        bp_start: (K + 1,) the sphere pairs of body pair k are rows
+            ``bp_start[k]:bp_start[k+1]`` of ``pj`` (body-pair major).
+        pj: (P, 2) sphere index pairs.
+        out: (B,) ``min ‖c_i − c_j‖ − r_i − r_j`` [m] (inf without pairs).
+
+    Exact minimum: each body gets a bounding sphere of its spheres (centroid, farthest
+    reach); body pairs are visited in the order of their bounding-sphere distance, and the
+    visit stops when that lower bound reaches the best distance found.
+    """
+    n_fixed = frame.shape[0]
+    S = n_fixed + seg_s.shape[0]
+    nb_ = 0
+    for j in range(S):
+        nb_ = max(nb_, body[j] + 1)
+    K = bp_a.shape[0]
+    C = np.empty((S, 3))
+    R = np.empty(S)
+    c = np.empty(3)
+    BC = np.empty((nb_, 3))
+    BR = np.empty(nb_)
+    cnt = np.empty(nb_)
+    lb = np.empty(K)
+    for i in range(F.shape[0]):
+        BC[:, :] = 0.0
+        BR[:] = 0.0
+        cnt[:] = 0.0
+        for j in range(S):
+            R[j] = _centre(F, frame, local, seg_a, seg_b, seg_s, seg_rho, seg_h, seg_cut,
+                           radius, i, j, n_fixed, c)
+            C[j, 0], C[j, 1], C[j, 2] = c[0], c[1], c[2]
+            k = body[j]
+            BC[k, 0] += c[0]
+            BC[k, 1] += c[1]
+            BC[k, 2] += c[2]
+            cnt[k] += 1.0
+        for k in range(nb_):
+            if cnt[k] > 0:
+                BC[k, :] /= cnt[k]
+        for j in range(S):
+            k = body[j]
+            e = math.sqrt((C[j, 0] - BC[k, 0]) ** 2 + (C[j, 1] - BC[k, 1]) ** 2
+                          + (C[j, 2] - BC[k, 2]) ** 2) + R[j]
+            BR[k] = max(BR[k], e)
+        for k in range(K):
+            a, b = bp_a[k], bp_b[k]
+            lb[k] = (math.sqrt((BC[a, 0] - BC[b, 0]) ** 2 + (BC[a, 1] - BC[b, 1]) ** 2
+                               + (BC[a, 2] - BC[b, 2]) ** 2) - BR[a] - BR[b])
+        best = np.inf
+        for k in np.argsort(lb):
+            if lb[k] >= best:
+                break
+            for m in range(bp_start[k], bp_start[k + 1]):
+                a, b = pj[m, 0], pj[m, 1]
+                rr = R[a] + R[b]
+                dx = C[a, 0] - C[b, 0]
+                dy = C[a, 1] - C[b, 1]
+                dz = C[a, 2] - C[b, 2]
+                d2 = dx * dx + dy * dy + dz * dz
+                lim = best + rr   # the square root only where the pair can beat best
+                if best == np.inf or (lim > 0.0 and d2 < lim * lim):
+                    best = min(best, math.sqrt(d2) - rr)
+        out[i] = best

@@ -25,6 +25,11 @@ def _mm(x) -> str:
     return "–" if x is None or not math.isfinite(x) else f"{x * 1e3:.1f}"
 
 
+def _short(reason: str) -> str:
+    """First clause of an exclusion reason."""
+    return reason.split(":")[0]
+
+
 def proxy_clearance(study, folder: Path, robot: str, settings) -> dict | None:
     """Proxy clearances at the stored configurations of ``folder/<robot>.json``.
 
@@ -53,11 +58,51 @@ def proxy_clearance(study, folder: Path, robot: str, settings) -> dict | None:
     C, r = sphere_centres(proxy.model, extended_frames(spec, design, rec.q[valid]))
     chest = chest_signed_distance(C, rec.p_s, proxy.a, proxy.b) - r
     arm = np.array([lab != "bracket" for lab in proxy.model.labels])
-    return {"chest": float(c.chest.min()) if settings.chest else None,
-            "table": float(c.table.min()) if settings.table else None,
-            "arm_chest": float(chest[:, arm].min()),
-            "bracket_chest": float(chest[:, ~arm].min()) if (~arm).any() else None,
-            "margin": float(c.margin.min()), "points": int(valid.sum()), "of": len(valid)}
+    out = {"chest": float(c.chest.min()) if settings.chest else None,
+           "table": float(c.table.min()) if settings.table else None,
+           "arm_chest": float(chest[:, arm].min()),
+           "bracket_chest": float(chest[:, ~arm].min()) if (~arm).any() else None,
+           "self": None, "self_pair": None,
+           "margin": float(c.margin.min()), "points": int(valid.sum()), "of": len(valid)}
+    if proxy.self_model is not None and len(proxy.self_model.body_pairs):
+        D = proxy.self_distances(design, rec.q[valid])
+        i, k = np.unravel_index(np.argmin(D), D.shape)
+        names = [n for n, ok in zip(rec.names, valid, strict=True) if ok]
+        out["self"] = float(D[i, k])
+        out["self_pair"] = "/".join(proxy.self_model.pair_names(int(k))) + f" at {names[i]}"
+    return out
+
+
+def _cat(c: dict, name: str) -> dict | None:
+    return (c.get("categories") or {}).get(name)
+
+
+def target_verdicts(r: dict) -> list[dict]:
+    """Per target configuration of a ``collisions.json`` robot entry: the robot's FCL verdict.
+
+    ``free`` is "no contact of links, bracket and added joint with chest and table, and no
+    self-collision" (the probe exempt: it meets the skin by the task); ``worst`` names the
+    category, bodies and clearance of the smallest robot clearance; ``probe_depth`` is how
+    deep the probe body (without its contact zone) is in the chest [m].
+    """
+    out = []
+    for c in r.get("configurations", []):
+        cats = {k: _cat(c, k) for k in ("patient", "table", "self", "probe")}
+        if cats["patient"] is None:
+            out.append({"name": c["name"], "free": False, "worst": None, "probe_depth": None,
+                        "note": "no configuration"})
+            continue
+        robot = [(v["clearance"], k, v.get("closest")) for k, v in cats.items()
+                 if k != "probe" and v is not None and v.get("clearance") is not None]
+        d, k, closest = min(robot, key=lambda t: t[0])
+        probe = cats["probe"]["clearance"] if cats["probe"] else None
+        out.append({"name": c["name"], "free": all(v > 0 for v, _, _ in robot),
+                    "worst": {"category": k, "clearance": d,
+                              "bodies": (closest or {}).get("bodies")},
+                    "clearances": {kk: v for v, kk, _ in robot},
+                    "probe_depth": None if probe is None else max(0.0, -probe),
+                    "note": ""})
+    return out
 
 
 def fcl_summary(folder: Path, robot: str) -> dict | None:
@@ -70,23 +115,29 @@ def fcl_summary(folder: Path, robot: str) -> dict | None:
             cfg = r["min_clearance"]["configurations"]
             closest = None
             for c in r["configurations"]:
-                cat = (c.get("categories") or {}).get("patient")
+                cat = _cat(c, "patient")
                 if cat and cat["closest"] and (closest is None
                                                or cat["clearance"] < closest[0]):
                     closest = (cat["clearance"], c["name"], "/".join(cat["closest"]["bodies"]))
-            hits = {}
-            for kind in ("joint", "lifted"):
-                ps = [t for t in r["transitions"] if t["kind"] == kind]
-                hits[kind] = (sum(any(t["categories"][c]["first_contact"] is not None
-                                      for c in ("patient", "table", "self"))
-                                  for t in ps if t.get("categories")), len(ps))
+            kinds: dict = {}
+            for t in r.get("transitions", []):
+                if "status" in t:       # the OMPL-era report: free / timeout / failed
+                    bad = t["status"] != "free"
+                else:
+                    bad = any((t.get("categories") or {}).get(c, {}).get("first_contact")
+                              is not None for c in ("patient", "table", "self"))
+                n_bad, n = kinds.get(t["kind"], (0, 0))
+                kinds[t["kind"]] = (n_bad + bad, n + 1)
             verdict = ("collision-free" if r["collision_free"] else
                        "robot collision-free, probe body meets chest"
-                       if r["robot_collision_free"] else "not collision-free")
+                       if r.get("robot_collision_free") else "not collision-free")
+            targets = target_verdicts(r)
             patient_ok = cfg["patient"] is not None and cfg["patient"] > 0
             table_ok = cfg["table"] is not None and cfg["table"] > 0
-            return {"verdict": verdict, "configurations": cfg, "paths_with_contact": hits,
-                    "patient_closest": closest,
+            return {"verdict": verdict, "configurations": cfg, "paths_with_contact": kinds,
+                    "transition_counts": r.get("transition_counts"),
+                    "patient_closest": closest, "targets": targets,
+                    "targets_free": sum(t["free"] for t in targets),
                     "configurations_clear_of_patient_and_table": bool(patient_ok and table_ok)}
     return None
 
@@ -165,17 +216,24 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
         "own command (starts, seed) is quoted in `summary.md`.", "",
         f"Requirement at every target configuration: arm (links, UR5+1 added joint) ≥ "
         f"{cs.min_clearance * 1e3:.0f} mm and bracket ≥ {cs.bracket_clearance * 1e3:.0f} mm "
-        f"(its last {cs.bracket_free_length * 1e3:.0f} mm before G left out) from "
-        + " and ".join(cs.obstacles) + ", measured on the sphere proxy. Nested method: IK "
+        + (f"(its last {cs.bracket_free_length * 1e3:.0f} mm before G left out) "
+           if cs.bracket_free_length > 0 else "(up to G) ")
+        + "from " + " and ".join(cs.obstacles)
+        + (f"; every checked pair of non-adjacent bodies (bracket and probe included) ≥ "
+           f"{cs.self_clearance * 1e3:.0f} mm apart" if cs.self_clearance is not None
+           else "; no self-collision term")
+        + ", measured on the sphere proxy. Nested method: IK "
         "solutions that miss it are dropped before the best μ̃ is taken (graded penalty "
-        "otherwise); lifted NLP: one constraint per sphere and point. Lifted settings of "
+        "otherwise); lifted NLP: one constraint per sphere and point (chest, table) and one "
+        "soft-minimum constraint per checked body pair and point (self). Lifted settings of "
         f"this study: {study.lifted.starts} starts drawn from the minima of the first "
         f"{study.lifted.from_starts} nested starts, ≤ {study.lifted.rounds} rounds, "
         f"≤ {study.lifted.max_iter} IPOPT iterations and ≤ {cs.nlp_max_wall_time:g} s per "
         "solve (`study.toml` says why).", "",
         "| robot | M constrained [1e-4] | method | M unconstrained [1e-4] | M cost | proxy "
-        "min clearance arm–chest / bracket–chest / table [mm] (unconstr.) | FCL config. "
-        "robot–patient / robot–table [mm] (unconstr.) | FCL verdict (unconstr.) |",
+        "min clearance arm–chest / bracket–chest / table / self [mm] (unconstr.) | FCL "
+        "config. robot–patient / robot–table / self [mm] (unconstr.) | FCL target "
+        "configurations free (unconstr.) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -192,17 +250,21 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
                 return "–"
             n = "" if p["points"] == p["of"] else f" over {p['points']}/{p['of']} points"
             return (f"{_mm(p['arm_chest'])} / {_mm(p['bracket_chest'])} / "
-                    f"{_mm(p['table'])}{n}")
+                    f"{_mm(p['table'])} / {_mm(p.get('self'))}{n}")
 
         def fcl(f):
             if not f:
                 return "–"
             c = f["configurations"]
             who = f" ({f['patient_closest'][2]})" if f.get("patient_closest") else ""
-            return f"{_mm(c['patient'])}{who} / {_mm(c['table'])}"
+            return f"{_mm(c['patient'])}{who} / {_mm(c['table'])} / {_mm(c['self'])}"
 
-        fv = r["fcl"]["verdict"] if r["fcl"] else "not verified"
-        fvu = r["fcl_unconstrained"]["verdict"] if r["fcl_unconstrained"] else "–"
+        def free(f):
+            if not f:
+                return "not verified"
+            return f"{f['targets_free']}/{len(f['targets'])}"
+
+        fv, fvu = free(r["fcl"]), free(r["fcl_unconstrained"])
         lines.append(f"| {r['robot']} | {M} | {r['method']} | {Mu} | {cost} | "
                      f"{prox(r['proxy'])} ({prox(r['proxy_unconstrained'])}) | "
                      f"{fcl(r['fcl'])} ({fcl(r['fcl_unconstrained'])}) | {fv} ({fvu}) |")
@@ -219,22 +281,58 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
                      f"{q['shortfall'] * q['length_scale'] * 1e3:.1f} mm (that much if κ < κ̃)"
                      if q["shortfall"] < 1 else "")
             lines.append(f"- {robot} {q['name']}: shortfall {q['shortfall']:.4g}{extra}")
-    lines += ["", "Per robot, FCL (configurations; self and probe-body categories, and the "
-              "transitions, are not part of the requirement):", ""]
+    lines += ["", "Per robot, the exact check (FCL on the example-robot-data collision meshes, "
+              "`collisions.json` of this folder) at the 21 target configurations of the "
+              "stored design — for an infeasible robot, the best design found. Free = no "
+              "contact of links, bracket, added joint with chest or table and no "
+              "self-collision; the probe meets the skin by the task and is reported apart "
+              "(depth of its body, contact zone excluded, in the chest):", ""]
     for r in rows:
         f = r["fcl"]
         if not f:
             continue
         c = f["configurations"]
-        jh, jn = f["paths_with_contact"]["joint"]
-        lh, ln = f["paths_with_contact"]["lifted"]
-        lines.append(f"- {r['robot']}: robot–patient {_mm(c['patient'])} mm, probe body–"
-                     f"patient {_mm(c['probe'])} mm, robot–table {_mm(c['table'])} mm, self "
-                     f"{_mm(c['self'])} mm; target configurations "
-                     + ("clear of patient and table"
-                        if f["configurations_clear_of_patient_and_table"]
-                        else "NOT clear of patient and table")
-                     + f"; transitions with robot contact: joint {jh}/{jn}, lifted {lh}/{ln}.")
+        trans = "; ".join(f"{k} {b}/{n} with contact or not free"
+                          for k, (b, n) in sorted(f["paths_with_contact"].items()))
+        bad = [t for t in f["targets"] if not t["free"]]
+        lines.append(f"- **{r['robot']}**: {f['targets_free']}/{len(f['targets'])} target "
+                     f"configurations free; robot–patient {_mm(c['patient'])} mm, robot–table "
+                     f"{_mm(c['table'])} mm, self {_mm(c['self'])} mm, probe body–patient "
+                     f"{_mm(c['probe'])} mm (task); transitions: {trans or 'none checked'}.")
+        if bad:
+            lines.append("  Not free: " + ", ".join(
+                f"{t['name']} ({t['worst']['category']} {_mm(t['worst']['clearance'])} mm, "
+                + "/".join(t["worst"]["bodies"] or []) + ")" if t["worst"] else
+                f"{t['name']} ({t['note']})" for t in bad) + ".")
+    lines += ["", "Per target (mm; robot–patient, self: smallest over the bodies; probe: "
+              "depth of the probe body in the chest):", ""]
+    for r in rows:
+        f = r["fcl"]
+        if not f:
+            continue
+        lines += [f"{r['robot']}:", "", "| point | free | robot–patient | robot–table | self | "
+                  "tightest pair | probe depth |", "|---|---|---|---|---|---|---|"]
+        for t in f["targets"]:
+            if t["worst"] is None:
+                lines.append(f"| {t['name']} | no | – | – | – | {t['note']} | – |")
+                continue
+            cl = t["clearances"]
+            lines.append(f"| {t['name']} | {'yes' if t['free'] else '**no**'} | "
+                         f"{_mm(cl.get('patient'))} | {_mm(cl.get('table'))} | "
+                         f"{_mm(cl.get('self'))} | " + "/".join(t["worst"]["bodies"] or [])
+                         + f" | {_mm(t['probe_depth'])} |")
+        lines.append("")
+    sm = None
+    if cs.self_clearance is not None and rows:
+        from optdesign.clearance.spheres import build_self_model
+
+        sm = {r["robot"]: build_self_model(r["robot"], cs) for r in rows}
+        lines += ["Body pairs the self-collision term does not check (the exact check does):",
+                  ""]
+        for robot, m in sm.items():
+            lines.append(f"- {robot}: " + "; ".join(
+                f"{a}–{b}" + ("" if why == "adjacent" else f" ({_short(why)})")
+                for a, b, why in m.excluded) + ".")
     lines += [
         "", "How to read this:", "",
         "- M cost = (M constrained − M unconstrained) / M unconstrained; an infeasible robot "
@@ -244,19 +342,23 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
         "bracket and the UR5+1 added joint; the chest as the analytic elliptic cylinder, "
         "infinite along y_S; the table as the half-space above its top. Its clearances are "
         "lower bounds of the FCL ones outside the chest (conservative), so FCL is the "
-        "verdict; the probe is not in the proxy (it touches the skin by design).",
-        "- FCL verdict: the study's collision verification of the final design "
-        "(`collisions.md`), target configurations and all transitions, every category. "
-        "FCL's robot–patient category includes the whole bracket (the proxy leaves out its "
-        "last part before G) and the verdict also counts the probe body (which the task "
-        "puts against the skin), self-collisions and transitions, none of which the "
-        "requirement constrains; the per-robot lines above give each category.",
+        "verdict; the probe is not in the chest/table proxy (it touches the skin by design) "
+        "but is in the self-collision term. Self: the smallest sphere–sphere distance of "
+        "the checked body pairs, a lower bound of their FCL distance.",
+        "- FCL: the study's collision verification of the final design (`collisions.md`). "
+        "The free count is the issue's item 1 at the 21 targets (probe exempt); "
+        "transitions are item 2 (the collision verification's own report).",
         "",
     ]
     text = "\n".join(lines)
     (folder / "clearance.md").write_text(text)
     (folder / "clearance.json").write_text(json.dumps(
         {"command": command_line, "min_clearance": cs.min_clearance,
-         "bracket_clearance": cs.bracket_clearance, "compare_with": ref_txt, "robots": rows},
+         "bracket_clearance": cs.bracket_clearance,
+         "bracket_free_length": cs.bracket_free_length, "self_clearance": cs.self_clearance,
+         "self_excluded_pairs": None if sm is None else {
+             k: [{"a": a, "b": b, "reason": why} for a, b, why in m.excluded]
+             for k, m in sm.items()},
+         "compare_with": ref_txt, "robots": rows},
         indent=1, default=float) + "\n")
     return text

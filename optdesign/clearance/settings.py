@@ -26,8 +26,20 @@ class ClearanceSettings:
         bracket_clearance: Required clearance of the bracket (flange → G) [m]. The bracket
             ends at G, ‖GC‖ = 40 mm behind the probe face touching the skin, with the probe
             orientation fixed by the task, so it cannot be held as far as the arm.
-        bracket_free_length: Length of the bracket before G left out of the proxy, like the
-            probe it joins [m] (see :mod:`optdesign.clearance.spheres`).
+        bracket_free_length: Length of the bracket before G left out of the chest/table
+            proxy, like the probe it joins [m] (see :mod:`optdesign.clearance.spheres`);
+            0 (default): the whole bracket, up to G, is covered.
+        self_clearance: Required distance between the spheres of every checked pair of
+            non-adjacent bodies, bracket and probe included [m]
+            (:func:`optdesign.clearance.spheres.build_self_model` lists the pairs), or None
+            for no self-collision term. Default 5 mm: the spheres contain the FCL model,
+            which contains the example-robot-data collision meshes, so 0 would already
+            mean "no contact of the meshes"; the 5 mm are for joint deflection under the
+            probe force (~1 mm at the wrist for 12 N) and the few mm by which the
+            collision meshes may miss the real casings.
+        self_slab_thickness: Slice thickness of the (coarser) sphere cover used for the
+            self-collision term [m]: the term has one sphere–sphere distance per pair of
+            spheres, so its cover is coarser than the chest/table one.
         obstacles: Obstacles that count, drawn from :data:`OBSTACLES`.
         slab_thickness: Thickness of the slices of each convex link piece that the proxy
             encloses in one sphere [m] (smaller: tighter, more spheres).
@@ -43,10 +55,12 @@ class ClearanceSettings:
 
     min_clearance: float
     bracket_clearance: float = 0.0
-    bracket_free_length: float = 0.04
+    bracket_free_length: float = 0.0
     obstacles: tuple[str, ...] = OBSTACLES
     slab_thickness: float = 0.02
     segment_spacing: float = 0.02
+    self_clearance: float | None = 0.005
+    self_slab_thickness: float = 0.05
     nlp_margin: float = 1e-6
     nlp_max_wall_time: float = 20.0
     compare_with: Path | None = None
@@ -78,7 +92,8 @@ def parse_clearance(t: Table) -> ClearanceSettings:
         ConfigError: Naming the file, the key, what was expected and what was found.
     """
     t.unknown_keys({"min_clearance", "bracket_clearance", "bracket_free_length", "obstacles",
-                    "slab_thickness", "segment_spacing", "nlp_margin", "nlp_max_wall_time",
+                    "slab_thickness", "segment_spacing", "self_collision", "self_clearance",
+                    "self_slab_thickness", "nlp_margin", "nlp_max_wall_time",
                     "compare_with"})
     if not t.has("min_clearance"):
         raise t.error("min_clearance", "a length in [0, 1] m", "missing")
@@ -93,13 +108,19 @@ def parse_clearance(t: Table) -> ClearanceSettings:
             raise t.error("compare_with", "a results folder path (string)", repr(compare))
         compare = Path(compare)
         compare = compare if compare.is_absolute() else REPO_ROOT / compare
+    self_on = t.raw("self_collision", True)
+    if not isinstance(self_on, bool):
+        raise t.error("self_collision", "true or false", repr(self_on))
     return ClearanceSettings(
         min_clearance=_length(t, "min_clearance", positive=False),
         bracket_clearance=_length(t, "bracket_clearance", 0.0, positive=False),
-        bracket_free_length=_length(t, "bracket_free_length", 0.04, positive=False),
+        bracket_free_length=_length(t, "bracket_free_length", 0.0, positive=False),
         obstacles=tuple(o for o in OBSTACLES if o in obstacles),
         slab_thickness=_length(t, "slab_thickness", 0.02, positive=True),
         segment_spacing=_length(t, "segment_spacing", 0.02, positive=True),
+        self_clearance=(_length(t, "self_clearance", 0.005, positive=False) if self_on
+                        else None),
+        self_slab_thickness=_length(t, "self_slab_thickness", 0.05, positive=True),
         nlp_margin=_length(t, "nlp_margin", 1e-6, positive=False),
         nlp_max_wall_time=t.number("nlp_max_wall_time", 20.0, positive=True),
         compare_with=compare,

@@ -8,15 +8,15 @@ spheres that **contain** it, so that a sphere's clearance is a lower bound of th
   spheres; each slice (its vertices plus the piece's edge crossings of the two planes, whose
   hull is the slice, :func:`optdesign.collision.meshes.slab_points`) is enclosed in one
   sphere (Bădoiu–Clarkson centre, radius = farthest point); fixed primitives likewise;
-* cylinders of radius ρ (bracket flange → G, the UR5+1 added-joint rod and housing) get
-  k spheres on their axis, spacing h ≤ ``segment_spacing``, radius ``√(ρ² + (h/2)²)``, which
-  cover the cylinder between their centres. The bracket and the rod depend on the design:
-  their spheres interpolate between two frames of the chain (flange and G; joint 6 and
-  the added joint), k fixed by the longest segment within the design bounds. The
-  bracket's last ``bracket_free_length`` before G (where it meets the probe) is left out,
-  like the probe: at the task's probe tilts (up to ~60° from the skin normal, paper 001
-  aims z_p at the heart) G is only ``‖GC‖ cos φ`` ≈ 20 mm above the skin, so a sphere
-  there would make those points infeasible for every design;
+* fixed cylinders of radius ρ (the UR5+1 added-joint housing) get k spheres on their axis,
+  spacing h ≤ ``segment_spacing``, radius ``√(ρ² + (h/2)²)``, which cover the cylinder
+  between their centres. The bracket (flange → G) and the UR5+1 rod depend on the design:
+  they are cut into k equal pieces (k fixed by the longest segment within the design
+  bounds, piece ≤ ``segment_spacing``), each covered by the sphere at its midpoint of
+  radius ``√(ρ² + (h/2)²)`` (h the piece length), so the spheres end at the cylinder's
+  ends instead of bulging a radius beyond them; their centres interpolate between two
+  frames of the chain (flange and G; joint 6 and the added joint). The bracket is covered
+  up to G unless ``bracket_free_length`` (default 0) leaves its last part out;
 * the probe (G → C) is **not** in the proxy: it touches the skin at C by design and its
   orientation is fixed by the task (paper 001, eq. 12), so no design changes its clearance;
   the FCL verification still reports it (``probe body–patient``).
@@ -26,7 +26,14 @@ Frames: index ``k ≤ n`` is ``Robot.joint_poses`` (0 = base, k = after joint k 
 
 Clearance of a sphere = signed distance of its centre (:mod:`.distance`) minus its radius.
 Conservative for the table plane and, outside the chest, for the cylinder (infinite along
-y_S); self-collisions are not part of the proxy (the FCL verification reports them).
+y_S).
+
+Self-collision (issue 10): :func:`build_self_model` covers every body, the bracket and the
+probe included, with a coarser cover of the same construction (``self_slab_thickness``),
+and lists the sphere pairs of the checked body pairs; the self distance of a configuration
+is ``min ‖c_i − c_j‖ − r_i − r_j`` over them, a lower bound of the FCL distance of those
+bodies (the spheres contain the FCL parts). Which body pairs are checked, and why the
+others are not, is in :func:`self_body_pairs`.
 """
 
 from __future__ import annotations
@@ -39,7 +46,7 @@ from functools import lru_cache
 import numba as nb
 import numpy as np
 
-from optdesign.clearance.distance import chest_roots, min_margins
+from optdesign.clearance.distance import chest_roots, min_margins, self_min
 from optdesign.clearance.settings import ClearanceSettings
 from optdesign.collision import meshes as ms
 from optdesign.collision.geometry import build_robot_geometry
@@ -148,7 +155,7 @@ def _segment_count(spec, codes, bounds, spacing: float) -> int:
         F = extended_frames(spec, design, np.zeros((1, spec.nq)))[0]
         a, b = (_frame_index(c, spec.nq) for c in codes)
         longest = max(longest, float(np.linalg.norm(F[b, :3, 3] - F[a, :3, 3])))
-    return max(2, int(math.ceil(longest / spacing)) + 1)
+    return max(1, int(math.ceil(longest / spacing)))
 
 
 def build_sphere_model(robot_name: str, settings: ClearanceSettings,
@@ -171,9 +178,21 @@ def build_sphere_model(robot_name: str, settings: ClearanceSettings,
     return _build(*key)
 
 
-@lru_cache(maxsize=16)
-def _build(robot_name, min_clearance, bracket_clearance, free_length, thickness, spacing,
-           bounds):
+@dataclass(frozen=True)
+class _Sphere:
+    """One sphere of a cover: fixed (``seg`` None) or on a design-dependent segment."""
+
+    body: str        # FCL body name
+    kind: str        # FCL body kind (link, fixed, bracket, probe)
+    label: str       # body name, or the segment part's name
+    frame: int = 0
+    local: tuple = (0.0, 0.0, 0.0)
+    radius: float = 0.0
+    seg: tuple | None = None   # (frame a, frame b, s, rho, h, cut)
+
+
+def _cover(robot_name, thickness, spacing, free_length, bounds, probe: bool) -> list[_Sphere]:
+    """Spheres containing the FCL model of a robot (module docstring), probe if asked."""
     spec = read_chain_spec(robot_name)
     check = CheckSettings()
     d0 = spec.check_design({})
@@ -185,21 +204,27 @@ def _build(robot_name, min_clearance, bracket_clearance, free_length, thickness,
                                     + 0.01, strict=True)))
     g1 = build_robot_geometry(Robot(spec, d1), check)
     n = spec.nq
-    frame, local, radius, required, labels = [], [], [], [], []
-    seg = []  # (frame a, frame b, s, rho, h, required, cut, label)
+    out = []
     for p0, p1 in zip(g0.parts, g1.parts, strict=True):
-        kind = g0.bodies[p0.body].kind
-        if kind == "probe":
+        body = g0.bodies[p0.body]
+        if body.kind == "probe":
+            if probe and p0.name == "probe":
+                # the probe cylinder G → C lies along z of G (frame n + 2), fixed there
+                gc = float(spec.tool.contact_offset)
+                k = max(1, int(math.ceil(gc / spacing)))
+                r = math.hypot(check.probe_radius, gc / (2 * k))
+                out += [_Sphere(body.name, body.kind, body.name, n + 2,
+                                (0.0, 0.0, gc * (m + 0.5) / k), r) for m in range(k)]
             continue
-        req = bracket_clearance if kind == "bracket" else min_clearance
         if p0.name in DESIGN_SEGMENTS:
             codes = DESIGN_SEGMENTS[p0.name]
             rho = check.bracket_radius if p0.name == "bracket" else p0.shape.dims[0]
             k = _segment_count(spec, codes, (lo, hi), spacing)
             a, b = (_frame_index(c, n) for c in codes)
             cut = free_length if p0.name == "bracket" else 0.0
-            for s in np.linspace(0.0, 1.0, k):
-                seg.append((a, b, s, rho, 1.0 / (k - 1), req, cut, p0.name))
+            for sk in (np.arange(k) + 0.5) / k:   # midpoints of k equal pieces
+                out.append(_Sphere(body.name, body.kind, p0.name,
+                                   seg=(a, b, float(sk), rho, 1.0 / k, cut)))
             continue
         if p0.frame != p1.frame or not np.allclose(p0.offset, p1.offset, atol=1e-12):
             raise OptdesignError(f"{robot_name}: part {p0.name} moves with the design; the "
@@ -213,19 +238,168 @@ def _build(robot_name, min_clearance, bracket_clearance, free_length, thickness,
         else:
             pieces = slice_spheres(p0.shape, thickness)
         for c, r in pieces:
-            frame.append(p0.frame)
-            local.append(p0.offset[:3, :3] @ c + p0.offset[:3, 3])
-            radius.append(r)
-            required.append(req)
-            labels.append(g0.bodies[p0.body].name)
-    sg = np.array([s[:2] for s in seg], dtype=np.int64).reshape(-1, 2)
+            out.append(_Sphere(body.name, body.kind, body.name, p0.frame,
+                               tuple(p0.offset[:3, :3] @ c + p0.offset[:3, 3]), float(r)))
+    return out
+
+
+def _arrays(spheres: list[_Sphere]):
+    """Fixed-sphere and segment-sphere arrays of a cover (fixed ones first)."""
+    fixed = [s for s in spheres if s.seg is None]
+    seg = [s for s in spheres if s.seg is not None]
+    sg = np.array([s.seg[:2] for s in seg], dtype=np.int64).reshape(-1, 2)
 
     def col(i):
-        return np.array([s[i] for s in seg], dtype=float)
+        return np.array([s.seg[i] for s in seg], dtype=float)
 
-    return SphereModel(spec.name, n, np.array(frame, dtype=np.int64), np.array(local),
-                       np.array(radius), np.array(required), sg, col(2), col(3), col(4),
-                       col(5), col(6), tuple(labels) + tuple(s[7] for s in seg))
+    return (fixed + seg, np.array([s.frame for s in fixed], dtype=np.int64),
+            np.array([s.local for s in fixed], dtype=float).reshape(-1, 3),
+            np.array([s.radius for s in fixed], dtype=float), sg, col(2), col(3), col(4),
+            col(5))
+
+
+@lru_cache(maxsize=16)
+def _build(robot_name, min_clearance, bracket_clearance, free_length, thickness, spacing,
+           bounds):
+    spec = read_chain_spec(robot_name)
+    ordered, frame, local, radius, sg, s, rho, h, cut = _arrays(
+        _cover(robot_name, thickness, spacing, free_length, bounds, probe=False))
+    req = np.array([bracket_clearance if x.kind == "bracket" else min_clearance
+                    for x in ordered])
+    nf = len(frame)
+    return SphereModel(spec.name, spec.nq, frame, local, radius, req[:nf], sg, s, rho, h,
+                       req[nf:], cut, tuple(x.label for x in ordered))
+
+
+# -- self-collision ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class SelfModel:
+    """Sphere cover of every body (bracket, probe included) and the sphere pairs checked.
+
+    Attributes:
+        robot: Robot name; ``n`` joints.
+        frame, local, radius: Fixed spheres (as :class:`SphereModel`).
+        seg_frames, seg_s, seg_rho, seg_h, seg_cut: Segment spheres (as
+            :class:`SphereModel`; ``seg_cut`` is 0: the whole bracket).
+        body: (S,) body index of every sphere (fixed ones first) into ``bodies``.
+        bodies: Body names, in chain order (those of the FCL model).
+        body_pairs: (K, 2) checked body pairs (indices into ``bodies``).
+        pairs: (P, 2) sphere index pairs of the checked body pairs.
+        pair_body: (P,) index of each sphere pair's body pair in ``body_pairs``.
+        excluded: ``(body a, body b, reason)`` of every non-checked body pair.
+    """
+
+    robot: str
+    n: int
+    frame: np.ndarray
+    local: np.ndarray
+    radius: np.ndarray
+    seg_frames: np.ndarray
+    seg_s: np.ndarray
+    seg_rho: np.ndarray
+    seg_h: np.ndarray
+    seg_cut: np.ndarray
+    body: np.ndarray
+    bodies: tuple[str, ...]
+    body_pairs: np.ndarray
+    pairs: np.ndarray
+    pair_body: np.ndarray
+    excluded: tuple[tuple[str, str, str], ...]
+
+    @property
+    def size(self) -> int:
+        """Number of spheres."""
+        return len(self.frame) + len(self.seg_s)
+
+    @property
+    def pair_start(self) -> np.ndarray:
+        """(K + 1,) offsets of each body pair's sphere pairs in ``pairs`` (body-pair major)."""
+        return np.searchsorted(self.pair_body, np.arange(len(self.body_pairs) + 1))
+
+    def pair_names(self, k: int) -> tuple[str, str]:
+        """Names of body pair k."""
+        a, b = self.body_pairs[k]
+        return self.bodies[a], self.bodies[b]
+
+
+#: Why a body pair two places apart in the chain (one body between them) is not checked.
+ONE_BETWEEN = ("one body between them: the spheres of both overlap across the middle "
+               "body's two joints in most configurations (conservative covers of joint "
+               "housings), so the term would reject postures the meshes allow; the exact "
+               "FCL check judges this pair")
+RIGID_ONE_BETWEEN = ("rigidly joined through the bracket: their relative pose is fixed by "
+                     "the design, not by q; the exact FCL check judges this pair")
+
+
+def self_body_pairs(bodies, kinds) -> tuple[list[tuple[int, int]], list[tuple[str, str, str]]]:
+    """Checked body pairs of a serial chain of bodies, and the excluded ones with reasons.
+
+    Bodies form a chain (base … last link, [added joint], bracket, probe); consecutive ones
+    are adjacent (joined by a joint or bolted) and never checked, as in the FCL
+    verification. Pairs with one body between them are not checked either
+    (:data:`ONE_BETWEEN`; the last link–probe pair, :data:`RIGID_ONE_BETWEEN`). Every pair
+    at least three places apart is checked: those are the pairs that fold into each other
+    (UR5 upper arm–wrist, Panda links 0–1 vs 5–7, the bracket and probe against the arm).
+    """
+    checked, excluded = [], []
+    rigid = {"bracket", "probe"}
+    for a in range(len(bodies)):
+        for b in range(a + 1, len(bodies)):
+            if b - a == 1:
+                excluded.append((bodies[a], bodies[b], "adjacent"))
+            elif b - a == 2:
+                why = RIGID_ONE_BETWEEN if kinds[b] in rigid and kinds[a + 1] in rigid \
+                    else ONE_BETWEEN
+                excluded.append((bodies[a], bodies[b], why))
+            else:
+                checked.append((a, b))
+    return checked, excluded
+
+
+def build_self_model(robot_name: str, settings: ClearanceSettings,
+                     design_bounds: tuple[np.ndarray, np.ndarray] | None = None) -> SelfModel:
+    """The self-collision sphere cover of a robot (module docstring, :func:`self_body_pairs`).
+
+    Same construction as :func:`build_sphere_model` with slices of
+    ``settings.self_slab_thickness``, the whole bracket and the probe (along z of G).
+    """
+    return _build_self(robot_name, settings.self_slab_thickness, settings.segment_spacing,
+                       None if design_bounds is None else tuple(map(tuple, design_bounds)))
+
+
+@lru_cache(maxsize=16)
+def _build_self(robot_name, thickness, spacing, bounds):
+    spec = read_chain_spec(robot_name)
+    g = build_robot_geometry(Robot(spec, spec.check_design({})), CheckSettings())
+    names = tuple(b.name for b in g.bodies)
+    kinds = tuple(b.kind for b in g.bodies)
+    ordered, frame, local, radius, sg, s, rho, h, cut = _arrays(
+        _cover(robot_name, thickness, spacing, 0.0, bounds, probe=True))
+    body = np.array([names.index(x.body) for x in ordered], dtype=np.int64)
+    checked, excluded = self_body_pairs(names, kinds)
+    pairs, pair_body = [], []
+    for k, (a, b) in enumerate(checked):
+        ia, ib = np.flatnonzero(body == a), np.flatnonzero(body == b)
+        pairs += [(i, j) for i in ia for j in ib]
+        pair_body += [k] * (len(ia) * len(ib))
+    return SelfModel(spec.name, spec.nq, frame, local, radius, sg, s, rho, h, cut, body,
+                     names, np.array(checked, dtype=np.int64).reshape(-1, 2),
+                     np.array(pairs, dtype=np.int64).reshape(-1, 2),
+                     np.array(pair_body, dtype=np.int64), tuple(excluded))
+
+
+def self_distances(model: SelfModel, F: np.ndarray) -> np.ndarray:
+    """(B, K) smallest sphere–sphere distance of every checked body pair [m] (NumPy).
+
+    ``‖c_i − c_j‖ − r_i − r_j`` minimised over the pair's spheres; a lower bound of the
+    FCL distance of the two bodies (negative: the spheres overlap).
+    """
+    C, r = sphere_centres(model, F)
+    i, j = model.pairs.T
+    d = np.linalg.norm(C[:, i] - C[:, j], axis=-1) - r[:, i] - r[:, j]
+    out = np.full((F.shape[0], len(model.body_pairs)), np.inf)
+    np.minimum.at(out.T, model.pair_body, d.T)
+    return out
 
 
 def extended_frames(spec, design, Q: np.ndarray, geometry=None) -> np.ndarray:
@@ -293,11 +467,15 @@ class Clearances:
         margin: (B,) smallest ``clearance − required`` over the spheres [m] (≥ 0: met).
         chest: (B,) smallest sphere clearance to the chest [m] (inf if not counted).
         table: (B,) smallest sphere clearance to the table [m] (inf if not counted).
+        self_distance: (B,) smallest sphere–sphere distance of the checked body pairs
+            (:class:`SelfModel`) [m] (inf without a self-collision term); ``margin``
+            includes ``self_distance − self_clearance``.
     """
 
     margin: np.ndarray
     chest: np.ndarray
     table: np.ndarray
+    self_distance: np.ndarray | None = None
 
 
 class ClearanceProxy:
@@ -322,6 +500,13 @@ class ClearanceProxy:
                                  "semi_axis_vertical")
         self.top_z = float(patient.table.top_z)
         self.required = np.ascontiguousarray(self.model.required_all)
+        self.self_model = None
+        if settings.self_clearance is not None:
+            self.self_model = build_self_model(robot_name, settings, design_bounds)
+
+    def self_distances(self, design, Q: np.ndarray) -> np.ndarray:
+        """(B, K) smallest sphere distance of every checked body pair (:func:`self_distances`)."""
+        return self_distances(self.self_model, extended_frames(self.spec, design, Q))
 
     def evaluate(self, design, p_s: np.ndarray, Q: np.ndarray, geometry=None) -> Clearances:
         """Clearances of configurations Q (B, n) of a design with the patient at ``p_s``."""
@@ -337,7 +522,17 @@ class ClearanceProxy:
                         self.settings.table, self.settings.chest, self.a, self.b,
                         float(p_s[0]), float(p_s[2] - self.b), float(p_s[2] + self.top_z),
                         *out)
-        return Clearances(*out)
+        sd = None
+        if self.self_model is not None:
+            sd = np.full(B, np.inf)
+            if B:
+                m = self.self_model
+                self_min(F, m.frame, m.local, m.radius, m.seg_frames[:, 0].copy(),
+                         m.seg_frames[:, 1].copy(), m.seg_s, m.seg_rho, m.seg_h, m.seg_cut,
+                         m.body, m.body_pairs[:, 0].copy(), m.body_pairs[:, 1].copy(),
+                         m.pair_start, m.pairs, sd)
+                np.minimum(out[0], sd - self.settings.self_clearance, out=out[0])
+        return Clearances(*out, self_distance=sd)
 
     def roots(self, design, p_s: np.ndarray, Q: np.ndarray) -> np.ndarray:
         """(B, S) roots t of (D1) of every sphere centre (start values of the lifted NLP)."""

@@ -11,6 +11,18 @@ with ``(u, v)`` the sphere centre relative to the chest axis (both depend on q_i
 design, p_s included), c_j the required clearance and m the NLP margin. (D1) has a single
 root on ``t > −b²``, so t is the distance parameter of the nearest point and (D2) is the
 exact signed distance: the same numbers as the nested evaluator's proxy.
+
+Self-collision (issue 10, :class:`~optdesign.clearance.spheres.SelfModel`): per point and
+checked body pair k one smooth constraint on the soft minimum of its sphere–sphere distances
+``d_ij = ‖c_i − c_j‖ − r_i − r_j``,
+
+    −τ · log Σ_(i,j) ∈ k exp(−d_ij / τ)  ≥  s + m                                 (S)
+
+(``τ`` = :data:`SOFTMIN_LENGTH`, s the required self-clearance). The soft minimum is a
+lower bound of the minimum (by at most τ · log of the number of pairs near the minimum),
+so (S) implies the nested evaluator's test ``min d_ij ≥ s``; one constraint per body pair
+instead of one per sphere pair (~1400–1900 per point) keeps the NLP small, and the soft
+minimum is smooth where the nearest sphere pair changes.
 """
 
 from __future__ import annotations
@@ -19,6 +31,10 @@ import casadi as ca
 import numpy as np
 
 from optdesign.robots.symbolic import symbolic_frames
+
+#: τ of the soft minimum (S) [m]: the constraint is at most τ · log(pairs near the minimum)
+#: (a few mm) stricter than the nested test.
+SOFTMIN_LENGTH = 0.002
 
 
 def sphere_centres_sx(model, frames) -> tuple[list, list]:
@@ -37,6 +53,26 @@ def sphere_centres_sx(model, frames) -> tuple[list, list]:
         centres.append((1.0 - frac) * pa + frac * pb)
         radii.append(ca.sqrt(rho ** 2 + 0.25 * h ** 2 * kept ** 2))
     return centres, radii
+
+
+def self_pair_distances_sx(model, frames) -> ca.SX:
+    """SX vector of ``‖c_i − c_j‖ − r_i − r_j`` for every sphere pair of a SelfModel."""
+    centres, radii = sphere_centres_sx(model, frames)
+    out = []
+    for i, j in model.pairs:
+        d = centres[int(i)] - centres[int(j)]
+        out.append(ca.sqrt(ca.dot(d, d)) - radii[int(i)] - radii[int(j)])
+    return ca.vertcat(*out)
+
+
+def self_softmin_sx(model, pair_distances: ca.SX) -> ca.SX:
+    """SX vector (K,): the soft minimum (S) of every checked body pair's distances."""
+    out = []
+    for k in range(len(model.body_pairs)):
+        idx = np.flatnonzero(model.pair_body == k)
+        out.append(-SOFTMIN_LENGTH * ca.logsumexp(-pair_distances[idx.tolist()]
+                                                  / SOFTMIN_LENGTH))
+    return ca.vertcat(*out)
 
 
 class SymbolicClearance:
@@ -62,8 +98,9 @@ class SymbolicClearance:
             t: SX (S,) roots of (D1).
 
         Returns:
-            ``(eq, ineq, lower)``: equality residuals (D1), inequalities (D2, table) and
-            their lower bounds ``c_j + m``.
+            ``(eq, ineq, lower)``: equality residuals (D1), inequalities (D2, table per
+            sphere, then (S) per checked body pair) and their lower bounds ``c_j + m``
+            (``s + m`` for (S)).
         """
         px = self.proxy
         a, b = px.a, px.b
@@ -82,6 +119,10 @@ class SymbolicClearance:
             if px.settings.table:
                 ineq.append(c[2] - p_s[2] - px.top_z - r)
                 lower.append(req[j])
+        sm = px.self_model
+        if sm is not None and len(sm.body_pairs):
+            ineq.append(self_softmin_sx(sm, self_pair_distances_sx(sm, frames)))
+            lower += [px.settings.self_clearance + self.margin] * len(sm.body_pairs)
         return ca.vertcat(*eq), ca.vertcat(*ineq), np.array(lower)
 
     @property
