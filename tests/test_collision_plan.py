@@ -200,3 +200,31 @@ def test_settings_reject_a_bad_planner_budget():
     with pytest.raises(InputError, match="plan_time"):
         CheckSettings(plan_time=-1.0)
     assert math.isclose(CheckSettings().contact_length, 0.0)
+
+
+def test_full_turn_joints_are_wrapped_to_the_same_pose_before_the_moves(patient):
+    """Rule: transitions join the targets with full-turn joints wrapped into [−π, π).
+
+    q and q + 2π on a ±2π joint are the same pose (same probe pose, same target verdict);
+    the move between the wrapped configurations does not unwind the turn, the move between
+    the stored values does (its joint-space length is longer by the turn).
+    """
+    from optdesign.collision.verify import wrap_full_turns
+
+    robot = load_robot("ur5", DESIGN)
+    home = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
+    qb = home + np.array([0.2, 0.0, 0.0, 0.0, 0.0, 2 * np.pi - 0.3])
+    W = wrap_full_turns(robot, np.stack([home, qb]))
+    assert np.all((W >= -np.pi) & (W < np.pi))
+    np.testing.assert_allclose(robot.fk(W[1]), robot.fk(qb), atol=1e-12)
+    p_s = robot.fk(home)[:3, 3] + np.array([0.0, 0.2, 0.0])
+    reps = [verify_design(robot, patient, p_s, np.stack([home, qb]), ["A", "B"],
+                          settings=CheckSettings(**ONE, wrap_full_turns=w)) for w in (True, False)]
+    for k in range(2):
+        assert (reps[0].configurations[k].categories["self"].clearance
+                == pytest.approx(reps[1].configurations[k].categories["self"].clearance))
+    np.testing.assert_array_equal(reps[0].configurations[1].q, qb)  # reported as stored
+    wrapped, stored = (r.transitions[0] for r in reps)
+    assert wrapped.free and wrapped.kind == "straight"
+    expected = math.hypot(0.2, 2 * np.pi - 0.3) - math.hypot(0.2, 0.3)  # moves only
+    assert stored.length - wrapped.length == pytest.approx(expected, abs=0.01)

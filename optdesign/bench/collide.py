@@ -1,16 +1,21 @@
-"""``optdesign bench collide``: one robot's 21 configurations and 210 transitions (issue 5).
+"""``optdesign bench collide``: one design's 21 configurations and 210 transitions (issue 10).
 
-Workload: the UR5 with the Table 2 end-effector of paper 001 (x_G, y_G, z_G, β = 0.017,
-−0.019, 0.161 m, −65.9°); p_s is the first point of an 11³ grid inside the stated bounds
-(SPEC §2) at which
-the closed-form IK reaches all 21 targets (grid points taken from the centre of the bounds
-outwards); at each target the branch with the largest μ̃
-among those with κ < κ̃ is taken (the paper's ranking). :func:`verify_design` then checks
-the 21 configurations, the 210 joint paths (≤ 1° per joint) and the 210 lifted paths
-(h = 5 cm); its wall time is the quantity against the 10 s target (median of the repeats).
+Workload: by default the stored UR5 optimum of the collision-aware study
+(``results/filippeschi2021_clearance/ur5.json``, read with the record reader of
+``optdesign collide``), whose transitions need planning; ``--record PATH`` takes another
+stored record, ``--record table2`` the earlier closed-form workload (the UR5 with the
+Table 2 end-effector of paper 001, x_G, y_G, z_G, β = 0.017, −0.019, 0.161 m, −65.9°; p_s the
+first point of an 11³ grid inside the bounds of SPEC §2, centre outwards, at which the
+closed-form IK reaches all 21 targets; per target the branch with the largest μ̃ among
+those with κ < κ̃). :func:`verify_design` then checks the 21 configurations, their lifts
+(h = 5 cm), the 210 straight moves between the lifted configurations, plans the moves in
+contact (roadmap + OMPL RRT-Connect bridges, shortcuts) and checks the planned moves again:
+its wall time, planning included, is the quantity against the 30 s target (median of the
+repeats).
 
-References measured in the same run, on the same samples (a subset spread over every path,
-extrapolated per sample to the whole workload):
+References measured in the same run, on the same samples (a subset spread over every
+straight joint path between the targets, extrapolated per sample to every configuration
+the verification searched — its checked samples plus the planner's motion checks):
 
 * *naive*: per sample, new FCL objects are built for every body (BVH meshes of the URDF
   collision meshes, primitives elsewhere) and ``fcl.distance`` is called for every pair of
@@ -34,7 +39,8 @@ from pathlib import Path
 import fcl
 import numpy as np
 
-TARGET_S = 10.0
+TARGET_S = 30.0
+DEFAULT_RECORD = "results/filippeschi2021_clearance/ur5.json"
 UR5_TABLE2 = {"x_G": 0.017, "y_G": -0.019, "z_G": 0.161, "beta": math.radians(-65.9)}
 
 
@@ -45,10 +51,24 @@ def add_arguments(p) -> None:
     p.add_argument("--lift", type=float, default=0.05, help="lift height [m]")
     p.add_argument("--reference-samples", type=int,
                    help="samples timed for the references (default 400; quick 60)")
+    p.add_argument("--record", default=DEFAULT_RECORD,
+                   help=f"stored <robot>.json to verify (default {DEFAULT_RECORD}); "
+                        "'table2' for the closed-form Table 2 workload")
+
+
+def record_workload(path):
+    """Robot, patient, p_s, configurations and names of a stored record."""
+    from optdesign import load_patient, load_robot
+    from optdesign.collision.inputs import read_record
+
+    rec = read_record(path)
+    robot = load_robot(rec.robot, rec.design)
+    rec = read_record(path, robot.nq)
+    return robot, load_patient(rec.patient), rec.p_s, rec.q, list(rec.names)
 
 
 def workload(patient):
-    """The UR5, p_s and the 21 chosen configurations (module docstring)."""
+    """The UR5 with the Table 2 design, p_s and 21 configurations (module docstring)."""
     from optdesign import load_robot, optimisation_targets
     from optdesign.ik.analytic_ur5 import ur5_ik
     from optdesign.index import condition_number, force_index
@@ -126,6 +146,12 @@ def _reference_times(robot, patient, p_s, samples, settings) -> dict:
             "pairs_convex": {c: len(checker.pairs[c]) for c in CATEGORIES}}
 
 
+def _outcome(rep) -> list:
+    """Per transition: status, kind and clearances (to compare runs)."""
+    return [(t.status, t.kind, None if not t.categories else
+             {c: r.clearance for c, r in t.categories.items()}) for t in rep.transitions]
+
+
 def run(args) -> int:
     """Run the benchmark and write ``collide.md`` / ``collide.json`` into ``args.out``."""
     from optdesign import load_patient
@@ -134,8 +160,13 @@ def run(args) -> int:
 
     repeats = args.repeats or (1 if args.quick else 3)
     n_ref = args.reference_samples or (60 if args.quick else 400)
-    patient = load_patient("average")
-    robot, p_s, Q, names = workload(patient)
+    if args.record == "table2":
+        patient = load_patient("average")
+        robot, p_s, Q, names = workload(patient)
+        source = "closed-form Table 2 workload"
+    else:
+        robot, patient, p_s, Q, names = record_workload(args.record)
+        source = args.record
     if args.quick:
         Q, names = Q[:7], names[:7]
     settings = CheckSettings(workers=args.workers)
@@ -147,39 +178,45 @@ def run(args) -> int:
         rep = verify_design(robot, patient, p_s, Q, names, lift=args.lift, settings=settings)
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
-    c0, t0 = time.process_time(), time.perf_counter()
+        print(f"collide bench: {walls[-1]:.2f} s ({rep.plan_time:.2f} s planning)")
+    t0 = time.perf_counter()
     single = verify_design(robot, patient, p_s, Q, names, lift=args.lift,
                            settings=CheckSettings(workers=1))
     single_wall = time.perf_counter() - t0
-    # reference samples: spread over every joint path
+    # reference samples: spread over every straight joint path between the targets
+    ok = np.isfinite(Q).all(axis=1)
     paths = [joint_path(Q[a], Q[b], settings.joint_step)
-             for a, b in itertools.combinations(range(len(names)), 2)]
-    allq = np.concatenate([Q] + paths)
+             for a, b in itertools.combinations(np.flatnonzero(ok), 2)]
+    allq = np.concatenate([Q[ok]] + paths)
     pick = np.linspace(0, len(allq) - 1, min(n_ref, len(allq))).astype(int)
     print(f"collide bench: references on {len(pick)} samples")
     ref = _reference_times(robot, patient, p_s, allq[pick], settings)
     med = statistics.median(walls)
+    searched = rep.samples + rep.plan_samples
+    c = rep.counts()
     result = {
-        "command": "optdesign bench collide" + (" --quick" if args.quick else ""),
+        "command": "optdesign bench collide" + (" --quick" if args.quick else "")
+        + (f" --record {args.record}" if args.record != DEFAULT_RECORD else ""),
         "date": datetime.datetime.now().isoformat(timespec="seconds"),
-        "quick": bool(args.quick),
-        "robot": robot.name, "design": robot.design, "p_s": p_s.tolist(), "points": names,
-        "lift": args.lift, "workers": args.workers,
-        "samples": rep.samples, "transitions": len(rep.transitions),
+        "quick": bool(args.quick), "source": source,
+        "robot": robot.name, "design": robot.design, "p_s": list(map(float, p_s)),
+        "points": names, "lift": args.lift, "workers": args.workers,
+        "samples": rep.samples, "plan_samples": rep.plan_samples, "searched": searched,
+        "transitions": len(rep.transitions), "counts": c,
+        "queries": [{"a": a, "b": b, "seed": sd, "status": r.status, "time_s": r.time,
+                     "motion_checks": r.checks} for a, b, sd, r in rep.queries],
         "exact_calls": rep.exact_calls,
         "wall_s": walls, "wall_median_s": med, "cpu_main_process_s": cpus,
+        "plan_s": rep.plan_time, "check_s": rep.check_time,
         "wall_single_process_s": single_wall,
         "target_s": TARGET_S, "ratio_to_target": med / TARGET_S,
         **ref,
-        "naive_total_estimate_s": ref["naive_per_sample_s"] * rep.samples,
-        "no_prefilter_total_estimate_s": ref["no_prefilter_per_sample_s"] * rep.samples,
+        "naive_total_estimate_s": ref["naive_per_sample_s"] * searched,
+        "no_prefilter_total_estimate_s": ref["no_prefilter_per_sample_s"] * searched,
         "verdict": {"collision_free": rep.collision_free,
-                    "robot_collision_free": rep.robot_collision_free},
-        "same_result_single_process": (
-            [t.categories is not None and {c: r.clearance for c, r in t.categories.items()}
-             for t in rep.transitions]
-            == [t.categories is not None and {c: r.clearance for c, r in t.categories.items()}
-                for t in single.transitions]),
+                    "configurations_free": rep.configurations_free,
+                    "transitions_free": rep.transitions_free},
+        "same_result_single_process": _outcome(rep) == _outcome(single),
         "loadavg": [load0, os.getloadavg()],
         "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
                     "python": platform.python_version()},
@@ -197,39 +234,47 @@ def _markdown(r: dict) -> str:
     med = r["wall_median_s"]
     naive, plain = r["naive_total_estimate_s"], r["no_prefilter_total_estimate_s"]
     d = ", ".join(f"{k} = {v:.4g}" for k, v in r["design"].items())
+    c = r["counts"]
+    timeouts = sum(q["status"] == "timeout" for q in r["queries"])
     lines = [
-        "# Collision benchmark: 21 configurations and 210 transitions", "",
+        "# Collision benchmark: 21 configurations and 210 transitions, planning included", "",
         f"Produced by `{r['command']}` on {r['date']}"
         + (" — **quick mode (7 configurations), not the reference numbers**" if r["quick"]
            else "") + ".", "",
-        f"Workload: {r['robot']} ({d}), p_s = ({', '.join(f'{v:.3f}' for v in r['p_s'])}) m, "
-        f"{len(r['points'])} configurations (closed-form IK, best μ̃ with κ < κ̃), "
-        f"{r['transitions']} transitions (joint paths ≤ 1°/joint and lifted paths, h = "
-        f"{r['lift'] * 1e3:.0f} mm): {r['samples']} configurations checked, "
-        f"{r['exact_calls']} FCL distance calls.", "",
+        f"Workload: {r['source']} — {r['robot']} ({d}), p_s = "
+        f"({', '.join(f'{v:.3f}' for v in r['p_s'])}) m, {len(r['points'])} configurations, "
+        f"{r['transitions']} transitions (lift h = {r['lift'] * 1e3:.0f} mm, move between the "
+        "lifted configurations, lower; ≤ 1°/joint between samples). Outcome: "
+        f"{c['straight']} straight, {c['planned']} planned, {c['timeout']} time-outs, "
+        f"{c['failed']} failed; {len(r['queries'])} RRT-Connect queries ({timeouts} time-outs). "
+        f"{r['samples']} configurations checked plus {r['plan_samples']} searched by the "
+        f"planner and the shortcuts; {r['exact_calls']} FCL distance calls in the main "
+        "process.", "",
         "| quantity | value |", "|---|---|",
-        f"| `verify_design` wall time, median of {len(r['wall_s'])} "
+        f"| `verify_design` wall time, planning included, median of {len(r['wall_s'])} "
         f"({r['workers']} processes) | **{med:.2f} s** "
         f"(runs: {', '.join(f'{w:.2f}' for w in r['wall_s'])}) |",
+        f"| of which planning (last run) | {r['plan_s']:.2f} s |",
         f"| ratio to the {r['target_s']:.0f} s target | {r['ratio_to_target']:.2f} "
         f"({'met' if med <= r['target_s'] else 'NOT met'}) |",
         f"| same, 1 process | {r['wall_single_process_s']:.2f} s |",
         f"| naive reference (objects rebuilt per sample, BVH meshes, every pair), "
-        f"extrapolated | {naive:.0f} s ({naive / med:.0f}× slower; "
-        f"{r['naive_per_sample_s'] * 1e3:.2f} ms/sample) |",
+        f"extrapolated to the {r['searched']} configurations searched | {naive:.0f} s "
+        f"({naive / med:.0f}× slower; {r['naive_per_sample_s'] * 1e3:.2f} ms/sample) |",
         f"| no-prefilter reference (reused convex objects, every pair), extrapolated | "
         f"{plain:.0f} s ({plain / med:.0f}× slower; "
         f"{r['no_prefilter_per_sample_s'] * 1e3:.2f} ms/sample) |",
-        f"| identical clearances with 1 and {r['workers']} processes | "
+        f"| identical verdicts and clearances with 1 and {r['workers']} processes | "
         f"{r['same_result_single_process']} |",
         "",
-        "The references are timed on the same run's samples (spread over all joint paths) and "
-        "multiplied by the total sample count. Pairs per sample: "
-        + ", ".join(f"{c} {n}" for c, n in r["pairs_convex"].items()) + " (convex parts); "
-        + ", ".join(f"{c} {n}" for c, n in r["pairs_mesh"].items()) + " (mesh bodies).", "",
-        f"Verdict of the workload: collision-free {r['verdict']['collision_free']}, robot "
-        f"collision-free {r['verdict']['robot_collision_free']} (see `optdesign collide` for "
-        "the details of a study's optimum).", "",
+        "The references are timed on the same run's samples (spread over the straight joint "
+        "paths between the targets) and multiplied by the number of configurations the "
+        "verification searched. Pairs per sample: "
+        + ", ".join(f"{k} {n}" for k, n in r["pairs_convex"].items()) + " (convex parts); "
+        + ", ".join(f"{k} {n}" for k, n in r["pairs_mesh"].items()) + " (mesh bodies).", "",
+        f"Verdict of the workload: collision-free {r['verdict']['collision_free']} "
+        f"(targets free {r['verdict']['configurations_free']}, transitions free "
+        f"{r['verdict']['transitions_free']}; see `optdesign collide` for the details).", "",
         f"Machine: {r['machine']['cpu_count']} CPUs, {r['machine']['platform']}, Python "
         f"{r['machine']['python']}; load average at start / end "
         f"{r['loadavg'][0][0]:.2f} / {r['loadavg'][1][0]:.2f} (shared machine).", "",

@@ -56,6 +56,12 @@ def _method_notes(settings: CheckSettings, lift: float) -> list[str]:
         "transition whose end is unusable (contact at the target or on its lift, a lift the "
         "tracker cannot follow, a lifted configuration in contact) is `failed`, with the "
         "reason.",
+        ("- Joint values: the transitions start and end at the target configurations with "
+         "every revolute joint whose range spans a full turn (UR5, UR5+1: ±2π) wrapped into "
+         "[−π, π) — the same poses, so the targets' verdicts are unchanged, but no move "
+         "has to unwind a whole turn (the stored IK solutions are spread over ±2π). The "
+         "tables give the joint values as stored." if s.wrap_full_turns else
+         "- Joint values: as stored (no wrapping of full-turn joints)."),
         f"- Sampling: ≤ {math.degrees(s.joint_step):.2f}° per joint between checked samples, "
         "on lifts, straight and planned moves and inside the planner's motion checks.",
         "- Clearance = smallest FCL distance in mm; ≤ 0 is contact (the value at the first "

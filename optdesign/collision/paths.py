@@ -147,11 +147,15 @@ class Lift:
             ≤ ``joint_step``); the lower phase is the same path reversed.
         ok: Whether the tracker followed every pose of the lift.
         note: Why not (empty when ``ok``).
+        reached: Lift height reached along −z_p [m] (the full height when ``ok``; a lift
+            the tracker stopped keeps the poses reached, its last sample the tracker's
+            configuration at the first pose it missed).
     """
 
     Q: np.ndarray
     ok: bool
     note: str = ""
+    reached: float = 0.0
 
     @property
     def top(self) -> np.ndarray:
@@ -179,17 +183,18 @@ def lifts(robot, Qc: np.ndarray, lift: float, settings: CheckSettings) -> list[L
                   tol_rot=s.ik_tol_rot, iterations=s.ik_iterations, damping=s.ik_damping)
     out = []
     for i in range(len(Qc)):
-        Q, _ = densify(L[i], s.joint_step)
         if ok[i].all():
-            out.append(Lift(Q, True))
+            out.append(Lift(densify(L[i], s.joint_step)[0], True, reached=lift))
             continue
-        k = int(np.argmin(ok[i]))
+        k = int(np.argmin(ok[i]))  # first pose missed (pose 0 is the start itself)
+        Q, _ = densify(L[i, :k + 1], s.joint_step)
         q = L[i, -1]
         lim = np.flatnonzero((np.abs(q - robot.lower) < 1e-6) | (np.abs(q - robot.upper) < 1e-6))
         why = (f"joint {', '.join(str(j + 1) for j in lim)} at its limit" if lim.size
                else "no convergence (near-singular)")
-        out.append(Lift(Q, False, f"lift not trackable beyond {k * lift / kl * 1e3:.0f} mm "
-                                  f"of {lift * 1e3:.0f} mm ({why})"))
+        reached = (k - 1) * lift / kl
+        out.append(Lift(Q, False, f"lift stops at {reached * 1e3:.0f} of {lift * 1e3:.0f} mm "
+                                  f"({why})", reached))
     return out
 
 

@@ -55,7 +55,7 @@ class EndResult:
         name: Target name.
         usable: The target, its lift and the lifted configuration are free (the probe
             exempt at the target and on the lift, required clear at the lifted configuration).
-        reason: Why not (empty when usable).
+        reason: Why not (when usable: empty, or how the lift fell short).
         lift_clearance: Smallest robot clearance (links, bracket vs chest; table; self) on
             the lift [m], or None without a configuration.
         top_probe_clearance: Probe–chest clearance at the lifted configuration [m], or None.
@@ -357,8 +357,8 @@ def robot_markdown(rep: CollisionReport) -> str:
             continue
         tilt = f"{math.degrees(r.probe_tilt):.1f}" if r.probe_tilt is not None else "–"
         ok = "free" if not r.in_contact(ARM_CATEGORIES) else "**contact**"
-        end = (f"usable (probe {_mm(e.top_probe_clearance)} mm off the skin when lifted)"
-               if e.usable else e.reason)
+        end = (f"usable (probe {_mm(e.top_probe_clearance)} mm off the skin when lifted"
+               + (f"; {e.reason}" if e.reason else "") + ")" if e.usable else e.reason)
         lines.append(f"| {r.name} | " + " | ".join(_cell(r.categories[c])
                                                     for c in ARM_CATEGORIES)
                      + f" | {ok} | {_mm(r.probe_depth)} | {tilt} | {end} |")

@@ -59,6 +59,13 @@ class CheckSettings:
         plan_box: Half-width of the planner's joint box around the two end configurations
             [rad] / [m], intersected with the joint limits (the UR5's ±2π ranges would
             otherwise make most samples irrelevant turns).
+        wrap_full_turns: Transitions start and end at the target configurations with every
+            revolute joint whose range spans a full turn (the UR5's ±2π) wrapped into
+            [−π, π): the same poses (the link placements are identical), but joint paths
+            between them never unwind a whole turn (the stored IK solutions are spread over
+            ±2π; e.g. an elbow at −3.58 rad reaches −2.8 rad only by folding the forearm
+            through the upper arm, its equivalent 2.70 rad by opening it). False: the
+            stored joint values as given.
         plan_range: RRT-Connect's largest extension (Euclidean, joint space) [rad]: short
             enough to leave a lifted configuration whose probe is a few mm off the skin.
     """
@@ -84,6 +91,7 @@ class CheckSettings:
     plan_seed: int = 1
     plan_box: float = math.pi
     plan_range: float = 0.5
+    wrap_full_turns: bool = True
 
     def __post_init__(self):
         """Reject non-physical values with the offending field named."""

@@ -18,7 +18,9 @@ table at ``p_s`` (:mod:`.scene`) and checks (:mod:`.checks`):
 A transition is *free* when both lifts and its move are. One whose end is unusable (no
 configuration, contact at the target or on its lift, a lift the tracker cannot follow, a
 lifted configuration in contact) is recorded as failed with the reason; a planner time-out
-is recorded as ``timeout``.
+is recorded as ``timeout``. A lift the tracker stops before the full height (a joint at its
+limit, a near-singular posture) still serves when the probe is off the skin where it
+stopped (the end is then marked "partial lift").
 """
 
 from __future__ import annotations
@@ -75,6 +77,18 @@ def _check_inputs(robot, q_points, names, sequence):
     return Q, names, valid, pairs
 
 
+def wrap_full_turns(robot, Q: np.ndarray) -> np.ndarray:
+    """Configurations with every full-turn revolute joint wrapped into [−π, π).
+
+    A joint whose range holds [−π, π] (e.g. the UR5's ±2π) moves the links identically
+    at q and q ± 2π, so the wrapped configuration is the same pose; NaN rows stay NaN.
+    """
+    Q = np.array(Q, dtype=float, copy=True)
+    full = (~robot.geometry.prismatic) & (robot.lower <= -np.pi) & (robot.upper >= np.pi)
+    Q[:, full] = np.mod(Q[:, full] + np.pi, 2 * np.pi) - np.pi
+    return Q
+
+
 def _probe_tilt(patient, p_s, T: np.ndarray) -> float | None:
     """Angle between z_p and the inward skin normal below C [rad]."""
     x = T[0, 3] - p_s[0]
@@ -129,6 +143,9 @@ def verify_design(
     if not (isinstance(lift, (int, float)) and math.isfinite(lift) and lift > 0):
         raise InputError(f"lift must be a height > 0 [m], got {lift!r}")
     p_s = np.asarray(p_s, dtype=float)
+    stored = Q
+    if settings.wrap_full_turns:
+        Q = wrap_full_turns(robot, Q)
     scene = build_scene(patient, p_s, sections=settings.chest_sections)
     geometry = build_robot_geometry(robot, settings)
     checker = CollisionChecker(geometry, scene)
@@ -162,7 +179,7 @@ def verify_design(
             configs.append(ConfigResult(name, None, None))
             ends[i] = EndResult(name, False, "no configuration", None, None, None)
             continue
-        configs.append(ConfigResult(name, Q[i].copy(), at_target[i],
+        configs.append(ConfigResult(name, stored[i].copy(), at_target[i],
                                     _probe_tilt(patient, p_s, Tc[i])))
         ends[i] = _end(name, at_target[i], lift_of[i], on_lift[i], at_top[i])
 
@@ -181,7 +198,7 @@ def verify_design(
     else:
         rm, comp = None, {}
     # 3. moves in contact between connected ends: route on the roadmap, shortcut, recheck
-    routes = {}
+    routes, before = {}, checker.validity_samples
     for k, (a, b) in enumerate(pairs):
         if (rm is not None and ends[a].usable and ends[b].usable
                 and _contact(on_straight[k], CATEGORIES) and comp[a] == comp[b]):
@@ -189,6 +206,8 @@ def verify_design(
             W = shortcut(checker, rm.waypoints(nodes), settings.joint_step)
             routes[k] = (nodes, W)
     t_plan = time.perf_counter() - t1
+    plan_samples = checker.validity_samples - before + sum(
+        q.result.samples for q in (rm.queries if rm else ()))
     dense = {k: densify(W, settings.joint_step)[0] for k, (_, W) in routes.items()}
     rechecked = dict(zip(dense, checker.check_groups(list(dense.values()),
                                                      workers=settings.workers), strict=True))
@@ -208,7 +227,7 @@ def verify_design(
         elapsed=time.perf_counter() - t0, samples=samples, exact_calls=checker.exact_calls,
         check_time=t_check, plan_time=t_plan, queries=tuple(
             (names[q.a], names[q.b], q.seed, q.result) for q in (rm.queries if rm else ())),
-        plan_samples=checker.validity_samples,
+        plan_samples=plan_samples,
     )
 
 
@@ -228,17 +247,19 @@ def _end(name, target, lift, on_lift, top) -> EndResult:
         c = next(target[c].first_contact for c in ARM_CATEGORIES if target[c].in_contact)
         return EndResult(name, False, f"contact at the target ({c.body_a}/{c.body_b} "
                                       f"{c.clearance * 1e3:.1f} mm)", arm, probe, lift.top)
-    if not lift.ok:
+    if lift.reached <= 0.0:
         return EndResult(name, False, lift.note, arm, probe, lift.top)
+    partial = "" if lift.ok else f"partial lift: {lift.note}"
     if _contact(on_lift, ARM_CATEGORIES):
         c = next(on_lift[c].first_contact for c in ARM_CATEGORIES if on_lift[c].in_contact)
-        return EndResult(name, False, f"contact on the lift ({c.body_a}/{c.body_b})", arm,
-                         probe, lift.top)
+        return EndResult(name, False, f"contact on the lift ({c.body_a}/{c.body_b})"
+                         + (f"; {partial}" if partial else ""), arm, probe, lift.top)
     if _contact(top, CATEGORIES):
         c = next(top[c].first_contact for c in CATEGORIES if top[c].in_contact)
         return EndResult(name, False, f"lifted configuration in contact ({c.body_a}/"
-                                      f"{c.body_b})", arm, probe, lift.top)
-    return EndResult(name, True, "", arm, probe, lift.top)
+                                      f"{c.body_b})" + (f"; {partial}" if partial else ""),
+                         arm, probe, lift.top)
+    return EndResult(name, True, partial, arm, probe, lift.top)
 
 
 def _length(*paths) -> float:
