@@ -9,7 +9,9 @@ are not checked against each other.
   (:mod:`.urdf_links`), as convex slab covers or BVH meshes (``CheckSettings.link_shapes``).
 * Primitives where there is no mesh, sized as documented in the constants below:
   the UR5+1 added joint (a rod from joint 6 to the added joint along z_6, length
-  ``d6 = z_G``, and a housing cylinder on the added axis); the Panda-axis rail (fixed) and
+  ``d6 = z_G``, and a housing cylinder on the added axis; the rod's end and the bracket's
+  start inside the housing are left to the housing, so that the non-adjacent pair
+  wrist_3_link–bracket can be checked); the Panda-axis rail (fixed) and
   carriage; any other chain (PA10): cylinders along the DH segments (first along z_i by
   ``d``, then along x by ``a``) and a sphere at every joint.
 * End-effector (every chain): a bracket cylinder (``bracket_radius``) from the flange origin
@@ -202,7 +204,11 @@ def _mesh_links(b: _Builder, robot) -> None:
     if robot.name == "ur5p1":
         z_g = robot.geometry.placements[6][2, 3]
         wrist3 = len(b.bodies) - 1
-        b.cylinder(wrist3, "added_joint_rod", np.eye(4), (0, 0, 0), (0, 0, z_g),
+        # the rod's last UR5P1_HOUSING_RADIUS lies inside the housing (adjacent to it), so
+        # it is left out: otherwise wrist_3_link would touch the bracket, which starts at
+        # the housing centre, in every configuration and the pair could not be checked
+        rod_end = z_g - UR5P1_HOUSING_RADIUS if z_g > UR5P1_HOUSING_RADIUS + 1e-3 else z_g
+        b.cylinder(wrist3, "added_joint_rod", np.eye(4), (0, 0, 0), (0, 0, rod_end),
                    UR5P1_ROD_RADIUS)
         k = b.body("added_joint", 7, "link",
                    f"primitive: housing cylinder r={UR5P1_HOUSING_RADIUS} m, "
@@ -221,7 +227,13 @@ def _end_effector(b: _Builder, robot) -> None:
     br = b.body("bracket", n, "bracket",
                 f"primitive: cylinder r={s.bracket_radius} m, flange → G "
                 f"({np.linalg.norm(p_g):.4f} m)")
-    b.cylinder(br, "bracket", g.flange, (0, 0, 0), p_g, s.bracket_radius)
+    start = np.zeros(3)
+    length = float(np.linalg.norm(p_g))
+    if robot.name == "ur5p1" and length > UR5P1_HOUSING_RADIUS + 1e-3:
+        # the bracket leaves the added joint's housing (centred on the flange origin, radius
+        # UR5P1_HOUSING_RADIUS ≤ its half-length): the part inside it is the housing's
+        start = p_g * (UR5P1_HOUSING_RADIUS / length)
+    b.cylinder(br, "bracket", g.flange, start, p_g, s.bracket_radius)
     pr = b.body("probe", n, "probe",
                 f"primitive: cylinder r={s.probe_radius} m, G → C ({gc:.4f} m), "
                 f"contact zone {s.contact_length:.4f} m")

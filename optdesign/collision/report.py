@@ -335,9 +335,10 @@ def robot_markdown(rep: CollisionReport) -> str:
         f"Verdict: {verdict_line(rep)}.", "",
         f"Design: {d}; p_s = ({', '.join(f'{v:.4f}' for v in rep.p_s)}) m; patient "
         f"`{rep.patient}`; lift h = {_mm(rep.lift)} mm. {rep.samples} configurations "
-        f"checked, {c['queries']} moves planned ({rep.plan_samples} configurations searched by "
-        f"the planner) in {rep.elapsed:.2f} s wall: {rep.check_time:.2f} s targets, lifts and "
-        f"straight moves, {rep.plan_time:.2f} s planning.", "",
+        f"checked; {c['planned']} moves planned ({c['queries']} RRT-Connect queries, "
+        f"{c['query_timeouts']} time-outs; {rep.plan_samples} configurations searched by the "
+        f"planner and the shortcuts) in {rep.elapsed:.2f} s wall: {rep.check_time:.2f} s "
+        f"targets, lifts and straight moves, {rep.plan_time:.2f} s planning.", "",
     ]
     t = rep.tightest
     if t:
