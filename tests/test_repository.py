@@ -41,4 +41,4 @@ def test_readme_python_examples_run():
     ns: dict = {}
     for b in blocks:
         exec(compile(b, "README.md", "exec"), ns)  # noqa: S102
-    assert ns["res"].success.shape == (21, 6)
+    assert ns["res"].success.shape == (21, 7)   # six seeds + the restart column
