@@ -142,7 +142,8 @@ def test_planner_time_out_gives_a_recorded_verdict(patient, far_checker):
 
     With a budget of one motion check the query stops with ``timeout``; in verify_design
     the transition whose straight move is in contact is recorded as ``timeout`` with the
-    query listed, and the report still serialises.
+    query listed, and the report still serialises. With the planning budget spent before
+    any query, the transition is ``timeout`` too, saying so.
     """
     tight = CheckSettings(**{**ONE, "plan_checks": 1})
     r = plan_motion(far_checker, QA, QB, tight, seed=3)
@@ -156,6 +157,11 @@ def test_planner_time_out_gives_a_recorded_verdict(patient, far_checker):
     assert t.status == "timeout" and t.kind == "planned" and not rep.collision_free
     assert rep.queries and rep.queries[0][3].status == "timeout"
     assert "timeout" in json.dumps(rep.to_dict())
+    spent = CheckSettings(**{**ONE, "plan_budget": 1e-9})  # no query may start
+    rep = verify_design(robot, patient, FAR, np.stack([QA, qb]), ["A", "B"], lift=0.01,
+                        settings=spent)
+    (t,) = rep.transitions
+    assert t.status == "timeout" and "planning budget spent" in t.note and not rep.queries
 
 
 def test_invalid_end_is_a_recorded_verdict_not_a_planning_query(patient):

@@ -1,8 +1,9 @@
 """``optdesign bench collide``: one design's 21 configurations and 210 transitions (issue 10).
 
-Workload: by default the stored UR5 optimum of the collision-aware study
-(``results/filippeschi2021_clearance/ur5.json``, read with the record reader of
-``optdesign collide``), whose transitions need planning; ``--record PATH`` takes another
+Workload: by default the stored UR5+1 design of the collision-aware study
+(``results/filippeschi2021_clearance/ur5p1.json``, read with the record reader of
+``optdesign collide``): of the stored designs the one whose transitions need the most
+planning (RRT-Connect bridges as well as roadmap routes); ``--record PATH`` takes another
 stored record, ``--record table2`` the earlier closed-form workload (the UR5 with the
 Table 2 end-effector of paper 001, x_G, y_G, z_G, β = 0.017, −0.019, 0.161 m, −65.9°; p_s the
 first point of an 11³ grid inside the bounds of SPEC §2, centre outwards, at which the
@@ -40,7 +41,7 @@ import fcl
 import numpy as np
 
 TARGET_S = 30.0
-DEFAULT_RECORD = "results/filippeschi2021_clearance/ur5.json"
+DEFAULT_RECORD = "results/filippeschi2021_clearance/ur5p1.json"
 UR5_TABLE2 = {"x_G": 0.017, "y_G": -0.019, "z_G": 0.161, "beta": math.radians(-65.9)}
 
 
@@ -200,7 +201,8 @@ def run(args) -> int:
         "date": datetime.datetime.now().isoformat(timespec="seconds"),
         "quick": bool(args.quick), "source": source,
         "robot": robot.name, "design": robot.design, "p_s": list(map(float, p_s)),
-        "points": names, "lift": args.lift, "workers": args.workers,
+        "points": names, "configurations": int(np.isfinite(Q).all(axis=1).sum()),
+        "lift": args.lift, "workers": args.workers,
         "samples": rep.samples, "plan_samples": rep.plan_samples, "searched": searched,
         "transitions": len(rep.transitions), "counts": c,
         "queries": [{"a": a, "b": b, "seed": sd, "status": r.status, "time_s": r.time,
@@ -242,7 +244,8 @@ def _markdown(r: dict) -> str:
         + (" — **quick mode (7 configurations), not the reference numbers**" if r["quick"]
            else "") + ".", "",
         f"Workload: {r['source']} — {r['robot']} ({d}), p_s = "
-        f"({', '.join(f'{v:.3f}' for v in r['p_s'])}) m, {len(r['points'])} configurations, "
+        f"({', '.join(f'{v:.3f}' for v in r['p_s'])}) m, {len(r['points'])} targets "
+        f"({r['configurations']} with a configuration), "
         f"{r['transitions']} transitions (lift h = {r['lift'] * 1e3:.0f} mm, move between the "
         "lifted configurations, lower; ≤ 1°/joint between samples). Outcome: "
         f"{c['straight']} straight, {c['planned']} planned, {c['timeout']} time-outs, "

@@ -52,7 +52,8 @@ def _method_notes(settings: CheckSettings, lift: float) -> list[str]:
         "(reduce vertices, partial shortcuts), seeded (query k: seed "
         f"{s.plan_seed} + k), then densified and checked again. On the move every category "
         "is required free, the probe's too. A query stops after "
-        f"{s.plan_checks} motion checks or {s.plan_time:.1f} s: status `timeout`. A "
+        f"{s.plan_checks} motion checks or {s.plan_time:.1f} s, and no query starts after "
+        f"{s.plan_budget:.0f} s of planning for a robot: status `timeout`. A "
         "transition whose end is unusable (contact at the target or on its lift, a lift the "
         "tracker cannot follow, a lifted configuration in contact) is `failed`, with the "
         "reason.",
@@ -205,6 +206,9 @@ def _args(p: argparse.ArgumentParser) -> None:
                    help=f"wall-time cap of one planning query [s] (default {d.plan_time})")
     p.add_argument("--plan-checks", type=int, default=d.plan_checks,
                    help=f"motion checks allowed per planning query (default {d.plan_checks})")
+    p.add_argument("--plan-budget", type=float, default=d.plan_budget,
+                   help=f"planning time per robot after which no query starts [s] "
+                        f"(default {d.plan_budget})")
     p.add_argument("--plan-seed", type=int, default=d.plan_seed,
                    help=f"OMPL seed of the first query (default {d.plan_seed})")
     p.add_argument("--sequence", help="comma-separated point names of an examination "
@@ -233,7 +237,7 @@ def _collide(args) -> int:
                        joint_step=math.radians(args.joint_step_deg),
                        link_shapes=args.link_shapes, workers=args.workers,
                        plan_time=args.plan_time, plan_checks=args.plan_checks,
-                       plan_seed=args.plan_seed)
+                       plan_budget=args.plan_budget, plan_seed=args.plan_seed)
     if not args.lift > 0:
         raise InputError(f"--lift must be > 0 [m], got {args.lift}")
     seq = [s.strip() for s in args.sequence.split(",") if s.strip()] if args.sequence else None

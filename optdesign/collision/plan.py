@@ -235,6 +235,8 @@ class Roadmap:
         queries: The bridging queries made, in order.
         time: Wall time of the bridging queries [s].
         comp: ``{node: component id}`` once computed (:meth:`component`).
+        budget_spent: Bridging stopped with queries left because the planning budget
+            (``CheckSettings.plan_budget``) was spent.
     """
 
     tops: dict
@@ -242,6 +244,7 @@ class Roadmap:
     queries: list
     time: float = 0.0
     comp: dict | None = None
+    budget_spent: bool = False
 
     def component(self) -> dict:
         """``{node: component id}`` (smallest node of its component)."""
@@ -300,7 +303,8 @@ def build_roadmap(checker: CollisionChecker, tops: dict, free_pairs, settings: C
     (planned in parallel by :func:`plan_many`), skipping those whose components a previous
     bridge has joined. The batch size is fixed (not the worker count) so that the queries
     made, and so the result, do not depend on ``settings.workers``; query k is seeded with
-    ``plan_seed + k``.
+    ``plan_seed + k``. No new batch starts once ``settings.plan_budget`` seconds are spent
+    (a bound on the whole verification's time for any design).
 
     Args:
         checker: The FCL model.
@@ -324,6 +328,9 @@ def build_roadmap(checker: CollisionChecker, tops: dict, free_pairs, settings: C
     while True:
         comp = rm.component()
         if len(set(comp.values())) <= 1:
+            break
+        if time.perf_counter() - t0 > settings.plan_budget:
+            rm.budget_spent = True
             break
         picked, used = [], set()
         for _, a, b in cand:

@@ -53,6 +53,8 @@ class CheckSettings:
             simplification) [s]; reaching it gives the verdict ``timeout``.
         plan_checks: Motion checks allowed per planning query [-] (a deterministic cap:
             reaching it gives ``timeout`` too, the same on every machine).
+        plan_budget: Wall time after which no further RRT-Connect query is started for a
+            design [s]; the transitions left without a path are recorded as ``timeout``.
         plan_seed: Seed of OMPL's random number generator; query k (k-th transition
             in the report's order) is seeded with ``plan_seed + k`` so that a result does
             not depend on the order or the worker that plans it.
@@ -88,6 +90,7 @@ class CheckSettings:
     workers: int = 2
     plan_time: float = 10.0
     plan_checks: int = 400
+    plan_budget: float = 15.0
     plan_seed: int = 1
     plan_box: float = math.pi
     plan_range: float = 0.5
@@ -97,7 +100,7 @@ class CheckSettings:
         """Reject non-physical values with the offending field named."""
         positive = ("joint_step", "cart_step", "rot_step", "probe_radius", "bracket_radius",
                     "max_aspect", "ik_tol_pos", "ik_tol_rot", "ik_damping", "plan_time",
-                    "plan_box", "plan_range")
+                    "plan_box", "plan_range", "plan_budget")
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):

@@ -291,9 +291,10 @@ def _transition(names, a, b, end_a, end_b, lift_a, lift_b, straight, on_straight
     if route is None:
         comp = rm.comp
         tried = [q for q in rm.queries if {comp[q.a], comp[q.b]} == {comp[a], comp[b]}]
-        status = "timeout" if any(q.result.status == "timeout" for q in tried) else "failed"
+        status = ("timeout" if rm.budget_spent or any(q.result.status == "timeout"
+                                                      for q in tried) else "failed")
         what = (", ".join(f"{names[q.a]}–{names[q.b]} {q.result.status}" for q in tried)
-                or "none left to try")
+                or ("none: planning budget spent" if rm.budget_spent else "none left to try"))
         return PathResult(**common, kind="planned", status=status,
                           note=f"{hit}; no path between the roadmap components of "
                                f"{names[a]} and {names[b]} (RRT-Connect queries: {what})",
