@@ -234,3 +234,30 @@ def test_full_turn_joints_are_wrapped_to_the_same_pose_before_the_moves(patient)
     assert wrapped.free and wrapped.kind == "straight"
     expected = math.hypot(0.2, 2 * np.pi - 0.3) - math.hypot(0.2, 0.3)  # moves only
     assert stored.length - wrapped.length == pytest.approx(expected, abs=0.01)
+
+
+def test_study_requirement_is_read_and_reported_per_target(tmp_path, patient):
+    """Rule: a results folder's [clearance] requirement is checked on the FCL clearances.
+
+    Links and bracket are measured separately (the probe exempt); a target meets it when
+    both clear their requirement; no [clearance] table: not reported.
+    """
+    from optdesign.collision.cli import study_requirement
+
+    (tmp_path / "study.toml").write_text("[clearance]\nmin_clearance = 0.03\n"
+                                         "bracket_clearance = 0.0\n")
+    req = study_requirement(tmp_path)
+    assert req["arm"] == 0.03 and req["bracket"] == 0.0 and req["obstacles"] == ["chest",
+                                                                               "table"]
+    assert study_requirement(tmp_path / "nothing") is None
+    robot = load_robot("ur5", DESIGN)
+    home = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
+    p_s = robot.fk(home)[:3, 3] + np.array([0.0, 0.2, 0.0])  # probe face on the skin
+    for arm, met in ((0.03, True), (5.0, False)):
+        rep = verify_design(robot, patient, p_s, home[None], ["A"], settings=CheckSettings(
+            **ONE), requirement={**req, "arm": arm})
+        r = rep.configurations[0]
+        assert r.arm_clearance > 0.03 and r.bracket_clearance > 0
+        assert r.meets(rep.requirement) is met and rep.meeting_requirement() == int(met)
+    assert verify_design(robot, patient, p_s, home[None], ["A"], settings=CheckSettings(
+        **ONE)).configurations[0].meets(None) is None

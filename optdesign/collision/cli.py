@@ -98,10 +98,11 @@ def write_reports(out_dir: Path, reports: list[CollisionReport], *, command_line
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = ["# Collision verification", "",
              f"Produced by `{command_line}`.", "",
-             "| robot | verdict | targets free | robot–patient / table / self at targets [mm] "
+             "| robot | verdict | targets free | targets meeting the study's requirement "
+             "| robot–patient / table / self at targets [mm] "
              "| probe depth at targets, max [mm] | transitions free: straight + planned | "
              "time-outs | failed | RRT-Connect queries (time-outs) | planning [s] | total [s] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in reports:
         c = r.counts()
         free_cfg = sum(x.categories is not None and not x.in_contact(ARM_CATEGORIES)
@@ -111,7 +112,9 @@ def write_reports(out_dir: Path, reports: list[CollisionReport], *, command_line
                     default=math.nan)
         lines.append(
             f"| {r.robot} | {'collision-free' if r.collision_free else 'not collision-free'} | "
-            f"{free_cfg}/{len(r.configurations)} | {cfg} | {_mm(depth)} | "
+            f"{free_cfg}/{len(r.configurations)} | "
+            + (f"{r.meeting_requirement()}/{len(r.configurations)}" if r.requirement else "–")
+            + f" | {cfg} | {_mm(depth)} | "
             f"{c['straight'] + c['planned']}/{c['total']}: {c['straight']} + {c['planned']} | "
             f"{c['timeout']} | {c['failed']} | {c['queries']} ({c['query_timeouts']}) | "
             f"{r.plan_time:.1f} | {r.elapsed:.1f} |")
@@ -124,6 +127,29 @@ def write_reports(out_dir: Path, reports: list[CollisionReport], *, command_line
     js.write_text(json.dumps({"command": command_line, "robots": [r.to_dict() for r in reports]},
                              indent=1) + "\n")
     return md, js
+
+
+def study_requirement(results_dir: Path) -> dict | None:
+    """The ``[clearance]`` requirement of ``RESULTS_DIR/study.toml``, or None.
+
+    Read with ``tomllib`` (only ``min_clearance``, ``bracket_clearance``, ``obstacles``,
+    ``bracket_free_length``); a missing or unreadable file or table gives None.
+    """
+    import tomllib
+
+    path = Path(results_dir) / "study.toml"
+    try:
+        t = tomllib.loads(path.read_text()).get("clearance")
+    except (OSError, tomllib.TOMLDecodeError):
+        return None
+    if not isinstance(t, dict) or not isinstance(t.get("min_clearance"), (int, float)):
+        return None
+    obstacles = t.get("obstacles", ["chest", "table"])
+    return {"arm": float(t["min_clearance"]), "bracket": float(t.get("bracket_clearance", 0.0)),
+            "obstacles": [str(o) for o in obstacles] if isinstance(obstacles, list)
+            else ["chest", "table"],
+            "bracket_free_length": float(t.get("bracket_free_length", 0.0)),
+            "source": str(path)}
 
 
 def _mm(x: float) -> str:
@@ -176,7 +202,7 @@ def verify_results(results_dir: str | Path, *, lift: float = 0.05,
         t0 = time.perf_counter()
         rep = verify_design(robot, pat, rec.p_s, rec.q, rec.names, lift=lift,
                             sequence=sequence, settings=settings, plan=plan,
-                            progress=progress)
+                            requirement=study_requirement(results_dir), progress=progress)
         progress(f"{robot.name}: verified in {time.perf_counter() - t0:.1f} s — "
                   + verdict_line(rep).replace("**", ""))
         reports.append(rep)

@@ -191,7 +191,7 @@ def lifts(robot, Qc: np.ndarray, lift: float, settings: CheckSettings) -> list[L
         q = L[i, -1]
         lim = np.flatnonzero((np.abs(q - robot.lower) < 1e-6) | (np.abs(q - robot.upper) < 1e-6))
         why = (f"joint {', '.join(str(j + 1) for j in lim)} at its limit" if lim.size
-               else "no convergence (near-singular)")
+               else "no convergence: near-singular")
         reached = (k - 1) * lift / kl
         out.append(Lift(Q, False, f"lift stops at {reached * 1e3:.0f} of {lift * 1e3:.0f} mm "
                                   f"({why})", reached))

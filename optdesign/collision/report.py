@@ -28,12 +28,24 @@ class ConfigResult:
         q: Configuration [rad] / [m], or None when the study found none.
         categories: ``{category: CategoryResult}``, or None without a configuration.
         probe_tilt: Angle between z_p and the inward skin normal below C [rad], or None.
+        arm_clearance: Smallest FCL clearance of the links (not the bracket, not the probe)
+            to the required obstacles [m], when a requirement is checked.
+        bracket_clearance: Same for the bracket [m].
     """
 
     name: str
     q: np.ndarray | None
     categories: dict[str, CategoryResult] | None
     probe_tilt: float | None = None
+    arm_clearance: float | None = None
+    bracket_clearance: float | None = None
+
+    def meets(self, requirement: dict | None) -> bool | None:
+        """Whether the target meets a clearance requirement (None: not checked)."""
+        if not requirement or self.arm_clearance is None:
+            return None
+        return bool(self.arm_clearance >= requirement["arm"]
+                    and self.bracket_clearance >= requirement["bracket"])
 
     def in_contact(self, cats=CATEGORIES) -> bool:
         """Whether some category among ``cats`` is in contact."""
@@ -150,6 +162,8 @@ class CollisionReport:
         exact_calls: FCL distance calls made in this process.
         check_time: Wall time of the first batch (targets, lifts, straight moves) [s].
         plan_time: Wall time of the planning: bridges and shortcuts [s].
+        requirement: The study's clearance requirement the targets were measured against
+            (``arm``, ``bracket`` [m], ``obstacles``, ``source``), or None.
         queries: ``(a, b, seed, PlanResult)`` of every RRT-Connect query, in order.
         plan_samples: Configurations searched by the planner's and the shortcuts' validity
             checks in this process.
@@ -172,6 +186,7 @@ class CollisionReport:
     exact_calls: int
     check_time: float = 0.0
     plan_time: float = 0.0
+    requirement: dict | None = None
     queries: tuple = ()
     plan_samples: int = 0
 
@@ -207,6 +222,12 @@ class CollisionReport:
                 "query_timeouts": sum(r.status == "timeout" for *_, r in self.queries),
                 "total": len(t)}
 
+    def meeting_requirement(self) -> int | None:
+        """Targets meeting the study's clearance requirement in FCL (None: not checked)."""
+        if not self.requirement:
+            return None
+        return sum(bool(r.meets(self.requirement)) for r in self.configurations)
+
     def min_clearance(self, category: str, kind: str | None = None) -> float:
         """Smallest clearance of a category [m].
 
@@ -232,6 +253,8 @@ class CollisionReport:
             "configurations_free": self.configurations_free,
             "transitions_free": self.transitions_free,
             "transition_counts": self.counts(),
+            "requirement": self.requirement,
+            "targets_meeting_requirement": self.meeting_requirement(),
             "bodies": [{"name": n, "geometry": s} for n, s in self.bodies],
             "excluded_pairs": [{"a": a, "b": b, "reason": r} for a, b, r in self.excluded],
             "min_clearance": {
@@ -285,6 +308,8 @@ def _cats_dict(cats):
 def _config_dict(r: ConfigResult) -> dict:
     return {"name": r.name, "q": _list(r.q), "probe_tilt": _num(r.probe_tilt),
             "free": r.categories is not None and not r.in_contact(ARM_CATEGORIES),
+            "arm_clearance": _num(r.arm_clearance),
+            "bracket_clearance": _num(r.bracket_clearance),
             "probe_depth": _num(r.probe_depth), "categories": _cats_dict(r.categories)}
 
 
@@ -345,24 +370,39 @@ def robot_markdown(rep: CollisionReport) -> str:
         lines += [f"Tightest target: {t['where']} — {CATEGORY_TITLES[t['category']]} "
                   f"{_mm(t['clearance'])} mm between {t['bodies'][0]} and {t['bodies'][1]} "
                   f"(`collision_{rep.robot}.png`).", ""]
+    req = rep.requirement
     lines += ["### Targets", "",
               "Required: no contact in the first three columns (links, bracket, added joint, "
               "rail vs chest; every body vs table; non-adjacent pairs). Reported only: the "
-              "probe body's depth in the chest (the task puts it on the skin, tilted).", "",
+              "probe body's depth in the chest (the task puts it on the skin, tilted)."
+              + (f" Last column: the study's requirement (`{req['source']}`, [clearance]: "
+                 f"links ≥ {req['arm'] * 1e3:.0f} mm, bracket ≥ {req['bracket'] * 1e3:.0f} mm "
+                 f"from {' and '.join(req['obstacles'])}) against the FCL clearances — "
+                 f"{rep.meeting_requirement()}/{len(rep.configurations)} targets meet it (the "
+                 "UR5's covers make its FCL clearances conservative by up to ~1–2 cm; the "
+                 "study's proxy leaves out the bracket's last "
+                 f"{req.get('bracket_free_length', 0) * 1e3:.0f} mm before G)." if req else ""),
+              "",
               "| point | robot–patient [mm] | robot–table [mm] | self [mm] | verdict | probe "
-              "depth [mm] | probe tilt [deg] | transitions from here |",
-              "|---|---|---|---|---|---|---|---|"]
+              "depth [mm] | probe tilt [deg] | transitions from here |"
+              + (" study requirement: links / bracket [mm] |" if req else ""),
+              "|---|---|---|---|---|---|---|---|" + ("---|" if req else "")]
     for r, e in zip(rep.configurations, rep.ends, strict=True):
         if r.categories is None:
-            lines.append(f"| {r.name} | – | – | – | no configuration | – | – | {e.reason} |")
+            lines.append(f"| {r.name} | – | – | – | no configuration | – | – | {e.reason} |"
+                         + (" – |" if req else ""))
             continue
         tilt = f"{math.degrees(r.probe_tilt):.1f}" if r.probe_tilt is not None else "–"
         ok = "free" if not r.in_contact(ARM_CATEGORIES) else "**contact**"
         end = (f"usable (probe {_mm(e.top_probe_clearance)} mm off the skin when lifted"
                + (f"; {e.reason}" if e.reason else "") + ")" if e.usable else e.reason)
+        met = ""
+        if req:
+            met = (f" {'met' if r.meets(req) else '**not met**'}: {_mm(r.arm_clearance)} / "
+                   f"{_mm(r.bracket_clearance)} |")
         lines.append(f"| {r.name} | " + " | ".join(_cell(r.categories[c])
                                                     for c in ARM_CATEGORIES)
-                     + f" | {ok} | {_mm(r.probe_depth)} | {tilt} | {end} |")
+                     + f" | {ok} | {_mm(r.probe_depth)} | {tilt} | {end} |" + met)
     lines += ["", "### Transitions", "",
               "Lift at A, move between the lifted configurations (straight joint path, or "
               "planned where the straight one is in contact), lower at B. Length: Σ‖Δq‖₂ of "

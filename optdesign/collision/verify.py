@@ -110,6 +110,7 @@ def verify_design(
     sequence: Sequence[str] | None = None,
     settings: CheckSettings | None = None,
     plan: bool = True,
+    requirement: dict | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> CollisionReport:
     """Check a design's target configurations and transitions (module docstring).
@@ -127,6 +128,11 @@ def verify_design(
         settings: Modelling, sampling and planning settings (default :class:`CheckSettings`).
         plan: Plan the moves whose straight path is in contact (False: record them as
             failed without planning).
+        requirement: A study's clearance requirement at the targets, ``{"arm": [m],
+            "bracket": [m], "obstacles": ["chest", "table"]}`` (the ``[clearance]`` table's
+            ``min_clearance``, ``bracket_clearance``, ``obstacles``): each target's FCL
+            clearance of the links and of the bracket to those obstacles is reported
+            against it (the probe is exempt). None: not reported.
         progress: Called with one-line progress messages.
 
     Returns:
@@ -179,8 +185,10 @@ def verify_design(
             configs.append(ConfigResult(name, None, None))
             ends[i] = EndResult(name, False, "no configuration", None, None, None)
             continue
+        arm, bracket = (_body_clearances(checker, Q[i], requirement) if requirement
+                        else (None, None))
         configs.append(ConfigResult(name, stored[i].copy(), at_target[i],
-                                    _probe_tilt(patient, p_s, Tc[i])))
+                                    _probe_tilt(patient, p_s, Tc[i]), arm, bracket))
         ends[i] = _end(name, at_target[i], lift_of[i], on_lift[i], at_top[i])
 
     # 2. a roadmap of the lifted configurations: free straight moves, planned bridges
@@ -225,10 +233,30 @@ def verify_design(
         configurations=tuple(configs), ends=tuple(ends[i] for i in range(len(names))),
         transitions=tuple(transitions), tightest=_tightest(configs),
         elapsed=time.perf_counter() - t0, samples=samples, exact_calls=checker.exact_calls,
-        check_time=t_check, plan_time=t_plan, queries=tuple(
+        check_time=t_check, plan_time=t_plan, requirement=requirement, queries=tuple(
             (names[q.a], names[q.b], q.seed, q.result) for q in (rm.queries if rm else ())),
         plan_samples=plan_samples,
     )
+
+
+def _body_clearances(checker, q, requirement) -> tuple[float, float]:
+    """Smallest FCL clearance of the links and of the bracket to the required obstacles [m]."""
+    g = checker.geometry
+    F = batch_frames(checker.robot, q[None])[0]
+    obstacles = requirement.get("obstacles", ("chest", "table"))
+    cats = [c for c, o in (("patient", "chest"), ("table", "table")) if o in obstacles]
+    arm = bracket = math.inf
+    for cat in cats:
+        for k, (i, _) in enumerate(checker.pairs[cat]):
+            kind = g.bodies[g.parts[i].body].kind
+            if kind == "probe":
+                continue
+            d = checker.distance(cat, k, F)
+            if kind == "bracket":
+                bracket = min(bracket, d)
+            else:
+                arm = min(arm, d)
+    return arm, bracket
 
 
 def _contact(cats: dict, which) -> bool:
