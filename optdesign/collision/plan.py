@@ -21,6 +21,10 @@ contact gets a planned one (:func:`plan_motion`):
   sampler from it, so one process repeats a query exactly; its warning that sampling had
   already started is silenced with the log level).
 
+Transitions use it through a roadmap (:func:`build_roadmap`): the lifted configurations
+joined by their free straight moves, its components bridged by such queries; a planned move
+is the shortest route on the roadmap, greedily shortcut (:func:`shortcut`).
+
 The planned waypoints are densified and checked again by the caller
 (:func:`optdesign.collision.verify.verify_design`) with the full clearance walk.
 :func:`plan_many` shares the queries among forked processes (one query at a time, results

@@ -11,9 +11,11 @@ table at ``p_s`` (:mod:`.scene`) and checks (:mod:`.checks`):
    consecutive targets of an examination sequence. Each is *lift* at A (C backs off by
    ``lift`` along −z_p, :func:`~optdesign.collision.paths.lifts`), a *move* between the two
    lifted configurations, and the lift at B reversed. The move is the straight joint path
-   where it is free, else a path planned by OMPL (:mod:`.plan`), densified at
-   ``joint_step`` and checked again. On the move every category is required free (the
-   probe is off the skin); on the lifts every category but the probe's.
+   where it is free, else a planned one (:mod:`.plan`: the shortest route on a roadmap of
+   the free straight moves whose components are bridged by OMPL RRT-Connect, greedily
+   shortcut), densified at ``joint_step`` and checked again. On the move every category
+   is required free (the probe is off the skin); on the lifts every category but the
+   probe's.
 
 A transition is *free* when both lifts and its move are. One whose end is unusable (no
 configuration, contact at the target or on its lift, a lift the tracker cannot follow, a
