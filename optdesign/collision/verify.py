@@ -194,7 +194,8 @@ def verify_design(
         ends[i] = _end(name, at_target[i], lift_of[i], on_lift[i], at_top[i])
 
     # 2. a roadmap of the lifted configurations: free straight moves, planned bridges
-    usable = [i for i in idx.tolist() if ends[i].usable]
+    involved = {i for pair in pairs for i in pair}  # a sequence involves some targets only
+    usable = [i for i in idx.tolist() if ends[i].usable and i in involved]
     free_pairs = [(a, b) for k, (a, b) in enumerate(pairs)
                   if ends[a].usable and ends[b].usable
                   and not _contact(on_straight[k], CATEGORIES)]
