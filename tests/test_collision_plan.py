@@ -95,11 +95,16 @@ def test_link_near_the_chest_passes_the_exact_check_but_not_the_proxy(patient):
     exact = cats["patient"].clearance
     assert 0.005 < exact < 0.025
     assert not any(cats[k].in_contact for k in ("patient", "table", "self"))
-    sphere = ClearanceProxy("ur5", patient, ClearanceSettings(0.0)).evaluate(
+    import dataclasses
+
+    # the chest/table terms only (a self-collision term, where the proxy has one, is off)
+    off = ({"self_clearance": None} if "self_clearance" in
+           {f.name for f in dataclasses.fields(ClearanceSettings)} else {})
+    sphere = ClearanceProxy("ur5", patient, ClearanceSettings(0.0, **off)).evaluate(
         robot.design, p_s, q[None]).chest[0]
     assert sphere < exact - 1e-3
     req = 0.5 * (sphere + exact)
-    proxy = ClearanceProxy("ur5", patient, ClearanceSettings(req, bracket_clearance=req))
+    proxy = ClearanceProxy("ur5", patient, ClearanceSettings(req, bracket_clearance=req, **off))
     assert proxy.evaluate(robot.design, p_s, q[None]).margin[0] < 0 < exact - req
 
 
