@@ -204,7 +204,8 @@ def write_sensitivity(folder: Path, kappas, command_line: str) -> str:
              "points near the κ bound.", "",
              "| robot | " + " | ".join(f"κ̃ = {k:g}" for k in kappas) + " |",
              "|---|" + "---|" * len(kappas)]
-    for name in study.robots:
+    # a run restricted by --robots stores only its robots' records
+    for name in [n for n in study.robots if (folder / f"{n}.json").exists()]:
         rec = json.loads((folder / f"{name}.json").read_text())
         q = np.array([p["q"] for p in rec["points"] if p["feasible"]], dtype=float)
         cells = []

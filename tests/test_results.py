@@ -58,7 +58,7 @@ def test_warm_started_rerun_lands_on_the_stored_M(name):
     ev = NestedEvaluator(study, name)
     rec = record(name)
     x = ev.vector(rec["design"])
-    if rec["method"] == "lifted":
+    if rec["method"] in ("lifted", "hopping"):  # both end in a lifted NLP solve
         from optdesign.optimize.lifted import LiftedProblem
 
         q = np.array([p["q"] for p in rec["points"]], dtype=float)
@@ -86,3 +86,21 @@ def test_sensitivity_M_never_rises_as_kappa_bound_loosens(tmp_path):
             vals = [float(c) if "feasible" not in c else float("inf")
                     for c in line.strip().strip("|").split("|")[1:]]
             assert all(b <= a * (1 + 1e-12) for a, b in zip(vals, vals[1:])), line
+
+
+def test_ur5_rerun_from_scratch_reproduces_the_committed_M(tmp_path):
+    """Rule: the UR5 re-run from scratch gives the committed M within 1 % (issue 9).
+
+    The default study's UR5 with the committed seed (nested MultiStart, lifted NLP, basin
+    hopping; not warm-started from the stored optimum): CI checks that the optimum is
+    reproduced.
+    """
+    out = tmp_path / "ur5"
+    r = subprocess.run([sys.executable, "-m", "optdesign", "run", "filippeschi2021",
+                        "--robots", "ur5", "--out", str(out), "--no-figures",
+                        "--no-collisions", "--no-progress"],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    fresh = json.loads((out / "ur5.json").read_text())
+    assert fresh["seed"] == record("ur5")["seed"]
+    assert fresh["M"] == pytest.approx(record("ur5")["M"], rel=0.01)

@@ -1,6 +1,7 @@
 """The study pipeline: config validation, determinism, no lost results, bad input."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -21,11 +22,14 @@ def tiny_study(tmp_path, name="tiny", robots='["ur5p1"]', methods='["nested"]', 
     """The default study cut down to a few cheap starts (same model, same bounds)."""
     text = DEFAULT.replace('name = "filippeschi2021"', f'name = "{name}"')
     text = text.replace('robots = ["ur5", "ur5p1", "panda"]', f"robots = {robots}")
-    text = text.replace('methods = ["nested", "lifted"]', f"methods = {methods}")
+    text = text.replace('methods = ["nested", "lifted", "hopping"]', f"methods = {methods}")
     text = text.replace('output = "results/filippeschi2021"', f'output = "{tmp_path / "out"}"')
     text = text.replace("starts = 64", "starts = 3")
     text = text.replace("max_local_evaluations = 400", "max_local_evaluations = 40")
-    text = text.replace("starts = 6\n", "starts = 1\n")
+    text = text.replace("starts = 6\n", "starts = 1\n").replace("starts = 3\n", "starts = 1\n")
+    # basin hopping: one generation of two perturbations of one elite
+    for k, v in [("elite", 1), ("per_elite", 2), ("coordinate_moves", 1), ("generations", 1)]:
+        text = re.sub(rf"^{k} = \d+", f"{k} = {v}", text, flags=re.M)
     p = tmp_path / f"{name}.toml"
     p.write_text(text + extra)
     return p
@@ -51,8 +55,13 @@ def test_default_study_is_the_papers_setting():
 @pytest.mark.parametrize("edit, key", [
     (lambda t: t.replace("x_s = [0.35, 0.90]", "x_s = [0.90, 0.35]"), "bounds.x_s"),
     (lambda t: t.replace("z_G = [0.05, 0.30]\n", ""), "bounds.z_G"),
-    (lambda t: t.replace('methods = ["nested", "lifted"]', 'methods = ["annealing"]'),
+    (lambda t: t.replace('methods = ["nested", "lifted", "hopping"]', 'methods = ["annealing"]'),
      "methods"),
+    (lambda t: t.replace('methods = ["nested", "lifted", "hopping"]',
+                         'methods = ["nested", "hopping"]'), "methods"),
+    (lambda t: t.replace("coordinate_moves = 3", "coordinate_moves = 7"),
+     "hopping.coordinate_moves"),
+    (lambda t: t.replace("steps = [0.02, 0.05, 0.1]", "steps = [0.02, 2.0]"), "hopping.steps"),
     (lambda t: t.replace("starts = 64", 'starts = "many"'), "multistart.starts"),
     (lambda t: t.replace('robots = ["ur5", "ur5p1", "panda"]', 'robots = ["ur6"]'), "robots"),
 ])
@@ -148,6 +157,28 @@ def test_same_seed_same_summary_other_seed_differs_and_workers_agree(tmp_path):
         outs[label] = _summary(out)
     assert outs["a"] == outs["b"]
     assert outs["a"]["rows"] != outs["c"]["rows"]
+
+
+def test_basin_hopping_result_does_not_depend_on_the_worker_count(tmp_path):
+    """Rule (issue 9): lifted NLP and basin hopping give the same records on 1 or 2 workers.
+
+    The perturbations come from the seed, each solve is deterministic, and results are
+    gathered in proposal order.
+    """
+    study = tiny_study(tmp_path, robots='["ur5"]', methods='["nested", "lifted", "hopping"]')
+    recs = {}
+    for label, w in [("one", "1"), ("two", "2")]:
+        out = tmp_path / label
+        r = run_cli("run", study, "--out", out, "--no-figures", "--no-collisions",
+                    "--no-progress", "--workers", w)
+        assert r.returncode == 0, r.stderr
+        recs[label] = json.loads((out / "ur5.json").read_text())
+    a, b = recs["one"], recs["two"]
+    assert a["hopping"]["solves"] and a["hopping"]["generations_run"] == 1
+    assert a["M"] == b["M"] and a["design"] == b["design"]
+    strip = [{k: v for k, v in s.items() if k != "wall_time"} for s in a["hopping"]["solves"]]
+    assert strip == [{k: v for k, v in s.items() if k != "wall_time"}
+                     for s in b["hopping"]["solves"]]
 
 
 def test_results_are_not_overwritten_without_force(tmp_path):

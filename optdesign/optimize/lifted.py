@@ -451,6 +451,11 @@ def initial_configurations(evaluator, x0: np.ndarray) -> tuple[np.ndarray, objec
     return q0, e
 
 
+#: Values of the 7th joint's sweep when closed-form branches serve as start candidates (the
+#: NLP then moves that joint continuously, so the grid only has to pick the branch).
+CANDIDATE_GRID = 31
+
+
 def closed_form_best(evaluator, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Per point, the best κ-feasible closed-form IK branch at design ``x`` (UR5, UR5+1).
 
@@ -460,7 +465,7 @@ def closed_form_best(evaluator, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] 
     """
     if getattr(evaluator, "clearance", None) is not None:
         return None
-    cert = evaluator.certify(x)
+    cert = evaluator.certify(x, grid_points=CANDIDATE_GRID)
     return None if cert is None else (cert.mu_closed_form, cert.q_closed_form)
 
 
@@ -491,7 +496,8 @@ def _better_branches(evaluator, x: np.ndarray, mu: np.ndarray, q: np.ndarray,
 
 
 def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
-         rounds: int = 1, rebranch_tol: float = 1e-9, closed_form: bool = True) -> LiftedResult:
+         rounds: int = 1, rebranch_tol: float = 1e-9, closed_form: bool = True,
+         abandon_above: float | None = None) -> LiftedResult:
     """Initialise from the nested IK at ``x0`` and solve the lifted NLP.
 
     The lifted NLP is local in the joints: it keeps the IK branch of every point it starts
@@ -511,6 +517,8 @@ def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
         rounds: Maximum number of lifted solves (≥ 1).
         rebranch_tol: Relative improvement of μ̃_i that makes point i change branch.
         closed_form: Use the closed-form branches as candidates where they exist.
+        abandon_above: Stop re-branching once a converged round's objective exceeds this
+            (a start that is far from the best known optimum is not worth more rounds).
 
     Returns:
         The result of the last converged round (the first round's if none converged), with
@@ -528,7 +536,7 @@ def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
     res = problem.solve(x0, q0)
     best, history, iterations = res, list(res.history), res.iterations
     for _ in range(rounds - 1):
-        if not res.success:
+        if not res.success or (abandon_above is not None and res.objective > abandon_above):
             break
         q_seed = np.clip(res.q, evaluator.joint_lower, evaluator.joint_upper)
         better, q_next = _better_branches(evaluator, res.x, res.mu, res.q, q_seed, closed_form,

@@ -124,6 +124,50 @@ def _run_in_worker(payload):
     return local_solve(_WORKER_OBJECTIVES[key], x0, lower, upper, start=i, **kw)
 
 
+def _call_in_worker(payload):
+    key, factory, factory_args, item = payload
+    if key not in _WORKER_OBJECTIVES:
+        _WORKER_OBJECTIVES[key] = factory(*factory_args)
+    return _WORKER_OBJECTIVES[key](item)
+
+
+def pool_map(factory: Callable, factory_args: tuple, items: list, *,
+             pool: ProcessPoolExecutor | None = None,
+             progress: Callable | None = None) -> list:
+    """``[f(item) for item in items]`` with ``f = factory(*factory_args)`` built once per process.
+
+    Results come back in the order of ``items`` whatever the pool, so they do not depend on
+    the number of workers as long as ``f`` is deterministic. ``progress`` is called with
+    each result as it arrives.
+    """
+    if pool is None:
+        key = (factory.__module__, factory.__qualname__, repr(factory_args))
+        if key not in _LOCAL_OBJECTS:
+            _LOCAL_OBJECTS.clear()  # one object at a time in this process
+            _LOCAL_OBJECTS[key] = factory(*factory_args)
+        fun = _LOCAL_OBJECTS[key]
+        out = []
+        for item in items:
+            out.append(fun(item))
+            if progress:
+                progress(out[-1])
+        return out
+    from concurrent.futures import as_completed
+
+    key = (factory.__module__, factory.__qualname__, repr(factory_args))
+    futures = {pool.submit(_call_in_worker, (key, factory, factory_args, item)): k
+               for k, item in enumerate(items)}
+    out = [None] * len(items)
+    for fut in as_completed(futures):
+        out[futures[fut]] = fut.result()
+        if progress:
+            progress(out[futures[fut]])
+    return out
+
+
+_LOCAL_OBJECTS: dict = {}
+
+
 def worker_pool(workers: int) -> ProcessPoolExecutor:
     """A process pool for :func:`multistart` (spawned: fork is unsafe with Numba threads)."""
     import multiprocessing as mp

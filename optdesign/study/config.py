@@ -13,9 +13,10 @@ from optdesign.clearance.settings import ClearanceSettings, parse_clearance
 from optdesign.config import REPO_ROOT, Table, load_toml, resolve_data_file
 from optdesign.errors import ConfigError
 from optdesign.index import wrench_weights
+from optdesign.optimize.hopping import HoppingSettings
 from optdesign.robots import read_chain_spec
 
-METHODS = ("nested", "lifted")
+METHODS = ("nested", "lifted", "hopping")
 LOCAL_SOLVERS = ("L-BFGS-B", "Powell", "Nelder-Mead")
 PLACEMENT = ("x_s", "y_s", "z_s")
 _ANGLES = ("beta",)
@@ -88,6 +89,7 @@ class Study:
     published: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     raw: Mapping[str, object] = field(default_factory=dict)
     clearance: ClearanceSettings | None = None
+    hopping: HoppingSettings = field(default_factory=HoppingSettings)
 
     def variables(self, robot_name: str) -> tuple[str, ...]:
         """Optimisation variables of a robot: ``x_s, y_s, z_s`` then its design names."""
@@ -133,6 +135,27 @@ def _settings(t: Table | None, cls, ints=(), strings=None):
     return cls(**kw)
 
 
+def _hopping(t: Table) -> HoppingSettings:
+    """The ``[hopping]`` table (:class:`~optdesign.optimize.hopping.HoppingSettings`)."""
+    d = HoppingSettings()
+    t.unknown_keys(set(HoppingSettings.__dataclass_fields__))
+    kw = {k: t.integer(k, getattr(d, k), minimum=1)
+          for k in ("elite", "per_elite", "generations", "patience")}
+    kw["coordinate_moves"] = t.integer("coordinate_moves", d.coordinate_moves, minimum=0)
+    kw.update({k: t.number(k, getattr(d, k), positive=True)
+               for k in ("x_tolerance", "elite_distance", "abandon", "rtol")})
+    steps = t.raw("steps", list(d.steps))
+    if (not isinstance(steps, list) or not steps
+            or not all(isinstance(v, (int, float)) and 0 < v <= 1 for v in steps)):
+        raise t.error("steps", "a non-empty list of fractions in (0, 1]", repr(steps))
+    if kw["coordinate_moves"] > kw["per_elite"]:
+        raise t.error("coordinate_moves", f"an integer in [0, per_elite = {kw['per_elite']}]",
+                      kw["coordinate_moves"])
+    if kw["abandon"] <= 1.0:
+        raise t.error("abandon", "a number > 1 (a factor on the best M)", kw["abandon"])
+    return HoppingSettings(steps=tuple(float(v) for v in steps), **kw)
+
+
 def load_study(name_or_path: str | Path) -> Study:
     """Read and validate a study file (``studies/<name>.toml`` or a path).
 
@@ -142,7 +165,8 @@ def load_study(name_or_path: str | Path) -> Study:
     path = resolve_data_file(name_or_path, "studies")
     root = Table(load_toml(path), path)
     root.unknown_keys({"name", "description", "patient", "robots", "methods", "seed", "output",
-                       "bounds", "index", "ik", "multistart", "lifted", "published", "clearance"})
+                       "bounds", "index", "ik", "multistart", "lifted", "published", "clearance",
+                       "hopping"})
     robots = root.raw("robots")
     if not isinstance(robots, list) or not robots or not all(isinstance(r, str) for r in robots):
         raise root.error("robots", "a non-empty list of robot names", repr(robots))
@@ -157,6 +181,9 @@ def load_study(name_or_path: str | Path) -> Study:
     if "nested" not in methods:
         raise root.error("methods", "a list containing 'nested' (the lifted NLP starts there)",
                          repr(methods))
+    if "hopping" in methods and "lifted" not in methods:
+        raise root.error("methods", "'lifted' beside 'hopping' (basin hopping starts from the "
+                         "lifted optima)", repr(methods))
     bt = root.table("bounds")
     bounds: dict[str, tuple[float, float]] = {}
     for k in bt.data:
@@ -213,6 +240,7 @@ def load_study(name_or_path: str | Path) -> Study:
         published=published,
         raw=root.data,
         clearance=parse_clearance(root.table("clearance")) if root.has("clearance") else None,
+        hopping=_hopping(root.table("hopping")) if root.has("hopping") else HoppingSettings(),
     )
     for r in study.robots:
         study.bounds_of(r)  # every variable of every robot must have bounds

@@ -168,20 +168,25 @@ class NestedEvaluator:
         """
         return float(self.study.penalty * np.min(self.points.lam))
 
-    def certify(self, x: np.ndarray, mu: np.ndarray | None = None):
+    def certify(self, x: np.ndarray, mu: np.ndarray | None = None,
+                grid_points: int | None = None):
         """Closed-form certification of the 21 points at design ``x`` (UR5, UR5+1), else None.
 
         ``mu``: the μ̃ chosen per point (compared with the best closed-form branch; zeros if
-        None). Returns :class:`optdesign.ik.certify.Certification` (None for chains without
-        a closed form, which :func:`optdesign.ik.certify.ur5_parameters` detects).
+        None); ``grid_points``: the number of values of the 7th joint's sweep for 7-joint
+        chains (default: the certification's own grid). Returns
+        :class:`optdesign.ik.certify.Certification` (None for chains without a closed form).
         """
         from optdesign.ik.certify import certify
 
         p_s, design = self.split(x)
         mu = np.zeros(len(self.points.names)) if mu is None else mu
+        grid = None
+        if grid_points is not None and self.spec.nq == 7:
+            grid = np.linspace(self.joint_lower[6], self.joint_upper[6], int(grid_points))
         try:
             return certify(Robot(self.spec, design), self.points.poses(p_s), mu,
-                           kappa_max=self.kappa_max, w_u=self.w_u)
+                           kappa_max=self.kappa_max, w_u=self.w_u, theta7=grid)
         except InputError:
             return None
 

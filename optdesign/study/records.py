@@ -100,6 +100,9 @@ def robot_record(study: Study, out) -> dict:
                        "iterations": int(res.iterations), "wall_time": res.wall_time,
                        "M_reverified": _f(r.get("M_reverified", float("nan"))),
                        "M_paper_seeds": _f(r.get("M_paper_seeds", float("nan")))})
+    hopping = None
+    if out.hopping is not None:
+        hopping = hopping_record(study, ev, out.hopping, out.wall_time)
     cert = None
     if out.certification is not None:
         c = out.certification
@@ -155,11 +158,43 @@ def robot_record(study: Study, out) -> dict:
         "lifted": {"starts": lifted, "wall_time": out.wall_time.get("lifted"),
                    "from_starts": study.lifted.from_starts,
                    "cost_process_seconds": out.wall_time.get("lifted_cost")},
+        "hopping": hopping,
         "certification": cert,
         "published": published,
         "version": __version__,
     })
     return rec
+
+
+#: Relative band of M within which distinct designs are reported as sharing the optimum.
+SHARED_OPTIMUM_BAND = 0.01
+
+
+def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict) -> dict:
+    """The basin-hopping search: settings, every optimum, the distinct designs near the best."""
+    from optdesign.optimize.hopping import distinct
+
+    hs = study.hopping
+    best = h.best(ev.lower, ev.upper, hs.rtol)
+    near = [o for o in distinct(h.archive, ev.lower, ev.upper, hs.x_tolerance, hs.rtol)
+            if o.M <= best.M * (1 + SHARED_OPTIMUM_BAND)]
+    return {
+        "settings": {"elite": hs.elite, "per_elite": hs.per_elite,
+                     "generations": hs.generations, "patience": hs.patience,
+                     "steps": list(hs.steps), "x_tolerance": hs.x_tolerance, "rtol": hs.rtol},
+        "generations_run": h.generations, "stopped": h.stopped,
+        "best_history": _arr(h.best_history),
+        "best_M": _f(best.M), "best_origin": list(best.origin),
+        "solves": [{"origin": list(o.origin), "start_x": _arr(o.start_x), "x": _arr(o.x),
+                    "M_reverified": _f(o.M), "status": o.payload["result"].status,
+                    "wall_time": o.payload["result"].wall_time}
+                   for o in h.archive if o.origin[0] == "hop"],
+        "near_best": {"band": SHARED_OPTIMUM_BAND,
+                      "designs": [{"M": o.M, "design": ev.named(o.x), "origin": list(o.origin)}
+                                  for o in near]},
+        "wall_time": wall.get("hopping"),
+        "cost_process_seconds": wall.get("hopping_cost"),
+    }
 
 
 SUMMARY_FIELDS = ("robot", "method", "x_s", "y_s", "z_s", "x_G", "y_G", "z_G", "beta_deg",

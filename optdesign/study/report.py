@@ -43,6 +43,63 @@ def _claims(rows: dict[str, dict], records: dict[str, dict]) -> list[str]:
     return out
 
 
+def _hopping_section(records: dict[str, dict]) -> list[str]:
+    """Basin hopping (the final method): how far it went beyond the lifted starts."""
+    if not any(r.get("hopping") for r in records.values()):
+        return []
+    L = ["", "## Global phase: basin hopping from the lifted optima", "",
+         "Each generation perturbs the best distinct optima found so far and lifts every "
+         "perturbed design (`optdesign.optimize.hopping`; settings in the study's "
+         "`[hopping]` table). Designs within 1 % of the best M that lie apart (scaled "
+         "distance above the merge tolerance) are listed: they share the optimum.", "",
+         "| robot | lifted best M [1e-4] | after hopping [1e-4] | generations (stopped) | "
+         "NLP solves | cost [process-s] | distinct designs within 1 % |",
+         "|---|---|---|---|---|---|---|"]
+    for name, r in records.items():
+        h = r.get("hopping")
+        if not h:
+            continue
+        ok = [s["M_reverified"] for s in r["lifted"]["starts"] if s["M_reverified"] is not None]
+        near = h["near_best"]["designs"]
+        L.append(f"| {name} | {_g(min(ok) * 1e4 if ok else None, '{:.4f}')} | "
+                 f"{_g(h['best_M'] * 1e4 if h['best_M'] is not None else None, '{:.4f}')} | "
+                 f"{h['generations_run']} ({h['stopped']}) | {len(h['solves'])} | "
+                 f"{_g(h['cost_process_seconds'], '{:.1f}')} | {len(near)} |")
+    for name, r in records.items():
+        h = r.get("hopping")
+        near = h["near_best"]["designs"] if h else []
+        if len(near) > 1:
+            L.append("")
+            L.append(f"{name}: designs within 1 % of the best — " + "; ".join(
+                f"M {d['M'] * 1e4:.4f}: " + ", ".join(
+                    f"{k}={math.degrees(v):.1f}°" if k == "beta" else f"{k}={v:.3f}"
+                    for k, v in sorted(d["design"].items())) for d in near[:4]))
+    return L
+
+
+def _reproducibility_section(study: Study) -> list[str]:
+    """The seed spread measured by ``optdesign bench robustness`` (if it has been run)."""
+    import json
+
+    from optdesign.config import REPO_ROOT
+
+    path = REPO_ROOT / "results" / "bench" / "robustness.json"
+    if not path.exists():
+        return []
+    data = json.loads(path.read_text())
+    if data.get("study") != study.name or data.get("quick"):
+        return []
+    L = ["", "## Reproducibility over seeds", "",
+         f"Measured by `optdesign bench robustness` (`results/bench/robustness.md`): the study "
+         f"run with seeds {', '.join(map(str, data['seeds']))}, the same code as this run "
+         "only if both were produced from the same commit.", "",
+         "| robot | best M per seed [1e-4] | spread (goal ≤ 1 %) |", "|---|---|---|"]
+    for name, t in data["table"].items():
+        L.append(f"| {name} | {', '.join(f'{m * 1e4:.4f}' for m in t['M'])} | "
+                 f"{t['spread']:.2%} |")
+    return L
+
+
 def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], out_dir: Path,
                      timings: dict, command: str) -> None:
     """Write ``summary.md``."""
@@ -111,6 +168,8 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
         L.append(f"| {name} | {m4(n['best_M'])} | {n['cost_process_seconds']:.1f} | "
                  f"{n['feasible_minima']} / {n['distinct_minima']} | {lifted} | {paper_seeds} | "
                  f"{_g(lw, '{:.1f}')} | {cmp} |")
+    L += _hopping_section(records)
+    L += _reproducibility_section(study)
     L += ["", "## Closed-form certification of the chosen IK branches", ""]
     for name, r in records.items():
         c = r["certification"]

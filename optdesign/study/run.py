@@ -23,7 +23,7 @@ from typing import Callable
 import numpy as np
 
 from optdesign.errors import OptdesignError
-from optdesign.optimize.multistart import merge_minima, multistart, start_points
+from optdesign.optimize.multistart import merge_minima, multistart, pool_map, start_points
 from optdesign.study.config import Study
 from optdesign.study.evaluator import Evaluation, NestedEvaluator
 
@@ -57,6 +57,12 @@ class Progress:
                 self.stream.write("\n")
             self.stream.flush()
 
+    def step_to_end(self) -> None:
+        """Finish the line when the work ended early (the total was an upper bound)."""
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()
+
 
 @dataclass
 class RobotOutcome:
@@ -73,38 +79,93 @@ class RobotOutcome:
     certification: object | None
     published: dict
     wall_time: dict
+    hopping: object | None = None
 
 
-def _lift_all(study: Study, ev: NestedEvaluator, runs, progress_enabled: bool) -> list[dict]:
+class LiftedSolver:
+    """One lifted solve from a start design, re-verified (built once per worker process).
+
+    ``solver(x0)`` runs :func:`~optdesign.optimize.lifted.lift` (with the study's rounds of
+    re-branching) and re-evaluates a converged design with the nested evaluator, with the
+    paper's six seeds (``M_paper_seeds``) and with the lifted joints added as seeds
+    (``M_reverified``, the M that ranks the design).
+    """
+
+    def __init__(self, study: Study, robot_name: str):
+        from optdesign.optimize.lifted import LiftedProblem
+
+        self.study = study
+        self.evaluator = make_evaluator(study, robot_name)
+        self.problem = LiftedProblem(self.evaluator, study.lifted)
+
+    def __call__(self, item) -> dict:
+        """The record of one lifted solve from ``x0`` or ``(x0, abandon_above)``.
+
+        ``abandon_above``: stop re-branching once the objective exceeds it (see
+        :func:`~optdesign.optimize.lifted.lift`).
+        """
+        from optdesign.optimize.lifted import lift
+
+        x0, abandon = item if isinstance(item, tuple) else (item, None)
+        ev = self.evaluator
+        res = lift(ev, np.asarray(x0, float), self.problem, rounds=self.study.lifted.rounds,
+                   abandon_above=abandon)
+        rec = {"start_x": np.asarray(x0, float), "result": res}
+        if res.success:
+            q = np.clip(res.q, ev.joint_lower, ev.joint_upper)
+            with_q = ev.evaluate(res.x, extra_seeds=q)
+            rec.update(M_paper_seeds=ev.evaluate(res.x).M, M_reverified=with_q.M,
+                       evaluation=with_q)
+        return rec
+
+
+def _lift_all(study: Study, ev: NestedEvaluator, runs, pool, progress_enabled: bool
+              ) -> list[dict]:
     """Lift the best feasible minima of the first ``from_starts`` nested runs; re-verify each.
 
     Only the first ``from_starts`` nested starts feed the lifted method, so that its cost
     (those runs plus the NLP solves) can be compared with the full nested MultiStart.
     """
-    from optdesign.optimize.lifted import LiftedProblem, lift
-
     ms = study.multistart
-    pool = merge_minima(runs[: study.lifted.from_starts], ms.function_tolerance, ms.x_tolerance)
+    minima = merge_minima(runs[: study.lifted.from_starts], ms.function_tolerance,
+                          ms.x_tolerance)
     # feasible minima first; if there are too few, the least infeasible ones (the graded
     # penalty ranks them by distance to feasibility), which the NLP may still repair
-    feasible = [m for m in pool if m.f < ev.infeasible_from]
-    rest = [m for m in pool if m.f >= ev.infeasible_from]
+    feasible = [m for m in minima if m.f < ev.infeasible_from]
+    rest = [m for m in minima if m.f >= ev.infeasible_from]
     chosen = (feasible + rest)[: study.lifted.starts]
     if not chosen:
         return []
-    problem = LiftedProblem(ev, study.lifted)
     bar = Progress(f"[{ev.spec.name}] lifted", len(chosen), enabled=progress_enabled)
-    out = []
-    for m in chosen:
-        res = lift(ev, m.x, problem, rounds=study.lifted.rounds)
-        rec = {"start_M": float(m.f), "start_x": m.x, "result": res}
-        if res.success:
-            paper = ev.evaluate(res.x)
-            with_q = ev.evaluate(res.x, extra_seeds=res.q)
-            rec.update(M_paper_seeds=paper.M, M_reverified=with_q.M, evaluation=with_q)
-        bar.step(rec.get("M_reverified"))
-        out.append(rec)
+    out = pool_map(LiftedSolver, (study, ev.spec.name), [m.x for m in chosen], pool=pool,
+                   progress=lambda r: bar.step(r.get("M_reverified")))
+    for m, rec in zip(chosen, out):
+        rec["start_M"] = float(m.f)
     return out
+
+
+def _hop(study: Study, ev: NestedEvaluator, robot_index: int, lifted: list[dict], pool,
+         progress_enabled: bool):
+    """Basin hopping (:mod:`optdesign.optimize.hopping`) from the lifted optima."""
+    from optdesign.optimize.hopping import Optimum, basin_hopping
+
+    hs = study.hopping
+    starts = [Optimum(r["result"].x, r.get("M_reverified", float("inf")), ("start", k),
+                      r["start_x"], r) for k, r in enumerate(lifted)]
+    bar = Progress(f"[{ev.spec.name}] hopping", hs.generations * hs.elite * hs.per_elite,
+                   enabled=progress_enabled)
+
+    def solve_batch(xs, abandon_above):
+        recs = pool_map(LiftedSolver, (study, ev.spec.name), [(x, abandon_above) for x in xs],
+                        pool=pool, progress=lambda r: bar.step(r.get("M_reverified")))
+        return [(r["result"].x, r.get("M_reverified", float("inf")), r) for r in recs]
+
+    seed = study.seed + 1000 * robot_index + 7
+    result = basin_hopping(solve_batch, starts, ev.lower, ev.upper, hs, seed)
+    if progress_enabled and bar.done < bar.total:
+        bar.total = bar.done
+        bar.step_to_end()
+    return result
 
 
 def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: bool = True,
@@ -139,23 +200,35 @@ def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: boo
     best_nested = ev.evaluate(minima[0].x)
     final_method, final = "nested", best_nested
     lifted: list[dict] = []
+    hopping = None
     if "lifted" in study.methods:
         t1 = time.perf_counter()
-        lifted = _lift_all(study, ev, runs, progress_enabled)
+        lifted = _lift_all(study, ev, runs, pool, progress_enabled)
         wall["lifted"] = time.perf_counter() - t1
         n_from = min(study.lifted.from_starts, len(runs))
-        wall["lifted_cost"] = sum(r.wall_time for r in runs[:n_from]) + wall["lifted"]
+        wall["lifted_cost"] = (sum(r.wall_time for r in runs[:n_from])
+                               + sum(r["result"].wall_time for r in lifted))
         ok = [r for r in lifted if "evaluation" in r]
         if ok:
             best = min(ok, key=lambda r: r["M_reverified"])
             if best["M_reverified"] < final.M:
                 final_method, final = "lifted", best["evaluation"]
+    if "hopping" in study.methods and lifted:
+        t2 = time.perf_counter()
+        hopping = _hop(study, ev, study.robots.index(robot_name), lifted, pool,
+                       progress_enabled)
+        wall["hopping"] = time.perf_counter() - t2
+        wall["hopping_cost"] = wall["lifted_cost"] + sum(
+            o.payload["result"].wall_time for o in hopping.archive if o.origin[0] == "hop")
+        best = hopping.best(ev.lower, ev.upper, study.hopping.rtol)
+        if best.origin[0] == "hop" and best.M < final.M:
+            final_method, final = "hopping", best.payload["evaluation"]
     grid_ev = NestedEvaluator(study, robot_name, points="grid48")
     grid = grid_ev.evaluate(final.x, extra_seeds=_finite_rows(final.q))
     cert = certify_design(ev, final)
     published = evaluate_published(study, ev, robot_name)
     return RobotOutcome(robot_name, ev, runs, minima, lifted, final_method, final, grid, cert,
-                        published, wall)
+                        published, wall, hopping)
 
 
 def _finite_rows(q: np.ndarray) -> np.ndarray | None:

@@ -1,0 +1,154 @@
+"""``optdesign bench robustness``: does the study's optimum depend on the random seed?
+
+Runs ``optdesign run STUDY --seed S`` (no figures, no collision step) for several seeds, in
+subprocesses one after the other, and tabulates per robot the best M of every seed, its
+spread ``max M / min M − 1`` against the 1 % goal of issue 9, the best M against the best
+known one (the smallest over all seeds here and the ``--known`` values), the nested
+MultiStart's best M beside it, how far the designs lie apart, and the wall time per run.
+Writes ``robustness.md`` and ``robustness.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: Issue 9's goal: every seed's best M within 1 % of every other seed's.
+SPREAD_GOAL = 0.01
+#: Best M per robot known when issue 9 was filed (any seed of the code of that day).
+KNOWN_BEST = {"ur5": 1.634e-4, "ur5p1": 0.585e-4, "panda": 5.587e-4}
+
+
+def add_arguments(p) -> None:
+    """Options of ``optdesign bench robustness``."""
+    p.add_argument("--study", default="filippeschi2021", help="study to run")
+    p.add_argument("--seeds", nargs="+", type=int, default=[2021, 1, 2, 3, 4],
+                   help="seeds to run (at least 5 for the issue's table)")
+    p.add_argument("--robots", nargs="+", help="only these robots")
+    p.add_argument("--workers", type=int, default=2, help="processes per run")
+    p.add_argument("--name", default="robustness", help="output file stem")
+
+
+def _run_seed(args, seed: int, out_dir: Path) -> dict:
+    cmd = [sys.executable, "-m", "optdesign", "run", args.study, "--seed", str(seed),
+           "--out", str(out_dir), "--workers", str(args.workers), "--no-progress",
+           "--no-figures", "--no-collisions"]
+    if args.robots:
+        cmd += ["--robots", *args.robots]
+    if args.quick:
+        cmd += ["--starts", "4"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"seed {seed}: the study run failed (exit {proc.returncode}):\n"
+                           f"{proc.stdout}{proc.stderr}")
+    summary = json.loads((out_dir / "summary.json").read_text())
+    robots = {}
+    for row in summary["rows"]:
+        rec = json.loads((out_dir / f"{row['robot']}.json").read_text())
+        robots[row["robot"]] = {
+            "M": rec["M"], "method": rec["method"], "design": rec["design"],
+            "x": [rec["design"][v] for v in rec["variables"]],
+            "bounds": rec["bounds"], "M_nested": rec["nested"]["best_M"],
+            "near_best": ((rec.get("hopping") or {}).get("near_best") or {}).get("designs"),
+        }
+    return {"seed": seed, "wall_time": wall, "command": " ".join(["optdesign"] + cmd[3:]),
+            "robots": robots}
+
+
+def _design_spread(xs: list[list[float]], names: list[str]) -> str:
+    """Largest difference over seeds of each variable (mm for lengths, degrees for β)."""
+    X = np.array(xs)
+    d = X.max(axis=0) - X.min(axis=0)
+    parts = [f"{n} {math.degrees(v):.1f}°" if n == "beta" else f"{n} {v * 1e3:.0f} mm"
+             for n, v in zip(names, d)]
+    return ", ".join(parts)
+
+
+def run(args) -> int:
+    """Run the study for every seed and write the table."""
+    if len(args.seeds) != len(set(args.seeds)):
+        sys.stderr.write("--seeds must be distinct\n")
+        return 2
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for s in args.seeds:
+            try:
+                runs.append(_run_seed(args, s, Path(tmp) / f"seed-{s}"))
+            except RuntimeError as exc:
+                sys.stderr.write(f"{exc}\n")
+                return 1
+            r = runs[-1]
+            print(f"seed {s}: " + ", ".join(f"{k} {v['M'] * 1e4:.4f}e-4"
+                                            for k, v in r["robots"].items())
+                  + f" ({r['wall_time']:.0f} s)", flush=True)
+    robots = list(runs[0]["robots"])
+    table = {}
+    for name in robots:
+        Ms = [r["robots"][name]["M"] for r in runs]
+        known = min(Ms + ([KNOWN_BEST[name]] if name in KNOWN_BEST else []))
+        names = [k for k in runs[0]["robots"][name]["design"]]
+        variables = list(runs[0]["robots"][name]["bounds"])
+        table[name] = {
+            "M": Ms, "spread": max(Ms) / min(Ms) - 1.0,
+            "worst_vs_best_known": max(Ms) / known,
+            "best_known": known,
+            "M_nested": [r["robots"][name]["M_nested"] for r in runs],
+            "design_spread": _design_spread([r["robots"][name]["x"] for r in runs], variables),
+            "methods": [r["robots"][name]["method"] for r in runs],
+            "variables": variables, "design_names": names,
+        }
+    walls = [r["wall_time"] for r in runs]
+    data = {"study": args.study, "seeds": args.seeds, "runs": runs, "table": table,
+            "spread_goal": SPREAD_GOAL, "known_best_at_issue": KNOWN_BEST,
+            "wall_time_median": float(np.median(walls)), "cpu_count": os.cpu_count(),
+            "load_average_end": os.getloadavg(), "quick": bool(args.quick)}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{args.name}.json").write_text(json.dumps(data, indent=1) + "\n")
+    cmd = f"optdesign bench robustness --seeds {' '.join(map(str, args.seeds))}"
+    if args.robots:
+        cmd += f" --robots {' '.join(args.robots)}"
+    L = [f"# Benchmark: reproducibility of the optimum over seeds (`{args.study}`)", "",
+         f"Produced by `{cmd}`: the study (`optdesign run {args.study} --seed S "
+         "--no-figures --no-collisions`) once per seed, one run after the other "
+         f"({os.cpu_count()} CPUs, shared machine; load average at the end "
+         f"{os.getloadavg()[0]:.2f}). Goal (issue 9): per robot, every seed's best M within "
+         f"{SPREAD_GOAL:.0%} of every other seed's, and no worse than 1.01 × the best M "
+         "known (the smallest here or at the time of the issue: "
+         + ", ".join(f"{k} {v * 1e4:.3f}e-4" for k, v in KNOWN_BEST.items()) + ").", "",
+         "Best M [1e-4] per seed:", "",
+         "| robot | " + " | ".join(f"seed {s}" for s in args.seeds)
+         + " | spread | worst / best known | spread goal | nested MultiStart alone (range) |",
+         "|---|" + "---|" * (len(args.seeds) + 4)]
+    for name, t in table.items():
+        ok = t["spread"] <= SPREAD_GOAL and t["worst_vs_best_known"] <= 1.0 + SPREAD_GOAL
+        L.append(f"| {name} | " + " | ".join(f"{m * 1e4:.4f}" for m in t["M"])
+                 + f" | {t['spread']:.2%} | {t['worst_vs_best_known']:.3f} | "
+                 f"{'met' if ok else '**not met**'} | {min(t['M_nested']) * 1e4:.3f}–"
+                 f"{max(t['M_nested']) * 1e4:.3f} |")
+    L += ["", "Largest difference of each design variable over the seeds:", ""]
+    for name, t in table.items():
+        L.append(f"- {name}: {t['design_spread']}")
+    L += ["", "Distinct designs within 1 % of each run's best M (from the run's "
+          "`hopping.near_best`):", ""]
+    for name in robots:
+        for r in runs:
+            near = r["robots"][name]["near_best"] or []
+            if len(near) > 1:
+                L.append(f"- {name}, seed {r['seed']}: {len(near)} designs, M "
+                         + ", ".join(f"{d['M'] * 1e4:.4f}" for d in near))
+    L += ["", f"Wall time per run [s]: {', '.join(f'{w:.0f}' for w in walls)} "
+          f"(median {np.median(walls):.0f} s; no figures, no collision step).", ""]
+    (out / f"{args.name}.md").write_text("\n".join(L))
+    print("\n".join(L))
+    return 0

@@ -1,0 +1,221 @@
+"""Basin hopping over local NLP solves: the global phase of the design search (issue 9).
+
+The lifted NLP (:mod:`optdesign.optimize.lifted`) is local in the design and in the IK
+branch of every point, and the landscape of ``M`` has many such basins: on the UR5 the 64
+nested minima of one seed lift to some 30 distinct local optima spread over a factor of six.
+Lifting more nested minima draws from the same distribution; what finds the better basins
+is to search *around the best ones found so far* (Wales & Doye 1997, "basin hopping";
+Leary 2000, "monotonic basin hopping"):
+
+1. the archive starts with the given local optima;
+2. each generation takes the ``elite`` best optima of the archive that lie at least
+   ``elite_distance`` apart (scaled distance ``max_k |Δx_k| / (u_k − l_k)``), perturbs each
+   ``per_elite`` times,
+   ``x' = clip(x + σ_j (u − l) ∘ ξ)``, ξ ~ N(0, I), σ_j cycling through ``steps``, or
+   (``coordinate_moves`` of them) with one variable re-drawn uniformly in its range,
+   and solves the local NLP from every perturbed design (in parallel);
+3. it stops after ``patience`` generations without an improvement of the best M by more
+   than ``rtol`` (relative), or after ``generations``.
+
+The perturbations of generation g come from ``numpy.random.default_rng([seed, g])`` and
+the local solves are deterministic, so the result depends neither on the executor nor on
+the number of workers. Selection compares M with the relative tolerance ``rtol``, so that
+round-off differences between machines cannot swap two optima of equal M.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from optdesign.errors import InputError
+
+
+@dataclass(frozen=True)
+class HoppingSettings:
+    """Basin-hopping budget (the study's ``[hopping]`` table).
+
+    Attributes:
+        elite: Distinct best optima perturbed per generation.
+        per_elite: Perturbations of each elite per generation.
+        generations: Maximum number of generations.
+        patience: Generations without improvement before stopping.
+        steps: Perturbation sizes σ as fractions of each variable's range, cycled.
+        coordinate_moves: Of the ``per_elite`` perturbations, how many instead re-draw one
+            variable (chosen at random) uniformly within its bounds, the others kept: the
+            large single-variable moves that connect basins lying side by side along one
+            axis (e.g. the patient placement along the table) which small steps miss.
+        x_tolerance: Scaled distance below which two optima are the same design.
+        elite_distance: Smallest scaled distance between two elites of a generation (so
+            that the elites are different regions, not neighbours of one basin).
+        abandon: A hop stops re-branching once its objective exceeds ``abandon`` × the best
+            M (its basin is not a contender; it is still recorded).
+        rtol: Relative improvement of M that counts as an improvement.
+    """
+
+    elite: int = 2
+    per_elite: int = 4
+    generations: int = 8
+    patience: int = 3
+    steps: tuple[float, ...] = (0.05, 0.1, 0.2)
+    coordinate_moves: int = 0
+    x_tolerance: float = 1e-3
+    elite_distance: float = 0.1
+    abandon: float = 1.5
+    rtol: float = 1e-6
+
+    def __post_init__(self):
+        for k in ("elite", "per_elite", "generations", "patience"):
+            if int(getattr(self, k)) < 1:
+                raise InputError(f"hopping {k} must be >= 1, got {getattr(self, k)}")
+        if not 0 <= self.coordinate_moves <= self.per_elite:
+            raise InputError(f"hopping coordinate_moves must lie in [0, per_elite = "
+                             f"{self.per_elite}], got {self.coordinate_moves}")
+        if self.abandon <= 1.0:
+            raise InputError(f"hopping abandon must be > 1, got {self.abandon}")
+        if not self.steps or any(not 0.0 < s <= 1.0 for s in self.steps):
+            raise InputError(f"hopping steps must be fractions in (0, 1], got {self.steps}")
+
+
+@dataclass(frozen=True, eq=False)
+class Optimum:
+    """One local optimum in the archive.
+
+    Attributes:
+        x: Design vector.
+        M: Objective (inf for a failed solve).
+        origin: Where it came from: ``("start", k)`` or ``("hop", generation, k)``.
+        start_x: The design the local solve started from.
+        payload: Whatever the local solver returned beside x and M (kept for the records).
+    """
+
+    x: np.ndarray
+    M: float
+    origin: tuple
+    start_x: np.ndarray
+    payload: object = None
+
+
+@dataclass
+class HoppingResult:
+    """The archive of a basin-hopping search.
+
+    Attributes:
+        archive: Every optimum, in the order found (starts first).
+        best_history: Best M after the starts and after each generation.
+        generations: Generations run.
+        stopped: ``"patience"`` or ``"generations"``.
+    """
+
+    archive: list[Optimum] = field(default_factory=list)
+    best_history: list[float] = field(default_factory=list)
+    generations: int = 0
+    stopped: str = ""
+
+    def best(self, lower, upper, rtol: float = 1e-6) -> Optimum:
+        """The best optimum (the first found among those of equal M to ``rtol``)."""
+        return distinct(self.archive, lower, upper, 0.0, rtol)[0]
+
+
+def scaled_distance(a: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
+    """``max_k |a_k − b_k| / (u_k − l_k)``: distance of two designs relative to the box."""
+    return float(np.max(np.abs(np.asarray(a) - np.asarray(b)) / (upper - lower)))
+
+
+def distinct(optima: Sequence[Optimum], lower, upper, x_tolerance: float,
+             rtol: float = 1e-6) -> list[Optimum]:
+    """The distinct optima of finite M, best first.
+
+    Sorted by M, where optima whose M agree to ``rtol`` (relative, chained from the best of
+    each run) keep their order in ``optima``, so that round-off cannot reorder optima of
+    equal M; an optimum within ``x_tolerance`` (scaled distance) of a better one is dropped.
+    """
+    indexed = sorted(((o.M, k, o) for k, o in enumerate(optima) if np.isfinite(o.M)),
+                     key=lambda t: (t[0], t[1]))
+    ranked: list[Optimum] = []
+    group: list[tuple[int, Optimum]] = []
+    for M, k, o in indexed:
+        if group and M - group[0][1].M > rtol * abs(group[0][1].M):
+            ranked += [g for _, g in sorted(group, key=lambda t: t[0])]
+            group = []
+        group.append((k, o))
+    ranked += [g for _, g in sorted(group, key=lambda t: t[0])]
+    out: list[Optimum] = []
+    for o in ranked:
+        if all(scaled_distance(o.x, d.x, lower, upper) > x_tolerance for d in out):
+            out.append(o)
+    return out
+
+
+def perturb(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, sigma: float,
+            rng: np.random.Generator) -> np.ndarray:
+    """``clip(x + σ (u − l) ∘ ξ, l, u)`` with ξ ~ N(0, I)."""
+    return np.clip(x + sigma * (upper - lower) * rng.standard_normal(len(x)), lower, upper)
+
+
+def redraw_one(x: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+               rng: np.random.Generator) -> np.ndarray:
+    """``x`` with one variable (uniformly chosen) re-drawn uniformly within its bounds."""
+    y = np.array(x, dtype=float)
+    k = int(rng.integers(len(y)))
+    y[k] = rng.uniform(lower[k], upper[k])
+    return y
+
+
+def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
+                                         list[tuple[np.ndarray, float, object]]],
+                  starts: Sequence[Optimum], lower: np.ndarray, upper: np.ndarray,
+                  settings: HoppingSettings, seed: int,
+                  progress: Callable[[int, float], None] | None = None) -> HoppingResult:
+    """Monotonic basin hopping from ``starts`` (module docstring).
+
+    Args:
+        solve_batch: ``solve_batch(designs, abandon_above)`` solves the local problem from
+            each design of a list (giving up re-branching above ``abandon_above``); returns,
+            per design and in the same order, ``(x, M, payload)`` (M = inf when it failed).
+        starts: The initial archive (local optima already found).
+        lower: Lower bounds of the design.
+        upper: Upper bounds.
+        settings: Budget.
+        seed: Seed of the perturbations.
+        progress: Called with (generation, best M) after each generation.
+    """
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    out = HoppingResult(archive=list(starts))
+    if not any(np.isfinite(o.M) for o in out.archive):
+        out.stopped = "no finite start"
+        return out
+    best = out.best(lower, upper, settings.rtol).M
+    out.best_history.append(best)
+    stall = 0
+    out.stopped = "generations"
+    for g in range(settings.generations):
+        elites = distinct(out.archive, lower, upper, settings.elite_distance,
+                          settings.rtol)[: settings.elite]
+        rng = np.random.default_rng([seed, g])
+        proposals, steps = [], settings.steps
+        for e in elites:
+            n_gauss = settings.per_elite - settings.coordinate_moves
+            for k in range(n_gauss):
+                proposals.append(perturb(e.x, lower, upper, steps[k % len(steps)], rng))
+            for _ in range(settings.coordinate_moves):
+                proposals.append(redraw_one(e.x, lower, upper, rng))
+        results = solve_batch(proposals, settings.abandon * best)
+        for k, (x0, (x, M, payload)) in enumerate(zip(proposals, results)):
+            out.archive.append(Optimum(np.asarray(x, float), float(M), ("hop", g, k),
+                                       x0, payload))
+        out.generations = g + 1
+        new_best = out.best(lower, upper, settings.rtol).M
+        out.best_history.append(new_best)
+        if progress:
+            progress(g, new_best)
+        if new_best < best * (1.0 - settings.rtol):
+            best, stall = new_best, 0
+        else:
+            stall += 1
+            if stall >= settings.patience:
+                out.stopped = "patience"
+                break
+    return out

@@ -1,0 +1,122 @@
+"""Basin hopping (optdesign.optimize.hopping): rules of the global phase of issue 9."""
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from optdesign.errors import InputError
+from optdesign.optimize.hopping import (
+    HoppingSettings,
+    Optimum,
+    basin_hopping,
+    distinct,
+    redraw_one,
+)
+
+LOWER, UPPER = np.array([-5.0, -5.0]), np.array([5.0, 5.0])
+
+
+def rastrigin(x):
+    """Many local minima on a grid; the global one is f(0, 0) = 0."""
+    x = np.asarray(x)
+    return float(10 * len(x) + np.sum(x ** 2 - 10 * np.cos(2 * np.pi * x)))
+
+
+def local_batch(xs, abandon_above):
+    """A deterministic local solver for every start.
+
+    L-BFGS-B inside the unit cell around the nearest integer point (the basin of
+    Rastrigin's local minimum there).
+    """
+    out = []
+    for x0 in xs:
+        c = np.round(x0)
+        box = list(zip(np.maximum(c - 0.5, LOWER), np.minimum(c + 0.5, UPPER)))
+        r = minimize(rastrigin, np.clip(x0, *np.array(box).T), method="L-BFGS-B", bounds=box)
+        out.append((r.x, float(r.fun), {"start": x0}))
+    return out
+
+
+def starts_from(points):
+    res = local_batch(points, np.inf)
+    return [Optimum(x, M, ("start", k), np.asarray(p), pl)
+            for k, (p, (x, M, pl)) in enumerate(zip(points, res))]
+
+
+def test_hopping_escapes_the_local_minimum_it_starts_in():
+    """Rule: from a local minimum far from the global one, hopping reaches the global basin.
+
+    Rastrigin, 2-D: the start at (4, 4) has f ≈ 32; the global minimum is 0.
+    """
+    s = HoppingSettings(elite=2, per_elite=6, generations=40, patience=40,
+                        steps=(0.05, 0.1, 0.2), coordinate_moves=2)
+    res = basin_hopping(local_batch, starts_from([np.array([4.0, 4.0])]), LOWER, UPPER, s, 3)
+    assert res.best_history[0] > 30
+    assert res.best(LOWER, UPPER).M < 1e-8
+
+
+def test_best_never_rises_over_generations():
+    """Rule: hopping is monotonic: the best M after each generation is at most the previous."""
+    s = HoppingSettings(generations=6, patience=6)
+    res = basin_hopping(local_batch, starts_from([np.array([3.0, -2.0])]), LOWER, UPPER, s, 0)
+    h = res.best_history
+    assert all(b <= a for a, b in zip(h, h[1:]))
+    assert len(h) == res.generations + 1
+
+
+def test_same_seed_same_archive_and_other_seed_other_proposals():
+    """Rule: the perturbations come from the seed alone.
+
+    The same seed gives the same archive, another seed other proposals.
+    """
+    s = HoppingSettings(generations=3, patience=3, coordinate_moves=1)
+    st = starts_from([np.array([2.0, 2.0])])
+    a = basin_hopping(local_batch, st, LOWER, UPPER, s, 11)
+    b = basin_hopping(local_batch, st, LOWER, UPPER, s, 11)
+    c = basin_hopping(local_batch, st, LOWER, UPPER, s, 12)
+    assert [o.M for o in a.archive] == [o.M for o in b.archive]
+    assert all(np.array_equal(o.start_x, p.start_x) for o, p in zip(a.archive, b.archive))
+    assert not all(np.array_equal(o.start_x, p.start_x)
+                   for o, p in zip(a.archive[1:], c.archive[1:]))
+
+
+def test_patience_stops_the_search():
+    """Rule: after `patience` generations without improvement the search stops."""
+    s = HoppingSettings(generations=50, patience=2)
+    res = basin_hopping(local_batch, starts_from([np.zeros(2)]), LOWER, UPPER, s, 0)
+    assert res.stopped == "patience" and res.generations == 2
+
+
+def test_distinct_merges_near_designs_and_keeps_archive_order_among_equal_M():
+    """Rule: optima closer than the tolerance are one design; ties keep the archive order.
+
+    Among M equal to rtol the one found first ranks first, so round-off cannot swap them.
+    """
+    a = Optimum(np.array([0.0, 0.0]), 1.0 + 1e-9, ("start", 0), np.zeros(2))
+    b = Optimum(np.array([3.0, 3.0]), 1.0, ("hop", 0, 0), np.zeros(2))
+    c = Optimum(np.array([0.0001, 0.0]), 0.5, ("hop", 0, 1), np.zeros(2))
+    d = Optimum(np.array([0.0, 0.0002]), 0.7, ("hop", 0, 2), np.zeros(2))
+    out = distinct([a, b, c, d], LOWER, UPPER, x_tolerance=1e-3, rtol=1e-6)
+    assert out[0] is c                      # best
+    assert d not in out and a not in out    # within 1e-3 (scaled) of c
+    assert out[1] is b
+    ties = distinct([a, b], LOWER, UPPER, 1e-3, 1e-6)
+    assert ties[0] is a                     # equal to 1e-6: archive order, not the 1e-9
+
+
+def test_redraw_one_changes_exactly_one_variable_within_bounds():
+    """Rule: a coordinate move re-draws one variable inside its bounds and keeps the rest."""
+    rng = np.random.default_rng(0)
+    x = np.array([1.0, -1.0, 0.5])
+    lo, hi = np.full(3, -2.0), np.full(3, 2.0)
+    for _ in range(50):
+        y = redraw_one(x, lo, hi, rng)
+        assert np.sum(y != x) <= 1 and np.all((y >= lo) & (y <= hi))
+
+
+@pytest.mark.parametrize("kw", [{"elite": 0}, {"steps": ()}, {"steps": (1.5,)},
+                                {"coordinate_moves": 9}, {"abandon": 1.0}])
+def test_bad_settings_raise_input_error(kw):
+    """Rule: settings outside their domain raise InputError naming the setting."""
+    with pytest.raises(InputError):
+        HoppingSettings(**kw)
