@@ -35,10 +35,39 @@ def add_arguments(p) -> None:
     p.add_argument("--robots", nargs="+", help="only these robots")
     p.add_argument("--workers", type=int, default=2, help="processes per run")
     p.add_argument("--name", default="robustness", help="output file stem")
+    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="override [hopping] settings of the study (a budget point of the "
+                        "trade-off, e.g. generations=20 patience=6)")
 
 
-def _run_seed(args, seed: int, out_dir: Path) -> dict:
-    cmd = [sys.executable, "-m", "optdesign", "run", args.study, "--seed", str(seed),
+def _study_with(study: str, overrides: list[str], folder: Path) -> str:
+    """The study file with ``[hopping]`` keys replaced (written into ``folder``), or its name."""
+    if not overrides:
+        return study
+    import re
+
+    from optdesign.config import resolve_data_file
+
+    text = resolve_data_file(study, "studies").read_text()
+    head, sep, tail = text.partition("\n[hopping]\n")
+    if not sep:
+        raise RuntimeError(f"study {study} has no [hopping] table to override")
+    body, nxt, rest = tail.partition("\n[")
+    for item in overrides:
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise RuntimeError(f"--set expects KEY=VALUE, got {item!r}")
+        body, n = re.subn(rf"^{re.escape(key)} = [^\n#]*", f"{key} = {value} ", body,
+                          flags=re.M)
+        if n == 0:
+            body += f"\n{key} = {value}\n"
+    path = folder / "study.toml"
+    path.write_text(head + sep + body + nxt + rest)
+    return str(path)
+
+
+def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
+    cmd = [sys.executable, "-m", "optdesign", "run", study, "--seed", str(seed),
            "--out", str(out_dir), "--workers", str(args.workers), "--no-progress",
            "--no-figures", "--no-collisions"]
     if args.robots:
@@ -81,9 +110,14 @@ def run(args) -> int:
         return 2
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
+        try:
+            study = _study_with(args.study, args.set, Path(tmp))
+        except RuntimeError as exc:
+            sys.stderr.write(f"{exc}\n")
+            return 2
         for s in args.seeds:
             try:
-                runs.append(_run_seed(args, s, Path(tmp) / f"seed-{s}"))
+                runs.append(_run_seed(args, study, s, Path(tmp) / f"seed-{s}"))
             except RuntimeError as exc:
                 sys.stderr.write(f"{exc}\n")
                 return 1
@@ -108,7 +142,8 @@ def run(args) -> int:
             "variables": variables, "design_names": names,
         }
     walls = [r["wall_time"] for r in runs]
-    data = {"study": args.study, "seeds": args.seeds, "runs": runs, "table": table,
+    data = {"study": args.study, "overrides": args.set, "seeds": args.seeds, "runs": runs,
+            "table": table,
             "spread_goal": SPREAD_GOAL, "known_best_at_issue": KNOWN_BEST,
             "wall_time_median": float(np.median(walls)), "cpu_count": os.cpu_count(),
             "load_average_end": os.getloadavg(), "quick": bool(args.quick)}
@@ -118,8 +153,13 @@ def run(args) -> int:
     cmd = f"optdesign bench robustness --seeds {' '.join(map(str, args.seeds))}"
     if args.robots:
         cmd += f" --robots {' '.join(args.robots)}"
+    if args.set:
+        cmd += f" --set {' '.join(args.set)}"
+    if args.name != "robustness":
+        cmd += f" --name {args.name}"
     L = [f"# Benchmark: reproducibility of the optimum over seeds (`{args.study}`)", "",
          f"Produced by `{cmd}`: the study (`optdesign run {args.study} --seed S "
+         + (f"with [hopping] {', '.join(args.set)} " if args.set else "") +
          "--no-figures --no-collisions`) once per seed, one run after the other "
          f"({os.cpu_count()} CPUs, shared machine; load average at the end "
          f"{os.getloadavg()[0]:.2f}). Goal (issue 9): per robot, every seed's best M within "

@@ -12,7 +12,7 @@ Leary 2000, "monotonic basin hopping"):
    ``elite_distance`` apart (scaled distance ``max_k |Δx_k| / (u_k − l_k)``), perturbs each
    ``per_elite`` times,
    ``x' = clip(x + σ_j (u − l) ∘ ξ)``, ξ ~ N(0, I), σ_j cycling through ``steps``, or
-   (``coordinate_moves`` of them) with one variable re-drawn uniformly in its range,
+   (``coordinate_moves`` of them) with one variable moved to a bound or re-drawn uniformly,
    and solves the local NLP from every perturbed design (in parallel);
 3. it stops after ``patience`` generations without an improvement of the best M by more
    than ``rtol`` (relative), or after ``generations``.
@@ -43,8 +43,9 @@ class HoppingSettings:
         generations: Maximum number of generations.
         patience: Generations without improvement before stopping.
         steps: Perturbation sizes σ as fractions of each variable's range, cycled.
-        coordinate_moves: Of the ``per_elite`` perturbations, how many instead re-draw one
-            variable (chosen at random) uniformly within its bounds, the others kept: the
+        coordinate_moves: Of the ``per_elite`` perturbations, how many instead move one
+            variable (chosen at random) to a bound or uniformly within them (:func:`redraw_one`),
+            the others kept: the
             large single-variable moves that connect basins lying side by side along one
             axis (e.g. the patient placement along the table) which small steps miss.
         x_tolerance: Scaled distance below which two optima are the same design.
@@ -157,10 +158,21 @@ def perturb(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, sigma: float,
 
 def redraw_one(x: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                rng: np.random.Generator) -> np.ndarray:
-    """``x`` with one variable (uniformly chosen) re-drawn uniformly within its bounds."""
+    """``x`` with one variable (uniformly chosen) moved: to one of its bounds or uniformly.
+
+    Half of the moves put the variable on a bound (either, with equal chance), because the
+    optima of this problem often lie on bounds (the patient as close to the robot as the
+    box allows, the shortest bracket) and a uniform draw almost never lands there.
+    """
     y = np.array(x, dtype=float)
     k = int(rng.integers(len(y)))
-    y[k] = rng.uniform(lower[k], upper[k])
+    u = rng.uniform()
+    if u < 0.25:
+        y[k] = lower[k]
+    elif u < 0.5:
+        y[k] = upper[k]
+    else:
+        y[k] = rng.uniform(lower[k], upper[k])
     return y
 
 

@@ -106,8 +106,10 @@ def robot_record(study: Study, out) -> dict:
     cert = None
     if out.certification is not None:
         c = out.certification
-        cert = {"kind": "closed-form UR5 branches" + (" over a 91-value θ7 sweep"
-                                                       if ev.spec.nq == 7 else ""),
+        family = "Panda (He & Liu)" if ev.spec.convention == "modified" else "UR5"
+        cert = {"kind": f"closed-form {family} branches" + (
+                    f" over a 91-value {'q7' if family != 'UR5' else 'θ7'} sweep"
+                    if ev.spec.nq == 7 else ""),
                 "points": [{"name": n, "mu_closed_form": _f(c.mu_closed_form[i]),
                             "mu_chosen": _f(c.mu_multistart[i]),
                             "n_feasible_branches": int(c.n_feasible[i]),

@@ -9,8 +9,11 @@ For every robot of the study:
    (with the paper's six seeds, and with the lifted joints added as seeds). The lifted
    method starts only from the first ``from_starts`` nested runs, so its cost (those runs
    plus its NLP solves, in process-seconds) is compared with the full nested MultiStart.
-3. The final design (best re-verified M) is evaluated on the 48-point grid (ε) and certified
-   by the closed-form IK where it exists (UR5, UR5+1).
+3. ``hopping`` (issue 9): basin hopping from the lifted optima
+   (:mod:`optdesign.optimize.hopping`): perturbed designs lifted in parallel, generation by
+   generation, until the best M stops improving.
+4. The final design (best re-verified M) is evaluated on the 48-point grid (ε) and certified
+   by the closed-form IK where it exists (UR5, UR5+1, Panda).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-from optdesign.errors import OptdesignError
+from optdesign.errors import InputError, OptdesignError
 from optdesign.optimize.multistart import merge_minima, multistart, pool_map, start_points
 from optdesign.study.config import Study
 from optdesign.study.evaluator import Evaluation, NestedEvaluator
@@ -237,7 +240,7 @@ def _finite_rows(q: np.ndarray) -> np.ndarray | None:
 
 
 def certify_design(ev: NestedEvaluator, evaluation: Evaluation):
-    """Closed-form certification of a design's 21 IK choices (UR5, UR5+1), else None."""
+    """Closed-form certification of a design's 21 IK choices (UR5, UR5+1, Panda), else None."""
     return ev.certify(evaluation.x, evaluation.mu)
 
 
@@ -267,14 +270,19 @@ def evaluate_published(study: Study, ev: NestedEvaluator, robot_name: str) -> di
 
 
 def _closed_form_unreachable(ev: NestedEvaluator, x: np.ndarray) -> int | None:
-    """Number of the 21 target poses with no closed-form IK branch (UR5, UR5+1), else None."""
+    """Number of the 21 target poses with no closed-form IK branch, None without a closed form.
+
+    Whether the chain has a closed form is decided by its structure
+    (:func:`optdesign.ik.certify.closed_form_solutions` raises InputError otherwise).
+    """
     from optdesign.ik.certify import closed_form_solutions
     from optdesign.robots import Robot
 
-    if ev.spec.name not in ("ur5", "ur5p1"):
-        return None
     p_s, design = ev.split(x)
-    _, valid = closed_form_solutions(Robot(ev.spec, design), ev.points.poses(p_s))
+    try:
+        _, valid = closed_form_solutions(Robot(ev.spec, design), ev.points.poses(p_s))
+    except InputError:
+        return None
     return int(np.sum(~valid.any(axis=1)))
 
 
