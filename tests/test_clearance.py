@@ -443,7 +443,8 @@ def test_clearance_report_reads_the_records(tmp_path):
     """Rule: clearance.md's cost is (M_c − M_u)/M_u of the two records; infeasible: none.
 
     Run on a copy of the committed collision-aware results; the stored arm configurations
-    meet the requirement by proxy wherever the robot is feasible.
+    meet the requirement by proxy wherever the robot is feasible; every point that misses
+    it has evidence (its closest IK run misses the proxy requirement, and its FCL check).
     """
     import shutil
 
@@ -468,3 +469,12 @@ def test_clearance_report_reads_the_records(tmp_path):
         assert [q["name"] for q in r["infeasible_points"]] == [
             p["name"] for p in rec["points"] if not p["feasible"]]
         assert all(q["shortfall"] >= 0 for q in r["infeasible_points"])
+        # and each has its evidence: the closest IK run's FCL check, or "no seed reached it"
+        ev = r["infeasible_evidence"]
+        assert [e["name"] for e in ev] == [q["name"] for q in r["infeasible_points"]]
+        for e in ev:
+            if e["converged"]:
+                assert e["env_margin"] < 0 or (e["self_distance"] is not None
+                                               and e["self_distance"]
+                                               < study.clearance.self_clearance)
+                assert e["fcl"]["category"] in ("patient", "table", "self")

@@ -142,6 +142,73 @@ def fcl_summary(folder: Path, robot: str) -> dict | None:
     return None
 
 
+def infeasible_evidence(study, folder: Path, robot: str) -> list[dict]:
+    """What collides, and by how much, at the points of a stored design that miss the requirement.
+
+    Per infeasible point of ``folder/<robot>.json``: the IK run (of the study's seeds) that
+    comes closest to the requirement — the smallest graded shortfall ``max(κ − κ̃, 0)/κ̃ +
+    deficit/L`` among the converged runs, as the lifted method starts from — with its κ,
+    its proxy margins (chest/table, self) and the exact FCL check of that configuration
+    (tightest category, bodies, clearance). ``converged`` is False when no seed reached the
+    target (then nothing is checked).
+    """
+    from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
+    from optdesign.ik import solve_ik
+    from optdesign.index import condition_number
+    from optdesign.robots import Robot
+    from optdesign.study.evaluator import NestedEvaluator
+
+    rec = _read_json(folder, robot)
+    if rec is None or rec["all_feasible"]:
+        return []
+    ev = NestedEvaluator(study, robot)
+    x = ev.vector(rec["design"])
+    p_s, design = ev.split(x)
+    bad = [i for i, p in enumerate(rec["points"]) if not p["feasible"]]
+    names = [rec["points"][i]["name"] for i in bad]
+    ik = study.ik
+    robot_obj = Robot(ev.spec, design)
+    r = solve_ik(robot_obj, ev.points.poses(p_s)[bad], ev.seeds, tol_pos=ik.tol_pos,
+                 tol_rot=ik.tol_rot, max_iter=ik.max_iter, damping=ik.damping)
+    kappa = condition_number(r.jacobian, ev.spec.length_scale)
+    Q = np.clip(r.q.reshape(-1, ev.spec.nq), ev.joint_lower, ev.joint_upper)
+    px = ev.clearance
+    c = px.evaluate(design, p_s, Q)
+    env = px.evaluate(design, p_s, Q) if px.self_model is None else None
+    if env is None:
+        from dataclasses import replace as _replace
+
+        from optdesign.clearance.spheres import ClearanceProxy
+
+        env = ClearanceProxy(robot, ev.patient, _replace(study.clearance, self_clearance=None),
+                             (ev.lower[3:], ev.upper[3:])).evaluate(design, p_s, Q)
+    shape = kappa.shape
+    rank = (np.maximum(kappa - ev.kappa_max, 0.0) / ev.kappa_max
+            + np.maximum(-c.margin.reshape(shape), 0.0) / ev.spec.length_scale)
+    checker = CollisionChecker(build_robot_geometry(robot_obj), build_scene(ev.patient, p_s))
+    out = []
+    for k, name in enumerate(names):
+        if not r.success[k].any():
+            out.append({"name": name, "converged": False})
+            continue
+        j = int(np.argmin(np.where(r.success[k], rank[k], np.inf)))
+        m = k * shape[1] + j
+        g = checker.check_groups([r.q[k, j][None]])[0]
+        robot_cats = [(g[cat].clearance, cat, g[cat].closest) for cat in ("patient", "table",
+                                                                           "self")]
+        d, cat, closest = min(robot_cats, key=lambda t: t[0])
+        out.append({"name": name, "converged": True, "kappa": float(kappa[k, j]),
+                    "env_margin": float(env.margin[m]),
+                    "self_distance": None if c.self_distance is None
+                    else float(c.self_distance[m]),
+                    "fcl": {"category": cat, "clearance": float(d),
+                            "bodies": None if closest is None
+                            else [closest.body_a, closest.body_b],
+                            "patient": float(g["patient"].clearance),
+                            "self": float(g["self"].clearance)}})
+    return out
+
+
 def _read_json(folder: Path | None, robot: str) -> dict | None:
     path = None if folder is None else folder / f"{robot}.json"
     return json.loads(path.read_text()) if path is not None and path.exists() else None
@@ -195,6 +262,7 @@ def clearance_rows(folder: Path) -> tuple[object, list[dict]]:
             "fcl": fcl_summary(folder, r),
             "fcl_unconstrained": fcl_summary(ref, r) if ref else None,
             "infeasible_points": infeasible_points(rec, study.penalty_mode == "graded"),
+            "infeasible_evidence": infeasible_evidence(study, folder, r),
         })
     return study, rows
 
@@ -281,6 +349,23 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
                      f"{q['shortfall'] * q['length_scale'] * 1e3:.1f} mm (that much if κ < κ̃)"
                      if q["shortfall"] < 1 else "")
             lines.append(f"- {robot} {q['name']}: shortfall {q['shortfall']:.4g}{extra}")
+    ev_rows = [(r["robot"], e) for r in rows for e in r.get("infeasible_evidence", [])]
+    if ev_rows:
+        lines += ["", "What collides there, and by how much: per such point, the IK run (of "
+                  "the study's seeds) closest to the requirement, its proxy margins and the "
+                  "exact FCL check of that configuration (tightest of robot–patient, "
+                  "robot–table, self):", "",
+                  "| robot | point | κ | proxy chest/table margin [mm] | proxy self distance "
+                  "[mm] | FCL tightest [mm] | FCL bodies |", "|---|---|---|---|---|---|---|"]
+        for robot, e in ev_rows:
+            if not e["converged"]:
+                lines.append(f"| {robot} | {e['name']} | – | – | – | – | no seed reached the "
+                             "target |")
+                continue
+            fc = e["fcl"]
+            lines.append(f"| {robot} | {e['name']} | {e['kappa']:.1f} | {_mm(e['env_margin'])} "
+                         f"| {_mm(e['self_distance'])} | {fc['category']} "
+                         f"{_mm(fc['clearance'])} | " + "/".join(fc["bodies"] or []) + " |")
     lines += ["", "Per robot, the exact check (FCL on the example-robot-data collision meshes, "
               "`collisions.json` of this folder) at the 21 target configurations of the "
               "stored design — for an infeasible robot, the best design found. Free = no "
@@ -292,8 +377,14 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
         if not f:
             continue
         c = f["configurations"]
-        trans = "; ".join(f"{k} {b}/{n} with contact or not free"
-                          for k, (b, n) in sorted(f["paths_with_contact"].items()))
+        tc = f.get("transition_counts")
+        if tc:
+            trans = (f"{tc['straight'] + tc['planned']}/{tc['total']} free ({tc['straight']} "
+                     f"straight + {tc['planned']} planned), {tc['failed']} failed, "
+                     f"{tc['timeout']} time-outs")
+        else:
+            trans = "; ".join(f"{k} {b}/{n} with contact"
+                              for k, (b, n) in sorted(f["paths_with_contact"].items()))
         bad = [t for t in f["targets"] if not t["free"]]
         lines.append(f"- **{r['robot']}**: {f['targets_free']}/{len(f['targets'])} target "
                      f"configurations free; robot–patient {_mm(c['patient'])} mm, robot–table "
