@@ -207,3 +207,20 @@ def test_every_start_infeasible_is_a_recorded_outcome(tmp_path):
     assert "every start ended infeasible" in r.stdout
     rec = json.loads((out / "ur5p1.json").read_text())
     assert rec["all_feasible"] is False and rec["nested"]["feasible_minima"] == 0
+
+
+def test_a_lifted_start_that_raises_is_a_recorded_failure():
+    """Rule: a start the NLP refuses (here outside the bounds) is recorded, not raised.
+
+    Basin hopping runs many lifted solves; one bad start must not end the study and lose its
+    results (issue 9's crash on a design 1e-16 beyond a bound).
+    """
+    from optdesign.study.run import LiftedSolver
+
+    solver = LiftedSolver(load_study("filippeschi2021"), "ur5")
+    ev = solver.evaluator
+    rec = solver((ev.upper + 0.1, None))
+    assert not rec["result"].success and rec["result"].status.startswith("error:")
+    assert "M_reverified" not in rec
+    on_bound = ev.upper + 1e-12 * (ev.upper - ev.lower)  # round-off beyond a bound: accepted
+    assert solver.problem.initial_guess(on_bound, np.zeros((21, 6))).shape[0] > 0

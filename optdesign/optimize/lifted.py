@@ -339,8 +339,10 @@ class LiftedProblem:
         if q0.shape != (self.N, self.n) or not np.isfinite(q0).all():
             raise InputError(f"q0 must be a finite ({self.N}, {self.n}) array (no NaN), got "
                              f"shape {q0.shape}")
-        if ((x0 < ev.lower) | (x0 > ev.upper)).any():
+        slack = 1e-9 * (ev.upper - ev.lower)  # round-off of a solver's x on a bound
+        if ((x0 < ev.lower - slack) | (x0 > ev.upper + slack)).any():
             raise InputError(f"x0 {x0} lies outside the bounds [{ev.lower}, {ev.upper}]")
+        x0 = np.clip(x0, ev.lower, ev.upper)
         q0 = np.clip(q0, ev.joint_lower, ev.joint_upper)
         if w0 is None:
             J = np.array([np.asarray(self._jac(q0[i], x0[3:])) for i in range(self.N)])

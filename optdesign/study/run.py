@@ -25,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-from optdesign.errors import InputError, OptdesignError
+from optdesign.errors import InputError, OptdesignError, SolverError
 from optdesign.optimize.multistart import merge_minima, multistart, pool_map, start_points
 from optdesign.study.config import Study
 from optdesign.study.evaluator import Evaluation, NestedEvaluator
@@ -111,15 +111,30 @@ class LiftedSolver:
 
         x0, abandon = item if isinstance(item, tuple) else (item, None)
         ev = self.evaluator
-        res = lift(ev, np.asarray(x0, float), self.problem, rounds=self.study.lifted.rounds,
-                   abandon_above=abandon)
-        rec = {"start_x": np.asarray(x0, float), "result": res}
+        x0 = np.asarray(x0, float)
+        try:
+            res = lift(ev, x0, self.problem, rounds=self.study.lifted.rounds,
+                       abandon_above=abandon)
+        except (InputError, SolverError) as exc:  # one failed start must not end the study
+            return {"start_x": x0, "result": failed_lift(self.problem, x0, str(exc))}
+        rec = {"start_x": x0, "result": res}
         if res.success:
             q = np.clip(res.q, ev.joint_lower, ev.joint_upper)
             with_q = ev.evaluate(res.x, extra_seeds=q)
             rec.update(M_paper_seeds=ev.evaluate(res.x).M, M_reverified=with_q.M,
                        evaluation=with_q)
         return rec
+
+
+def failed_lift(problem, x0: np.ndarray, message: str):
+    """A :class:`~optdesign.optimize.lifted.LiftedResult` recording a start that raised."""
+    from optdesign.optimize.lifted import LiftedResult
+
+    nan = np.full(problem.N, np.nan)
+    return LiftedResult(x=x0, q=np.full((problem.N, problem.n), np.nan),
+                        w=np.full((problem.N, 6), np.nan), objective=float("inf"),
+                        status=f"error: {message}", success=False, iterations=0,
+                        wall_time=0.0, mu=nan, kappa=nan, constraint_violation=float("nan"))
 
 
 def _lift_all(study: Study, ev: NestedEvaluator, runs, pool, progress_enabled: bool
