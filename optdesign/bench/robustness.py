@@ -81,6 +81,7 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
         raise RuntimeError(f"seed {seed}: the study run failed (exit {proc.returncode}):\n"
                            f"{proc.stdout}{proc.stderr}")
     summary = json.loads((out_dir / "summary.json").read_text())
+    timings = json.loads((out_dir / "timings.json").read_text())
     robots = {}
     for row in summary["rows"]:
         rec = json.loads((out_dir / f"{row['robot']}.json").read_text())
@@ -88,6 +89,11 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
             "M": rec["M"], "method": rec["method"], "design": rec["design"],
             "x": [rec["design"][v] for v in rec["variables"]],
             "bounds": rec["bounds"], "M_nested": rec["nested"]["best_M"],
+            # the final method without its global phase: the best of nested and lifted
+            "M_before_hopping": min([rec["nested"]["best_M"]] + [
+                s["M_reverified"] for s in rec["lifted"]["starts"]
+                if s["M_reverified"] is not None]),
+            "wall_time": timings.get(row["robot"], {}),
             "near_best": ((rec.get("hopping") or {}).get("near_best") or {}).get("designs"),
         }
     return {"seed": seed, "wall_time": wall, "command": " ".join(["optdesign"] + cmd[3:]),
@@ -137,6 +143,12 @@ def run(args) -> int:
             "worst_vs_best_known": max(Ms) / known,
             "best_known": known,
             "M_nested": [r["robots"][name]["M_nested"] for r in runs],
+            "M_before_hopping": [r["robots"][name]["M_before_hopping"] for r in runs],
+            "wall_before_hopping": [r["robots"][name]["wall_time"].get("nested", 0.0)
+                                    + r["robots"][name]["wall_time"].get("lifted", 0.0)
+                                    for r in runs],
+            "wall_hopping": [r["robots"][name]["wall_time"].get("hopping", 0.0)
+                             for r in runs],
             "design_spread": _design_spread([r["robots"][name]["x"] for r in runs], variables),
             "methods": [r["robots"][name]["method"] for r in runs],
             "variables": variables, "design_names": names,
@@ -176,6 +188,16 @@ def run(args) -> int:
                  + f" | {t['spread']:.2%} | {t['worst_vs_best_known']:.3f} | "
                  f"{'met' if ok else '**not met**'} | {min(t['M_nested']) * 1e4:.3f}–"
                  f"{max(t['M_nested']) * 1e4:.3f} |")
+    L += ["", "The trade-off, from the same runs: the study without its global phase (nested "
+          "MultiStart + lifted NLP, the method before issue 9) against the full study (basin "
+          "hopping added). Spread of M over the seeds and median wall time of the phases:", "",
+          "| robot | spread without hopping | wall [s] | spread with hopping | wall [s] |",
+          "|---|---|---|---|---|"]
+    for name, t in table.items():
+        b = t["M_before_hopping"]
+        L.append(f"| {name} | {max(b) / min(b) - 1:.1%} | {np.median(t['wall_before_hopping']):.0f}"
+                 f" | {t['spread']:.1%} | "
+                 f"{np.median(np.add(t['wall_before_hopping'], t['wall_hopping'])):.0f} |")
     L += ["", "Largest difference of each design variable over the seeds:", ""]
     for name, t in table.items():
         L.append(f"- {name}: {t['design_spread']}")
