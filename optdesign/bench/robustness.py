@@ -35,6 +35,8 @@ def add_arguments(p) -> None:
     p.add_argument("--robots", nargs="+", help="only these robots")
     p.add_argument("--workers", type=int, default=2, help="processes per run")
     p.add_argument("--name", default="robustness", help="output file stem")
+    p.add_argument("--from-json", help="re-tabulate the runs stored in a robustness.json "
+                                       "(no study is run)")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
                    help="override [hopping] settings of the study (a budget point of the "
                         "trade-off, e.g. generations=20 patience=6)")
@@ -88,6 +90,7 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
         robots[row["robot"]] = {
             "M": rec["M"], "method": rec["method"], "design": rec["design"],
             "x": [rec["design"][v] for v in rec["variables"]],
+            "variables": rec["variables"],
             "bounds": rec["bounds"], "M_nested": rec["nested"]["best_M"],
             # the final method without its global phase: the best of nested and lifted
             "M_before_hopping": min([rec["nested"]["best_M"]] + [
@@ -109,12 +112,25 @@ def _design_spread(xs: list[list[float]], names: list[str]) -> str:
     return ", ".join(parts)
 
 
+def _variables(study: str, robot: str) -> list[str]:
+    from optdesign.study.config import load_study
+
+    return list(load_study(study).variables(robot))
+
+
 def run(args) -> int:
     """Run the study for every seed and write the table."""
     if len(args.seeds) != len(set(args.seeds)):
         sys.stderr.write("--seeds must be distinct\n")
         return 2
     runs = []
+    if args.from_json:  # re-tabulate stored runs (no study is run)
+        stored = json.loads(Path(args.from_json).read_text())
+        runs = stored["runs"]
+        args.seeds, args.set = stored["seeds"], stored.get("overrides", [])
+        args.study = stored["study"]
+        args.load_at_end = stored.get("load_average_end")
+        return _tabulate(args, runs)
     with tempfile.TemporaryDirectory() as tmp:
         try:
             study = _study_with(args.study, args.set, Path(tmp))
@@ -131,13 +147,19 @@ def run(args) -> int:
             print(f"seed {s}: " + ", ".join(f"{k} {v['M'] * 1e4:.4f}e-4"
                                             for k, v in r["robots"].items())
                   + f" ({r['wall_time']:.0f} s)", flush=True)
+    return _tabulate(args, runs)
+
+
+def _tabulate(args, runs: list[dict]) -> int:
+    """Write robustness.{json,md} from the runs of every seed."""
     robots = list(runs[0]["robots"])
     table = {}
     for name in robots:
         Ms = [r["robots"][name]["M"] for r in runs]
         known = min(Ms + ([KNOWN_BEST[name]] if name in KNOWN_BEST else []))
         names = [k for k in runs[0]["robots"][name]["design"]]
-        variables = list(runs[0]["robots"][name]["bounds"])
+        # the order of x (the bounds are stored with sorted keys, so not from them)
+        variables = runs[0]["robots"][name].get("variables") or _variables(args.study, name)
         table[name] = {
             "M": Ms, "spread": max(Ms) / min(Ms) - 1.0,
             "worst_vs_best_known": max(Ms) / known,
@@ -158,7 +180,8 @@ def run(args) -> int:
             "table": table,
             "spread_goal": SPREAD_GOAL, "known_best_at_issue": KNOWN_BEST,
             "wall_time_median": float(np.median(walls)), "cpu_count": os.cpu_count(),
-            "load_average_end": os.getloadavg(), "quick": bool(args.quick)}
+            "load_average_end": getattr(args, "load_at_end", None) or os.getloadavg(),
+            "quick": bool(args.quick)}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / f"{args.name}.json").write_text(json.dumps(data, indent=1) + "\n")
@@ -174,7 +197,8 @@ def run(args) -> int:
          + (f"with [hopping] {', '.join(args.set)} " if args.set else "") +
          "--no-figures --no-collisions`) once per seed, one run after the other "
          f"({os.cpu_count()} CPUs, shared machine; load average at the end "
-         f"{os.getloadavg()[0]:.2f}). Goal (issue 9): per robot, every seed's best M within "
+         f"{data['load_average_end'][0]:.2f}). Goal (issue 9): per robot, every seed's best M "
+         "within "
          f"{SPREAD_GOAL:.0%} of every other seed's, and no worse than 1.01 × the best M "
          "known (the smallest here or at the time of the issue: "
          + ", ".join(f"{k} {v * 1e4:.3f}e-4" for k, v in KNOWN_BEST.items()) + ").", "",
