@@ -176,9 +176,16 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
         if c is None:
             L.append(f"- {name}: no closed form (certification not available).")
             continue
+        none = [p["name"] for p in c["points"] if p["mu_closed_form"] is None]
+        if none:
+            total = (f"{len(none)} point(s) ({', '.join(none)}) have no κ-feasible branch on "
+                     "the sweep grid, so there is no closed-form total (the chosen "
+                     "configuration there lies between grid values)")
+        else:
+            total = (f"Σ λ μ̃ over the closed-form best branches = "
+                     f"{c['M_closed_form'] * 1e4:.4f}e-4 vs chosen {r['M'] * 1e4:.4f}e-4")
         L.append(f"- {name}: {c['found_best_count']}/21 points use the best κ-feasible "
-                 f"closed-form branch ({c['kind']}); Σ λ μ̃ over the closed-form best branches "
-                 f"= {c['M_closed_form'] * 1e4:.4f}e-4 vs chosen {r['M'] * 1e4:.4f}e-4.")
+                 f"closed-form branch ({c['kind']}); {total}.")
     L += ["", "## The published optima evaluated in our model (SPEC §5)", "",
           "Table 2's y_s and z_s lie outside the bounds the paper states (y_s ≥ 0.10, "
           "z_s ≤ 0.10). We evaluate the published designs as printed and under two sign "
