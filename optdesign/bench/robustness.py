@@ -130,6 +130,10 @@ def run(args) -> int:
         args.seeds, args.set = stored["seeds"], stored.get("overrides", [])
         args.study = stored["study"]
         args.load_at_end = stored.get("load_average_end")
+        from optdesign.study.config import load_study
+
+        ran = list(runs[0]["robots"])
+        args.robots = None if ran == list(load_study(args.study).robots) else ran
         return _tabulate(args, runs)
     with tempfile.TemporaryDirectory() as tmp:
         try:
@@ -194,8 +198,9 @@ def _tabulate(args, runs: list[dict]) -> int:
         cmd += f" --name {args.name}"
     L = [f"# Benchmark: reproducibility of the optimum over seeds (`{args.study}`)", "",
          f"Produced by `{cmd}`: the study (`optdesign run {args.study} --seed S "
-         + (f"with [hopping] {', '.join(args.set)} " if args.set else "") +
-         "--no-figures --no-collisions`) once per seed, one run after the other "
+         "--no-figures --no-collisions`"
+         + (f", its [hopping] with {', '.join(args.set)}" if args.set else "") +
+         ") once per seed, one run after the other "
          f"({os.cpu_count()} CPUs, shared machine; load average at the end "
          f"{data['load_average_end'][0]:.2f}). Goal (issue 9): per robot, every seed's best M "
          "within "
