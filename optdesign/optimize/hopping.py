@@ -1,11 +1,12 @@
 """Basin hopping over local NLP solves: the global phase of the design search (issue 9).
 
 The lifted NLP (:mod:`optdesign.optimize.lifted`) is local in the design and in the IK
-branch of every point, and the landscape of ``M`` has many such basins: on the UR5 the 64
-nested minima of one seed lift to some 30 distinct local optima spread over a factor of six.
-Lifting more nested minima draws from the same distribution; what finds the better basins
-is to search *around the best ones found so far* (Wales & Doye 1997, "basin hopping";
-Leary 2000, "monotonic basin hopping"):
+branch of every point, and the landscape of ``M`` has many such basins (in the default
+study's UR5 run, 84 lifted solves from perturbed designs end in 68 distinct local optima,
+M = 1.58–11.6e-4; ``results/filippeschi2021/ur5.json``, ``hopping.solves``). Lifting more
+nested minima draws from the same distribution; this module searches *around the best
+optima found so far* instead (Wales & Doye 1997, "basin hopping"; Leary 2000, "monotonic
+basin hopping"):
 
 1. the archive starts with the given local optima;
 2. each generation takes the ``elite`` best optima of the archive that lie at least
@@ -44,10 +45,9 @@ class HoppingSettings:
         patience: Generations without improvement before stopping.
         steps: Perturbation sizes σ as fractions of each variable's range, cycled.
         coordinate_moves: Of the ``per_elite`` perturbations, how many instead move one
-            variable (chosen at random) to a bound or uniformly within them (:func:`redraw_one`),
-            the others kept: the
-            large single-variable moves that connect basins lying side by side along one
-            axis (e.g. the patient placement along the table) which small steps miss.
+            variable (chosen at random) to a bound or uniformly within them
+            (:func:`redraw_one`), the others kept: large single-variable moves between
+            basins that lie side by side along one axis, which small steps miss.
         x_tolerance: Scaled distance below which two optima are the same design.
         elite_distance: Smallest scaled distance between two elites of a generation (so
             that the elites are different regions, not neighbours of one basin).
@@ -57,14 +57,14 @@ class HoppingSettings:
     """
 
     elite: int = 2
-    per_elite: int = 4
-    generations: int = 8
+    per_elite: int = 6
+    generations: int = 10
     patience: int = 3
-    steps: tuple[float, ...] = (0.05, 0.1, 0.2)
-    coordinate_moves: int = 0
+    steps: tuple[float, ...] = (0.02, 0.05, 0.1)
+    coordinate_moves: int = 3
     x_tolerance: float = 1e-3
     elite_distance: float = 0.1
-    abandon: float = 1.5
+    abandon: float = 1.25
     rtol: float = 1e-6
 
     def __post_init__(self):
