@@ -224,3 +224,17 @@ def test_a_lifted_start_that_raises_is_a_recorded_failure():
     assert "M_reverified" not in rec
     on_bound = ev.upper + 1e-12 * (ev.upper - ev.lower)  # round-off beyond a bound: accepted
     assert solver.problem.initial_guess(on_bound, np.zeros((21, 6))).shape[0] > 0
+
+
+def test_a_robot_run_alone_gets_the_seed_it_has_in_the_full_study():
+    """Rule: `optdesign run --robots R` gives R the seeds (hence starts) of the full study.
+
+    The seed of a robot is derived from its place in the study file's robot list, not from
+    its place among the robots selected for this run.
+    """
+    from optdesign.study.run import robot_index
+
+    study = load_study("filippeschi2021")
+    for name in study.robots:
+        alone = study.with_overrides(robots=(name,))
+        assert robot_index(alone, name) == robot_index(study, name) == study.robots.index(name)

@@ -186,6 +186,18 @@ def _hop(study: Study, ev: NestedEvaluator, robot_index: int, lifted: list[dict]
     return result
 
 
+def robot_index(study: Study, robot_name: str) -> int:
+    """The robot's place in the study *file's* robot list (it derives the robot's seeds).
+
+    Taken from the file, not from ``study.robots``, so that ``optdesign run --robots R``
+    gives robot R the same starts, and hence the same optimum, as the full study.
+    """
+    listed = (study.raw or {}).get("robots")
+    if isinstance(listed, list) and robot_name in listed:
+        return listed.index(robot_name)
+    return study.robots.index(robot_name)
+
+
 def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: bool = True,
               log: Callable[[str], None] = print) -> RobotOutcome:
     """Run the study's methods for one robot (see module docstring).
@@ -199,7 +211,7 @@ def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: boo
     """
     ev = make_evaluator(study, robot_name)
     ms = study.multistart
-    seed = study.seed + 1000 * study.robots.index(robot_name)
+    seed = study.seed + 1000 * robot_index(study, robot_name)
     starts = start_points(ev.lower, ev.upper, ms.starts, seed)
     bar = Progress(f"[{robot_name}] nested", len(starts), enabled=progress_enabled)
     t0 = time.perf_counter()
@@ -233,7 +245,7 @@ def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: boo
                 final_method, final = "lifted", best["evaluation"]
     if "hopping" in study.methods and lifted:
         t2 = time.perf_counter()
-        hopping = _hop(study, ev, study.robots.index(robot_name), lifted, pool,
+        hopping = _hop(study, ev, robot_index(study, robot_name), lifted, pool,
                        progress_enabled)
         wall["hopping"] = time.perf_counter() - t2
         wall["hopping_cost"] = wall["lifted_cost"] + sum(
