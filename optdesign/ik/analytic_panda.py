@@ -56,6 +56,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from optdesign.ik.analytic_ur5 import flatten_poses
+
 __all__ = ["PANDA_ALPHAS", "PANDA_PAPER_DH", "panda_fk6", "panda_ik6"]
 
 #: Lengths of ``robots/panda.toml`` (m), keyword arguments of :func:`panda_ik6`/:func:`panda_fk6`.
@@ -139,11 +141,7 @@ def panda_ik6(T06: np.ndarray, d1: float, d3: float, a3: float, a4: float, d5: f
     Raises:
         ValueError: If ``T06`` does not have shape ``(..., 4, 4)``.
     """
-    T = np.asarray(T06, dtype=float)
-    if T.ndim < 2 or T.shape[-2:] != (4, 4):
-        raise ValueError(f"T06 must have shape (4, 4) or (..., 4, 4), got {T.shape}")
-    lead = T.shape[:-2]
-    T = T.reshape(-1, 4, 4)
+    T, lead = flatten_poses(T06)
     n = T.shape[0]
     R6 = T[:, :3, :3].reshape(n, 1, 1, 1, 3, 3)
     D = T[:, :3, 3] - np.array([0.0, 0.0, d1])          # O6 − O2

@@ -165,6 +165,18 @@ def ur5_fk(
     return T
 
 
+def flatten_poses(T06) -> tuple[np.ndarray, tuple]:
+    """``(T (n, 4, 4), lead shape)`` of a pose or a batch of poses ``(..., 4, 4)``.
+
+    Raises:
+        ValueError: If ``T06`` does not have shape ``(..., 4, 4)``.
+    """
+    T = np.asarray(T06, dtype=float)
+    if T.ndim < 2 or T.shape[-2:] != (4, 4):
+        raise ValueError(f"T06 must have shape (4, 4) or (..., 4, 4), got {T.shape}")
+    return T.reshape(-1, 4, 4), T.shape[:-2]
+
+
 def ur5_ik(
     T06: np.ndarray,
     d1: float,
@@ -204,11 +216,7 @@ def ur5_ik(
     Raises:
         ValueError: If ``T06`` does not have shape ``(..., 4, 4)``.
     """
-    T = np.asarray(T06, dtype=float)
-    if T.ndim < 2 or T.shape[-2:] != (4, 4):
-        raise ValueError(f"T06 must have shape (4, 4) or (..., 4, 4), got {T.shape}")
-    lead = T.shape[:-2]
-    T = T.reshape(-1, 4, 4)
+    T, lead = flatten_poses(T06)
     n = T.shape[0]
 
     # Components as (n, 1, 1, 1) so that they broadcast against the branch axes
