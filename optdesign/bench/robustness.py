@@ -13,13 +13,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
+
+from optdesign.bench.study import timed_study_run
 
 #: Issue 9's goal: every seed's best M within 1 % of every other seed's.
 SPREAD_GOAL = 0.01
@@ -76,14 +76,8 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
         cmd += ["--robots", *args.robots]
     if args.quick:
         cmd += ["--starts", "4"]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        raise RuntimeError(f"seed {seed}: the study run failed (exit {proc.returncode}):\n"
-                           f"{proc.stdout}{proc.stderr}")
-    summary = json.loads((out_dir / "summary.json").read_text())
-    timings = json.loads((out_dir / "timings.json").read_text())
+    wall, timings, summary = timed_study_run(cmd, out_dir,
+                                             label=f"seed {seed}: the study run")
     robots = {}
     for row in summary["rows"]:
         rec = json.loads((out_dir / f"{row['robot']}.json").read_text())

@@ -29,17 +29,28 @@ def add_arguments(p) -> None:
     p.add_argument("--workers", type=int, default=2, help="processes for the local solves")
 
 
-def _timed_run(cmd: list[str], out_dir: Path, numba_cache: Path) -> tuple[float, dict, dict]:
-    """Run the study once with the given Numba cache; (wall [s], timings, M per robot)."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(numba_cache))
+def timed_study_run(cmd: list[str], out_dir: Path, env: dict | None = None,
+                    label: str = "the study run") -> tuple[float, dict, dict]:
+    """Run ``optdesign run …`` in a subprocess; (wall [s], timings.json, summary.json).
+
+    Raises:
+        RuntimeError: The run failed (its output in the message).
+    """
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
-        raise RuntimeError(f"the study run failed (exit {proc.returncode}):\n"
+        raise RuntimeError(f"{label} failed (exit {proc.returncode}):\n"
                            f"{proc.stdout}{proc.stderr}")
     timings = json.loads((out_dir / "timings.json").read_text())
     summary = json.loads((out_dir / "summary.json").read_text())
+    return wall, timings, summary
+
+
+def _timed_run(cmd: list[str], out_dir: Path, numba_cache: Path) -> tuple[float, dict, dict]:
+    """Run the study once with the given Numba cache; (wall [s], timings, M per robot)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(numba_cache))
+    wall, timings, summary = timed_study_run(cmd, out_dir, env)
     return wall, timings, {r["robot"]: r["M"] for r in summary["rows"]}
 
 
