@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -181,9 +182,7 @@ def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict) -> dict:
     near = [o for o in distinct(h.archive, ev.lower, ev.upper, hs.x_tolerance, hs.rtol)
             if o.M <= best.M * (1 + SHARED_OPTIMUM_BAND)]
     return {
-        "settings": {"elite": hs.elite, "per_elite": hs.per_elite,
-                     "generations": hs.generations, "patience": hs.patience,
-                     "steps": list(hs.steps), "x_tolerance": hs.x_tolerance, "rtol": hs.rtol},
+        "settings": {**asdict(hs), "steps": list(hs.steps)},
         "generations_run": h.generations, "stopped": h.stopped,
         "best_history": _arr(h.best_history),
         "best_M": _f(best.M), "best_origin": list(best.origin),
