@@ -189,10 +189,9 @@ def _sensitivity(args) -> int:
 
 def write_sensitivity(folder: Path, kappas, command_line: str) -> str:
     """Write ``kappa_sensitivity.md``: stored optima re-evaluated under other κ̃."""
-    import json
-
     import numpy as np
 
+    from optdesign.results_format import read_study_record, record_path
     from optdesign.study.config import load_study
     from optdesign.study.evaluator import NestedEvaluator
 
@@ -205,8 +204,8 @@ def write_sensitivity(folder: Path, kappas, command_line: str) -> str:
              "| robot | " + " | ".join(f"κ̃ = {k:g}" for k in kappas) + " |",
              "|---|" + "---|" * len(kappas)]
     # a run restricted by --robots stores only its robots' records
-    for name in [n for n in study.robots if (folder / f"{n}.json").exists()]:
-        rec = json.loads((folder / f"{name}.json").read_text())
+    for name in [n for n in study.robots if record_path(folder, n).exists()]:
+        rec = read_study_record(record_path(folder, name))
         q = np.array([p["q"] for p in rec["points"] if p["feasible"]], dtype=float)
         cells = []
         for k in kappas:

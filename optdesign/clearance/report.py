@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from optdesign.collision.inputs import find_records, read_record
 from optdesign.config import REPO_ROOT
 from optdesign.errors import InputError
+from optdesign.results_format import find_records, read_design_record, read_study_record
 
 
 def _mm(x) -> str:
@@ -46,7 +46,7 @@ def proxy_clearance(study, folder: Path, robot: str, settings) -> dict | None:
     if not path.exists():
         return None
     nq = read_chain_spec(robot).nq
-    rec = read_record(path, nq)
+    rec = read_design_record(path, nq)
     valid = np.isfinite(rec.q).all(axis=1)
     if not valid.any():
         return {"chest": None, "table": None, "margin": None, "points": 0, "of": len(valid)}
@@ -211,7 +211,7 @@ def infeasible_evidence(study, folder: Path, robot: str) -> list[dict]:
 
 def _read_json(folder: Path | None, robot: str) -> dict | None:
     path = None if folder is None else folder / f"{robot}.json"
-    return json.loads(path.read_text()) if path is not None and path.exists() else None
+    return read_study_record(path) if path is not None and path.exists() else None
 
 
 def _record_M(rec: dict | None) -> tuple[float | None, str | None, bool]:

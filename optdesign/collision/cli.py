@@ -1,6 +1,6 @@
 """``optdesign collide RESULTS_DIR``: verify every robot record of a results folder.
 
-Reads ``RESULTS_DIR/<robot>.json`` (see :mod:`.inputs` for exactly what), runs
+Reads ``RESULTS_DIR/<robot>.json`` (see :mod:`optdesign.results_format.design_record`), runs
 :func:`~optdesign.collision.verify.verify_design` on each and writes
 ``collisions.md``, ``collisions.json`` and ``collision_<robot>.png`` (the tightest pose)
 into the folder (or ``--out``). :func:`verify_results` is the same without the parser, for
@@ -18,7 +18,6 @@ from pathlib import Path
 
 from optdesign.cli import command
 from optdesign.collision.checks import CLEARANCE_ABS_TOL, CLEARANCE_REL_TOL
-from optdesign.collision.inputs import find_records, read_record
 from optdesign.collision.report import (
     ARM_CATEGORIES,
     CollisionReport,
@@ -27,6 +26,7 @@ from optdesign.collision.report import (
 )
 from optdesign.collision.settings import LINK_SHAPES, CheckSettings
 from optdesign.errors import InputError
+from optdesign.results_format import find_records, read_design_record
 
 
 def _method_notes(settings: CheckSettings, lift: float) -> list[str]:
@@ -197,11 +197,11 @@ def verify_results(results_dir: str | Path, *, lift: float = 0.05,
         progress(f"skipped {p.name}: not a robot record (no 'robot' and 'points')")
     reports = []
     for path in paths:
-        rec = read_record(path, patient=patient)
+        rec = read_design_record(path, patient=patient)
         if robots and rec.robot not in robots and path.stem not in robots:
             continue
         robot = load_robot(rec.robot, rec.design)
-        rec = read_record(path, robot.nq, patient=patient)
+        rec = read_design_record(path, robot.nq, patient=patient)
         pat = load_patient(rec.patient)
         t0 = time.perf_counter()
         rep = verify_design(robot, pat, rec.p_s, rec.q, rec.names, lift=lift,

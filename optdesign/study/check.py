@@ -9,7 +9,6 @@ compared with the stored value.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from optdesign.index import (
     uniformity,
 )
 from optdesign.patient import grid_targets, load_patient, optimisation_targets
+from optdesign.results_format import read_study_record, record_candidates
 from optdesign.robots import load_robot
 from optdesign.robots.transforms import rotation_angle
 
@@ -53,18 +53,19 @@ def _close(a: float, b: float, rtol: float = REL_TOL) -> bool:
 
 
 def check_record(path: Path) -> CheckReport:
-    """Re-compute one ``<robot>.json`` (see module docstring)."""
-    try:
-        rec = json.loads(path.read_text())
-        robot = load_robot(rec["robot"], {k: v for k, v in rec["design"].items()
-                                          if k not in ("x_s", "y_s", "z_s")})
-        p_s = np.array(rec["patient"]["p_s"], dtype=float)
-        patient = load_patient(rec["patient"]["file"])
-        kappa_max, L = float(rec["kappa_max"]), float(rec["length_scale"])
-        w_u = np.array(rec["w_u"], dtype=float)
-        penalty = float(rec["penalty"])
-    except (KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
-        raise OptdesignError(f"{path}: not a study record ({exc!r})") from None
+    """Re-compute one ``<robot>.json`` (see module docstring).
+
+    Raises:
+        RecordError: The file is not a study record (names the file and the key).
+    """
+    rec = read_study_record(path)
+    robot = load_robot(rec["robot"], {k: v for k, v in rec["design"].items()
+                                      if k not in ("x_s", "y_s", "z_s")})
+    p_s = np.array(rec["patient"]["p_s"], dtype=float)
+    patient = load_patient(rec["patient"]["file"])
+    kappa_max, L = float(rec["kappa_max"]), float(rec["length_scale"])
+    w_u = np.array(rec["w_u"], dtype=float)
+    penalty = float(rec["penalty"])
     rep = CheckReport(rec["robot"], M_stored=float(rec["M"]))
     w_t = torque_weights(robot.effort)
 
@@ -124,12 +125,12 @@ def check_record(path: Path) -> CheckReport:
 
 
 def check_results(results_dir: Path) -> list[CheckReport]:
-    """Check every ``<robot>.json`` of a results folder."""
-    results_dir = Path(results_dir)
-    if not results_dir.is_dir():
-        raise OptdesignError(f"{results_dir}: no such results folder")
-    files = sorted(p for p in results_dir.glob("*.json")
-                   if p.stem not in ("summary", "timings", "collisions", "config", "clearance"))
+    """Check every ``<robot>.json`` of a results folder.
+
+    Every JSON file other than the non-record files
+    (:data:`~optdesign.results_format.NON_RECORD_STEMS`) must be a study record.
+    """
+    files = record_candidates(results_dir)
     if not files:
         raise OptdesignError(f"{results_dir}: no <robot>.json records to check")
     return [check_record(p) for p in files]

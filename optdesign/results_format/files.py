@@ -1,0 +1,116 @@
+"""The files of a results folder, and the JSON form every one of them is written in.
+
+A results folder (``optdesign run`` writes one per study) holds one record
+``<robot>.json`` per robot and these other JSON files, which are not records:
+
+* ``summary.json`` — one row per robot in Table 2 layout (:mod:`.summary`);
+* ``timings.json`` — wall times per robot and method [s];
+* ``collisions.json`` — ``optdesign collide``'s verification;
+* ``clearance.json`` — ``optdesign clearance``'s report;
+* ``config.json`` — not written any more; skipped so that older folders still read.
+
+Every JSON file is written by :func:`write_json`: sorted keys, one-space indentation,
+``repr`` floats (Python's shortest round-trip form) and a final newline, so identical
+results give identical bytes. Records store non-finite numbers as ``null``
+(:func:`json_float`, :func:`json_list`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from optdesign.errors import InputError
+
+#: Stems of the JSON files of a results folder that are not ``<robot>.json`` records.
+NON_RECORD_STEMS = ("summary", "timings", "collisions", "clearance", "config")
+
+
+class RecordError(InputError):
+    """A results file is malformed.
+
+    Attributes:
+        path: The file.
+        key: The offending (dotted) key, or ``<file>`` for the whole file.
+    """
+
+    def __init__(self, path: str | Path, key: str, problem: str):
+        self.path, self.key = Path(path), key
+        super().__init__(f"{path}: key '{key}': {problem}")
+
+
+def record_path(folder: str | Path, robot: str) -> Path:
+    """The record file of ``robot`` in a results folder: ``folder/<robot>.json``."""
+    return Path(folder) / f"{robot}.json"
+
+
+def record_candidates(results_dir: str | Path) -> list[Path]:
+    """Every ``*.json`` of a folder except the non-record files, sorted by name.
+
+    Raises:
+        InputError: The folder does not exist.
+    """
+    d = Path(results_dir)
+    if not d.is_dir():
+        raise InputError(f"{d}: no such results folder")
+    return sorted(p for p in d.glob("*.json") if p.stem not in NON_RECORD_STEMS)
+
+
+# ----------------------------------------------------------------------------- values
+def json_float(v) -> float | None:
+    """A float for JSON: ``inf`` and NaN become None (``null``)."""
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def json_list(a) -> list[float | None]:
+    """The flattened array ``a`` as a list of JSON floats (non-finite entries as None)."""
+    return [None if not math.isfinite(float(v)) else float(v) for v in np.ravel(a)]
+
+
+def json_matrix(a) -> list:
+    """A 1-D or 2-D array as (nested) lists of JSON floats."""
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1:
+        return json_list(a)
+    return [json_matrix(r) for r in a]
+
+
+def _default(o):
+    if isinstance(o, np.ndarray):
+        return json_matrix(o)
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(type(o))
+
+
+# ----------------------------------------------------------------------------- files
+def json_text(data) -> str:
+    """The text :func:`write_json` writes (sorted keys, indent 1, final newline)."""
+    return json.dumps(data, indent=1, sort_keys=True, default=_default) + "\n"
+
+
+def write_json(path: str | Path, data) -> None:
+    """Write JSON with sorted keys (byte-identical for identical results)."""
+    Path(path).write_text(json_text(data))
+
+
+def read_json(path: str | Path) -> dict:
+    """Read a JSON object from a results file.
+
+    Raises:
+        RecordError: The file is unreadable, not JSON or not an object (key ``<file>``).
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise RecordError(path, "<file>", f"not readable JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise RecordError(path, "<file>", f"expected a JSON object, found {type(data).__name__}")
+    return data
