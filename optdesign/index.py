@@ -16,7 +16,7 @@ import numpy as np
 
 from optdesign.errors import InputError
 
-#: Infeasible-point value of μ̃ (paper 001 §3.6).
+#: Infeasible-point value of μ̃ (paper 001 §3.6): the default of a study's ``index.penalty``.
 PENALTY = 1e8
 
 #: Diagonal of W_u in probe-frame order (f_x, f_y, f_z, m_x, m_y, m_z) [N, N, N, Nm, Nm, Nm].

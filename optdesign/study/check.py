@@ -26,6 +26,7 @@ from optdesign.patient import grid_targets, load_patient, optimisation_targets
 from optdesign.results_format import read_study_record, record_candidates
 from optdesign.robots import load_robot
 from optdesign.robots.transforms import rotation_angle
+from optdesign.study.config import PLACEMENT
 
 #: Tolerances of the check.
 POSE_TOL = 1e-7  # m and rad: looser than the IK's 1e-9, tight against any real mismatch
@@ -60,7 +61,7 @@ def check_record(path: Path) -> CheckReport:
     """
     rec = read_study_record(path)
     robot = load_robot(rec["robot"], {k: v for k, v in rec["design"].items()
-                                      if k not in ("x_s", "y_s", "z_s")})
+                                      if k not in PLACEMENT})
     p_s = np.array(rec["patient"]["p_s"], dtype=float)
     patient = load_patient(rec["patient"]["file"])
     kappa_max, L = float(rec["kappa_max"]), float(rec["length_scale"])

@@ -12,7 +12,7 @@ import numpy as np
 from optdesign.clearance.settings import ClearanceSettings, parse_clearance
 from optdesign.config import REPO_ROOT, Table, load_toml, resolve_data_file
 from optdesign.errors import ConfigError
-from optdesign.index import wrench_weights
+from optdesign.index import PENALTY, wrench_weights
 from optdesign.optimize.hopping import HoppingSettings
 from optdesign.robots import read_chain_spec
 
@@ -229,7 +229,7 @@ def load_study(name_or_path: str | Path) -> Study:
         output=out if out.is_absolute() else REPO_ROOT / out,
         bounds=bounds,
         w_u=w_u,
-        penalty=it.number("penalty", 1e8, positive=True),
+        penalty=it.number("penalty", PENALTY, positive=True),
         penalty_mode=it.string("penalty_mode", "flat", choices=("flat", "graded")),
         kappa_max=kappa,
         ik=_settings(root.table("ik") if root.has("ik") else None, IKSettings,

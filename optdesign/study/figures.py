@@ -27,9 +27,11 @@ import matplotlib.tri as mtri  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm, Normalize  # noqa: E402
 
+from optdesign.index import PENALTY  # noqa: E402
+from optdesign.study.config import PLACEMENT  # noqa: E402
+
 DPI = 120
 TORSO_Y = (-0.55, 0.05)  # [m] longitudinal extent of the drawn torso in Σ_S
-_PLACEMENT = ("x_s", "y_s", "z_s")
 _C_INF = "tab:red"
 _CMAP = "viridis"
 _ROBOT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown")
@@ -37,10 +39,10 @@ _ROBOT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brow
 
 # ----------------------------------------------------------------------------- helpers
 def _penalty(study, record: dict) -> float:
-    """The penalty value of infeasible points (study first, then record, then 1e8)."""
+    """The penalty value of infeasible points (study first, then record, then the default)."""
     p = getattr(study, "penalty", None)
     if p is None:
-        p = record.get("penalty", 1e8)
+        p = record.get("penalty", PENALTY)
     return float(p)
 
 
@@ -290,7 +292,7 @@ def _minima_figure(study, records: dict[str, dict], out_dir: Path) -> Path:
                    ha="center", va="center", color=_C_INF)
         ax_ok.set_ylim(1e-4, 1e-2)
     if not any_inf:
-        ax_inf.set_ylim(1e8, 1e10)
+        ax_inf.set_ylim(PENALTY, 100 * PENALTY)
     pen0 = _infeasible_from(study, next(iter(records.values()), {}))
     ax_inf.set_ylabel("M [–]\n(≥ penalty × min λ)")
     ax_inf.set_title(f"Infeasible minima (M ≥ penalty × min λ = {_fmt(pen0)}: some point has "
@@ -411,7 +413,7 @@ def _pose_figure(study, robot_key: str, record: dict, out_dir: Path) -> Path:
     pen = _penalty(study, record)
     design = record.get("design") or {}
     patient = record.get("patient") or {}
-    p_s = np.asarray(patient.get("p_s") or [design.get(k, 0.0) for k in _PLACEMENT],
+    p_s = np.asarray(patient.get("p_s") or [design.get(k, 0.0) for k in PLACEMENT],
                      dtype=float)
     targets = _pose_targets(record.get("points") or [], pen)
     n_bad = sum(not _is_feasible(p, pen) for p in record.get("points") or [])
@@ -421,7 +423,7 @@ def _pose_figure(study, robot_key: str, record: dict, out_dir: Path) -> Path:
     robot = None
     if targets:
         robot = load_robot(record["robot"], {k: v for k, v in design.items()
-                                              if k not in _PLACEMENT})
+                                              if k not in PLACEMENT})
         offset = float(getattr(getattr(robot.spec, "tool", None), "contact_offset", 0.04))
     for i, p in enumerate(targets or [None]):
         ax = fig.add_subplot(nrow, ncol, i + 1, projection="3d")

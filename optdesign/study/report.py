@@ -3,34 +3,48 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 from optdesign.study.config import Study
+from optdesign.study.records import ON_BOUND_TOLERANCE
 
 
 def _g(v, fmt="{:.4g}"):
     return "–" if v is None else fmt.format(v)
 
 
-def _claims(rows: dict[str, dict], records: dict[str, dict]) -> list[str]:
+def _claims(rows: dict[str, dict], records: dict[str, dict],
+            published: Mapping[str, Mapping[str, float]]) -> list[str]:
+    """The headline claims of paper 001, each checked on our rows against Table 2.
+
+    The paper's numbers are the study's ``[published]`` table; a claim whose robots have
+    no published values is not checked.
+    """
     out = []
     ur5, ur5p1, panda = rows.get("ur5"), rows.get("ur5p1"), rows.get("panda")
-    if ur5 and ur5p1:
+    pub = {k: published[k] for k in ("ur5", "ur5p1", "panda") if k in published}
+    if ur5 and ur5p1 and {"ur5", "ur5p1"} <= pub.keys():
         ours = 1 - ur5p1["M"] / ur5["M"]
-        paper = 1 - 1.97 / 5.56
+        paper = 1 - pub["ur5p1"]["M"] / pub["ur5"]["M"]
         verdict = ("reproduced" if abs(ours - paper) <= 0.10 else
                    "reproduced in direction only" if ours > 0 else "not reproduced")
-        out.append(f"- **UR5+1 improves M over UR5 by ~65 %** (paper: {paper:.1%}): ours "
-                   f"{ours:.1%} → {verdict} (criterion: within ±10 points).")
-    if ur5 and panda:
+        out.append(f"- **UR5+1 improves M over UR5 by ~{paper * 100:.0f} %** (paper: "
+                   f"{paper:.1%}): ours {ours:.1%} → {verdict} (criterion: within ±10 points).")
+    if ur5 and panda and {"ur5", "panda"} <= pub.keys():
         r = panda["M"] / ur5["M"]
+        M_pa, M_u = pub["panda"]["M"] * 1e4, pub["ur5"]["M"] * 1e4
         verdict = "reproduced" if 0.8 <= r <= 1.25 else "not reproduced"
-        out.append(f"- **Panda's M is close to UR5's** (paper: 5.28 vs 5.56, ratio 0.95): ours "
-                   f"ratio {r:.2f} → {verdict} (criterion: ratio in [0.8, 1.25]).")
-    if ur5 and ur5p1 and panda and all(x["epsilon"] for x in (ur5, ur5p1, panda)):
+        out.append(f"- **Panda's M is close to UR5's** (paper: {M_pa:.3g} vs {M_u:.3g}, ratio "
+                   f"{M_pa / M_u:.2f}): ours ratio {r:.2f} → {verdict} (criterion: ratio in "
+                   "[0.8, 1.25]).")
+    if (ur5 and ur5p1 and panda and all(x["epsilon"] for x in (ur5, ur5p1, panda))
+            and len(pub) == 3):
         eps = {k: rows[k]["epsilon"] for k in ("ur5", "ur5p1", "panda")}
+        e_pub = {k: pub[k]["epsilon"] for k in ("ur5", "ur5p1", "panda")}
         ok = eps["ur5p1"] < eps["ur5"] < eps["panda"]
-        out.append("- **ε smallest for UR5+1, largest for Panda** (paper: 3.23 < 8.54 < 14.1): "
+        out.append("- **ε smallest for UR5+1, largest for Panda** (paper: "
+                   f"{e_pub['ur5p1']:.3g} < {e_pub['ur5']:.3g} < {e_pub['panda']:.3g}): "
                    f"ours UR5+1 {eps['ur5p1']:.3g}, UR5 {eps['ur5']:.3g}, Panda "
                    f"{eps['panda']:.3g} → {'reproduced' if ok else 'not reproduced'}.")
     on = {k: r["on_bound"] for k, r in records.items()}
@@ -38,8 +52,8 @@ def _claims(rows: dict[str, dict], records: dict[str, dict]) -> list[str]:
         where = "; ".join(f"{k}: {', '.join(v)}" for k, v in on.items() if v)
         out.append(f"- **No optimum lies on a bound**: not reproduced — on a bound: {where}.")
     else:
-        out.append("- **No optimum lies on a bound**: reproduced (no variable within 1e-6 of "
-                   "its range of a bound).")
+        out.append("- **No optimum lies on a bound**: reproduced (no variable within "
+                   f"{ON_BOUND_TOLERANCE:g} of its range of a bound).")
     return out
 
 
@@ -47,13 +61,15 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
     """Basin hopping (the final method): how far it went beyond the lifted starts."""
     if not any(r.get("hopping") for r in records.values()):
         return []
+    band = next(r["hopping"]["near_best"]["band"] for r in records.values() if r.get("hopping"))
+    within = f"within {band * 100:g} %"
     L = ["", "## Global phase: basin hopping from the lifted optima", "",
          "Each generation perturbs the best distinct optima found so far and lifts every "
          "perturbed design (`optdesign.optimize.hopping`; settings in the study's "
-         "`[hopping]` table). Designs within 1 % of the best M that lie apart (scaled "
+         f"`[hopping]` table). Designs {within} of the best M that lie apart (scaled "
          "distance above the merge tolerance) are listed: they share the optimum.", "",
          "| robot | lifted best M [1e-4] | after hopping [1e-4] | generations (stopped) | "
-         "NLP solves | cost [process-s] | distinct designs within 1 % |",
+         f"NLP solves | cost [process-s] | distinct designs {within} |",
          "|---|---|---|---|---|---|---|"]
     for name, r in records.items():
         h = r.get("hopping")
@@ -70,7 +86,7 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
         near = h["near_best"]["designs"] if h else []
         if len(near) > 1:
             L.append("")
-            L.append(f"{name}: designs within 1 % of the best — " + "; ".join(
+            L.append(f"{name}: designs {within} of the best — " + "; ".join(
                 f"M {d['M'] * 1e4:.4f}: " + ", ".join(
                     f"{k}={math.degrees(v):.1f}°" if k == "beta" else f"{k}={v:.3f}"
                     for k, v in sorted(d["design"].items())) for d in near[:4]))
@@ -117,9 +133,11 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
         name = r["robot"]
         rec = records[name]
         eps = (_g(r["epsilon"], "{:.3g}") if r["epsilon"] is not None else
-               f"∞ ({sum(not g['feasible'] for g in rec['grid48'])}/48 infeasible)")
+               f"∞ ({sum(not g['feasible'] for g in rec['grid48'])}/{len(rec['grid48'])} "
+               "infeasible)")
         eps21 = (_g(r["epsilon_21"], "{:.3g}") if r["epsilon_21"] is not None else
-                 f"∞ ({sum(not p['feasible'] for p in rec['points'])}/21 infeasible)")
+                 f"∞ ({sum(not p['feasible'] for p in rec['points'])}/{len(rec['points'])} "
+                 "infeasible)")
         L.append(f"| {name} | ours ({r['method']}) | {_g(r['x_s'], '{:.3f}')} | "
                  f"{_g(r['y_s'], '{:.3f}')} | {_g(r['z_s'], '{:.3f}')} | {_g(r['x_G'], '{:.3f}')}"
                  f" | {_g(r['y_G'], '{:.3f}')} | {_g(r['z_G'], '{:.3f}')} | "
@@ -130,7 +148,7 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
             L.append(f"| {name} | paper Table 2 | {pub['x_s']:.2f} | {pub['y_s']:.2f} | "
                      f"{pub['z_s']:.2f} | {pub['x_G']:.3f} | {pub['y_G']:.3f} | {pub['z_G']:.3f} | "
                      f"{beta} | {pub['M'] * 1e4:.2f} | {pub['epsilon']:.3g} | – |")
-    L += ["", "## Headline claims of paper 001", ""] + _claims(by, records)
+    L += ["", "## Headline claims of paper 001", ""] + _claims(by, records, study.published)
     L += ["", "## Nested (paper's method) vs lifted NLP", "",
           "Every lifted design is re-evaluated by the nested evaluator: with the paper's six "
           "IK seeds, and with the lifted joints added as seeds (which verifies that those "
@@ -184,22 +202,24 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
         else:
             total = (f"Σ λ μ̃ over the closed-form best branches = "
                      f"{c['M_closed_form'] * 1e4:.4f}e-4 vs chosen {r['M'] * 1e4:.4f}e-4")
-        L.append(f"- {name}: {c['found_best_count']}/21 points use the best κ-feasible "
-                 f"closed-form branch ({c['kind']}); {total}.")
+        L.append(f"- {name}: {c['found_best_count']}/{len(c['points'])} points use the best "
+                 f"κ-feasible closed-form branch ({c['kind']}); {total}.")
     L += ["", "## The published optima evaluated in our model (SPEC §5)", "",
-          "Table 2's y_s and z_s lie outside the bounds the paper states (y_s ≥ 0.10, "
-          "z_s ≤ 0.10). We evaluate the published designs as printed and under two sign "
-          "readings of p_s.", "",
+          "Table 2's y_s and z_s lie outside the bounds the paper states (y_s ≥ "
+          f"{study.bounds['y_s'][0]:.2f}, z_s ≤ {study.bounds['z_s'][1]:.2f}). We evaluate the "
+          "published designs as printed and under two sign readings of p_s.", "",
           "| robot | reading of p_s | p_s [m] | inside bounds | feasible points | "
           "unreachable / κ-filtered | unreachable by closed form | M [1e-4] | ε₂₁ |",
           "|---|---|---|---|---|---|---|---|---|"]
     for name, r in records.items():
+        n_points = len(r["points"])
         for conv, v in r["published"].items():
             d = v["design"]
             ps = f"({d['x_s']:.2f}, {d['y_s']:.2f}, {d['z_s']:.2f})"
-            M = f"{v['M'] * 1e4:.3f}" if v["feasible_points"] == 21 else f"{v['M']:.3g} (penalised)"
+            M = (f"{v['M'] * 1e4:.3f}" if v["feasible_points"] == n_points else
+                 f"{v['M']:.3g} (penalised)")
             L.append(f"| {name} | {conv} | {ps} | {'yes' if v['inside_bounds'] else 'no'} | "
-                     f"{v['feasible_points']}/21 | {v['unreachable_points']} / "
+                     f"{v['feasible_points']}/{n_points} | {v['unreachable_points']} / "
                      f"{v['kappa_filtered_points']} | {_g(v['closed_form_unreachable'], '{}')} | "
                      f"{M} | {_g(v['epsilon_21'], '{:.3g}')} |")
     L += ["", "Where the closed form exists it confirms the nested evaluator: the target poses "
