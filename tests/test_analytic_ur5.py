@@ -201,7 +201,7 @@ def test_batch_and_single_calls_agree():
 
 
 def test_branch_order_signs():
-    """Rule: the branch order follows BRANCH_SIGNS.
+    """Rule: branch b of the closed form has the signs of row b of BRANCH_SIGNS.
 
     Branch b has sign(sin θ5) = BRANCH_SIGNS[b, 1] and sign(θ3) = BRANCH_SIGNS[b, 2]; the
     two shoulder halves differ in θ1 (generic targets).

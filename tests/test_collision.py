@@ -184,7 +184,7 @@ def test_configuration_placed_to_intersect_the_patient_is_detected(patient):
 
 
 def test_folded_configuration_is_detected_as_self_collision(patient):
-    """Rule: the folded UR5 is a self-collision.
+    """Rule: the UR5 wrist folded into its upper arm is a self-contact of wrist or bracket.
 
     An independent FCL check on the raw URDF meshes placed by Pinocchio agrees.
     """

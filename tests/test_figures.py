@@ -8,21 +8,14 @@ import json
 import numpy as np
 import pytest
 
+from optdesign.results_format import json_float as _f
+from optdesign.results_format import json_list as _arr
 from optdesign.study.config import load_study
 from optdesign.study.evaluator import NestedEvaluator
 from optdesign.study.figures import write_figures
 from optdesign.study.records import evaluation_record, patient_record
 
 ROBOT = "ur5p1"
-
-
-def _f(v):
-    v = float(v)
-    return v if np.isfinite(v) else None
-
-
-def _arr(a):
-    return [_f(v) for v in np.ravel(a)]
 
 
 def _feasible_design(ev: NestedEvaluator):
@@ -94,6 +87,11 @@ def _check(paths, out, names):
 
 
 def test_every_figure_is_written(study, record, tmp_path):
+    """Rule: every figure of every record is a PNG, an all-infeasible record's included.
+
+    One μ̃-grid and one pose figure per robot, the combined μ̃ figure and the minima figure;
+    infeasible points (μ̃ = penalty, q = null) are drawn as marks, not on a colour scale.
+    """
     bad = _all_infeasible(record, study.penalty)
     records = {ROBOT: record, "broken": bad}
     paths = write_figures(study, records, tmp_path)
@@ -102,6 +100,7 @@ def test_every_figure_is_written(study, record, tmp_path):
 
 
 def test_all_infeasible_alone_does_not_crash(study, record, tmp_path):
+    """Rule: a study whose only record has no feasible point and no lift still gets its PNGs."""
     bad = _all_infeasible(record, study.penalty)
     bad["lifted"] = {"starts": []}
     out = tmp_path / "sub"

@@ -73,27 +73,40 @@ def test_warm_started_rerun_lands_on_the_stored_M(name):
 
 
 def test_sensitivity_M_never_rises_as_kappa_bound_loosens(tmp_path):
-    """Rule: a looser κ̃ admits more IK solutions, so M of a fixed design cannot rise."""
+    """Rule: a looser κ̃ admits more IK solutions, so M of a fixed design cannot rise.
+
+    Every robot of the study has its row in ``kappa_sensitivity.md`` (a missing row fails),
+    with one cell per κ̃; a cell "n/21 feasible" counts as M = ∞.
+    """
     import shutil
 
     for f in ["study.toml", *[f"{r}.json" for r in ROBOTS]]:
         shutil.copy(RESULTS / f, tmp_path / f)
+    kappas = ["30", "60", "120"]
     r = subprocess.run([sys.executable, "-m", "optdesign", "sensitivity", str(tmp_path),
-                        "--kappa", "30", "60", "120"], capture_output=True, text=True, cwd=ROOT)
+                        "--kappa", *kappas], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
+    rows = {}
     for line in (tmp_path / "kappa_sensitivity.md").read_text().splitlines():
-        if line.startswith("| ur5") or line.startswith("| panda"):
-            vals = [float(c) if "feasible" not in c else float("inf")
-                    for c in line.strip().strip("|").split("|")[1:]]
-            assert all(b <= a * (1 + 1e-12) for a, b in zip(vals, vals[1:])), line
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if cells[0] in ROBOTS:
+            rows[cells[0]] = [float("inf") if "feasible" in c else float(c) for c in cells[1:]]
+    assert sorted(rows) == sorted(ROBOTS), f"rows found: {sorted(rows)}"
+    for name, vals in rows.items():
+        assert len(vals) == len(kappas), (name, vals)
+        assert all(b <= a * (1 + 1e-12) for a, b in zip(vals, vals[1:])), (name, vals)
 
 
-def test_ur5_rerun_from_scratch_reproduces_the_committed_M(tmp_path):
-    """Rule: the UR5 re-run from scratch gives the committed M within 1 % (issue 9).
+def test_ur5_rerun_from_scratch_stores_a_self_consistent_optimum(tmp_path):
+    """Rule: a fresh run's stored M is Σ λ_i μ̃_i recomputed from its stored joints (eq. 9).
 
-    The default study's UR5 with the committed seed (nested MultiStart, lifted NLP, basin
-    hopping; not warm-started from the stored optimum): CI checks that the optimum is
-    reproduced.
+    The default study's UR5 run from scratch with the committed seed (nested MultiStart,
+    lifted NLP, basin hopping; not warm-started from the stored optimum). Its record is
+    re-computed independently (``optdesign check``: target poses from the patient file,
+    Pinocchio FK and Jacobians, μ̃ by NumPy's eigensolver, κ against κ̃): every stored pose,
+    μ̃, M and ε must agree (poses to 1e-7, the rest to 1e-6 relative), and the stored M must
+    equal Σ λ_i μ̃_i of the stored λ and μ̃ to 1e-12. The optimum found must also be the
+    committed one within 1 % (issue 9: the optimum does not depend on the run).
     """
     out = tmp_path / "ur5"
     r = subprocess.run([sys.executable, "-m", "optdesign", "run", "filippeschi2021",
@@ -102,5 +115,12 @@ def test_ur5_rerun_from_scratch_reproduces_the_committed_M(tmp_path):
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
     fresh = json.loads((out / "ur5.json").read_text())
+    (rep,) = check_results(out)
+    assert rep.ok, rep.problems
+    assert fresh["all_feasible"]
+    lam = np.array([p["lambda"] for p in fresh["points"]])
+    mu = np.array([p["mu"] for p in fresh["points"]])
+    assert fresh["M"] == pytest.approx(float(np.dot(lam, mu)), rel=1e-12, abs=0)
+    assert rep.M_recomputed == pytest.approx(fresh["M"], rel=1e-6)
     assert fresh["seed"] == record("ur5")["seed"]
     assert fresh["M"] == pytest.approx(record("ur5")["M"], rel=0.01)
