@@ -52,8 +52,9 @@ def _claims(rows: dict[str, dict], records: dict[str, dict],
         where = "; ".join(f"{k}: {', '.join(v)}" for k, v in on.items() if v)
         out.append(f"- **No optimum lies on a bound**: not reproduced — on a bound: {where}.")
     else:
+        tol = f"{ON_BOUND_TOLERANCE:g}".replace("e-0", "e-")  # 1e-6, as elsewhere
         out.append("- **No optimum lies on a bound**: reproduced (no variable within "
-                   f"{ON_BOUND_TOLERANCE:g} of its range of a bound).")
+                   f"{tol} of its range of a bound).")
     return out
 
 
