@@ -1,7 +1,9 @@
 """Transitions between target configurations: joint-space paths and lifted probe paths.
 
 * Lift (:func:`lifts`): the probe backs off the skin along −z_p by the lift height,
-  orientation fixed, tracked by damped least squares; the transitions of
+  orientation fixed, tracked by damped least squares — or, where the arm cannot pull back
+  along its axis, along a direction turned towards the vertical (:func:`lift_directions`);
+  the transitions of
   :mod:`.verify` are lift at A, a joint path between the two lifted configurations (straight,
   or planned by :mod:`.plan`), and the lift at B reversed.
 * Joint path from ``q_a`` to ``q_b``: ``q(s) = q_a + s (q_b − q_a)``, sampled so that no
@@ -99,12 +101,45 @@ def joint_path(qa: np.ndarray, qb: np.ndarray, step: float) -> np.ndarray:
     return Q
 
 
-def _lift_poses(T: np.ndarray, lift: float, k: int) -> np.ndarray:
-    """(n, k+1, 4, 4): poses T moved back along −z_p by 0 … lift."""
+def _lift_poses(T: np.ndarray, lift: float, k: int, direction: np.ndarray | None = None
+                ) -> np.ndarray:
+    """(n, k+1, 4, 4): poses T with C moved by 0 … lift along ``direction``, orientation fixed.
+
+    ``direction``: (n, 3) unit vectors in Σ_0 (default: −z_p of each pose, the pull-back).
+    """
+    d = -T[:, :3, 2] if direction is None else np.asarray(direction, dtype=float)
     u = np.linspace(0.0, 1.0, k + 1)
     P = np.repeat(T[:, None], k + 1, axis=1)
-    P[..., :3, 3] -= (u[None, :, None] * lift) * T[:, None, :3, 2]
+    P[..., :3, 3] += (u[None, :, None] * lift) * d[:, None, :]
     return P
+
+
+#: Lift directions tried in order (:func:`lift_directions`): the pull-back along −z_p, then
+#: directions turned from it towards the vertical ``+z_0`` (away from the chest and the
+#: table) by these fractions of the angle between them.
+LIFT_TURNS = (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)
+
+
+def lift_directions(T: np.ndarray) -> np.ndarray:
+    """(len(LIFT_TURNS), n, 3): the lift directions of probe poses T (n, 4, 4), in order.
+
+    The first is −z_p. The optimum's configurations sit at κ = κ̃ and some at the edge of the
+    reach, where the arm cannot pull the probe back along its own axis; the others turn it
+    towards ``+z_0`` (up, off the patient lying on the table) along the great circle, the last
+    being vertical. Where −z_p is already vertical (or opposite) every entry is −z_p.
+    """
+    a = -T[:, :3, 2]
+    up = np.array([0.0, 0.0, 1.0])
+    angle = np.arccos(np.clip(a @ up, -1.0, 1.0))
+    out = np.empty((len(LIFT_TURNS),) + a.shape)
+    for j, t in enumerate(LIFT_TURNS):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            s = np.sin(angle)
+            wa = np.where(s > 1e-9, np.sin((1 - t) * angle) / s, 1.0)
+            wu = np.where(s > 1e-9, np.sin(t * angle) / s, 0.0)
+        d = wa[:, None] * a + wu[:, None] * up
+        out[j] = d / np.linalg.norm(d, axis=1, keepdims=True)
+    return out
 
 
 def _move_poses(Ta, Tb, patient, p_s, lift, settings: CheckSettings):
@@ -147,24 +182,34 @@ class Lift:
             ≤ ``joint_step``); the lower phase is the same path reversed.
         ok: Whether the tracker followed every pose of the lift.
         note: Why not (empty when ``ok``).
-        reached: Lift height reached along −z_p [m] (the full height when ``ok``; a lift
-            the tracker stopped keeps the poses reached, its last sample the tracker's
-            configuration at the first pose it missed).
+        reached: Lift height reached along ``direction`` [m] (the full height when ``ok``;
+            a lift the tracker stopped keeps the poses reached, its last sample the
+            tracker's configuration at the first pose it missed).
+        direction: (3,) unit direction of C's motion in Σ_0 (−z_p unless the pull-back is
+            not trackable, see :func:`lift_directions`).
+        turn: Its entry of :data:`LIFT_TURNS` (0: along −z_p; 1: vertical).
     """
 
     Q: np.ndarray
     ok: bool
     note: str = ""
     reached: float = 0.0
+    direction: np.ndarray | None = None
+    turn: float = 0.0
 
     @property
     def top(self) -> np.ndarray:
-        """The lifted configuration (probe held ``lift`` back along −z_p)."""
+        """The lifted configuration (C held ``reached`` along ``direction``)."""
         return self.Q[-1]
 
 
 def lifts(robot, Qc: np.ndarray, lift: float, settings: CheckSettings) -> list[Lift]:
-    """Lift phases of configurations: C backs off by ``lift`` along −z_p, orientation fixed.
+    """Lift phases of configurations: C backs off by ``lift``, orientation fixed.
+
+    Each configuration is lifted along −z_p; where the tracker cannot follow that to the full
+    height, along the next of :func:`lift_directions` (turned towards the vertical), and so
+    on; the first direction followed to the full height is kept, else the one that got
+    furthest (a partial lift, which still serves if the probe is off the skin there).
 
     Args:
         robot: The chain.
@@ -173,29 +218,55 @@ def lifts(robot, Qc: np.ndarray, lift: float, settings: CheckSettings) -> list[L
         settings: Steps and tracking tolerances.
 
     Returns:
-        One :class:`Lift` per configuration; an untracked lift keeps the samples reached
-        and names the joints at a limit (the usual reason).
+        One :class:`Lift` per configuration; an untracked or turned lift says why in its note
+        (naming the joints at a limit, the usual reason, or near-singularity).
     """
     s = settings
     Tc = batch_tip(robot, batch_frames(robot, Qc))
     kl = max(int(np.ceil(lift / s.cart_step)), 1)
-    L, ok = track(robot, Qc, _lift_poses(Tc, lift, kl), tol_pos=s.ik_tol_pos,
-                  tol_rot=s.ik_tol_rot, iterations=s.ik_iterations, damping=s.ik_damping)
+    dirs = lift_directions(Tc)
+    best: list[Lift | None] = [None] * len(Qc)
+    first_note: list[str] = [""] * len(Qc)
+    todo = np.arange(len(Qc))
+    for j, turn in enumerate(LIFT_TURNS):
+        if todo.size == 0:
+            break
+        L, ok = track(robot, Qc[todo], _lift_poses(Tc[todo], lift, kl, dirs[j, todo]),
+                      tol_pos=s.ik_tol_pos, tol_rot=s.ik_tol_rot, iterations=s.ik_iterations,
+                      damping=s.ik_damping)
+        for r, i in enumerate(todo):
+            cand = _one_lift(robot, L[r], ok[r], lift, kl, dirs[j, i], turn)
+            if j == 0:
+                first_note[i] = cand.note
+            if best[i] is None or cand.reached > best[i].reached:
+                best[i] = cand
+        todo = np.array([i for i in todo if not best[i].ok], dtype=int)
     out = []
-    for i in range(len(Qc)):
-        if ok[i].all():
-            out.append(Lift(densify(L[i], s.joint_step)[0], True, reached=lift))
-            continue
-        k = int(np.argmin(ok[i]))  # first pose missed (pose 0 is the start itself)
-        Q, _ = densify(L[i, :k + 1], s.joint_step)
-        q = L[i, -1]
-        lim = np.flatnonzero((np.abs(q - robot.lower) < 1e-6) | (np.abs(q - robot.upper) < 1e-6))
-        why = (f"joint {', '.join(str(j + 1) for j in lim)} at its limit" if lim.size
-               else "no convergence: near-singular")
-        reached = (k - 1) * lift / kl
-        out.append(Lift(Q, False, f"lift stops at {reached * 1e3:.0f} of {lift * 1e3:.0f} mm "
-                                  f"({why})", reached))
+    for i, b in enumerate(best):
+        if b.turn > 0.0:
+            where = "vertically" if b.turn == 1.0 else f"turned {b.turn:.0%} of the way " \
+                                                        "from −z_p to the vertical"
+            pull = first_note[i].replace("lift stops", "the −z_p lift stops")
+            b = Lift(b.Q, b.ok, f"lifted {where}: {pull}" + (f"; {b.note}" if b.note else ""),
+                     b.reached, b.direction, b.turn)
+        out.append(Lift(densify(b.Q, s.joint_step)[0], b.ok, b.note, b.reached, b.direction,
+                        b.turn))
     return out
+
+
+def _one_lift(robot, L: np.ndarray, ok: np.ndarray, lift: float, kl: int, direction,
+              turn: float) -> Lift:
+    """The :class:`Lift` of one tracked pose sequence, not yet densified (see :func:`lifts`)."""
+    if ok.all():
+        return Lift(L, True, reached=lift, direction=direction, turn=turn)
+    k = int(np.argmin(ok))  # first pose missed (pose 0 is the start itself)
+    q = L[-1]
+    lim = np.flatnonzero((np.abs(q - robot.lower) < 1e-6) | (np.abs(q - robot.upper) < 1e-6))
+    why = (f"joint {', '.join(str(j + 1) for j in lim)} at its limit" if lim.size
+           else "no convergence: near-singular")
+    reached = (k - 1) * lift / kl
+    return Lift(L[:k + 1], False, f"lift stops at {reached * 1e3:.0f} of {lift * 1e3:.0f} mm "
+                                  f"({why})", reached, direction, turn)
 
 
 def lifted_paths(robot, patient, p_s, Qc: np.ndarray, pairs, lift: float,

@@ -9,7 +9,8 @@ table at ``p_s`` (:mod:`.scene`) and checks (:mod:`.checks`):
    task's geometry, so its depth in the chest is reported and not required;
 2. *transitions* between every pair of targets (210 for 21) or, with ``sequence``,
    consecutive targets of an examination sequence. Each is *lift* at A (C backs off by
-   ``lift`` along −z_p, :func:`~optdesign.collision.paths.lifts`), a *move* between the two
+   ``lift`` along −z_p, or turned towards the vertical where the arm cannot pull back along
+   its axis, :func:`~optdesign.collision.paths.lifts`), a *move* between the two
    lifted configurations, and the lift at B reversed. The move is the straight joint path
    where it is free, else a planned one (:mod:`.plan`: the shortest route on a roadmap of
    the free straight moves whose components are bridged by OMPL RRT-Connect, greedily
@@ -124,7 +125,8 @@ def verify_design(
         q_points: (N, nq) chosen IK solutions [rad] / [m]; a row of NaN marks a point
             without configuration (it is reported, not checked).
         names: The N point names (``E1`` … ``P16``).
-        lift: Lift height h along −z_p before and after each move [m] (> 0).
+        lift: Lift height h before and after each move [m] (> 0; along −z_p or
+            turned towards the vertical, see :func:`~optdesign.collision.paths.lifts`).
         sequence: Point names of an examination sequence: check the transitions between
             consecutive names only (default: every pair).
         settings: Modelling, sampling and planning settings (default :class:`CheckSettings`).
@@ -280,7 +282,7 @@ def _end(name, target, lift, on_lift, top) -> EndResult:
                                       f"{c.clearance * 1e3:.1f} mm)", arm, probe, lift.top)
     if lift.reached <= 0.0:
         return EndResult(name, False, lift.note, arm, probe, lift.top)
-    partial = "" if lift.ok else f"partial lift: {lift.note}"
+    partial = (lift.note if lift.ok else f"partial lift: {lift.note}")  # turned or partial
     if _contact(on_lift, ARM_CATEGORIES):
         c = next(on_lift[c].first_contact for c in ARM_CATEGORIES if on_lift[c].in_contact)
         return EndResult(name, False, f"contact on the lift ({c.body_a}/{c.body_b})"
