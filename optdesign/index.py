@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from optdesign.errors import InputError
+from optdesign.kinematics.numeric import fk_jacobian_batch
 
 #: Infeasible-point value of μ̃ (paper 001 §3.6).
 PENALTY = 1e8
@@ -129,8 +130,6 @@ def mu_kappa_at(geometry, Q: np.ndarray, w_t: np.ndarray, w_u: np.ndarray = W_U_
     Returns:
         (mu, kappa), each of shape ``Q.shape[:-1]``.
     """
-    from optdesign.ik.batch import fk_jacobian_batch
-
     T, J = fk_jacobian_batch(geometry, Q)
     mu = mu_tilde(probe_frame_jacobian(J, T[..., :3, :3]), w_t, w_u)
     return mu, condition_number(J, length_scale)

@@ -14,7 +14,7 @@ import math
 import numba as nb
 import numpy as np
 
-from optdesign.ik.kernels import normal_matrix
+from optdesign.kinematics.numeric import normal_matrix
 
 CHUNKS = 64  # work items of the parallel loop (each an interleaved share)
 

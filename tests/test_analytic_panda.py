@@ -14,11 +14,10 @@ import optdesign
 from optdesign.errors import InputError
 from optdesign.ik import solve_ik
 from optdesign.ik.analytic_panda import PANDA_PAPER_DH, panda_fk6, panda_ik6
-from optdesign.ik.batch import fk_jacobian_batch
 from optdesign.ik.certify import certify, closed_form_solutions, panda_parameters
 from optdesign.index import W_U_PROBE, mu_kappa_at, torque_weights
+from optdesign.kinematics.numeric import fk_jacobian_batch, rotation_angle
 from optdesign.robots import load_robot
-from optdesign.robots.transforms import rotation_angle
 
 DESIGN = {"x_G": 0.02, "y_G": 0.07, "z_G": 0.15}
 GRID = 91

@@ -25,11 +25,11 @@ from optdesign.clearance.symbolic import (
     self_softmin_sx,
 )
 from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
-from optdesign.collision.kinematics import batch_frames
 from optdesign.errors import ConfigError
+from optdesign.kinematics.numeric import chain_frames
+from optdesign.kinematics.symbolic import symbolic_frames
 from optdesign.patient import load_patient
 from optdesign.robots import Robot, read_chain_spec
-from optdesign.robots.symbolic import symbolic_frames
 from optdesign.study.config import load_study
 from optdesign.study.evaluator import NestedEvaluator
 
@@ -201,7 +201,7 @@ def _fcl_self(spec, design, Q, model):
     g = ch.geometry
     assert [b.name for b in g.bodies] == list(model.bodies)
     body = np.array([(g.parts[i].body, g.parts[j].body) for i, j in ch.pairs["self"]])
-    F = batch_frames(robot, Q)
+    F = chain_frames(robot.geometry, Q)
     out = np.full((len(Q), len(model.body_pairs)), np.nan)
     for k, (a, b) in enumerate(model.body_pairs):
         ks = np.flatnonzero((body[:, 0] == a) & (body[:, 1] == b))

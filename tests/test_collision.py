@@ -19,7 +19,6 @@ from optdesign.collision import (
 )
 from optdesign.collision import meshes as ms
 from optdesign.collision.inputs import read_record
-from optdesign.collision.kinematics import batch_frames, batch_tip
 from optdesign.collision.paths import PHASES, joint_path, lifted_paths
 from optdesign.collision.report import robot_markdown
 from optdesign.collision.urdf_links import (
@@ -30,6 +29,7 @@ from optdesign.collision.urdf_links import (
     reference_link_poses,
 )
 from optdesign.errors import InputError
+from optdesign.kinematics.numeric import chain_frames
 
 HOME = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])  # UR5, z_p down
 FOLDED = np.array([0.0, -np.pi / 2, 2.8, 0.0, 0.0, 0.0])  # UR5 wrist folded into upper arm
@@ -106,7 +106,7 @@ def test_excluded_structural_pairs_touch_in_every_configuration(patient, rng):
     probe = CollisionChecker(build_robot_geometry(robot, CheckSettings(structural_samples=0)),
                              build_scene(patient, FAR))
     for q in robot.random_configurations(20, rng):
-        F = batch_frames(robot, q)
+        F = chain_frames(robot.geometry, q)
         for pair in structural:
             ks = [k for k in range(len(probe.pairs["self"]))
                   if probe.pair_bodies("self", k) == pair]
@@ -135,7 +135,7 @@ def test_link_mesh_vertices_follow_forward_kinematics(name, tol, rng):
     meshes = _collision_meshes(chain.urdf)
     by_link = {p.name: p for p in g.parts}
     for q in robot.random_configurations(10, rng):
-        F = batch_frames(robot, q)
+        F = chain_frames(robot.geometry, q)
         ref = reference_link_poses(chain, q)
         for link, T_link in zip(chain.links, ref, strict=True):
             part = by_link[link]
@@ -145,17 +145,6 @@ def test_link_mesh_vertices_follow_forward_kinematics(name, tol, rng):
             T = T_link @ meshes[link][1]
             theirs = v @ T[:3, :3].T + T[:3, 3]
             assert np.abs(ours - theirs).max() < tol, link
-
-
-@pytest.mark.parametrize("name", ["ur5", "ur5p1", "panda", "panda_axis", "pa10"])
-def test_batched_frames_equal_robot_joint_poses(name, rng):
-    """Rule: the NumPy batch FK equals Robot.joint_poses and Robot.fk to 1e-12."""
-    robot = load_robot(name)
-    Q = robot.random_configurations(5, rng)
-    F = batch_frames(robot, Q)
-    for q, Fq, T in zip(Q, F, batch_tip(robot, F), strict=True):
-        np.testing.assert_allclose(Fq, robot.joint_poses(q), atol=1e-12)
-        np.testing.assert_allclose(T, robot.fk(q), atol=1e-12)
 
 
 def _one(robot, patient, p_s, q, **kw):
@@ -168,7 +157,7 @@ def test_configuration_placed_to_intersect_the_patient_is_detected(patient):
     """Rule: a link crossing the chest is a robot–patient contact naming that link."""
     robot = load_robot("ur5")
     q = np.array([0.3, -1.2, 1.4, -1.5, -1.4, 0.2])
-    F = batch_frames(robot, q)
+    F = chain_frames(robot.geometry, q)
     mid = 0.5 * (F[3, :3, 3] + F[4, :3, 3])  # middle of the forearm (frames 3 → 4)
     b = patient.semi_axis_vertical
     y_mid = 0.5 * sum(patient.torso_y_range)
@@ -252,7 +241,7 @@ def test_branch_and_bound_equals_brute_force_minimum(patient, rng):
     qa, qb = robot.random_configurations(2, rng)
     path = joint_path(qa, qb, math.radians(3.0))[:60]
     res = checker.check_groups([path])[0]
-    F = batch_frames(robot, path)
+    F = chain_frames(robot.geometry, path)
     for cat in CATEGORIES:
         if not len(checker.pairs[cat]):
             continue
@@ -286,7 +275,7 @@ def test_ur5_cover_walk_agrees_with_brute_force_on_the_meshes(patient):
              joint_path(HOME, HOME + np.array([0.6, -0.3, 0.4, 0.5, 0.3, 1.0]),
                         math.radians(2.0))]
     for path, res in zip(paths, fast.check_groups(paths), strict=True):
-        F = batch_frames(robot, path)
+        F = chain_frames(robot.geometry, path)
         for cat in CATEGORIES:
             d = np.array([[exact.distance(cat, k, f) for k in range(len(exact.pairs[cat]))]
                           for f in F])

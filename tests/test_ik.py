@@ -6,14 +6,14 @@ from conftest import ROBOTS
 
 from optdesign.errors import InputError, JointLimitError
 from optdesign.ik import default_seeds, solve_ik
-from optdesign.ik.batch import fk_jacobian_batch
 from optdesign.ik.certify import certify, closed_form_solutions
 from optdesign.ik.kernels import rigid_flags, wrap_flags
 from optdesign.ik.result import STATUS_NOT_RUN
 from optdesign.ik.solve import DEFAULT_RESTARTS
 from optdesign.index import W_U_PROBE, mu_kappa_at, torque_weights
+from optdesign.kinematics.numeric import fk_jacobian_batch, rotation_angle
 from optdesign.robots import load_robot
-from optdesign.robots.transforms import is_rigid, rotation_angle
+from optdesign.robots.transforms import is_rigid
 
 
 def reachable_targets(robot, rng, n):

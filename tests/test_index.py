@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 from conftest import ROBOTS
 
-from optdesign.ik.batch import fk_jacobian_batch
 from optdesign.index import (
     W_U_PROBE,
     condition_number,
@@ -17,6 +16,7 @@ from optdesign.index import (
     wrench_weights,
 )
 from optdesign.index_fast import mu_kappa
+from optdesign.kinematics.numeric import fk_jacobian_batch
 from optdesign.robots import load_robot
 
 

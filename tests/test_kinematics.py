@@ -1,14 +1,16 @@
-"""Kinematics: the two back ends agree, Jacobians match FK, chains match reference URDFs."""
+"""Kinematics: the four back ends agree, the log map round-trips, chains match reference URDFs."""
 
 import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import ROBOTS
 
+from optdesign.kinematics import numeric
+from optdesign.kinematics.numeric import rotation_angle
+from optdesign.kinematics.symbolic import symbolic_frames, symbolic_kinematics
 from optdesign.reference_models import urdf_path
 from optdesign.robots import load_robot
-from optdesign.robots.symbolic import symbolic_kinematics
-from optdesign.robots.transforms import rotation_angle
+from optdesign.robots.geometry import probe_transform
 
 
 def random_design(robot, rng):
@@ -24,19 +26,123 @@ def random_design(robot, rng):
     return d
 
 
+def pinocchio_reference(robot, q):
+    """Pinocchio back end (``robots/chain.py``'s model): joint frames, pose and J of C."""
+    return robot.joint_poses(q), robot.fk(q), robot.jacobian(q)
+
+
+def numba_single(robot, q):
+    """The compiled single-configuration kernel :func:`numeric.fk_jacobian` (the IK's)."""
+    g, n = robot.geometry, robot.nq
+    T, J = np.empty((4, 4)), np.empty((6, n))
+    numeric.fk_jacobian(g.placements, g.tip, g.prismatic, q, T, J, np.empty((4, 4)),
+                        np.empty((n, 3)), np.empty((n, 3)))
+    return T, J
+
+
 @pytest.mark.parametrize("name", ROBOTS)
-def test_pinocchio_and_casadi_agree_to_1e12(name, rng):
-    """Rule: FK and Jacobian of C from Pinocchio and from CasADi agree to 1e-12."""
+def test_numba_numpy_casadi_and_pinocchio_agree_to_1e12(name, rng):
+    """Rule: the four back ends give the same frames, pose and Jacobian of C to 1e-12.
+
+    At random designs and configurations: the compiled kernel (one configuration), the
+    batched array API, CasADi (pose, Jacobian and every frame of ``symbolic_frames``) and
+    Pinocchio (``Robot.joint_poses``, ``Robot.fk``, ``Robot.jacobian``).
+    """
     for _ in range(5):
         robot = load_robot(name)
         robot = robot.with_design(**random_design(robot, rng))
+        g = robot.geometry
         sym = symbolic_kinematics(robot.spec)
+        sym_frames = symbolic_frames(robot.spec)
         p = [robot.design[k] for k in sym.design_names]
-        for q in robot.random_configurations(10, rng):
-            np.testing.assert_allclose(np.array(sym.pose(q, p)), robot.fk(q), atol=1e-12, rtol=0)
-            np.testing.assert_allclose(
-                np.array(sym.jacobian(q, p)), robot.jacobian(q), atol=1e-12, rtol=0
-            )
+        Q = robot.random_configurations(10, rng)
+        T_batch, J_batch = numeric.fk_jacobian_batch(g, Q)
+        F_batch = numeric.chain_frames(g, Q, (g.flange, probe_transform(robot.spec, robot.design)))
+        C_batch = numeric.tip_poses(g, Q)
+        for k, q in enumerate(Q):
+            F_pin, T_pin, J_pin = pinocchio_reference(robot, q)
+            T_nb, J_nb = numba_single(robot, q)
+            F_sym = np.array([np.array(F) for F in sym_frames(q, p)])
+            for T in (T_nb, T_batch[k], C_batch[k], np.array(sym.pose(q, p))):
+                np.testing.assert_allclose(T, T_pin, atol=1e-12, rtol=0)
+            for J in (J_nb, J_batch[k], np.array(sym.jacobian(q, p))):
+                np.testing.assert_allclose(J, J_pin, atol=1e-12, rtol=0)
+            np.testing.assert_allclose(F_batch[k, :robot.nq + 1], F_pin, atol=1e-12, rtol=0)
+            np.testing.assert_allclose(F_batch[k], F_sym, atol=1e-12, rtol=0)
+            np.testing.assert_allclose(F_batch[k, -2], robot.flange_pose(q), atol=1e-12, rtol=0)
+
+
+def test_batched_api_keeps_leading_axes(rng):
+    """Rule: a (…, n) batch gives (…, ·, ·) arrays equal to the flat batch row by row."""
+    robot = load_robot("panda_axis")
+    Q = robot.random_configurations(6, rng).reshape(2, 3, robot.nq)
+    T, J = numeric.fk_jacobian_batch(robot.geometry, Q)
+    F = numeric.chain_frames(robot.geometry, Q)
+    assert T.shape == (2, 3, 4, 4) and J.shape == (2, 3, 6, robot.nq)
+    assert F.shape == (2, 3, robot.nq + 1, 4, 4)
+    T_flat, J_flat = numeric.fk_jacobian_batch(robot.geometry, Q.reshape(6, -1))
+    np.testing.assert_array_equal(T.reshape(6, 4, 4), T_flat)
+    np.testing.assert_array_equal(J.reshape(6, 6, -1), J_flat)
+
+
+def random_axes(rng, n):
+    """``n`` unit vectors drawn uniformly on the sphere."""
+    a = rng.normal(size=(n, 3))
+    return a / np.linalg.norm(a, axis=1, keepdims=True)
+
+
+# distance of θ to π, and the round-trip tolerance there (see numeric.log_rotation)
+NEAR_PI = [(0.0, 1e-12), (1e-12, 1e-11), (1e-9, 1e-11), (1e-7, 1e-8), (3e-7, 1e-8),
+           (1e-6, 1e-9), (1e-4, 1e-11), (1e-2, 1e-12)]
+
+
+@pytest.mark.parametrize("gap,tol", NEAR_PI)
+def test_log_map_round_trips_near_pi(gap, tol, rng):
+    """Rule: exp(log R) = R and ‖log R‖ = θ for θ = π − gap, gap from 0 to 1e-2.
+
+    The tolerance is ε/sin θ in the band where the axis is taken from the skew part (see
+    ``numeric.log_rotation``), 1e-12 where it is not.
+    """
+    w = random_axes(rng, 500) * (np.pi - gap)
+    R = np.array([pin.exp3(x) for x in w])
+    log = numeric.rotation_log(R)
+    np.testing.assert_allclose(numeric.rotation_exp(log), R, atol=tol, rtol=0)
+    np.testing.assert_allclose(numeric.rotation_angle(R), np.pi - gap, atol=1e-12, rtol=0)
+    if gap > 0.0:  # below π the log is unique: it is the rotation vector itself
+        np.testing.assert_allclose(log, w, atol=4 * tol, rtol=0)
+
+
+@pytest.mark.parametrize("theta", [0.0, 1e-14, 1e-12, 1e-9, 1e-6, 1e-3, 0.5, 2.0])
+def test_log_map_round_trips_from_zero(theta, rng):
+    """Rule: log(exp(w)) = w and exp(log R) = R to 1e-12 for θ = ‖w‖ from 0 to 2 rad.
+
+    θ = 0: the identity has log 0.
+    """
+    w = random_axes(rng, 200) * theta
+    R = np.array([pin.exp3(x) for x in w])
+    log = numeric.rotation_log(R)
+    np.testing.assert_allclose(log, w, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(numeric.rotation_exp(log), R, atol=1e-12, rtol=0)
+
+
+def test_log_map_agrees_with_pinocchio_log3(rng):
+    """Rule: rotation_log equals Pinocchio's log3 to 1e-12 on random rotations (θ < π − 1e-4)."""
+    R = np.array([pin.exp3(x) for x in random_axes(rng, 500)
+                  * rng.uniform(0, np.pi - 1e-4, size=(500, 1))])
+    np.testing.assert_allclose(numeric.rotation_log(R), [pin.log3(x) for x in R],
+                               atol=1e-12, rtol=0)
+
+
+def test_pose_error_is_position_difference_and_log_of_relative_rotation(rng):
+    """Rule: pose_errors(T_t, T) = (p_t − p, log(R_t Rᵀ)) in the base frame."""
+    robot = load_robot("ur5")
+    Q = robot.random_configurations(20, rng)
+    T = numeric.tip_poses(robot.geometry, Q)
+    Tt = T[::-1]
+    e = numeric.pose_errors(Tt, T)
+    np.testing.assert_allclose(e[:, :3], Tt[:, :3, 3] - T[:, :3, 3], atol=1e-15)
+    R_rel = Tt[:, :3, :3] @ np.swapaxes(T[:, :3, :3], 1, 2)
+    np.testing.assert_allclose(e[:, 3:], [pin.log3(x) for x in R_rel], atol=1e-9)
 
 
 @pytest.mark.parametrize("name", ROBOTS)

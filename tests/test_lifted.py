@@ -18,9 +18,9 @@ from optdesign.index import (
     probe_frame_jacobian,
     rayleigh_quotient,
 )
+from optdesign.kinematics.numeric import rotation_angle
 from optdesign.optimize.lifted import LiftedProblem, lift
 from optdesign.robots import Robot
-from optdesign.robots.transforms import rotation_angle
 from optdesign.study.config import LiftedSettings, load_study
 from optdesign.study.evaluator import NestedEvaluator
 

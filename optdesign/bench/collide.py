@@ -109,10 +109,10 @@ def _reference_times(robot, patient, p_s, samples, settings) -> dict:
 
     from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
     from optdesign.collision.checks import CATEGORIES
-    from optdesign.collision.kinematics import batch_frames
+    from optdesign.kinematics.numeric import chain_frames
 
     scene = build_scene(patient, p_s, sections=settings.chest_sections)
-    frames = batch_frames(robot, samples)
+    frames = chain_frames(robot.geometry, samples)
     # naive: rebuild every object per sample, BVH meshes, every pair
     mesh_checker = CollisionChecker(
         build_robot_geometry(robot, replace(settings, link_shapes="mesh")), scene)

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from optdesign.index import condition_number, mu_tilde, probe_frame_jacobian
+from optdesign.kinematics.numeric import rotation_log
 from optdesign.robots import Robot
-from optdesign.robots.transforms import rotation_angle
 
 TARGET_MS = 2.0
 
@@ -35,13 +35,6 @@ def add_arguments(p) -> None:
     p.add_argument("--robot", default="ur5", help="robot of the default study")
     p.add_argument("--designs", type=int, default=20, help="designs evaluated per repeat")
     p.add_argument("--repeats", type=int, default=10, help="repeats of our evaluator")
-
-
-def _log_so3(R: np.ndarray) -> np.ndarray:
-    th = rotation_angle(R)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    s = np.sin(th)
-    return w * (0.5 if s < 1e-12 else th / (2 * s))
 
 
 def reference_evaluate(ev, x: np.ndarray, max_iter: int = 100) -> tuple[float, np.ndarray]:
@@ -56,7 +49,7 @@ def reference_evaluate(ev, x: np.ndarray, max_iter: int = 100) -> tuple[float, n
             q = q0.copy()
             for _ in range(max_iter):
                 F = robot.fk(q)
-                e = np.concatenate([T[:3, 3] - F[:3, 3], _log_so3(T[:3, :3] @ F[:3, :3].T)])
+                e = np.concatenate([T[:3, 3] - F[:3, 3], rotation_log(T[:3, :3] @ F[:3, :3].T)])
                 if np.linalg.norm(e[:3]) < ev.study.ik.tol_pos and \
                         np.linalg.norm(e[3:]) < ev.study.ik.tol_rot:
                     J = robot.jacobian(q)

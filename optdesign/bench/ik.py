@@ -26,7 +26,7 @@ import numpy as np
 
 from optdesign.errors import OptdesignError
 from optdesign.ik.solve import DEFAULT_RESTARTS
-from optdesign.robots.transforms import rotation_angle
+from optdesign.kinematics.numeric import rotation_angle
 
 TOL_POS = 1e-9  # [m], success threshold of the verification and of our engine
 TOL_ROT = 1e-9  # [rad]

@@ -43,7 +43,6 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 
-import numba as nb
 import numpy as np
 
 from optdesign.clearance.distance import chest_roots, min_margins, self_min
@@ -52,6 +51,7 @@ from optdesign.collision import meshes as ms
 from optdesign.collision.geometry import build_robot_geometry
 from optdesign.collision.settings import CheckSettings
 from optdesign.errors import OptdesignError
+from optdesign.kinematics.numeric import chain_frames
 from optdesign.robots import Robot, read_chain_spec
 from optdesign.robots.geometry import chain_geometry, probe_transform
 
@@ -405,40 +405,8 @@ def self_distances(model: SelfModel, F: np.ndarray) -> np.ndarray:
 def extended_frames(spec, design, Q: np.ndarray, geometry=None) -> np.ndarray:
     """(B, n+3, 4, 4) frames of configurations: base, every joint, flange, G (Σ_0)."""
     g = geometry if geometry is not None else chain_geometry(spec, design)
-    Q = np.ascontiguousarray(np.atleast_2d(np.asarray(Q, dtype=float)))
-    out = np.empty((Q.shape[0], spec.nq + 3, 4, 4))
-    _frames_kernel(Q, np.ascontiguousarray(g.placements), g.prismatic.astype(np.bool_),
-                   np.ascontiguousarray(g.flange),
-                   np.ascontiguousarray(probe_transform(spec, design)), out)
-    return out
-
-
-@nb.njit(cache=True)
-def _mul(A, B, out):
-    for r in range(4):
-        for c in range(4):
-            out[r, c] = (A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c]
-                         + A[r, 3] * B[3, c])
-
-
-@nb.njit(cache=True)
-def _frames_kernel(Q, P, prismatic, flange, Tp, out):
-    n = Q.shape[1]
-    T = np.empty((4, 4))
-    J = np.eye(4)
-    for b in range(Q.shape[0]):
-        out[b, 0] = np.eye(4)
-        for i in range(n):
-            _mul(out[b, i], P[i], T)
-            J[:, :] = np.eye(4)
-            if prismatic[i]:
-                J[2, 3] = Q[b, i]
-            else:
-                c, s = math.cos(Q[b, i]), math.sin(Q[b, i])
-                J[0, 0], J[0, 1], J[1, 0], J[1, 1] = c, -s, s, c
-            _mul(T, J, out[b, i + 1])
-        _mul(out[b, n], flange, out[b, n + 1])
-        _mul(out[b, n + 1], Tp, out[b, n + 2])
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    return chain_frames(g, Q, (g.flange, probe_transform(spec, design)))
 
 
 def sphere_centres(model: SphereModel, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

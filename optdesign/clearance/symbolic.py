@@ -30,7 +30,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from optdesign.robots.symbolic import symbolic_frames
+from optdesign.kinematics.symbolic import symbolic_frames
 
 #: τ of the soft minimum (S) [m]: the constraint is at most τ · log(pairs near the minimum)
 #: (a few mm) stricter than the nested test.

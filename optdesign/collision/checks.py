@@ -51,9 +51,9 @@ import fcl
 import numpy as np
 
 from optdesign.collision.geometry import RobotGeometry
-from optdesign.collision.kinematics import batch_frames
 from optdesign.collision.scene import Scene
 from optdesign.errors import OptdesignError
+from optdesign.kinematics.numeric import chain_frames
 from optdesign.robots.transforms import rigid_inverse
 
 CATEGORIES = ("patient", "probe", "table", "self")
@@ -376,7 +376,7 @@ class CollisionChecker:
         prism = self.robot.geometry.prismatic
         lo = np.where(prism, self.robot.lower, np.maximum(self.robot.lower, -np.pi))
         hi = np.where(prism, self.robot.upper, np.minimum(self.robot.upper, np.pi))
-        frames = batch_frames(self.robot, rng.uniform(lo, hi, size=(n, self.robot.nq)))
+        frames = chain_frames(self.robot.geometry, rng.uniform(lo, hi, size=(n, self.robot.nq)))
         saved = self.pairs.get("self")
         c = self._centres(frames)
         out = []
@@ -535,7 +535,7 @@ class CollisionChecker:
             cats: Categories that must be free of contact.
         """
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        frames = batch_frames(self.robot, Q)
+        frames = chain_frames(self.robot.geometry, Q)
         c = self._centres(frames)
         lbs = self.lower_bounds(frames, c)
         self.validity_samples += len(Q)
@@ -565,7 +565,7 @@ class CollisionChecker:
                 m += len(groups[stop])
                 stop += 1
             Q = np.concatenate(groups[start:stop])
-            frames = batch_frames(self.robot, Q)
+            frames = chain_frames(self.robot.geometry, Q)
             c = self._centres(frames)
             lbs = self.lower_bounds(frames, c)
             a = 0

@@ -33,8 +33,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from optdesign.collision.kinematics import batch_frames, batch_tip, rotation_exp, track
+from optdesign.collision.kinematics import track
 from optdesign.collision.settings import CheckSettings
+from optdesign.kinematics.numeric import rotation_exp, tip_poses
 
 PHASES = ("joint", "lift", "move", "reconfigure", "lower")
 
@@ -177,7 +178,7 @@ def lifts(robot, Qc: np.ndarray, lift: float, settings: CheckSettings) -> list[L
         and names the joints at a limit (the usual reason).
     """
     s = settings
-    Tc = batch_tip(robot, batch_frames(robot, Qc))
+    Tc = tip_poses(robot.geometry, Qc)
     kl = max(int(np.ceil(lift / s.cart_step)), 1)
     L, ok = track(robot, Qc, _lift_poses(Tc, lift, kl), tol_pos=s.ik_tol_pos,
                   tol_rot=s.ik_tol_rot, iterations=s.ik_iterations, damping=s.ik_damping)
@@ -218,7 +219,7 @@ def lifted_paths(robot, patient, p_s, Qc: np.ndarray, pairs, lift: float,
     s = settings
     opts = dict(tol_pos=s.ik_tol_pos, tol_rot=s.ik_tol_rot, iterations=s.ik_iterations,
                 damping=s.ik_damping)
-    Tc = batch_tip(robot, batch_frames(robot, Qc))
+    Tc = tip_poses(robot.geometry, Qc)
     kl = max(int(np.ceil(lift / s.cart_step)), 1)
     L, lift_ok = track(robot, Qc, _lift_poses(Tc, lift, kl), **opts)
     lift_ok = lift_ok.all(axis=1)

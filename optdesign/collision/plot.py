@@ -15,10 +15,10 @@ import fcl
 import numpy as np
 
 from optdesign.collision.geometry import build_robot_geometry
-from optdesign.collision.kinematics import batch_frames
 from optdesign.collision.report import CATEGORY_TITLES, CollisionReport
 from optdesign.collision.scene import build_scene
 from optdesign.collision.settings import CheckSettings
+from optdesign.kinematics.numeric import chain_frames
 
 VIEWS = ((22, -55), (8, 35))  # (elevation, azimuth) of the two panels [deg]
 
@@ -111,7 +111,7 @@ def plot_pose(robot, patient, p_s, q, out: str | Path, *, title: str = "",
     settings = settings or CheckSettings()
     geometry = build_robot_geometry(robot, settings)
     scene = build_scene(patient, p_s, sections=settings.chest_sections)
-    F = batch_frames(robot, np.asarray(q, dtype=float)[None])[0]
+    F = chain_frames(robot.geometry, np.asarray(q, dtype=float)[None])[0]
     surfaces = _surfaces(geometry, F)
     pts = np.vstack([v for _, kind, v, _ in surfaces if kind != "fixed"] or
                     [v for _, _, v, _ in surfaces])

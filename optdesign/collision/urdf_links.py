@@ -29,8 +29,9 @@ import numpy as np
 import pinocchio as pin
 
 from optdesign.errors import OptdesignError
+from optdesign.kinematics.numeric import rotation_angle
 from optdesign.reference_models import example_robot_data_dir, urdf_path
-from optdesign.robots.transforms import rigid_inverse, rotation_angle
+from optdesign.robots.transforms import rigid_inverse
 
 _UR5 = ("ur_description/urdf/ur5_robot.urdf", "base",
         ("base_link", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link",

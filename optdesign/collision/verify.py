@@ -36,7 +36,6 @@ import numpy as np
 
 from optdesign.collision.checks import CATEGORIES, CollisionChecker
 from optdesign.collision.geometry import build_robot_geometry
-from optdesign.collision.kinematics import batch_frames, batch_tip
 from optdesign.collision.paths import densify, joint_path, lifts
 from optdesign.collision.plan import build_roadmap, shortcut
 from optdesign.collision.report import (
@@ -49,6 +48,7 @@ from optdesign.collision.report import (
 from optdesign.collision.scene import build_scene
 from optdesign.collision.settings import CheckSettings
 from optdesign.errors import InputError, JointLimitError
+from optdesign.kinematics.numeric import chain_frames, tip_poses
 
 
 def _check_inputs(robot, q_points, names, sequence):
@@ -180,7 +180,7 @@ def verify_design(
     samples = sum(len(g) for g in groups)
     t_check = time.perf_counter() - t0
 
-    Tc = batch_tip(robot, batch_frames(robot, np.where(valid[:, None], Q, 0.0)))
+    Tc = tip_poses(robot.geometry, np.where(valid[:, None], Q, 0.0))
     configs, ends = [], {}
     for i, name in enumerate(names):
         if not valid[i]:
@@ -245,7 +245,7 @@ def verify_design(
 def _body_clearances(checker, q, requirement) -> tuple[float, float]:
     """Smallest FCL clearance of the links and of the bracket to the required obstacles [m]."""
     g = checker.geometry
-    F = batch_frames(checker.robot, q[None])[0]
+    F = chain_frames(checker.robot.geometry, q[None])[0]
     obstacles = requirement.get("obstacles", ("chest", "table"))
     cats = [c for c, o in (("patient", "chest"), ("table", "table")) if o in obstacles]
     arm = bracket = math.inf

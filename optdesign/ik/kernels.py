@@ -1,9 +1,9 @@
-"""Compiled (Numba) kernels of the damped least-squares IK: FK, Jacobian of C, pose error.
+"""Compiled (Numba) kernels of the damped least-squares IK.
 
-The chain is given as its constant placements (see :mod:`optdesign.robots.geometry`):
-``T_0C(q) = P_0 J(q_0) … P_{n-1} J(q_{n-1}) P_tip``, each ``J`` a rotation about or a
-translation along the local z axis. One call solves many (target, seed) pairs in parallel,
-so the Python overhead is paid once per batch.
+The chain is given as its constant placements (see :mod:`optdesign.robots.geometry`); its
+pose, Jacobian and pose error come from :mod:`optdesign.kinematics.numeric` (compiled into
+these loops). One call solves many (target, seed) pairs in parallel, so the Python overhead
+is paid once per batch.
 
 Weighted damped least squares (Nakamura & Hanafusa 1986, the method paper 001 cites):
 
@@ -39,6 +39,8 @@ import math
 import numba as nb
 import numpy as np
 
+from optdesign.kinematics.numeric import fk_jacobian, normal_matrix, pose_error
+
 DAMP_ERROR = 0
 DAMP_NAKAMURA = 1
 DAMP_CONSTANT = 2
@@ -55,103 +57,6 @@ MAX_SLOW = 5  # consecutive slow iterations before a run is abandoned as stalled
 TWO_PI = 2.0 * math.pi
 WRAP_MARGIN = 1e-9  # a joint wraps if its range is at least 2π + this [rad]
 PARALLEL_CHUNKS = 64  # work items of the parallel loops (each an interleaved share)
-
-
-@nb.njit(cache=True, inline="always")
-def _mul_rigid(A, B, out):
-    """Out = A @ B for rigid 4×4 transforms (last row implied)."""
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
-        out[i, 3] = A[i, 0] * B[0, 3] + A[i, 1] * B[1, 3] + A[i, 2] * B[2, 3] + A[i, 3]
-
-
-@nb.njit(cache=True)
-def fk_jacobian(P, tip, prismatic, q, T, J, tmp, axes, origins):
-    """Pose ``T`` (4×4) of C and its geometric Jacobian ``J`` (6×n, v then ω, base frame)."""
-    n = q.shape[0]
-    for i in range(4):
-        for j in range(4):
-            T[i, j] = 1.0 if i == j else 0.0
-    for k in range(n):
-        _mul_rigid(T, P[k], tmp)
-        for i in range(3):
-            axes[k, i] = tmp[i, 2]
-            origins[k, i] = tmp[i, 3]
-        if prismatic[k]:
-            for i in range(3):
-                for j in range(3):
-                    T[i, j] = tmp[i, j]
-                T[i, 3] = tmp[i, 3] + q[k] * tmp[i, 2]
-        else:
-            c = math.cos(q[k])
-            s = math.sin(q[k])
-            for i in range(3):
-                T[i, 0] = c * tmp[i, 0] + s * tmp[i, 1]
-                T[i, 1] = -s * tmp[i, 0] + c * tmp[i, 1]
-                T[i, 2] = tmp[i, 2]
-                T[i, 3] = tmp[i, 3]
-    _mul_rigid(T, tip, tmp)
-    for i in range(3):
-        for j in range(4):
-            T[i, j] = tmp[i, j]
-    px, py, pz = T[0, 3], T[1, 3], T[2, 3]
-    for k in range(n):
-        zx, zy, zz = axes[k, 0], axes[k, 1], axes[k, 2]
-        if prismatic[k]:
-            J[0, k], J[1, k], J[2, k] = zx, zy, zz
-            J[3, k], J[4, k], J[5, k] = 0.0, 0.0, 0.0
-        else:
-            rx, ry, rz = px - origins[k, 0], py - origins[k, 1], pz - origins[k, 2]
-            J[0, k] = zy * rz - zz * ry
-            J[1, k] = zz * rx - zx * rz
-            J[2, k] = zx * ry - zy * rx
-            J[3, k], J[4, k], J[5, k] = zx, zy, zz
-
-
-@nb.njit(cache=True)
-def pose_error(Tt, T, e):
-    """``e = (p_t − p, log(R_t Rᵀ))``; returns (‖e_p‖ [m], rotation angle [rad])."""
-    for i in range(3):
-        e[i] = Tt[i, 3] - T[i, 3]
-    # M = R_t Rᵀ (scalars: no allocation in the inner loop)
-    m00 = Tt[0, 0] * T[0, 0] + Tt[0, 1] * T[0, 1] + Tt[0, 2] * T[0, 2]
-    m01 = Tt[0, 0] * T[1, 0] + Tt[0, 1] * T[1, 1] + Tt[0, 2] * T[1, 2]
-    m02 = Tt[0, 0] * T[2, 0] + Tt[0, 1] * T[2, 1] + Tt[0, 2] * T[2, 2]
-    m10 = Tt[1, 0] * T[0, 0] + Tt[1, 1] * T[0, 1] + Tt[1, 2] * T[0, 2]
-    m11 = Tt[1, 0] * T[1, 0] + Tt[1, 1] * T[1, 1] + Tt[1, 2] * T[1, 2]
-    m12 = Tt[1, 0] * T[2, 0] + Tt[1, 1] * T[2, 1] + Tt[1, 2] * T[2, 2]
-    m20 = Tt[2, 0] * T[0, 0] + Tt[2, 1] * T[0, 1] + Tt[2, 2] * T[0, 2]
-    m21 = Tt[2, 0] * T[1, 0] + Tt[2, 1] * T[1, 1] + Tt[2, 2] * T[1, 2]
-    m22 = Tt[2, 0] * T[2, 0] + Tt[2, 1] * T[2, 1] + Tt[2, 2] * T[2, 2]
-    wx = m21 - m12
-    wy = m02 - m20
-    wz = m10 - m01
-    s = 0.5 * math.sqrt(wx * wx + wy * wy + wz * wz)
-    c = 0.5 * (m00 + m11 + m22 - 1.0)
-    theta = math.atan2(s, c)
-    if s > 1e-7 or c > 0.0:
-        f = 0.5 if s < 1e-12 else 0.5 * theta / s  # θ/(2 sin θ) → 1/2 as θ → 0
-        e[3], e[4], e[5] = f * wx, f * wy, f * wz
-    else:  # θ ≈ π: |axis| from the diagonal, relative signs from the symmetric part,
-        # overall sign from the (small) skew part w = 2 sin θ a
-        d = 1.0 - c
-        ax = math.sqrt(max(0.0, (m00 - c) / d))
-        ay = math.sqrt(max(0.0, (m11 - c) / d))
-        az = math.sqrt(max(0.0, (m22 - c) / d))
-        if ax >= ay and ax >= az:
-            ay = math.copysign(ay, m01 + m10)
-            az = math.copysign(az, m02 + m20)
-        elif ay >= az:
-            ax = math.copysign(ax, m01 + m10)
-            az = math.copysign(az, m12 + m21)
-        else:
-            ax = math.copysign(ax, m02 + m20)
-            ay = math.copysign(ay, m12 + m21)
-        if ax * wx + ay * wy + az * wz < 0.0:
-            ax, ay, az = -ax, -ay, -az
-        e[3], e[4], e[5] = theta * ax, theta * ay, theta * az
-    return math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), theta
 
 
 @nb.njit(cache=True)
@@ -181,19 +86,6 @@ def _cholesky_solve(A, b, x):
             s -= A[k, i] * x[k]
         x[i] = s / A[i, i]
     return True
-
-
-@nb.njit(cache=True)
-def normal_matrix(J, wq, A):
-    """A = J diag(wq) Jᵀ (6×6)."""
-    n = J.shape[1]
-    for i in range(6):
-        for j in range(i + 1):
-            s = 0.0
-            for k in range(n):
-                s += J[i, k] * wq[k] * J[j, k]
-            A[i, j] = s
-            A[j, i] = s
 
 
 @nb.njit(cache=True)
@@ -438,22 +330,6 @@ def solve_first(P, tip, prismatic, lower, upper, targets, seeds, seed_positions,
                 if st == STATUS_CONVERGED:
                     break
             iters[t] = total
-
-
-@nb.njit(cache=True, parallel=True)
-def batch_fk_jacobian(P, tip, prismatic, Q, T_out, J_out):
-    """Pose of C and its Jacobian (base frame) for every row of ``Q`` (M, n)."""
-    M = Q.shape[0]
-    n = Q.shape[1]
-    for k in nb.prange(M):
-        tmp = np.empty((4, 4))
-        axes = np.empty((n, 3))
-        origins = np.empty((n, 3))
-        T = np.empty((4, 4))
-        J = np.empty((6, n))
-        fk_jacobian(P, tip, prismatic, Q[k], T, J, tmp, axes, origins)
-        T_out[k] = T
-        J_out[k] = J
 
 
 @nb.njit(cache=True)

@@ -6,7 +6,6 @@ import numba
 import numpy as np
 
 from optdesign.errors import InputError, JointLimitError
-from optdesign.ik.batch import fk_jacobian_batch
 from optdesign.ik.kernels import (
     DAMP_CONSTANT,
     DAMP_ERROR,
@@ -18,6 +17,7 @@ from optdesign.ik.kernels import (
 )
 from optdesign.ik.result import STATUS_NOT_RUN, IKResult
 from optdesign.ik.seeds import DEFAULT_SEED_COUNT, default_seeds
+from optdesign.kinematics.numeric import fk_jacobian_batch
 
 SEED_ORDERS = ("nearest", "given")
 DAMPING = {"chan_lawrence": DAMP_ERROR, "nakamura": DAMP_NAKAMURA, "wampler": DAMP_CONSTANT}

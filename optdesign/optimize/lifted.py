@@ -55,8 +55,8 @@ import numpy as np
 from optdesign.errors import InputError, SolverError
 from optdesign.ik import solve_ik
 from optdesign.index import condition_number, mu_tilde, probe_frame_jacobian
+from optdesign.kinematics.symbolic import symbolic_kinematics
 from optdesign.robots import Robot
-from optdesign.robots.symbolic import symbolic_kinematics
 from optdesign.study.config import LiftedSettings
 
 #: IPOPT return statuses counted as a converged local solve.

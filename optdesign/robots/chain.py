@@ -1,7 +1,7 @@
 """A robot chain with its end-effector design: limits, FK and Jacobian of the contact point C.
 
 Numeric kinematics come from a Pinocchio model built from the DH data (one model per design);
-the symbolic CasADi kinematics of :mod:`optdesign.robots.symbolic` are built from the same
+the symbolic CasADi kinematics of :mod:`optdesign.kinematics.symbolic` are built from the same
 data and tested against it.
 """
 

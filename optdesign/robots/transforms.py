@@ -1,4 +1,4 @@
-"""Homogeneous transforms (NumPy) used to build chains: ``Rx, Rz, Tx, Tz`` and the DH rows."""
+"""Homogeneous transforms (NumPy) that build chains: ``Rx, Rz, T``, rigid inverse and test."""
 
 from __future__ import annotations
 
@@ -43,17 +43,3 @@ def is_rigid(T: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     last = np.abs(T[..., 3, :] - np.array([0, 0, 0, 1.0])).max(axis=-1) < tol
     finite = np.isfinite(T).all(axis=(-1, -2))
     return ortho & det & last & finite
-
-
-def rotation_angle(R: np.ndarray) -> np.ndarray:
-    """Rotation angle [rad] of rotation matrices ``(..., 3, 3)`` (norm of the log map).
-
-    Uses ``atan2(‖vee(R - Rᵀ)‖/2, (tr R - 1)/2)``, accurate near 0 and near π (SPEC §5:
-    the skew part alone vanishes for a pose turned by 180°).
-    """
-    tr = np.trace(R, axis1=-2, axis2=-1)
-    w = np.stack(
-        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
-        axis=-1,
-    )
-    return np.arctan2(0.5 * np.linalg.norm(w, axis=-1), 0.5 * (tr - 1.0))

@@ -23,9 +23,9 @@ from optdesign.index import (
     torque_weights,
     uniformity,
 )
+from optdesign.kinematics.numeric import rotation_angle
 from optdesign.patient import grid_targets, load_patient, optimisation_targets
 from optdesign.robots import load_robot
-from optdesign.robots.transforms import rotation_angle
 
 #: Tolerances of the check.
 POSE_TOL = 1e-7  # m and rad: looser than the IK's 1e-9, tight against any real mismatch

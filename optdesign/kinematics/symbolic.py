@@ -1,9 +1,14 @@
-"""Symbolic kinematics in CasADi, built from the same DH data as the Pinocchio model.
+"""Placements → frames and Jacobian of C in CasADi, with the design symbolic too.
 
-The ``pin`` wheel has no ``pinocchio.casadi``; this module rebuilds
-``T_0C(q, p) = P_0(p) J(q_0) … P_tip(p)`` (see :mod:`optdesign.robots.geometry`) with
-SX expressions in which the end-effector design ``p`` (in ``spec.design_names`` order)
-is symbolic too, so that NLPs get exact derivatives in both joints and design.
+The ``pin`` wheel has no ``pinocchio.casadi``; this module builds the chain product
+``T_0C(q, p) = P_0(p) J(q_0) … P_tip(p)`` of :mod:`optdesign.kinematics.numeric` with SX
+expressions in which the end-effector design ``p`` (in ``spec.design_names`` order) is
+symbolic too, so that NLPs get exact derivatives in both joints and design. The placements
+come from the DH rows of a chain description (:class:`~optdesign.robots.spec.ChainSpec`:
+``nq``, ``joints``, ``tool``, ``convention``, ``design_names``, ``name``), split as in
+:mod:`optdesign.robots.geometry` (``P_i = post_{i-1} · pre_i``) but multiplied factor by
+factor. The lifted NLP's solutions depend on the last bit of these expressions: keep the
+order of the products when editing.
 """
 
 from __future__ import annotations
@@ -11,8 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
-
-from optdesign.robots.spec import ChainSpec, Param
 
 
 def _rx(t):
@@ -53,18 +56,24 @@ class SymbolicKinematics:
     design_names: tuple[str, ...]
 
 
-def symbolic_kinematics(spec: ChainSpec) -> SymbolicKinematics:
-    """Build the CasADi FK and Jacobian functions of point C for ``spec``."""
-    n = spec.nq
-    q = ca.SX.sym("q", n)
-    p = ca.SX.sym("p", len(spec.design_names))
+def _design_values(spec, p):
+    """``val(v)``: the number ``v``, or the entry of ``p`` named ``v``."""
     sym = {name: p[i] for i, name in enumerate(spec.design_names)}
 
-    def val(v: Param):
+    def val(v):
         return sym[v] if isinstance(v, str) else v
 
+    return val
+
+
+def _joint_frames(spec, q, val):
+    """Frames of every joint before and after its motion, and ``post_{n-1}``.
+
+    ``before[i] = after[i-1] · post_{i-1} · pre_i`` (``after[-1] = I``, ``post_{-1} = I``),
+    ``after[i] = before[i] · J(q_i)``.
+    """
     T = ca.SX.eye(4)
-    axes, origins = [], []
+    before, after = [], []
     post_prev = ca.SX.eye(4)
     for i, j in enumerate(spec.joints):
         a, d = val(j.a), val(j.d)
@@ -75,10 +84,23 @@ def symbolic_kinematics(spec: ChainSpec) -> SymbolicKinematics:
             pre = _rx(j.alpha) @ _tr(x=a) @ _rz(j.theta)
             post = _tr(z=d)
         T = T @ post_prev @ pre
-        axes.append(T[:3, 2])
-        origins.append(T[:3, 3])
+        before.append(T)
         T = T @ (_tr(z=q[i]) if j.type == "prismatic" else _rz(q[i]))
+        after.append(T)
         post_prev = post
+    return before, after, post_prev
+
+
+def symbolic_kinematics(spec) -> SymbolicKinematics:
+    """Build the CasADi FK and Jacobian functions of point C for ``spec`` (a ``ChainSpec``)."""
+    n = spec.nq
+    q = ca.SX.sym("q", n)
+    p = ca.SX.sym("p", len(spec.design_names))
+    val = _design_values(spec, p)
+    before, after, post_prev = _joint_frames(spec, q, val)
+    axes = [F[:3, 2] for F in before]
+    origins = [F[:3, 3] for F in before]
+    T = after[-1]
     t = spec.tool
     Tp = _tr(val(t.x), val(t.y), val(t.z)) @ _rx(val(t.beta))  # eq. 2: [Rx(β) p_G]
     T = T @ post_prev @ Tp @ _tr(z=t.contact_offset)
@@ -98,7 +120,7 @@ def symbolic_kinematics(spec: ChainSpec) -> SymbolicKinematics:
     )
 
 
-def symbolic_frames(spec: ChainSpec) -> ca.Function:
+def symbolic_frames(spec) -> ca.Function:
     """``frames(q, p) -> (F_0, …, F_n, F_flange, F_G)``: the frames of a chain in Σ_0.
 
     ``F_0`` is the base, ``F_k`` the frame after joint k − 1's motion (``Robot.joint_poses``
@@ -107,27 +129,10 @@ def symbolic_frames(spec: ChainSpec) -> ca.Function:
     """
     q = ca.SX.sym("q", spec.nq)
     p = ca.SX.sym("p", len(spec.design_names))
-    sym = {name: p[i] for i, name in enumerate(spec.design_names)}
-
-    def val(v: Param):
-        return sym[v] if isinstance(v, str) else v
-
-    T = ca.SX.eye(4)
-    frames = [T]
-    post_prev = ca.SX.eye(4)
-    for i, j in enumerate(spec.joints):
-        a, d = val(j.a), val(j.d)
-        if spec.convention == "standard":
-            pre = _rz(j.theta)
-            post = _tr(z=d) @ _tr(x=a) @ _rx(j.alpha)
-        else:
-            pre = _rx(j.alpha) @ _tr(x=a) @ _rz(j.theta)
-            post = _tr(z=d)
-        T = T @ post_prev @ pre
-        T = T @ (_tr(z=q[i]) if j.type == "prismatic" else _rz(q[i]))
-        frames.append(T)
-        post_prev = post
+    val = _design_values(spec, p)
+    _, after, post_prev = _joint_frames(spec, q, val)
     t = spec.tool
-    flange = T @ post_prev
-    frames += [flange, flange @ _tr(val(t.x), val(t.y), val(t.z)) @ _rx(val(t.beta))]
+    flange = after[-1] @ post_prev
+    frames = [ca.SX.eye(4), *after, flange,
+              flange @ _tr(val(t.x), val(t.y), val(t.z)) @ _rx(val(t.beta))]
     return ca.Function(f"{spec.name}_frames", [q, p], frames)
