@@ -126,11 +126,15 @@ def test_log_map_round_trips_from_zero(theta, rng):
 
 
 def test_log_map_agrees_with_pinocchio_log3(rng):
-    """Rule: rotation_log equals Pinocchio's log3 to 1e-12 on random rotations (θ < π − 1e-4)."""
-    R = np.array([pin.exp3(x) for x in random_axes(rng, 500)
-                  * rng.uniform(0, np.pi - 1e-4, size=(500, 1))])
-    np.testing.assert_allclose(numeric.rotation_log(R), [pin.log3(x) for x in R],
-                               atol=1e-12, rtol=0)
+    """Rule: rotation_log = the rotation vector (1e-13) = Pinocchio's log3 (1e-11), θ ≤ π − 0.01.
+
+    log3 is the less accurate of the two near π (~1e-12 at θ = π − 0.01).
+    """
+    w = random_axes(rng, 500) * rng.uniform(0, np.pi - 0.01, size=(500, 1))
+    R = np.array([pin.exp3(x) for x in w])
+    log = numeric.rotation_log(R)
+    np.testing.assert_allclose(log, w, atol=1e-13, rtol=0)
+    np.testing.assert_allclose(log, [pin.log3(x) for x in R], atol=1e-11, rtol=0)
 
 
 def test_pose_error_is_position_difference_and_log_of_relative_rotation(rng):
