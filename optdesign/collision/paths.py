@@ -10,7 +10,7 @@
 * Lifted path (the probe leaves the skin, travels above it and comes down):
 
   1. *lift*: C moves back along −z_p by the lift height h, orientation fixed, tracked by
-     damped least squares from ``q_a`` (:func:`~optdesign.collision.kinematics.track`);
+     damped least squares from ``q_a`` (:func:`~optdesign.collision.tracking.track`);
   2. *move*: the pose travels from above A to above B. In Σ_S the contact point's (x, y)
      goes linearly from A to B, z follows the chest surface ``surface_z(x)`` (plus the ends'
      offsets from it, zero for points on the skin), the orientation turns uniformly about
@@ -31,11 +31,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from optdesign.collision.kinematics import track
 from optdesign.collision.settings import CheckSettings
-from optdesign.kinematics.numeric import rotation_exp, tip_poses
+from optdesign.collision.tracking import track
+from optdesign.kinematics.numeric import rotation_exp, rotation_log, tip_poses
 
 PHASES = ("joint", "lift", "move", "reconfigure", "lower")
 
@@ -113,7 +112,7 @@ def _move_poses(Ta, Tb, patient, p_s, lift, settings: CheckSettings):
     a_lat = patient.semi_axis_lateral
     ca, cb = Ta[:, :3, 3] - p_s, Tb[:, :3, 3] - p_s
     on_chest = (np.abs(ca[:, 0]) < a_lat) & (np.abs(cb[:, 0]) < a_lat)
-    w = Rotation.from_matrix(np.swapaxes(Ta[:, :3, :3], 1, 2) @ Tb[:, :3, :3]).as_rotvec()
+    w = rotation_log(np.swapaxes(Ta[:, :3, :3], 1, 2) @ Tb[:, :3, :3])
 
     def poses(s):  # s: (B, K) in [0, 1]
         R = Ta[:, None, :3, :3] @ rotation_exp(s[..., None] * w[:, None, :])
