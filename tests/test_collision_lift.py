@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from optdesign import load_robot
-from optdesign.collision.kinematics import batch_frames, batch_tip
 from optdesign.collision.paths import LIFT_TURNS, lift_directions, lifts
 from optdesign.collision.settings import CheckSettings
 from optdesign.config import REPO_ROOT
+from optdesign.kinematics.numeric import tip_poses
 
 CLEARANCE_UR5 = REPO_ROOT / "results" / "filippeschi2021_clearance" / "ur5.json"
 
@@ -56,7 +56,7 @@ def test_a_lift_the_arm_cannot_pull_back_along_its_axis_is_turned_towards_the_ve
     p4, e1 = out
     assert p4.ok and p4.turn > 0.0 and "the −z_p lift stops at 0 of 50 mm" in p4.note
     assert e1.ok and e1.turn == 0.0 and e1.note == ""
-    T = batch_tip(robot, batch_frames(robot, np.stack([Q[0], p4.top, Q[1], e1.top])))
+    T = tip_poses(robot.geometry, np.stack([Q[0], p4.top, Q[1], e1.top]))
     np.testing.assert_allclose(T[1, :3, 3] - T[0, :3, 3], 0.05 * p4.direction, atol=2e-4)
     np.testing.assert_allclose(T[1, :3, :3], T[0, :3, :3], atol=2e-3)
     np.testing.assert_allclose(T[3, :3, 3] - T[2, :3, 3], -0.05 * T[2, :3, 2], atol=2e-4)

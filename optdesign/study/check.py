@@ -22,10 +22,10 @@ from optdesign.index import (
     torque_weights,
     uniformity,
 )
+from optdesign.kinematics.numeric import rotation_angle
 from optdesign.patient import grid_targets, load_patient, optimisation_targets
 from optdesign.results_format import read_study_record, record_candidates
 from optdesign.robots import load_robot
-from optdesign.robots.transforms import rotation_angle
 from optdesign.study.config import PLACEMENT
 
 #: Tolerances of the check.
