@@ -203,7 +203,8 @@ class Lift:
         return self.Q[-1]
 
 
-def lifts(robot, Qc: np.ndarray, lift: float, settings: CheckSettings) -> list[Lift]:
+def lifts(robot, Qc: np.ndarray, lift: float, settings: CheckSettings,
+          turns: tuple[float, ...] = LIFT_TURNS) -> list[Lift]:
     """Lift phases of configurations: C backs off by ``lift``, orientation fixed.
 
     Each configuration is lifted along −z_p; where the tracker cannot follow that to the full
@@ -216,6 +217,8 @@ def lifts(robot, Qc: np.ndarray, lift: float, settings: CheckSettings) -> list[L
         Qc: (n, nq) target configurations.
         lift: Lift height h [m].
         settings: Steps and tracking tolerances.
+        turns: The entries of :data:`LIFT_TURNS` to try, in order (all by default; one to
+            lift along that direction only).
 
     Returns:
         One :class:`Lift` per configuration; an untracked or turned lift says why in its note
@@ -224,11 +227,12 @@ def lifts(robot, Qc: np.ndarray, lift: float, settings: CheckSettings) -> list[L
     s = settings
     Tc = tip_poses(robot.geometry, Qc)
     kl = max(int(np.ceil(lift / s.cart_step)), 1)
-    dirs = lift_directions(Tc)
+    every = lift_directions(Tc)
+    dirs = np.stack([every[LIFT_TURNS.index(t)] for t in turns])
     best: list[Lift | None] = [None] * len(Qc)
     first_note: list[str] = [""] * len(Qc)
     todo = np.arange(len(Qc))
-    for j, turn in enumerate(LIFT_TURNS):
+    for j, turn in enumerate(turns):
         if todo.size == 0:
             break
         L, ok = track(robot, Qc[todo], _lift_poses(Tc[todo], lift, kl, dirs[j, todo]),
@@ -243,7 +247,7 @@ def lifts(robot, Qc: np.ndarray, lift: float, settings: CheckSettings) -> list[L
         todo = np.array([i for i in todo if not best[i].ok], dtype=int)
     out = []
     for i, b in enumerate(best):
-        if b.turn > 0.0:
+        if b.turn > 0.0 and len(turns) > 1 and turns[0] == 0.0:
             where = "vertically" if b.turn == 1.0 else f"turned {b.turn:.0%} of the way " \
                                                         "from −z_p to the vertical"
             pull = first_note[i].replace("lift stops", "the −z_p lift stops")

@@ -37,7 +37,7 @@ import numpy as np
 
 from optdesign.collision.checks import CATEGORIES, CollisionChecker
 from optdesign.collision.geometry import build_robot_geometry
-from optdesign.collision.paths import densify, joint_path, lifts
+from optdesign.collision.paths import LIFT_TURNS, Lift, densify, joint_path, lifts
 from optdesign.collision.plan import build_roadmap, shortcut
 from optdesign.collision.report import (
     ARM_CATEGORIES,
@@ -164,6 +164,7 @@ def verify_design(
 
     # 1. targets, lifts, lifted configurations and straight moves, in one batch
     lift_of = dict(zip(idx.tolist(), lifts(robot, Q[idx], lift, settings), strict=True))
+    lift_of = _contact_free_lifts(checker, robot, Q, lift_of, lift, settings)
     both = [k for k, (a, b) in enumerate(pairs) if valid[a] and valid[b]]
     straight = [None] * len(pairs)
     for k in both:
@@ -242,6 +243,47 @@ def verify_design(
             (names[q.a], names[q.b], q.seed, q.result) for q in (rm.queries if rm else ())),
         plan_samples=plan_samples,
     )
+
+
+def _contact_free_lifts(checker, robot, Q, lift_of: dict, lift: float, settings) -> dict:
+    """Lifts in contact turned further towards the vertical, where that direction is free.
+
+    A lift (or its top) in contact, from a target configuration that is itself free, is
+    tried along the next directions of :data:`~optdesign.collision.paths.LIFT_TURNS`; the
+    first whose samples are free of arm contact and whose top is free of any contact (the
+    probe included) replaces it, with a note saying why. Others are left as they are.
+    """
+    def in_contact(lft, on_lift, top):
+        return lft.reached <= 0.0 or _contact(on_lift, ARM_CATEGORIES) or _contact(top,
+                                                                                  CATEGORIES)
+
+    keys = list(lift_of)
+    res = checker.check_groups([Q[i][None] for i in keys] + [lift_of[i].Q for i in keys]
+                               + [lift_of[i].top[None] for i in keys], workers=settings.workers)
+    n = len(keys)
+    bad = [i for k, i in enumerate(keys)
+           if not _contact(res[k], ARM_CATEGORIES)
+           and in_contact(lift_of[i], res[n + k], res[2 * n + k])]
+    out = dict(lift_of)
+    for turn in LIFT_TURNS:
+        if not bad:
+            break
+        todo = [i for i in bad if turn > out[i].turn]
+        if not todo:
+            continue
+        tried = lifts(robot, Q[todo], lift, settings, turns=(turn,))
+        r = checker.check_groups([t.Q for t in tried] + [t.top[None] for t in tried],
+                                 workers=settings.workers)
+        for k, (i, t) in enumerate(zip(todo, tried, strict=True)):
+            if not in_contact(t, r[k], r[len(todo) + k]):
+                where = "vertically" if turn == 1.0 else (f"turned {turn:.0%} of the way from "
+                                                          "−z_p to the vertical")
+                why = lift_of[i].note or "the −z_p lift is in contact"
+                out[i] = Lift(t.Q, t.ok, f"lifted {where}: {why}"
+                              + (f"; {t.note}" if t.note else ""), t.reached, t.direction,
+                              t.turn)
+                bad.remove(i)
+    return out
 
 
 def _body_clearances(checker, q, requirement) -> tuple[float, float]:
