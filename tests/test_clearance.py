@@ -448,7 +448,7 @@ def test_clearance_report_reads_the_records(tmp_path):
     """
     import shutil
 
-    from optdesign.clearance.report import clearance_rows
+    from optdesign.study.clearance_report import clearance_rows
 
     src = ROOT / "results" / "filippeschi2021_clearance"
     dst = tmp_path / "res"

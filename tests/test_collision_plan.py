@@ -247,7 +247,7 @@ def test_study_requirement_is_read_and_reported_per_target(tmp_path, patient):
     Links and bracket are measured separately (the probe exempt); a target meets it when
     both clear their requirement; no [clearance] table: not reported.
     """
-    from optdesign.collision.cli import study_requirement
+    from optdesign.collision.results import study_requirement
 
     (tmp_path / "study.toml").write_text("[clearance]\nmin_clearance = 0.03\n"
                                          "bracket_clearance = 0.0\n")

@@ -13,6 +13,10 @@ from optdesign.errors import InputError
 
 LINK_SHAPES = ("convex", "mesh")
 
+#: Lift height h of a transition: the probe backs off this far along −z_p before a move and
+#: comes down as far after it [m].
+DEFAULT_LIFT = 0.05
+
 
 @dataclass(frozen=True)
 class CheckSettings:

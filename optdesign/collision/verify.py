@@ -47,7 +47,7 @@ from optdesign.collision.report import (
     PathResult,
 )
 from optdesign.collision.scene import build_scene
-from optdesign.collision.settings import CheckSettings
+from optdesign.collision.settings import DEFAULT_LIFT, CheckSettings
 from optdesign.errors import InputError, JointLimitError
 
 
@@ -108,7 +108,7 @@ def verify_design(
     q_points,
     names: Sequence[str],
     *,
-    lift: float = 0.05,
+    lift: float = DEFAULT_LIFT,
     sequence: Sequence[str] | None = None,
     settings: CheckSettings | None = None,
     plan: bool = True,

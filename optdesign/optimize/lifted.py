@@ -39,9 +39,11 @@ at q_i, ≥ the required clearance plus ``nlp_margin``); the t variables come af
 the per-point blocks, and each IPOPT call is capped at ``nlp_max_wall_time``. Without
 the table the NLP is exactly as above.
 
-The problem is built once per robot (no CasADi parameters) and the IPOPT solver is reused
-for every start. :func:`lift` initialises a start from the nested IK solutions at a
-design and solves it.
+The NLP is built once per robot from its :class:`~optdesign.problem.DesignProblem` (no
+CasADi parameters) and the IPOPT solver is reused for every start. :func:`lift`
+initialises a start from the nested IK solutions at a design (a
+:class:`~optdesign.problem.DesignEvaluator`: evaluation, IK from the seeds, closed-form
+certification) and solves it.
 """
 
 from __future__ import annotations
@@ -53,11 +55,10 @@ import casadi as ca
 import numpy as np
 
 from optdesign.errors import InputError, SolverError
-from optdesign.ik import solve_ik
 from optdesign.index import condition_number, mu_tilde, probe_frame_jacobian
-from optdesign.robots import Robot
+from optdesign.optimize.settings import LiftedSettings
+from optdesign.problem import DesignEvaluator, DesignProblem, Evaluation
 from optdesign.robots.symbolic import symbolic_kinematics
-from optdesign.study.config import LiftedSettings
 
 #: IPOPT return statuses counted as a converged local solve.
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -150,9 +151,9 @@ class LiftedProblem:
     """The lifted NLP of one robot of a study, built once and solved from many starts.
 
     Args:
-        evaluator: A :class:`~optdesign.study.evaluator.NestedEvaluator` (robot, points,
-            bounds, weights, κ̃, length scale).
-        settings: IPOPT iteration limit and tolerance (defaults: the study's).
+        problem: The design problem (robot, points, bounds, weights, κ̃, length scale,
+            clearance), or a :class:`~optdesign.problem.DesignEvaluator` (its ``problem``).
+        settings: IPOPT iteration limit and tolerance (default :class:`LiftedSettings`).
         kappa_margin: Relative margin of the κ bound, ``κ_c = κ̃ (1 − margin)``.
         objective_scale: Factor applied to the objective inside IPOPT (M is of order
             1e-4 for the paper's robots; the scaled objective is then of order 1).
@@ -165,31 +166,34 @@ class LiftedProblem:
         build_time: Wall time to build the NLP and the solver [s].
     """
 
-    def __init__(self, evaluator, settings: LiftedSettings | None = None, *,
+    def __init__(self, problem: DesignProblem | DesignEvaluator,
+                 settings: LiftedSettings | None = None, *,
                  kappa_margin: float = 1e-5, objective_scale: float = 1e4,
                  acceptable_tol: float | None = None, ipopt_options: dict | None = None):
         t0 = time.perf_counter()
+        if not isinstance(problem, DesignProblem):
+            problem = problem.problem
         if settings is None:
-            settings = evaluator.study.lifted
+            settings = LiftedSettings()
         if not 0.0 <= kappa_margin < 1.0:
             raise InputError(f"kappa_margin must lie in [0, 1), got {kappa_margin}")
-        self.evaluator = evaluator
+        self.problem = problem
         self.settings = settings
-        self.spec = evaluator.spec
+        self.spec = problem.spec
         self.kin = symbolic_kinematics(self.spec)
-        self.N = len(evaluator.points.lam)
+        self.N = len(problem.points.lam)
         self.n = self.spec.nq
-        self.n_x = len(evaluator.variables)
-        self.kappa_bound = float(evaluator.kappa_max) * (1.0 - kappa_margin)
+        self.n_x = len(problem.variables)
+        self.kappa_bound = float(problem.kappa_max) * (1.0 - kappa_margin)
         self.objective_scale = float(objective_scale)
         self.length_scale = float(self.spec.length_scale)
         self._per_point = self.n + 6 + _N_CERT
         self.clearance = None
-        if getattr(evaluator, "clearance", None) is not None:
+        if problem.clearance is not None:
             from optdesign.clearance.symbolic import SymbolicClearance
 
-            self.clearance = SymbolicClearance(evaluator.clearance)
-        chest = self.clearance is not None and evaluator.clearance.settings.chest
+            self.clearance = SymbolicClearance(problem.clearance)
+        chest = self.clearance is not None and problem.clearance.settings.chest
         self._n_t = self.clearance.size if chest else 0
         self._build()
         tol = float(settings.tol)
@@ -210,7 +214,7 @@ class LiftedProblem:
             "honor_original_bounds": "yes",
         }
         if self.clearance is not None:
-            ipopt["max_wall_time"] = float(evaluator.clearance.settings.nlp_max_wall_time)
+            ipopt["max_wall_time"] = float(problem.clearance.settings.nlp_max_wall_time)
         ipopt.update(ipopt_options or {})
         self.solver = ca.nlpsol(f"lifted_{self.spec.name}", "ipopt", self._nlp,
                                 {"ipopt": ipopt, "print_time": False, "error_on_fail": False})
@@ -218,16 +222,16 @@ class LiftedProblem:
 
     # -- construction ------------------------------------------------------------------
     def _build(self):
-        ev, n, N = self.evaluator, self.n, self.N
+        pb, n, N = self.problem, self.n, self.N
         x = ca.SX.sym("x", self.n_x)
         p_s, p = x[:3], x[3:]
-        W_t = ca.DM(np.asarray(ev.w_t, dtype=float))
-        W_u = ca.DM(np.asarray(ev.w_u, dtype=float))
+        W_t = ca.DM(np.asarray(pb.w_t, dtype=float))
+        W_u = ca.DM(np.asarray(pb.w_u, dtype=float))
         Dl = ca.DM(np.r_[np.full(3, 1.0 / self.length_scale), np.ones(3)])
         kc2 = self.kappa_bound ** 2
-        T0 = np.asarray(ev.points.poses_at_origin, dtype=float)
-        lam = np.asarray(ev.points.lam, dtype=float)
-        z, lbz, ubz = [x], [ev.lower], [ev.upper]
+        T0 = np.asarray(pb.points.poses_at_origin, dtype=float)
+        lam = np.asarray(pb.points.lam, dtype=float)
+        z, lbz, ubz = [x], [pb.lower], [pb.upper]
         g, lbg, ubg = [], [], []
         obj_terms, eq_terms = [], []
         zt, lbt, ubt = [], [], []
@@ -238,8 +242,8 @@ class LiftedProblem:
             s, u, Cu = ca.SX.sym(f"s{i}"), ca.SX.sym(f"u{i}", 6), ca.SX.sym(f"C{i}", _N_TRI)
             t, v, Cv = ca.SX.sym(f"t{i}"), ca.SX.sym(f"v{i}", 6), ca.SX.sym(f"K{i}", _N_TRI)
             z += [q, w, s, u, Cu, t, v, Cv]
-            lbz += [ev.joint_lower, -free]
-            ubz += [ev.joint_upper, free]
+            lbz += [pb.joint_lower, -free]
+            ubz += [pb.joint_upper, free]
             T = self.kin.pose(q, p)
             J = self.kin.jacobian(q, p)
             R_i = ca.DM(T0[i, :3, :3])
@@ -330,24 +334,24 @@ class LiftedProblem:
             q0: (N, n) joint configurations [rad] / [m], finite; clipped to the joint limits.
             w0: Optional (N, 6) probe-frame wrenches.
         """
-        ev = self.evaluator
+        pb = self.problem
         x0 = np.asarray(x0, dtype=float)
         q0 = np.asarray(q0, dtype=float)
         if x0.shape != (self.n_x,) or not np.isfinite(x0).all():
-            raise InputError(f"x0 must be {self.n_x} finite values {list(ev.variables)}, "
+            raise InputError(f"x0 must be {self.n_x} finite values {list(pb.variables)}, "
                              f"got {x0!r}")
         if q0.shape != (self.N, self.n) or not np.isfinite(q0).all():
             raise InputError(f"q0 must be a finite ({self.N}, {self.n}) array (no NaN), got "
                              f"shape {q0.shape}")
-        slack = 1e-9 * (ev.upper - ev.lower)  # round-off of a solver's x on a bound
-        if ((x0 < ev.lower - slack) | (x0 > ev.upper + slack)).any():
-            raise InputError(f"x0 {x0} lies outside the bounds [{ev.lower}, {ev.upper}]")
-        x0 = np.clip(x0, ev.lower, ev.upper)
-        q0 = np.clip(q0, ev.joint_lower, ev.joint_upper)
+        slack = 1e-9 * (pb.upper - pb.lower)  # round-off of a solver's x on a bound
+        if ((x0 < pb.lower - slack) | (x0 > pb.upper + slack)).any():
+            raise InputError(f"x0 {x0} lies outside the bounds [{pb.lower}, {pb.upper}]")
+        x0 = np.clip(x0, pb.lower, pb.upper)
+        q0 = np.clip(q0, pb.joint_lower, pb.joint_upper)
         if w0 is None:
             J = np.array([np.asarray(self._jac(q0[i], x0[3:])) for i in range(self.N)])
-            R = np.asarray(ev.points.poses_at_origin)[:, :3, :3]
-            _, w0 = mu_tilde(probe_frame_jacobian(J, R), ev.w_t, ev.w_u, return_wrench=True)
+            R = np.asarray(pb.points.poses_at_origin)[:, :3, :3]
+            _, w0 = mu_tilde(probe_frame_jacobian(J, R), pb.w_t, pb.w_u, return_wrench=True)
         w0 = np.asarray(w0, dtype=float)
         if w0.shape != (self.N, 6) or not np.isfinite(w0).all():
             raise InputError(f"w0 must be a finite ({self.N}, 6) array, got shape {w0.shape}")
@@ -356,8 +360,8 @@ class LiftedProblem:
         blocks[:, self.n:self.n + 6] = w0
         parts = [x0, blocks.ravel()]
         if self._n_t:
-            p_s, design = ev.split(x0)
-            parts.append(np.maximum(ev.clearance.roots(design, p_s, q0),
+            p_s, design = pb.split(x0)
+            parts.append(np.maximum(pb.clearance.roots(design, p_s, q0),
                                     self.clearance.t_lower).ravel())
         return self._set_certificates(np.concatenate(parts), range(self.N))
 
@@ -396,7 +400,7 @@ class LiftedProblem:
         z = np.asarray(sol["x"]).ravel()
         x, q, w = self.unpack(z)
         mu, eq = (np.asarray(a).ravel() for a in self._terms(z))
-        objective = float(np.dot(self.evaluator.points.lam, mu))
+        objective = float(np.dot(self.problem.points.lam, mu))
         return LiftedResult(
             x=x, q=q, w=w,
             objective=objective,
@@ -411,7 +415,8 @@ class LiftedProblem:
         )
 
 
-def initial_configurations(evaluator, x0: np.ndarray) -> tuple[np.ndarray, object]:
+def initial_configurations(evaluator: DesignEvaluator,
+                           x0: np.ndarray) -> tuple[np.ndarray, Evaluation]:
     """Start configurations of every point from the nested IK at design ``x0``.
 
     Feasible points take the evaluator's choice (best μ̃ among κ-feasible solutions).
@@ -422,28 +427,22 @@ def initial_configurations(evaluator, x0: np.ndarray) -> tuple[np.ndarray, objec
     (L the characteristic length).
 
     Returns:
-        (q0 (N, n), the :class:`~optdesign.study.evaluator.Evaluation` at x0).
+        (q0 (N, n), the :class:`~optdesign.problem.Evaluation` at x0).
     """
-    ev = evaluator
-    e = ev.evaluate(x0)
+    pb = evaluator.problem
+    e = evaluator.evaluate(x0)
     q0 = e.q.copy()
     bad = np.flatnonzero(~e.feasible)
     if bad.size:
-        p_s, design = ev.split(x0)
-        robot = Robot(ev.spec, design)
-        ik = ev.study.ik
-        T = ev.points.poses(p_s)[bad]
-        r = solve_ik(robot, T, ev.seeds, tol_pos=ik.tol_pos, tol_rot=ik.tol_rot,
-                     max_iter=ik.max_iter, damping=ik.damping)
-        kappa = condition_number(r.jacobian, ev.spec.length_scale)
-        err = r.pos_err + ev.spec.length_scale * r.rot_err
+        p_s, design = pb.split(x0)
+        r = evaluator.solve_from_seeds(x0, bad)
+        kappa = condition_number(r.jacobian, pb.spec.length_scale)
+        err = r.pos_err + pb.spec.length_scale * r.rot_err
         rank = kappa
-        if getattr(ev, "clearance", None) is not None:
-            L = ev.spec.length_scale
-            Qc = np.clip(r.q.reshape(-1, ev.spec.nq), ev.joint_lower, ev.joint_upper)
-            margin = ev.clearance.evaluate(design, p_s, Qc).margin.reshape(kappa.shape)
-            rank = (np.maximum(kappa - ev.kappa_max, 0.0) / ev.kappa_max
-                    + np.maximum(-margin, 0.0) / L)
+        if pb.clearance is not None:
+            Qc = np.clip(r.q.reshape(-1, pb.spec.nq), pb.joint_lower, pb.joint_upper)
+            margin = pb.clearance.evaluate(design, p_s, Qc).margin.reshape(kappa.shape)
+            rank = pb.constraint_shortfall(kappa, margin)
         for k, i in enumerate(bad):
             if r.success[k].any():
                 j = int(np.argmin(np.where(r.success[k], rank[k], np.inf)))
@@ -458,20 +457,21 @@ def initial_configurations(evaluator, x0: np.ndarray) -> tuple[np.ndarray, objec
 CANDIDATE_GRID = 31
 
 
-def closed_form_best(evaluator, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+def closed_form_best(evaluator: DesignEvaluator,
+                     x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Per point, the best κ-feasible closed-form IK branch at design ``x`` (UR5, UR5+1).
 
     Returns (μ̃ (N,), q (N, n)) with inf / NaN where no branch is κ-feasible, or None for
     chains without a closed form and under a clearance requirement (the closed form knows
     nothing of clearance).
     """
-    if getattr(evaluator, "clearance", None) is not None:
+    if evaluator.problem.clearance is not None:
         return None
     cert = evaluator.certify(x, grid_points=CANDIDATE_GRID)
     return None if cert is None else (cert.mu_closed_form, cert.q_closed_form)
 
 
-def _with_closed_form(evaluator, x: np.ndarray, mu: np.ndarray,
+def _with_closed_form(evaluator: DesignEvaluator, x: np.ndarray, mu: np.ndarray,
                       q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Candidates (μ̃, q) per point: ``mu, q``, replaced where a closed-form branch is better."""
     cf = closed_form_best(evaluator, x)
@@ -481,7 +481,7 @@ def _with_closed_form(evaluator, x: np.ndarray, mu: np.ndarray,
     return np.where(use, cf[0], mu), np.where(use[:, None], cf[1], q)
 
 
-def _better_branches(evaluator, x: np.ndarray, mu: np.ndarray, q: np.ndarray,
+def _better_branches(evaluator: DesignEvaluator, x: np.ndarray, mu: np.ndarray, q: np.ndarray,
                      extra_seeds: np.ndarray | None, closed_form: bool,
                      tol: float) -> tuple[np.ndarray, np.ndarray]:
     """Points whose best κ-feasible μ̃ at ``x`` beats ``mu`` by more than ``tol``, and q.
@@ -497,7 +497,7 @@ def _better_branches(evaluator, x: np.ndarray, mu: np.ndarray, q: np.ndarray,
     return better, np.where(better[:, None], cand_q, q)
 
 
-def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
+def lift(evaluator: DesignEvaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
          rounds: int = 1, rebranch_tol: float = 1e-9, closed_form: bool = True,
          abandon_above: float | None = None) -> LiftedResult:
     """Initialise from the nested IK at ``x0`` and solve the lifted NLP.
@@ -515,7 +515,8 @@ def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
     Args:
         evaluator: The robot's nested evaluator.
         x0: (n_x,) start design within the bounds [m] / [rad].
-        problem: A :class:`LiftedProblem` to reuse (built from ``evaluator`` if None).
+        problem: A :class:`LiftedProblem` to reuse (built from ``evaluator.problem`` with
+            the default :class:`LiftedSettings` if None).
         rounds: Maximum number of lifted solves (≥ 1).
         rebranch_tol: Relative improvement of μ̃_i that makes point i change branch.
         closed_form: Use the closed-form branches as candidates where they exist.
@@ -530,7 +531,7 @@ def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
     if rounds < 1:
         raise InputError(f"rounds must be >= 1, got {rounds}")
     if problem is None:
-        problem = LiftedProblem(evaluator)
+        problem = LiftedProblem(evaluator.problem)
     t0 = time.perf_counter()
     q0, e0 = initial_configurations(evaluator, x0)
     if closed_form:
@@ -540,7 +541,7 @@ def lift(evaluator, x0: np.ndarray, problem: LiftedProblem | None = None, *,
     for _ in range(rounds - 1):
         if not res.success or (abandon_above is not None and res.objective > abandon_above):
             break
-        q_seed = np.clip(res.q, evaluator.joint_lower, evaluator.joint_upper)
+        q_seed = np.clip(res.q, evaluator.problem.joint_lower, evaluator.problem.joint_upper)
         better, q_next = _better_branches(evaluator, res.x, res.mu, res.q, q_seed, closed_form,
                                           rebranch_tol)
         if not better.any():

@@ -9,7 +9,6 @@ solver; the local minima are merged: two minima are the same when
 from __future__ import annotations
 
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -17,6 +16,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from optdesign.errors import InputError
+from optdesign.optimize.executor import Executor, InProcessExecutor
 
 
 @dataclass(frozen=True)
@@ -107,112 +107,44 @@ def merge_minima(runs: list[LocalRun], function_tolerance: float = 1e-7,
     return minima
 
 
-# -- parallel execution ----------------------------------------------------------------
-_WORKER_OBJECTIVES: dict = {}
+# -- execution ---------------------------------------------------------------------------
+class LocalSolver:
+    """Worker object of :func:`multistart`: ``solver((i, x0))`` polishes start ``i``.
 
-
-def _init_worker() -> None:
-    import numba
-
-    numba.set_num_threads(1)  # one process per core; no nested threading
-
-
-def _run_in_worker(payload):
-    key, factory, factory_args, i, x0, lower, upper, kw = payload
-    if key not in _WORKER_OBJECTIVES:  # build each objective once per process
-        _WORKER_OBJECTIVES[key] = factory(*factory_args)
-    return local_solve(_WORKER_OBJECTIVES[key], x0, lower, upper, start=i, **kw)
-
-
-def _call_in_worker(payload):
-    key, factory, factory_args, item = payload
-    if key not in _WORKER_OBJECTIVES:
-        _WORKER_OBJECTIVES[key] = factory(*factory_args)
-    return _WORKER_OBJECTIVES[key](item)
-
-
-def pool_map(factory: Callable, factory_args: tuple, items: list, *,
-             pool: ProcessPoolExecutor | None = None,
-             progress: Callable | None = None) -> list:
-    """``[f(item) for item in items]`` with ``f = factory(*factory_args)`` built once per process.
-
-    Results come back in the order of ``items`` whatever the pool, so they do not depend on
-    the number of workers as long as ``f`` is deterministic. ``progress`` is called with
-    each result as it arrives.
+    Builds the objective ``factory(*factory_args)`` once (per worker process), so that
+    compiled kernels and models are not pickled.
     """
-    if pool is None:
-        key = (factory.__module__, factory.__qualname__, repr(factory_args))
-        if key not in _LOCAL_OBJECTS:
-            _LOCAL_OBJECTS.clear()  # one object at a time in this process
-            _LOCAL_OBJECTS[key] = factory(*factory_args)
-        fun = _LOCAL_OBJECTS[key]
-        out = []
-        for item in items:
-            out.append(fun(item))
-            if progress:
-                progress(out[-1])
-        return out
-    from concurrent.futures import as_completed
 
-    key = (factory.__module__, factory.__qualname__, repr(factory_args))
-    futures = {pool.submit(_call_in_worker, (key, factory, factory_args, item)): k
-               for k, item in enumerate(items)}
-    out = [None] * len(items)
-    for fut in as_completed(futures):
-        out[futures[fut]] = fut.result()
-        if progress:
-            progress(out[futures[fut]])
-    return out
+    def __init__(self, factory: Callable, factory_args: tuple, lower: np.ndarray,
+                 upper: np.ndarray, local_kw: dict):
+        self.fun = factory(*factory_args)
+        self.lower, self.upper, self.local_kw = lower, upper, local_kw
 
-
-_LOCAL_OBJECTS: dict = {}
-
-
-def worker_pool(workers: int) -> ProcessPoolExecutor:
-    """A process pool for :func:`multistart` (spawned: fork is unsafe with Numba threads)."""
-    import multiprocessing as mp
-
-    return ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"),
-                               initializer=_init_worker)
+    def __call__(self, item: tuple[int, np.ndarray]) -> LocalRun:
+        """The :class:`LocalRun` of start ``i`` from ``x0`` (``item = (i, x0)``)."""
+        i, x0 = item
+        return local_solve(self.fun, x0, self.lower, self.upper, start=i, **self.local_kw)
 
 
 def multistart(factory: Callable, factory_args: tuple, starts: np.ndarray, lower: np.ndarray,
-               upper: np.ndarray, *, pool: ProcessPoolExecutor | None = None,
+               upper: np.ndarray, *, executor: Executor | None = None,
                progress: Callable | None = None, **local_kw) -> list[LocalRun]:
     """Run a local solve from every start point.
 
     Args:
-        factory: Builds the objective (``factory(*factory_args)``), once per process, so
-            that compiled kernels and models are not pickled.
+        factory: Builds the objective (``factory(*factory_args)``), once per worker.
         factory_args: Its arguments (picklable).
         starts: (K, d) start points.
         lower: Lower bounds (d,).
         upper: Upper bounds (d,).
-        pool: A :func:`worker_pool`, or None to run in this process. Results do not depend
-            on it: each local run is deterministic.
+        executor: Where the local solves run (default: this process). Results do not depend
+            on it: each local run is deterministic and the runs come back in start order.
         progress: Called with each finished :class:`LocalRun`.
         **local_kw: Options of :func:`local_solve`.
 
     Returns:
         The runs, in start order.
     """
-    runs: list[LocalRun | None] = [None] * len(starts)
-    if pool is None:
-        fun = factory(*factory_args)
-        for i, x0 in enumerate(starts):
-            runs[i] = local_solve(fun, x0, lower, upper, start=i, **local_kw)
-            if progress:
-                progress(runs[i])
-        return runs  # type: ignore[return-value]
-    key = (factory.__module__, factory.__qualname__, repr(factory_args))
-    payloads = [(key, factory, factory_args, i, x0, lower, upper, local_kw)
-                for i, x0 in enumerate(starts)]
-    futures = [pool.submit(_run_in_worker, p) for p in payloads]
-    from concurrent.futures import as_completed
-
-    for fut in as_completed(futures):
-        r = fut.result()
-        runs[r.start] = r
-        if progress:
-            progress(r)
-    return runs  # type: ignore[return-value]
+    executor = executor if executor is not None else InProcessExecutor()
+    return executor.map(LocalSolver, (factory, factory_args, lower, upper, local_kw),
+                        list(enumerate(starts)), progress=progress)

@@ -14,7 +14,11 @@ from optdesign.config import REPO_ROOT, Table, load_toml, resolve_data_file
 from optdesign.errors import ConfigError
 from optdesign.index import wrench_weights
 from optdesign.optimize.hopping import HoppingSettings
+from optdesign.optimize.settings import LiftedSettings
 from optdesign.robots import read_chain_spec
+
+__all__ = ["HoppingSettings", "IKSettings", "LiftedSettings", "MultistartSettings", "Study",
+           "load_study"]
 
 METHODS = ("nested", "lifted", "hopping")
 LOCAL_SOLVERS = ("L-BFGS-B", "Powell", "Nelder-Mead")
@@ -45,17 +49,6 @@ class MultistartSettings:
     function_tolerance: float = 1e-7
     x_tolerance: float = 1e-4
     fd_step: float = 1e-5
-
-
-@dataclass(frozen=True)
-class LiftedSettings:
-    """Lifted NLP settings (CasADi + IPOPT)."""
-
-    starts: int = 6
-    max_iter: int = 500
-    tol: float = 1e-10
-    rounds: int = 3
-    from_starts: int = 16
 
 
 @dataclass(frozen=True)

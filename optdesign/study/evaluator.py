@@ -3,12 +3,14 @@
 For a design vector ``x = (x_s, y_s, z_s, design…)``: build the end-effector, place the
 patient at ``p_s``, solve the IK of every target point from the six seeds, drop solutions
 with ``κ ≥ κ̃``, keep the best ``μ̃`` per point (or the penalty 1e8 if none is left) and sum
-``M = Σ λ_i μ̃_i`` (eq. 9).
+``M = Σ λ_i μ̃_i`` (eq. 9). The problem (points, weights, bounds, κ̃, penalty) is a
+:class:`~optdesign.problem.DesignProblem`; this module adds the IK settings and seeds.
 
 Penalty modes: ``flat`` is the paper's (μ̃_i = 1e8); ``graded`` (our addition, the study
 file says which is used) multiplies the penalty by ``1 + shortfall_i``, a measure of how far
-point i is from feasibility, so that a local solver started in an infeasible region has a
-slope to follow instead of a plateau. Feasible designs get the same M in both modes.
+point i is from feasibility (:meth:`~optdesign.problem.DesignProblem.graded_shortfall`), so
+that a local solver started in an infeasible region has a slope to follow instead of a
+plateau. Feasible designs get the same M in both modes.
 
 Clearance requirement (issue 5, the study's ``[clearance]`` table, absent by default):
 after the κ filter, a solution is kept only if its sphere proxy
@@ -20,87 +22,19 @@ run. Without the table no proxy is built and every number is as before.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from optdesign.errors import InputError
 from optdesign.ik.seeds import default_seeds
-from optdesign.ik.solve import kernel_options, run_all_pairs
-from optdesign.index import torque_weights
+from optdesign.ik.solve import kernel_options, run_all_pairs, solve_ik
 from optdesign.index_fast import mu_kappa
-from optdesign.patient import grid_targets, load_patient, optimisation_targets
-from optdesign.robots import Robot, read_chain_spec
+from optdesign.problem import DesignProblem, Evaluation, PointSet
+from optdesign.robots import Robot
 from optdesign.robots.geometry import chain_geometry
 from optdesign.study.config import Study
+from optdesign.study.problem import design_problem
 
-
-@dataclass(frozen=True)
-class PointSet:
-    """Target points in the patient frame with their orientations (independent of ``p_s``)."""
-
-    names: tuple[str, ...]
-    positions_patient: np.ndarray  # (N, 3) [m]
-    nearest_window: tuple[str, ...]
-    lam: np.ndarray  # (N,)
-    poses_at_origin: np.ndarray  # (N, 4, 4) poses for p_s = 0
-
-    def take(self, idx) -> PointSet:
-        """The points ``idx`` (a sequence of indices), in that order."""
-        idx = np.asarray(idx, dtype=int)
-        return PointSet(tuple(self.names[i] for i in idx), self.positions_patient[idx],
-                        tuple(self.nearest_window[i] for i in idx), self.lam[idx],
-                        self.poses_at_origin[idx])
-
-    def poses(self, p_s: np.ndarray) -> np.ndarray:
-        """Target poses (eq. 12) for the patient frame placed at ``p_s`` [m] (eq. 3)."""
-        T = self.poses_at_origin.copy()
-        T[:, :3, 3] += p_s
-        return T
-
-
-def _point_set(target_set) -> PointSet:
-    return PointSet(tuple(target_set.names), np.asarray(target_set.positions_patient),
-                    tuple(target_set.nearest_window), np.asarray(target_set.lam),
-                    np.asarray(target_set.poses))
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """Outcome of one design evaluation.
-
-    Attributes:
-        x: Design vector (``variables`` order) in [m] / [rad].
-        M: Global index (eq. 9), penalties included.
-        mu: (N,) μ̃ of every point (penalty where infeasible).
-        q: (N, n) chosen configurations (NaN where infeasible).
-        kappa: (N,) κ of the chosen configurations (NaN where infeasible).
-        pose_err: (N, 2) position [m] and rotation [rad] error of the chosen configurations.
-        feasible: (N,) whether a κ-feasible IK solution exists.
-        n_solutions: (N,) number of converged seeds.
-        clearance: (N,) proxy clearance margin of the chosen configurations [m] (clearance
-            minus requirement, NaN where infeasible), or None without a requirement.
-    """
-
-    x: np.ndarray
-    M: float
-    mu: np.ndarray
-    q: np.ndarray
-    kappa: np.ndarray
-    pose_err: np.ndarray
-    feasible: np.ndarray
-    n_solutions: np.ndarray
-    clearance: np.ndarray | None = None
-
-    @property
-    def all_feasible(self) -> bool:
-        """Whether every point has a κ-feasible solution."""
-        return bool(self.feasible.all())
-
-    @property
-    def epsilon(self) -> float:
-        """Uniformity ε = max μ̃ / min μ̃ (eq. 16) over these points (inf if infeasible)."""
-        return float(self.mu.max() / self.mu.min()) if self.all_feasible else float("inf")
+__all__ = ["Evaluation", "NestedEvaluator", "PointSet"]
 
 
 class NestedEvaluator:
@@ -110,64 +44,60 @@ class NestedEvaluator:
         study: The study (bounds, W_u, penalty, κ̃, IK settings).
         robot_name: Robot name or file.
         points: ``"optimisation"`` (the 21 points E1…E5, P1…P16) or ``"grid48"``.
+
+    Attributes:
+        problem: The design problem (:func:`optdesign.study.problem.design_problem`); its
+            fields (``spec``, ``points``, ``variables``, ``lower``, ``upper``, ``w_t``,
+            ``w_u``, ``kappa_max``, ``joint_lower``, ``joint_upper``, ``clearance``) and
+            ``split``, ``vector``, ``named``, ``infeasible_from`` are also read here.
+        seeds: (S, n) IK seeds (they depend only on the limits and joint types).
     """
+
+    problem: DesignProblem
 
     def __init__(self, study: Study, robot_name: str, points: str = "optimisation"):
         self.study = study
-        self.spec = read_chain_spec(robot_name)
-        self.variables = study.variables(robot_name)
-        self.lower, self.upper = study.bounds_of(robot_name)
-        self.patient = load_patient(study.patient)
-        maker = {"optimisation": optimisation_targets, "grid48": grid_targets}[points]
-        self.points = _point_set(maker(self.patient, np.zeros(3)))
-        self.kappa_max = study.kappa_max.get(self.spec.name, self.spec.kappa_max)
-        self.w_u = study.w_u
-        self.w_t = torque_weights([j.effort for j in self.spec.joints])
-        self.joint_lower = np.array([j.lower for j in self.spec.joints])
-        self.joint_upper = np.array([j.upper for j in self.spec.joints])
+        self.problem = design_problem(study, robot_name, points)
         ik = study.ik
         self._opts = kernel_options(ik.tol_pos, ik.tol_rot, ik.max_iter, ik.damping,
                                     n=self.spec.nq)
         # seeds depend only on the limits and joint types, not on the design
         self.seeds = default_seeds(Robot(self.spec), ik.seeds, ik.seed)
         self.n_evaluations = 0
-        self.clearance = None
-        if study.clearance is not None:
-            from optdesign.clearance.spheres import ClearanceProxy
 
-            self.clearance = ClearanceProxy(robot_name, self.patient, study.clearance,
-                                            (self.lower[3:], self.upper[3:]))
+    # -- the problem's fields, read through the evaluator -----------------------------------
+    spec = property(lambda self: self.problem.spec, doc="The chain.")
+    patient = property(lambda self: self.problem.patient, doc="The patient model.")
+    points = property(lambda self: self.problem.points, doc="Target points and λ.")
+    variables = property(lambda self: self.problem.variables, doc="Names of x.")
+    lower = property(lambda self: self.problem.lower, doc="Lower bounds of x.")
+    upper = property(lambda self: self.problem.upper, doc="Upper bounds of x.")
+    w_t = property(lambda self: self.problem.w_t, doc="Joint-torque weights W_t.")
+    w_u = property(lambda self: self.problem.w_u, doc="Wrench weights W_u.")
+    kappa_max = property(lambda self: self.problem.kappa_max, doc="κ̃.")
+    joint_lower = property(lambda self: self.problem.joint_lower, doc="Lower joint limits.")
+    joint_upper = property(lambda self: self.problem.joint_upper, doc="Upper joint limits.")
+    clearance = property(lambda self: self.problem.clearance,
+                         doc="The clearance proxy, or None.")
 
     def split(self, x: np.ndarray) -> tuple[np.ndarray, dict[str, float]]:
         """``p_s`` [m] and the end-effector design of a design vector."""
-        x = np.asarray(x, dtype=float)
-        if x.shape != (len(self.variables),) or not np.isfinite(x).all():
-            raise InputError(f"design vector must be {len(self.variables)} finite values "
-                             f"{list(self.variables)}, got {x!r}")
-        return x[:3].copy(), dict(zip(self.variables[3:], map(float, x[3:])))
+        return self.problem.split(x)
 
     def vector(self, named: dict[str, float]) -> np.ndarray:
         """Design vector from named values (all variables required)."""
-        missing = [v for v in self.variables if v not in named]
-        if missing:
-            raise InputError(f"missing design values {missing}; need {list(self.variables)}")
-        return np.array([float(named[v]) for v in self.variables])
+        return self.problem.vector(named)
 
     def named(self, x: np.ndarray) -> dict[str, float]:
         """Named design values of a design vector."""
-        return dict(zip(self.variables, map(float, x)))
+        return self.problem.named(x)
 
     @property
     def infeasible_from(self) -> float:
-        """The smallest M of a design with an infeasible point: penalty × min λ_i.
+        """The smallest M of a design with an infeasible point (see the problem's)."""
+        return self.problem.infeasible_from
 
-        Algorithm 1 gives an infeasible point μ̃_i = penalty (× (1 + shortfall) when graded),
-        weighted by its λ_i in M = Σ λ_i μ̃_i (eq. 9); λ_i < 1 at points far from the windows
-        (eqs. 10–11), so one infeasible point can leave M *below* the penalty. M ≥ this value
-        means "not every point is feasible" (feasible μ̃ are many orders of magnitude smaller).
-        """
-        return float(self.study.penalty * np.min(self.points.lam))
-
+    # -- evaluation ------------------------------------------------------------------------
     def certify(self, x: np.ndarray, mu: np.ndarray | None = None,
                 grid_points: int | None = None):
         """Closed-form certification of the 21 points at design ``x`` (UR5, UR5+1), else None.
@@ -190,8 +120,21 @@ class NestedEvaluator:
         except InputError:
             return None
 
+    def solve_from_seeds(self, x: np.ndarray, points: np.ndarray):
+        """IK of the target points ``points`` (indices) at design ``x`` from every seed.
+
+        Returns the :class:`optdesign.ik.result.IKResult` of
+        :func:`optdesign.ik.solve_ik` with the study's IK settings.
+        """
+        p_s, design = self.split(x)
+        ik = self.study.ik
+        T = self.points.poses(p_s)[points]
+        return solve_ik(Robot(self.spec, design), T, self.seeds, tol_pos=ik.tol_pos,
+                        tol_rot=ik.tol_rot, max_iter=ik.max_iter, damping=ik.damping)
+
     def evaluate(self, x: np.ndarray, extra_seeds: np.ndarray | None = None) -> Evaluation:
         """Evaluate a design vector (Algorithm 1); see :class:`Evaluation`."""
+        problem = self.problem
         p_s, design = self.split(x)
         g = chain_geometry(self.spec, self.spec.check_design(design))
         T = self.points.poses(p_s)
@@ -221,10 +164,7 @@ class NestedEvaluator:
         best = np.argmin(mu_use, axis=1)
         idx = np.arange(N)
         feasible = usable.any(axis=1)
-        penalty = np.full(N, self.study.penalty)
-        if self.study.penalty_mode == "graded":
-            penalty *= 1.0 + self._shortfall(ok, kappa, pe.reshape(N, S), re.reshape(N, S),
-                                             margin)
+        penalty = problem.point_penalty(ok, kappa, pe.reshape(N, S), re.reshape(N, S), margin)
         mu_i = np.where(feasible, mu_use[idx, best], penalty)
         qb = q.reshape(N, S, n)[idx, best]
         self.n_evaluations += 1
@@ -239,20 +179,6 @@ class NestedEvaluator:
             n_solutions=ok.sum(axis=1),
             clearance=None if margin is None else np.where(feasible, margin[idx, best], np.nan),
         )
-
-    def _shortfall(self, ok, kappa, pe, re, margin=None) -> np.ndarray:
-        """How far each point is from feasibility (0 when feasible), for the graded penalty.
-
-        The smallest over seeds of: ``(κ − κ̃)/κ̃`` (plus ``max(0, −margin)/L`` under a
-        clearance requirement) for a converged run, else ``1 + ‖e_p‖/L + θ_err`` (so any
-        converged run ranks before any failed one).
-        """
-        L = self.spec.length_scale
-        excess = np.maximum(kappa - self.kappa_max, 0.0) / self.kappa_max
-        if margin is not None:
-            excess = excess + np.maximum(-np.nan_to_num(margin, nan=0.0), 0.0) / L
-        d = np.where(ok, excess, 1.0 + pe / L + re)
-        return np.where(np.isfinite(d), d, 10.0).min(axis=1)
 
     def __call__(self, x: np.ndarray) -> float:
         """M of a design vector (the objective of the outer problem)."""

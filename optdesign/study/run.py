@@ -26,7 +26,8 @@ from typing import Callable
 import numpy as np
 
 from optdesign.errors import InputError, OptdesignError, SolverError
-from optdesign.optimize.multistart import merge_minima, multistart, pool_map, start_points
+from optdesign.optimize.executor import Executor, InProcessExecutor
+from optdesign.optimize.multistart import merge_minima, multistart, start_points
 from optdesign.study.config import Study
 from optdesign.study.evaluator import Evaluation, NestedEvaluator
 
@@ -99,7 +100,7 @@ class LiftedSolver:
 
         self.study = study
         self.evaluator = make_evaluator(study, robot_name)
-        self.problem = LiftedProblem(self.evaluator, study.lifted)
+        self.problem = LiftedProblem(self.evaluator.problem, study.lifted)
 
     def __call__(self, item) -> dict:
         """The record of one lifted solve from ``x0`` or ``(x0, abandon_above)``.
@@ -137,8 +138,8 @@ def failed_lift(problem, x0: np.ndarray, message: str):
                         wall_time=0.0, mu=nan, kappa=nan, constraint_violation=float("nan"))
 
 
-def _lift_all(study: Study, ev: NestedEvaluator, runs, pool, progress_enabled: bool
-              ) -> list[dict]:
+def _lift_all(study: Study, ev: NestedEvaluator, runs, executor: Executor,
+              progress_enabled: bool) -> list[dict]:
     """Lift the best feasible minima of the first ``from_starts`` nested runs; re-verify each.
 
     Only the first ``from_starts`` nested starts feed the lifted method, so that its cost
@@ -155,15 +156,15 @@ def _lift_all(study: Study, ev: NestedEvaluator, runs, pool, progress_enabled: b
     if not chosen:
         return []
     bar = Progress(f"[{ev.spec.name}] lifted", len(chosen), enabled=progress_enabled)
-    out = pool_map(LiftedSolver, (study, ev.spec.name), [m.x for m in chosen], pool=pool,
-                   progress=lambda r: bar.step(r.get("M_reverified")))
+    out = executor.map(LiftedSolver, (study, ev.spec.name), [m.x for m in chosen],
+                       progress=lambda r: bar.step(r.get("M_reverified")))
     for m, rec in zip(chosen, out):
         rec["start_M"] = float(m.f)
     return out
 
 
-def _hop(study: Study, ev: NestedEvaluator, robot_index: int, lifted: list[dict], pool,
-         progress_enabled: bool):
+def _hop(study: Study, ev: NestedEvaluator, robot_index: int, lifted: list[dict],
+         executor: Executor, progress_enabled: bool):
     """Basin hopping (:mod:`optdesign.optimize.hopping`) from the lifted optima."""
     from optdesign.optimize.hopping import Optimum, basin_hopping
 
@@ -174,8 +175,9 @@ def _hop(study: Study, ev: NestedEvaluator, robot_index: int, lifted: list[dict]
                    enabled=progress_enabled)
 
     def solve_batch(xs, abandon_above):
-        recs = pool_map(LiftedSolver, (study, ev.spec.name), [(x, abandon_above) for x in xs],
-                        pool=pool, progress=lambda r: bar.step(r.get("M_reverified")))
+        recs = executor.map(LiftedSolver, (study, ev.spec.name),
+                            [(x, abandon_above) for x in xs],
+                            progress=lambda r: bar.step(r.get("M_reverified")))
         return [(r["result"].x, r.get("M_reverified", float("inf")), r) for r in recs]
 
     seed = study.seed + 1000 * robot_index + 7
@@ -198,17 +200,20 @@ def robot_index(study: Study, robot_name: str) -> int:
     return study.robots.index(robot_name)
 
 
-def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: bool = True,
+def run_robot(study: Study, robot_name: str, *, executor: Executor | None = None,
+              progress_enabled: bool = True,
               log: Callable[[str], None] = print) -> RobotOutcome:
     """Run the study's methods for one robot (see module docstring).
 
     Args:
         study: The study.
         robot_name: One of its robots.
-        pool: A :func:`~optdesign.optimize.multistart.worker_pool` for the local solves.
+        executor: Where the local solves run
+            (:class:`~optdesign.optimize.executor.Executor`; default: this process).
         progress_enabled: Show a progress bar on stderr.
         log: Where to report notable outcomes.
     """
+    executor = executor if executor is not None else InProcessExecutor()
     ev = make_evaluator(study, robot_name)
     ms = study.multistart
     seed = study.seed + 1000 * robot_index(study, robot_name)
@@ -216,7 +221,7 @@ def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: boo
     bar = Progress(f"[{robot_name}] nested", len(starts), enabled=progress_enabled)
     t0 = time.perf_counter()
     runs = multistart(make_evaluator, (study, robot_name), starts, ev.lower, ev.upper,
-                      pool=pool, progress=lambda r: bar.step(r.f),
+                      executor=executor, progress=lambda r: bar.step(r.f),
                       method=ms.local_solver, max_iter=ms.max_local_iterations,
                       max_evaluations=ms.max_local_evaluations,
                       fd_step=ms.fd_step, f_scale=1e4)
@@ -233,7 +238,7 @@ def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: boo
     hopping = None
     if "lifted" in study.methods:
         t1 = time.perf_counter()
-        lifted = _lift_all(study, ev, runs, pool, progress_enabled)
+        lifted = _lift_all(study, ev, runs, executor, progress_enabled)
         wall["lifted"] = time.perf_counter() - t1
         n_from = min(study.lifted.from_starts, len(runs))
         wall["lifted_cost"] = (sum(r.wall_time for r in runs[:n_from])
@@ -245,7 +250,7 @@ def run_robot(study: Study, robot_name: str, *, pool=None, progress_enabled: boo
                 final_method, final = "lifted", best["evaluation"]
     if "hopping" in study.methods and lifted:
         t2 = time.perf_counter()
-        hopping = _hop(study, ev, robot_index(study, robot_name), lifted, pool,
+        hopping = _hop(study, ev, robot_index(study, robot_name), lifted, executor,
                        progress_enabled)
         wall["hopping"] = time.perf_counter() - t2
         wall["hopping_cost"] = wall["lifted_cost"] + sum(

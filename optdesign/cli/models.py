@@ -1,32 +1,11 @@
-"""Command-line interface: ``optdesign <command> …``.
-
-Every error raised on purpose by the package (:class:`OptdesignError`) is printed as one line
-on stderr and the process exits with status 2, never with a traceback.
-"""
+"""Model commands: ``optdesign robots``, ``optdesign kappa``, ``optdesign patient``."""
 
 from __future__ import annotations
 
 import argparse
 import math
-import sys
-from typing import Callable
 
-from optdesign.errors import OptdesignError
-
-COMMANDS: dict[str, tuple[Callable, Callable, str]] = {}
-
-
-def command(name: str, help: str):
-    """Register ``add_arguments`` / ``run`` of a sub-command."""
-
-    def wrap(add_arguments):
-        def deco(run):
-            COMMANDS[name] = (add_arguments, run, help)
-            return run
-
-        return deco
-
-    return wrap
+from optdesign.cli.arguments import Command
 
 
 # --- optdesign robots ------------------------------------------------------------------
@@ -34,7 +13,6 @@ def _robots_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("names", nargs="*", help="robot names or TOML paths (default: all)")
 
 
-@command("robots", "table of the robot chains: DoF, convention, limits, torques")(_robots_args)
 def _robots(args) -> int:
     from optdesign.config import data_dir
     from optdesign.robots import read_chain_spec
@@ -68,8 +46,6 @@ def _kappa_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
 
 
-@command("kappa", "κ along the approach to each chain's wrist singularity (how κ̃ is set)")(
-    _kappa_args)
 def _kappa(args) -> int:
     import numpy as np
 
@@ -107,7 +83,6 @@ def _patient_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", metavar="OUT.png", help="write the Figure-2-style plot here")
 
 
-@command("patient", "the patient model: points, windows, λ; optional plot")(_patient_args)
 def _patient(args) -> int:
     from optdesign.patient import load_patient
     from optdesign.patient.plot import patient_table, plot_patient
@@ -124,46 +99,11 @@ def _fmt(v) -> str:
     return v if isinstance(v, str) else f"{v:.4f}"
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every registered sub-command."""
-    _load_plugins()
-    parser = argparse.ArgumentParser(prog="optdesign", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    for name, (add_arguments, run, help) in COMMANDS.items():
-        p = sub.add_parser(name, help=help, description=help)
-        add_arguments(p)
-        p.set_defaults(_run=run)
-    return parser
-
-
-#: Modules that register further sub-commands with :func:`command`.
-COMMAND_MODULES: tuple[str, ...] = ("optdesign.bench.cli", "optdesign.cli_study",
-                                     "optdesign.collision.cli")
-
-
-def _load_plugins() -> None:
-    """Import the modules that register further sub-commands (study, bench, …)."""
-    import importlib
-
-    for mod in COMMAND_MODULES:
-        importlib.import_module(mod)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``optdesign`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args._run(args) or 0)
-    except OptdesignError as exc:
-        print(f"optdesign {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("optdesign: interrupted", file=sys.stderr)
-        return 130
-
-
-if __name__ == "__main__":  # run through the package module so registrations are shared
-    from optdesign.cli import main as _main
-
-    sys.exit(_main())
+COMMANDS = (
+    Command("robots", "table of the robot chains: DoF, convention, limits, torques",
+            _robots_args, _robots),
+    Command("kappa", "κ along the approach to each chain's wrist singularity (how κ̃ is set)",
+            _kappa_args, _kappa),
+    Command("patient", "the patient model: points, windows, λ; optional plot",
+            _patient_args, _patient),
+)

@@ -1,22 +1,18 @@
-"""``optdesign collide RESULTS_DIR``: verify every robot record of a results folder.
+"""Collision verification of a results folder: every robot record, and the reports.
 
 Reads ``RESULTS_DIR/<robot>.json`` (see :mod:`.inputs` for exactly what), runs
-:func:`~optdesign.collision.verify.verify_design` on each and writes
-``collisions.md``, ``collisions.json`` and ``collision_<robot>.png`` (the tightest pose)
-into the folder (or ``--out``). :func:`verify_results` is the same without the parser, for
-``optdesign run``.
+:func:`~optdesign.collision.verify.verify_design` on each and writes ``collisions.md``,
+``collisions.json`` and ``collision_<robot>.png`` (the tightest pose) into the folder (or
+another): :func:`verify_results`, behind ``optdesign collide`` and ``optdesign run``.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
-from dataclasses import replace
 from pathlib import Path
 
-from optdesign.cli import command
 from optdesign.collision.checks import CLEARANCE_ABS_TOL, CLEARANCE_REL_TOL
 from optdesign.collision.inputs import find_records, read_record
 from optdesign.collision.report import (
@@ -25,7 +21,7 @@ from optdesign.collision.report import (
     robot_markdown,
     verdict_line,
 )
-from optdesign.collision.settings import LINK_SHAPES, CheckSettings
+from optdesign.collision.settings import DEFAULT_LIFT, CheckSettings
 from optdesign.errors import InputError
 
 
@@ -160,7 +156,7 @@ def _mm(x: float) -> str:
     return "–" if not math.isfinite(x) else f"{x * 1e3:.1f}"
 
 
-def verify_results(results_dir: str | Path, *, lift: float = 0.05,
+def verify_results(results_dir: str | Path, *, lift: float = DEFAULT_LIFT,
                    sequence=None, settings: CheckSettings | None = None,
                    patient: str | None = None, robots=None, out_dir: str | Path | None = None,
                    plot: bool = True, plan: bool = True,
@@ -222,61 +218,3 @@ def verify_results(results_dir: str | Path, *, lift: float = 0.05,
                            lift=lift)
     progress(f"wrote {md} and {js}")
     return reports
-
-
-def _args(p: argparse.ArgumentParser) -> None:
-    d = CheckSettings()
-    p.add_argument("results_dir", help="folder with the study's <robot>.json records")
-    p.add_argument("--lift", type=float, default=0.05,
-                   help="lift height h before and after each move along -z_p [m] "
-                        "(default 0.05)")
-    p.add_argument("--no-plan", action="store_true",
-                   help="do not plan: moves whose straight path is in contact fail")
-    p.add_argument("--plan-time", type=float, default=d.plan_time,
-                   help=f"wall-time cap of one planning query [s] (default {d.plan_time})")
-    p.add_argument("--plan-checks", type=int, default=d.plan_checks,
-                   help=f"motion checks allowed per planning query (default {d.plan_checks})")
-    p.add_argument("--plan-budget", type=float, default=d.plan_budget,
-                   help=f"planning time per robot after which no query starts [s] "
-                        f"(default {d.plan_budget})")
-    p.add_argument("--plan-seed", type=int, default=d.plan_seed,
-                   help=f"OMPL seed of the first query (default {d.plan_seed})")
-    p.add_argument("--sequence", help="comma-separated point names of an examination "
-                   "sequence: check consecutive transitions only (default: every pair)")
-    p.add_argument("--contact-length", type=float, default=d.contact_length,
-                   help=f"probe contact zone not checked against the chest [m] "
-                        f"(default {d.contact_length})")
-    p.add_argument("--probe-radius", type=float, default=d.probe_radius,
-                   help=f"probe body radius [m] (default {d.probe_radius})")
-    p.add_argument("--joint-step-deg", type=float, default=math.degrees(d.joint_step),
-                   help="largest joint step between path samples [deg] (default 1)")
-    p.add_argument("--link-shapes", choices=LINK_SHAPES, default=d.link_shapes,
-                   help="convex slab covers confirmed on the meshes, or BVH meshes only")
-    p.add_argument("--workers", type=int, default=d.workers, help="processes (default 2)")
-    p.add_argument("--patient", help="patient name or file replacing the records'")
-    p.add_argument("--robots", help="comma-separated robot names (default: every record)")
-    p.add_argument("--out", help="output folder (default RESULTS_DIR)")
-    p.add_argument("--no-plot", action="store_true", help="skip the tightest-target figures")
-
-
-@command("collide", "collision verification (FCL) of every configuration and transition "
-         "of the robots in RESULTS_DIR")(_args)
-def _collide(args) -> int:
-    settings = replace(CheckSettings(), contact_length=args.contact_length,
-                       probe_radius=args.probe_radius,
-                       joint_step=math.radians(args.joint_step_deg),
-                       link_shapes=args.link_shapes, workers=args.workers,
-                       plan_time=args.plan_time, plan_checks=args.plan_checks,
-                       plan_budget=args.plan_budget, plan_seed=args.plan_seed)
-    if not args.lift > 0:
-        raise InputError(f"--lift must be > 0 [m], got {args.lift}")
-    seq = [s.strip() for s in args.sequence.split(",") if s.strip()] if args.sequence else None
-    robots = [s.strip() for s in args.robots.split(",")] if args.robots else None
-    cmd = "optdesign collide " + " ".join(
-        [args.results_dir] + [f"--{k.replace('_', '-')} {v}" for k, v in (
-            ("lift", None if args.lift == 0.05 else args.lift), ("sequence", args.sequence),
-            ("robots", args.robots)) if v is not None] + (["--no-plan"] if args.no_plan else []))
-    verify_results(args.results_dir, lift=args.lift, plan=not args.no_plan,
-                   sequence=seq, settings=settings, patient=args.patient, robots=robots,
-                   out_dir=args.out, plot=not args.no_plot, command_line=cmd)
-    return 0

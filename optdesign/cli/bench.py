@@ -1,4 +1,4 @@
-"""The ``optdesign bench NAME`` command: dispatches to ``optdesign.bench.<name>``."""
+"""``optdesign bench NAME``: dispatches to the benchmark module ``optdesign.bench.<name>``."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import argparse
 import importlib
 
 from optdesign.bench import BENCHMARKS
-from optdesign.cli import command
+from optdesign.cli.arguments import Command
 from optdesign.errors import OptdesignError
 
 
@@ -26,7 +26,6 @@ def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("rest", nargs=argparse.REMAINDER, help="options of the benchmark")
 
 
-@command("bench", "run a benchmark side by side with its reference; writes results/bench/")(_args)
 def _bench(args) -> int:
     mod = _module(args.name)
     sub = argparse.ArgumentParser(prog=f"optdesign bench {args.name}")
@@ -39,3 +38,9 @@ def _bench(args) -> int:
     for k, v in vars(extra).items():
         setattr(args, k, v)
     return mod.run(args)
+
+
+COMMANDS = (
+    Command("bench", "run a benchmark side by side with its reference; writes results/bench/",
+            _args, _bench),
+)

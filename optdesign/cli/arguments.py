@@ -1,0 +1,74 @@
+"""Argument helpers shared by every ``optdesign`` command: one definition of each option.
+
+* :func:`add_workers` — ``--workers N``, a positive integer (:func:`positive_int`);
+* :func:`add_robots` — ``--robots R …``, space-separated like every list option;
+* :func:`add_results_dir` — the positional ``RESULTS_DIR`` (a study's results folder);
+* :func:`add_lift` — ``--lift H`` [m], default :data:`~optdesign.collision.settings.DEFAULT_LIFT`.
+
+A command is a :class:`Command`: its name, help line, ``add_arguments(parser)`` and
+``run(args) -> int``; each command module lists its commands in ``COMMANDS``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from typing import Callable
+
+from optdesign.collision.settings import DEFAULT_LIFT
+
+
+@dataclass(frozen=True)
+class Command:
+    """One ``optdesign`` sub-command."""
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+def positive_int(text: str) -> int:
+    """``text`` as an integer ≥ 1 (an ``argparse`` type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """``text`` as a number > 0 (an ``argparse`` type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {value}")
+    return value
+
+
+def add_workers(p: argparse.ArgumentParser, *, default: int = 2,
+                what: str = "processes for the local solves") -> None:
+    """``--workers N``: how many processes (a positive integer)."""
+    p.add_argument("--workers", type=positive_int, default=default, metavar="N",
+                   help=f"{what} (default {default})")
+
+
+def add_robots(p: argparse.ArgumentParser, *, help: str, default=None) -> None:
+    """``--robots R …``: robot names, space-separated."""
+    p.add_argument("--robots", nargs="+", default=default, metavar="R", help=help)
+
+
+def add_results_dir(p: argparse.ArgumentParser, help: str) -> None:
+    """The positional ``RESULTS_DIR`` (stored as ``args.results_dir``)."""
+    p.add_argument("results_dir", metavar="RESULTS_DIR", help=help)
+
+
+def add_lift(p: argparse.ArgumentParser) -> None:
+    """``--lift H``: lift height before and after each move along −z_p [m]."""
+    p.add_argument("--lift", type=positive_float, default=DEFAULT_LIFT, metavar="H",
+                   help=f"lift height h before and after each move along -z_p [m] "
+                        f"(default {DEFAULT_LIFT})")

@@ -1,0 +1,148 @@
+"""Study commands: ``run``, ``evaluate``, ``check``, ``sensitivity``, ``clearance``."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from optdesign.cli.arguments import (
+    Command,
+    add_results_dir,
+    add_robots,
+    add_workers,
+    positive_int,
+)
+from optdesign.errors import InputError
+from optdesign.study.sensitivity import DEFAULT_KAPPAS
+
+
+def _run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("study", help="study name in studies/ or a TOML path")
+    p.add_argument("--out", metavar="RESULTS_DIR",
+                   help="results folder (default: the study's `output`)")
+    add_workers(p)
+    p.add_argument("--seed", type=int, help="override the study's random seed")
+    p.add_argument("--starts", type=positive_int,
+                   help="override the number of starts per robot")
+    add_robots(p, help="only these robots of the study")
+    p.add_argument("--force", action="store_true", help="overwrite existing results")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--no-collisions", action="store_true", help="skip collision verification")
+
+
+def _run(args) -> int:
+    from optdesign.optimize.executor import local_executor
+    from optdesign.study.config import load_study
+    from optdesign.study.pipeline import run_study, with_overrides
+
+    study = with_overrides(load_study(args.study), seed=args.seed, starts=args.starts,
+                           robots=args.robots)
+    cmd = "optdesign run " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["run"] else "optdesign run"
+    with local_executor(args.workers) as executor:
+        run_study(study, Path(args.out) if args.out else None, executor=executor,
+                  force=args.force, figures=not args.no_figures,
+                  collisions=not args.no_collisions, progress=not args.no_progress,
+                  command_line=cmd)
+    return 0
+
+
+def _evaluate_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("study", help="study name or TOML path (robot list, patient, settings)")
+    p.add_argument("--robot", required=True, help="robot of the study")
+    p.add_argument("--design", nargs="+", required=True, metavar="k=v",
+                   help="design values: x_s=0.55 y_s=0.23 … (m; beta in degrees as beta_deg=)")
+
+
+def _evaluate(args) -> int:
+    from optdesign.study.config import load_study
+    from optdesign.study.evaluator import NestedEvaluator
+
+    study = load_study(args.study)
+    if args.robot not in study.robots:
+        raise InputError(f"--robot {args.robot!r} not in the study's {list(study.robots)}")
+    ev = NestedEvaluator(study, args.robot)
+    named = {}
+    for item in args.design:
+        k, sep, v = item.partition("=")
+        if not sep:
+            raise InputError(f"--design expects k=v, got {item!r}")
+        try:
+            val = float(v)
+        except ValueError:
+            raise InputError(f"--design {k}: not a number: {v!r}") from None
+        if k.endswith("_deg"):
+            k, val = k[:-4], math.radians(val)
+        named[k] = val
+    e = ev.evaluate(ev.vector(named))
+    print(f"{args.robot}: M = {e.M:.6g}, ε₂₁ = {e.epsilon:.4g}, feasible points "
+          f"{int(e.feasible.sum())}/21")
+    print("| point | λ | μ̃ | κ | feasible |")
+    print("|---|---|---|---|---|")
+    for i, n in enumerate(ev.points.names):
+        print(f"| {n} | {ev.points.lam[i]:.3f} | {e.mu[i]:.4g} | {e.kappa[i]:.3g} | "
+              f"{'yes' if e.feasible[i] else 'no'} |")
+    return 0
+
+
+def _check_args(p: argparse.ArgumentParser) -> None:
+    add_results_dir(p, "results folder (e.g. results/filippeschi2021)")
+
+
+def _check(args) -> int:
+    from optdesign.study.check import POSE_TOL, REL_TOL, check_results
+
+    reports = check_results(Path(args.results_dir))
+    bad = 0
+    for r in reports:
+        status = "ok" if r.ok else "MISMATCH"
+        print(f"{r.robot}: {status} — M stored {r.M_stored:.10g}, recomputed "
+              f"{r.M_recomputed:.10g}; ε recomputed {r.epsilon_recomputed:.6g}")
+        for p in r.problems:
+            print(f"  - {p}")
+        bad += not r.ok
+    print(f"tolerances: pose {POSE_TOL:g} m / rad, μ̃, M, ε relative {REL_TOL:g}")
+    return 1 if bad else 0
+
+
+def _sensitivity_args(p: argparse.ArgumentParser) -> None:
+    add_results_dir(p, "results folder of a study run")
+    p.add_argument("--kappa", nargs="+", type=float, default=list(DEFAULT_KAPPAS),
+                   help="κ̃ values to evaluate")
+
+
+def _sensitivity(args) -> int:
+    from optdesign.study.sensitivity import write_sensitivity
+
+    text = write_sensitivity(Path(args.results_dir), args.kappa,
+                             f"optdesign sensitivity {args.results_dir}")
+    print(text)
+    return 0
+
+
+def _clearance_args(p: argparse.ArgumentParser) -> None:
+    add_results_dir(p, "results folder of a study with a [clearance] table")
+
+
+def _clearance(args) -> int:
+    from optdesign.study.clearance_report import write_clearance_report
+
+    print(write_clearance_report(Path(args.results_dir),
+                                 f"optdesign clearance {args.results_dir}"))
+    return 0
+
+
+COMMANDS = (
+    Command("run", "run a study: MultiStart nested + lifted NLP, verified, results/ written",
+            _run_args, _run),
+    Command("evaluate", "evaluate one design with the nested evaluator (Algorithm 1)",
+            _evaluate_args, _evaluate),
+    Command("check", "re-compute stored optima from stored joints and design; non-zero on "
+            "mismatch", _check_args, _check),
+    Command("sensitivity", "M of each stored optimum under other κ̃ (not re-optimised)",
+            _sensitivity_args, _sensitivity),
+    Command("clearance", "clearance.md: constrained vs unconstrained M, proxy and FCL "
+            "clearances", _clearance_args, _clearance),
+)

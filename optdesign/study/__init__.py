@@ -1,0 +1,1 @@
+"""A study: its settings file, the nested evaluator, the run pipeline and its results."""
