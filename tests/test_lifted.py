@@ -18,10 +18,10 @@ from optdesign.index import (
     probe_frame_jacobian,
     rayleigh_quotient,
 )
-from optdesign.optimize.lifted import LiftedProblem, lift
+from optdesign.optimize.lifted import LiftedProblem, LiftedSettings, lift
 from optdesign.robots import Robot
 from optdesign.robots.transforms import rotation_angle
-from optdesign.study.config import LiftedSettings, load_study
+from optdesign.study.config import load_study
 from optdesign.study.evaluator import NestedEvaluator
 
 X0 = np.array([0.6, 0.3, -0.05, 0.0, 0.0, 0.15])
@@ -34,7 +34,7 @@ def evaluator():
 
 @pytest.fixture(scope="module")
 def problem(evaluator):
-    return LiftedProblem(evaluator)
+    return LiftedProblem(evaluator.problem, evaluator.study.lifted)
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +106,7 @@ def test_nested_reevaluation_from_lifted_configurations_reproduces_m(evaluator, 
 def test_ipopt_failure_is_a_recorded_outcome(evaluator):
     """An iteration limit (max_iter = 1) gives success False and IPOPT's status, no raise."""
     settings = replace(LiftedSettings(), max_iter=1)
-    res = lift(evaluator, X0, LiftedProblem(evaluator, settings))
+    res = lift(evaluator, X0, LiftedProblem(evaluator.problem, settings))
     assert not res.success
     assert res.status == "Maximum_Iterations_Exceeded"
     assert res.iterations == 1

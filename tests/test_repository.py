@@ -42,3 +42,40 @@ def test_readme_python_examples_run():
     for b in blocks:
         exec(compile(b, "README.md", "exec"), ns)  # noqa: S102
     assert ns["res"].success.shape == (21, 7)   # six seeds + the restart column
+
+
+def _layers() -> list[str]:
+    import tomllib
+
+    contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"][
+        "contracts"]
+    (layers,) = [c["layers"] for c in contracts if c["type"] == "layers"]
+    return [m.strip(" ()") for line in layers for m in line.replace(":", "|").split("|")]
+
+
+def test_every_top_level_module_has_a_layer():
+    """Rule: each package and module directly under optdesign/ is in the layers contract."""
+    pkg = ROOT / "optdesign"
+    names = {p.stem if p.is_file() else p.name for p in pkg.iterdir()
+             if (p.suffix == ".py" and p.stem not in ("__init__", "__main__"))
+             or (p.is_dir() and (p / "__init__.py").exists())}
+    missing = sorted(f"optdesign.{n}" for n in names if f"optdesign.{n}" not in _layers())
+    assert not missing, f"add {missing} to [tool.importlinter] layers in pyproject.toml"
+
+
+def test_readme_layout_lists_every_top_level_module():
+    """Rule: the README's Layout table names every package and module under optdesign/."""
+    text = (ROOT / "README.md").read_text().split("## Layout", 1)[1]
+    pkg = ROOT / "optdesign"
+    missing = [p.name for p in pkg.iterdir()
+               if p.is_dir() and (p / "__init__.py").exists()
+               and f"`optdesign/{p.name}/`" not in text]
+    assert not missing, f"README Layout has no row for {missing}"
+
+
+def test_workers_must_be_a_positive_integer():
+    """Rule: `--workers 0` is refused by the parser (exit 2) with what was expected and found."""
+    r = subprocess.run([sys.executable, "-m", "optdesign", "run", "filippeschi2021",
+                        "--workers", "0"], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2
+    assert "--workers: expected a positive integer, got 0" in r.stderr

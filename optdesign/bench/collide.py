@@ -40,6 +40,8 @@ from pathlib import Path
 import fcl
 import numpy as np
 
+from optdesign.cli.arguments import add_lift, add_workers
+
 TARGET_S = 30.0
 DEFAULT_RECORD = "results/filippeschi2021_clearance/ur5p1.json"
 UR5_TABLE2 = {"x_G": 0.017, "y_G": -0.019, "z_G": 0.161, "beta": math.radians(-65.9)}
@@ -48,8 +50,8 @@ UR5_TABLE2 = {"x_G": 0.017, "y_G": -0.019, "z_G": 0.161, "beta": math.radians(-6
 def add_arguments(p) -> None:
     """Options of ``optdesign bench collide``."""
     p.add_argument("--repeats", type=int, help="timed runs of verify_design (default 3)")
-    p.add_argument("--workers", type=int, default=2, help="processes of verify_design")
-    p.add_argument("--lift", type=float, default=0.05, help="lift height [m]")
+    add_workers(p, what="processes of verify_design")
+    add_lift(p)
     p.add_argument("--reference-samples", type=int,
                    help="samples timed for the references (default 400; quick 60)")
     p.add_argument("--record", default=DEFAULT_RECORD,

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from optdesign.cli.arguments import add_robots
 from optdesign.errors import OptdesignError
 from optdesign.ik.solve import DEFAULT_RESTARTS
 from optdesign.robots.transforms import rotation_angle
@@ -37,7 +38,7 @@ SUCCESS_TARGET = 0.999  # issue 9: verified success of ours on reachable targets
 
 def add_arguments(p) -> None:
     """Options of ``optdesign bench ik``."""
-    p.add_argument("--robots", default="ur5,ur5p1,panda", help="comma-separated robot names")
+    add_robots(p, default=["ur5", "ur5p1", "panda"], help="robot names (default ur5 ur5p1 panda)")
     p.add_argument("--targets", type=int, help="targets per robot (default 10000; quick 200)")
     p.add_argument("--seeds", type=int, default=6, help="seeds S tried first per target")
     p.add_argument("--restarts", type=int, default=DEFAULT_RESTARTS,
@@ -383,9 +384,8 @@ def run(args) -> int:
     threads = numba.get_num_threads()
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="bench_ik_") as tmp:
-        robots = [bench_robot(n.strip(), args, rtb_python, Path(tmp))
-                  for n in args.robots.split(",") if n.strip()]
-    cmd = (f"optdesign bench ik --robots {args.robots} --targets {args.targets} --seeds "
+        robots = [bench_robot(n, args, rtb_python, Path(tmp)) for n in args.robots]
+    cmd = (f"optdesign bench ik --robots {' '.join(args.robots)} --targets {args.targets} --seeds "
            f"{args.seeds} --restarts {args.restarts} --max-iter {args.max_iter} --repeats "
            f"{args.repeats} --seed {args.seed}"
            + (" --skip-rtb" if args.skip_rtb else f" --rtb-workers {args.rtb_workers}")

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from optdesign.bench.study import timed_study_run
+from optdesign.cli.arguments import add_robots, add_workers
 
 #: Issue 9's goal: every seed's best M within 1 % of every other seed's.
 SPREAD_GOAL = 0.01
@@ -32,8 +33,8 @@ def add_arguments(p) -> None:
     p.add_argument("--study", default="filippeschi2021", help="study to run")
     p.add_argument("--seeds", nargs="+", type=int, default=[2021, 1, 2, 3, 4],
                    help="seeds to run (at least 5 for the issue's table)")
-    p.add_argument("--robots", nargs="+", help="only these robots")
-    p.add_argument("--workers", type=int, default=2, help="processes per run")
+    add_robots(p, help="only these robots")
+    add_workers(p, what="processes per run")
     p.add_argument("--name", default="robustness", help="output file stem")
     p.add_argument("--from-json", help="re-tabulate the runs stored in a robustness.json "
                                        "(no study is run)")

@@ -20,13 +20,15 @@ import tempfile
 import time
 from pathlib import Path
 
+from optdesign.cli.arguments import add_workers
+
 TARGET_S = 120.0
 
 
 def add_arguments(p) -> None:
     """Options of ``optdesign bench study``."""
     p.add_argument("--study", default="filippeschi2021", help="study to time")
-    p.add_argument("--workers", type=int, default=2, help="processes for the local solves")
+    add_workers(p)
 
 
 def timed_study_run(cmd: list[str], out_dir: Path, env: dict | None = None,

@@ -7,7 +7,8 @@
   pieces: link meshes on the DH frames, chest and table at p_s, clearance queries;
 * :class:`CheckSettings` — every modelling and sampling choice, with its default.
 
-``optdesign collide RESULTS_DIR`` (:mod:`.cli`) runs it on the study's records.
+``optdesign collide RESULTS_DIR`` runs it on the study's records
+(:func:`optdesign.collision.results.verify_results`).
 """
 
 from optdesign.collision.checks import CATEGORIES, CollisionChecker
