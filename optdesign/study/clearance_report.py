@@ -153,7 +153,6 @@ def infeasible_evidence(study, folder: Path, robot: str) -> list[dict]:
     target (then nothing is checked).
     """
     from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
-    from optdesign.ik import solve_ik
     from optdesign.index import condition_number
     from optdesign.robots import Robot
     from optdesign.study.evaluator import NestedEvaluator
@@ -166,10 +165,8 @@ def infeasible_evidence(study, folder: Path, robot: str) -> list[dict]:
     p_s, design = ev.split(x)
     bad = [i for i, p in enumerate(rec["points"]) if not p["feasible"]]
     names = [rec["points"][i]["name"] for i in bad]
-    ik = study.ik
     robot_obj = Robot(ev.spec, design)
-    r = solve_ik(robot_obj, ev.points.poses(p_s)[bad], ev.seeds, tol_pos=ik.tol_pos,
-                 tol_rot=ik.tol_rot, max_iter=ik.max_iter, damping=ik.damping)
+    r = ev.solve_from_seeds(x, bad)
     kappa = condition_number(r.jacobian, ev.spec.length_scale)
     Q = np.clip(r.q.reshape(-1, ev.spec.nq), ev.joint_lower, ev.joint_upper)
     px = ev.clearance
@@ -183,8 +180,7 @@ def infeasible_evidence(study, folder: Path, robot: str) -> list[dict]:
         env = ClearanceProxy(robot, ev.patient, _replace(study.clearance, self_clearance=None),
                              (ev.lower[3:], ev.upper[3:])).evaluate(design, p_s, Q)
     shape = kappa.shape
-    rank = (np.maximum(kappa - ev.kappa_max, 0.0) / ev.kappa_max
-            + np.maximum(-c.margin.reshape(shape), 0.0) / ev.spec.length_scale)
+    rank = ev.problem.constraint_shortfall(kappa, c.margin.reshape(shape))
     checker = CollisionChecker(build_robot_geometry(robot_obj), build_scene(ev.patient, p_s))
     out = []
     for k, name in enumerate(names):
