@@ -1,1 +1,1 @@
-"""Outer optimisation: MultiStart of local solvers (nested) and the lifted NLP."""
+"""Outer optimisation: MultiStart (nested), the lifted NLP, basin hopping, and executors."""
