@@ -21,7 +21,7 @@ penalty) is defined here once: :meth:`DesignProblem.constraint_shortfall` and
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -84,8 +84,8 @@ class DesignProblem:
         variables: Names of ``x``: ``x_s, y_s, z_s`` then the end-effector design.
         lower: (n_x,) lower bounds of ``x`` [m] / [rad].
         upper: (n_x,) upper bounds of ``x`` [m] / [rad].
-        w_t: (n, n) joint-torque weights W_t (eq. 7).
-        w_u: (6, 6) probe-frame wrench weights W_u (eq. 8).
+        w_t: (n,) joint-torque weights, the diagonal of W_t (eq. 7).
+        w_u: (6,) probe-frame wrench weights, the diagonal of W_u (eq. 8).
         kappa_max: κ̃: a configuration is feasible when κ(J_s) < κ̃.
         penalty: μ̃ of an infeasible point (paper 001: 1e8).
         penalty_mode: ``"flat"`` (μ̃_i = penalty) or ``"graded"`` (× (1 + shortfall_i)).
@@ -153,6 +153,10 @@ class DesignProblem:
     def named(self, x: np.ndarray) -> dict[str, float]:
         """Named design values of a design vector."""
         return dict(zip(self.variables, map(float, x)))
+
+    def with_points(self, points: PointSet) -> DesignProblem:
+        """The same problem over other target points (e.g. ``points.take(idx)``)."""
+        return replace(self, points=points)
 
     def target_poses(self, p_s: np.ndarray) -> np.ndarray:
         """(N, 4, 4) target poses (eq. 12) for the patient frame at ``p_s`` [m]."""

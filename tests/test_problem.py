@@ -33,7 +33,7 @@ def test_problem_holds_the_study_settings_of_its_robot(study, problem):
     assert problem.penalty == study.penalty and problem.penalty_mode == study.penalty_mode
     assert problem.kappa_max == study.kappa_max.get("ur5", problem.spec.kappa_max)
     assert problem.length_scale == problem.spec.length_scale
-    assert problem.n_points == 21 and problem.w_t.shape == (6, 6)
+    assert problem.n_points == 21 and problem.w_t.shape == (6,)
     assert problem.clearance is None  # the default study has no [clearance] table
 
 

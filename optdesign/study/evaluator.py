@@ -68,7 +68,6 @@ class NestedEvaluator:
     # -- the problem's fields, read through the evaluator -----------------------------------
     spec = property(lambda self: self.problem.spec, doc="The chain.")
     patient = property(lambda self: self.problem.patient, doc="The patient model.")
-    points = property(lambda self: self.problem.points, doc="Target points and λ.")
     variables = property(lambda self: self.problem.variables, doc="Names of x.")
     lower = property(lambda self: self.problem.lower, doc="Lower bounds of x.")
     upper = property(lambda self: self.problem.upper, doc="Upper bounds of x.")
@@ -79,6 +78,16 @@ class NestedEvaluator:
     joint_upper = property(lambda self: self.problem.joint_upper, doc="Upper joint limits.")
     clearance = property(lambda self: self.problem.clearance,
                          doc="The clearance proxy, or None.")
+
+    @property
+    def points(self) -> PointSet:
+        """The target points and their weights λ (the problem's)."""
+        return self.problem.points
+
+    @points.setter
+    def points(self, points: PointSet) -> None:
+        """Evaluate other target points from now on (the problem over ``points``)."""
+        self.problem = self.problem.with_points(points)
 
     def split(self, x: np.ndarray) -> tuple[np.ndarray, dict[str, float]]:
         """``p_s`` [m] and the end-effector design of a design vector."""
