@@ -18,7 +18,6 @@ from optdesign.collision import (
     verify_design,
 )
 from optdesign.collision import meshes as ms
-from optdesign.collision.inputs import read_record
 from optdesign.collision.paths import PHASES, joint_path, lifted_paths
 from optdesign.collision.report import robot_markdown
 from optdesign.collision.urdf_links import (
@@ -30,6 +29,7 @@ from optdesign.collision.urdf_links import (
 )
 from optdesign.errors import InputError
 from optdesign.kinematics.numeric import chain_frames
+from optdesign.results_format import read_design_record as read_record
 
 HOME = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])  # UR5, z_p down
 FOLDED = np.array([0.0, -np.pi / 2, 2.8, 0.0, 0.0, 0.0])  # UR5 wrist folded into upper arm

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from optdesign.cli import main
-from optdesign.collision import inputs as collision_inputs
 from optdesign.results_format import (
     NON_RECORD_STEMS,
     SUMMARY_FIELDS,
@@ -87,7 +86,6 @@ def test_check_and_collide_skip_the_same_non_record_files(tmp_path):
     a candidate for both: collide names it as skipped, check refuses it naming the file.
     """
     folder = _results_folder(tmp_path)
-    assert collision_inputs.SKIPPED_STEMS is NON_RECORD_STEMS
     assert record_candidates(folder) == [folder / "ur5p1.json"]
     assert find_records(folder) == ([folder / "ur5p1.json"], [])
     (rep,) = check_results(folder)
