@@ -190,7 +190,7 @@ def verify_design(
             configs.append(ConfigResult(name, None, None))
             ends[i] = EndResult(name, False, "no configuration", None, None, None)
             continue
-        arm, bracket = (_body_clearances(checker, Q[i], requirement) if requirement
+        arm, bracket = (body_clearances(checker, Q[i], requirement) if requirement
                         else (None, None))
         configs.append(ConfigResult(name, stored[i].copy(), at_target[i],
                                     _probe_tilt(patient, p_s, Tc[i]), arm, bracket))
@@ -286,7 +286,7 @@ def _contact_free_lifts(checker, robot, Q, lift_of: dict, lift: float, settings)
     return out
 
 
-def _body_clearances(checker, q, requirement) -> tuple[float, float]:
+def body_clearances(checker, q, requirement) -> tuple[float, float]:
     """Smallest FCL clearance of the links and of the bracket to the required obstacles [m]."""
     g = checker.geometry
     F = chain_frames(checker.robot.geometry, q[None])[0]

@@ -1,8 +1,13 @@
-"""Settings of the lifted NLP (the study's ``[lifted]`` table), free of CasADi."""
+"""Settings of the lifted NLP (``[lifted]``) and the exact-judge search (``[exact]``).
+
+Free of CasADi and FCL, so that loading a study imports neither.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+from optdesign.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -23,3 +28,31 @@ class LiftedSettings:
     tol: float = 1e-10
     rounds: int = 3
     from_starts: int = 16
+
+
+@dataclass(frozen=True)
+class ExactSettings:
+    """The ``[exact]`` table of a study (:mod:`optdesign.optimize.exact_judge`).
+
+    Attributes:
+        grid_points: Values of the 7th joint's sweep for 7-joint chains [-].
+        checks: Candidates checked exactly per point, best first [-].
+        evaluations: Designs judged by the search (CMA-ES budget) [-].
+        sigma: Initial CMA-ES step, as a fraction of each variable's range [-].
+        population: CMA-ES population per generation [-].
+    """
+
+    grid_points: int = 31
+    checks: int = 8
+    evaluations: int = 400
+    sigma: float = 0.25
+    population: int = 12
+
+    def __post_init__(self):
+        for name, low in (("grid_points", 2), ("checks", 1), ("evaluations", 1),
+                          ("population", 2)):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < low:
+                raise InputError(f"[exact] {name}: expected an integer ≥ {low}, found {v!r}")
+        if not (isinstance(self.sigma, (int, float)) and 0 < self.sigma <= 1):
+            raise InputError(f"[exact] sigma: expected a number in (0, 1], found {self.sigma!r}")

@@ -14,13 +14,13 @@ from optdesign.config import REPO_ROOT, Table, load_toml, resolve_data_file
 from optdesign.errors import ConfigError
 from optdesign.index import PENALTY, wrench_weights
 from optdesign.optimize.hopping import HoppingSettings
-from optdesign.optimize.settings import LiftedSettings
+from optdesign.optimize.settings import ExactSettings, LiftedSettings
 from optdesign.robots import read_chain_spec
 
 __all__ = ["HoppingSettings", "IKSettings", "LiftedSettings", "MultistartSettings", "Study",
            "load_study"]
 
-METHODS = ("nested", "lifted", "hopping")
+METHODS = ("nested", "lifted", "hopping", "exact")
 LOCAL_SOLVERS = ("L-BFGS-B", "Powell", "Nelder-Mead")
 PLACEMENT = ("x_s", "y_s", "z_s")
 _ANGLES = ("beta",)
@@ -61,6 +61,8 @@ class Study:
         kappa_max: Per-robot overrides of κ̃.
         published: Table 2 values per robot (design in SI units, ``M``, ``epsilon``).
         clearance: The minimum-clearance requirement (``[clearance]``, issue 5), or None.
+        hopping: Basin-hopping settings (``[hopping]``, method ``hopping``).
+        exact: Exact-judge search settings (``[exact]``, method ``exact``, issue 10).
     """
 
     path: Path
@@ -83,6 +85,7 @@ class Study:
     raw: Mapping[str, object] = field(default_factory=dict)
     clearance: ClearanceSettings | None = None
     hopping: HoppingSettings = field(default_factory=HoppingSettings)
+    exact: ExactSettings = field(default_factory=ExactSettings)
 
     def variables(self, robot_name: str) -> tuple[str, ...]:
         """Optimisation variables of a robot: ``x_s, y_s, z_s`` then its design names."""
@@ -128,6 +131,19 @@ def _settings(t: Table | None, cls, ints=(), strings=None):
     return cls(**kw)
 
 
+def _exact(t: Table) -> ExactSettings:
+    """The ``[exact]`` table (:class:`~optdesign.optimize.settings.ExactSettings`)."""
+    d = ExactSettings()
+    t.unknown_keys(set(ExactSettings.__dataclass_fields__))
+    kw = {k: t.integer(k, getattr(d, k), minimum=low)
+          for k, low in (("grid_points", 2), ("checks", 1), ("evaluations", 1),
+                         ("population", 2))}
+    sigma = t.number("sigma", d.sigma, positive=True)
+    if sigma > 1.0:
+        raise t.error("sigma", "a fraction of each variable's range in (0, 1]", sigma)
+    return ExactSettings(sigma=sigma, **kw)
+
+
 def _hopping(t: Table) -> HoppingSettings:
     """The ``[hopping]`` table (:class:`~optdesign.optimize.hopping.HoppingSettings`)."""
     d = HoppingSettings()
@@ -159,7 +175,7 @@ def load_study(name_or_path: str | Path) -> Study:
     root = Table(load_toml(path), path)
     root.unknown_keys({"name", "description", "patient", "robots", "methods", "seed", "output",
                        "bounds", "index", "ik", "multistart", "lifted", "published", "clearance",
-                       "hopping"})
+                       "hopping", "exact"})
     robots = root.raw("robots")
     if not isinstance(robots, list) or not robots or not all(isinstance(r, str) for r in robots):
         raise root.error("robots", "a non-empty list of robot names", repr(robots))
@@ -177,6 +193,9 @@ def load_study(name_or_path: str | Path) -> Study:
     if "hopping" in methods and "lifted" not in methods:
         raise root.error("methods", "'lifted' beside 'hopping' (basin hopping starts from the "
                          "lifted optima)", repr(methods))
+    if "exact" in methods and not root.has("clearance"):
+        raise root.error("methods", "a [clearance] table beside 'exact' (the exact judge checks "
+                         "the clearance requirement)", repr(methods))
     bt = root.table("bounds")
     bounds: dict[str, tuple[float, float]] = {}
     for k in bt.data:
@@ -234,6 +253,7 @@ def load_study(name_or_path: str | Path) -> Study:
         raw=root.data,
         clearance=parse_clearance(root.table("clearance")) if root.has("clearance") else None,
         hopping=_hopping(root.table("hopping")) if root.has("hopping") else HoppingSettings(),
+        exact=_exact(root.table("exact")) if root.has("exact") else ExactSettings(),
     )
     for r in study.robots:
         study.bounds_of(r)  # every variable of every robot must have bounds

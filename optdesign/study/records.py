@@ -25,8 +25,8 @@ from optdesign.results_format import (
 from optdesign.study.config import Study
 from optdesign.study.evaluator import Evaluation, NestedEvaluator
 
-__all__ = ["ON_BOUND_TOLERANCE", "SHARED_OPTIMUM_BAND", "evaluation_record", "hopping_record",
-           "patient_record", "robot_record", "write_json", "write_summary"]
+__all__ = ["ON_BOUND_TOLERANCE", "SHARED_OPTIMUM_BAND", "evaluation_record", "exact_record",
+           "hopping_record", "patient_record", "robot_record", "write_json", "write_summary"]
 
 #: A variable is on a bound within this fraction of its range (or absolutely, below 1).
 ON_BOUND_TOLERANCE = 1e-6
@@ -159,6 +159,8 @@ def robot_record(study: Study, out) -> dict:
                    "from_starts": study.lifted.from_starts,
                    "cost_process_seconds": out.wall_time.get("lifted_cost")},
         "hopping": hopping,
+        **({"exact": exact_record(ev, out.exact, out.wall_time)} if out.exact is not None
+           else {}),
         "certification": cert,
         "published": published,
         "version": __version__,
@@ -193,6 +195,24 @@ def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict) -> dict:
         "wall_time": wall.get("hopping"),
         "cost_process_seconds": wall.get("hopping_cost"),
     }
+
+
+def exact_record(ev: NestedEvaluator, e, wall: dict) -> dict:
+    """The exact-judge search: settings, start and best judgements, per-point verdicts."""
+
+    def judged(j) -> dict:
+        return {"M": json_float(j.evaluation.M), "design": ev.named(j.evaluation.x),
+                "points_passed": int(j.evaluation.feasible.sum()),
+                "points": [{"name": n, "passed": bool(j.evaluation.feasible[i]),
+                            "candidates_checked": int(j.checked[i]),
+                            "kappa_feasible_candidates": int(j.evaluation.n_solutions[i]),
+                            "deficit": json_float(j.deficit[i]), "reason": j.reason[i]}
+                           for i, n in enumerate(ev.points.names)]}
+
+    return {"settings": asdict(e.settings), "evaluations": e.evaluations,
+            "best_history": json_list(e.history), "start": judged(e.start),
+            "best": judged(e.best), "all_free": bool(e.best.all_free),
+            "wall_time": wall.get("exact")}
 
 
 def write_summary(study: Study, records: dict[str, dict], out_dir: Path,

@@ -12,7 +12,10 @@ For every robot of the study:
 3. ``hopping`` (issue 9): basin hopping from the lifted optima
    (:mod:`optdesign.optimize.hopping`): perturbed designs lifted in parallel, generation by
    generation, until the best M stops improving.
-4. The final design (best re-verified M) is evaluated on the 48-point grid (ε) and certified
+4. ``exact`` (issue 10, studies with ``[clearance]``): CMA-ES from the best design so far,
+   every design judged on the exact meshes (:mod:`optdesign.optimize.exact_judge`); its
+   design is final when every point passes and its M is lower.
+5. The final design (best re-verified M) is evaluated on the 48-point grid (ε) and certified
    by the closed-form IK where it exists (UR5, UR5+1, Panda).
 """
 
@@ -84,6 +87,7 @@ class RobotOutcome:
     published: dict
     wall_time: dict
     hopping: object | None = None
+    exact: object | None = None
 
 
 class LiftedSolver:
@@ -258,12 +262,44 @@ def run_robot(study: Study, robot_name: str, *, executor: Executor | None = None
         best = hopping.best(ev.lower, ev.upper, study.hopping.rtol)
         if best.origin[0] == "hop" and best.M < final.M:
             final_method, final = "hopping", best.payload["evaluation"]
+    exact = None
+    if "exact" in study.methods:
+        t3 = time.perf_counter()
+        exact = _exact_search(study, ev, robot_name, final, executor, progress_enabled, log)
+        wall["exact"] = time.perf_counter() - t3
+        if exact is not None and exact.best.all_free and exact.best.evaluation.M < final.M:
+            final_method, final = "exact", exact.best.evaluation
     grid_ev = NestedEvaluator(study, robot_name, points="grid48")
     grid = grid_ev.evaluate(final.x, extra_seeds=_finite_rows(final.q))
     cert = certify_design(ev, final)
     published = evaluate_published(study, ev, robot_name)
     return RobotOutcome(robot_name, ev, runs, minima, lifted, final_method, final, grid, cert,
-                        published, wall, hopping)
+                        published, wall, hopping, exact)
+
+
+def _exact_search(study: Study, ev: NestedEvaluator, robot_name: str, final: Evaluation,
+                  executor, progress_enabled: bool, log):
+    """The exact-judge search (:mod:`optdesign.optimize.exact_judge`) from the best design.
+
+    None (and a log line) for a chain without a closed form.
+    """
+    from optdesign.optimize.exact_judge import ExactJudge, exact_search
+
+    c = study.clearance
+    requirement = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
+    try:
+        ExactJudge(ev.problem, requirement, study.exact)(final.x)
+    except InputError as exc:
+        log(f"[{robot_name}] exact judge skipped: {exc}")
+        return None
+    bar = Progress(f"[{robot_name}] exact", study.exact.evaluations, enabled=progress_enabled)
+    seed = study.seed + 1000 * robot_index(study, robot_name) + 13
+    result = exact_search((ev.problem, requirement, study.exact), final.x, ev.lower, ev.upper,
+                          study.exact, seed, executor, progress=bar.step)
+    if progress_enabled and bar.done < bar.total:
+        bar.total = bar.done
+        bar.step_to_end()
+    return result
 
 
 def _finite_rows(q: np.ndarray) -> np.ndarray | None:

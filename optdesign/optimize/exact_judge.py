@@ -1,0 +1,242 @@
+"""Designs judged by the exact collision check (issue 10): closed-form branches, FCL best-first.
+
+The sphere proxy of the clearance requirement (:mod:`optdesign.clearance.spheres`) contains
+the FCL collision model, so it is conservative: it rejects configurations that the exact check
+passes (the UR5+1 bracket's end at G, a few mm "into" the chest at P15 for every design), and
+it leaves to the exact check the pairs of bodies one place apart in the chain (the UR5+1
+wrist 3 against the bracket), which it cannot judge. Here the exact check is the judge.
+
+For a design ``x`` every target's closed-form IK candidates — every branch, and for 7-joint
+chains every value of the redundancy grid (:func:`optdesign.ik.certify.closed_form_solutions`)
+— with κ < κ̃ are ranked: first those the proxy passes, by μ̃ (paper 001, eq. 8), then the
+others by proxy margin, largest first. The first ``checks`` of them are checked on the exact
+meshes (FCL, :class:`optdesign.collision.CollisionChecker`, the same model as
+``optdesign collide``) against the study's requirement: no contact of the arm, bracket or
+added joint with chest or table, no contact between non-adjacent bodies, arm links at least
+``min_clearance`` and the bracket at least ``bracket_clearance`` from the obstacles. The
+first that passes is the point's configuration. A point that none passes gets the graded
+penalty ``μ̃_i = penalty · (1 + d_i / L)``, ``d_i`` the smallest requirement shortfall [m]
+among its checked candidates (2 L with no κ-feasible candidate, 3 L with no IK at all), so
+that ``M = Σ λ_i μ̃_i`` (eq. 9) ranks infeasible designs by how far they are from passing.
+
+The search (:func:`exact_search`) is CMA-ES (pycma, Hansen's implementation) over the design
+scaled to the unit box, from the best design of the study's other methods; each generation is
+judged through the study's executor.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
+from optdesign.collision.checks import CATEGORIES
+from optdesign.errors import InputError
+from optdesign.ik.certify import closed_form_solutions
+from optdesign.index import mu_kappa_at
+from optdesign.kinematics.numeric import rotation_angle, tip_poses
+from optdesign.optimize.executor import Executor, InProcessExecutor
+from optdesign.optimize.settings import ExactSettings
+from optdesign.problem import DesignProblem, Evaluation
+from optdesign.robots import Robot
+from optdesign.robots.geometry import chain_geometry
+
+#: FCL categories of the arm (the probe meets the skin by the task and is not judged).
+ARM_CATEGORIES = tuple(c for c in CATEGORIES if c != "probe")
+
+#: Shortfalls [in units of L] of points without a κ-feasible candidate and without any IK.
+NO_KAPPA_FEASIBLE, NO_IK = 2.0, 3.0
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """The exact judge's verdict on one design.
+
+    Attributes:
+        evaluation: M, μ̃, the chosen configurations (NaN where no candidate passed), κ, pose
+            errors, ``feasible`` = the point passed, ``n_solutions`` = κ-feasible candidates,
+            ``clearance`` = the proxy margin of the chosen configuration [m].
+        deficit: (N,) requirement shortfall d_i [m] (0 where the point passed).
+        checked: (N,) candidates checked exactly.
+        reason: (N,) why a point did not pass (empty where it passed).
+    """
+
+    evaluation: Evaluation
+    deficit: np.ndarray
+    checked: np.ndarray
+    reason: tuple[str, ...]
+
+    @property
+    def all_free(self) -> bool:
+        """Whether every point has a configuration that passes the exact check."""
+        return self.evaluation.all_feasible
+
+
+class ExactJudge:
+    """Judges designs of one robot by the exact check (module docstring).
+
+    Args:
+        problem: The design problem; it must carry a clearance requirement.
+        requirement: ``{"arm": m, "bracket": m}`` clearances required from the obstacles.
+        settings: The ``[exact]`` settings.
+    """
+
+    def __init__(self, problem: DesignProblem, requirement: dict, settings: ExactSettings):
+        if problem.clearance is None:
+            raise InputError("the exact judge needs a study with a [clearance] requirement")
+        self.problem, self.settings = problem, settings
+        self.requirement = {"arm": float(requirement["arm"]),
+                            "bracket": float(requirement["bracket"])}
+        self.grid = None
+        if problem.spec.nq == 7:
+            self.grid = np.linspace(problem.joint_lower[6], problem.joint_upper[6],
+                                    settings.grid_points)
+
+    def __call__(self, x: np.ndarray) -> Judgement:
+        """The judgement of design ``x``."""
+        pb, st = self.problem, self.settings
+        p_s, design = pb.split(x)
+        robot = Robot(pb.spec, design)
+        geometry = chain_geometry(pb.spec, design)
+        T = pb.target_poses(p_s)
+        q_all, valid = closed_form_solutions(robot, T, self.grid)  # InputError: no closed form
+        checker = CollisionChecker(build_robot_geometry(robot), build_scene(pb.patient, p_s))
+        N, n = len(T), pb.spec.nq
+        L = pb.spec.length_scale
+        mu, kappa = np.full(N, np.nan), np.full(N, np.nan)
+        q, margin = np.full((N, n), np.nan), np.full(N, np.nan)
+        deficit, checked = np.zeros(N), np.zeros(N, dtype=int)
+        n_ok, reason = np.zeros(N, dtype=int), [""] * N
+        for i in range(N):
+            if not valid[i].any():
+                deficit[i], reason[i] = NO_IK * L, "no closed-form IK solution"
+                continue
+            Q = q_all[i][valid[i]]
+            m, k = mu_kappa_at(geometry, Q, pb.w_t, pb.w_u, L)
+            ok = k < pb.kappa_max
+            n_ok[i] = int(ok.sum())
+            if not ok.any():
+                deficit[i] = NO_KAPPA_FEASIBLE * L
+                reason[i] = f"no κ-feasible candidate (smallest κ {k.min():.1f})"
+                continue
+            marg = pb.clearance.evaluate(design, p_s, Q, geometry=geometry).margin
+            good = np.flatnonzero(ok & (marg >= 0.0))
+            rest = np.flatnonzero(ok & (marg < 0.0))
+            order = np.concatenate([good[np.argsort(m[good], kind="stable")],
+                                    rest[np.argsort(-marg[rest], kind="stable")]])
+            best_d, why = math.inf, ""
+            for j in order[: st.checks]:
+                checked[i] += 1
+                d, what = self._shortfall(checker, robot, Q[j])
+                if d == 0.0:
+                    mu[i], kappa[i], q[i], margin[i] = m[j], k[j], Q[j], marg[j]
+                    break
+                if d < best_d:
+                    best_d, why = d, what
+            else:
+                deficit[i], reason[i] = best_d, why
+        passed = np.isfinite(mu)
+        mu_i = np.where(passed, mu, pb.penalty * (1.0 + deficit / L))
+        pose_err = np.full((N, 2), np.nan)
+        if passed.any():
+            Tq = tip_poses(geometry, q[passed])
+            pose_err[passed, 0] = np.linalg.norm(Tq[:, :3, 3] - T[passed, :3, 3], axis=1)
+            pose_err[passed, 1] = rotation_angle(np.swapaxes(T[passed, :3, :3], 1, 2)
+                                                 @ Tq[:, :3, :3])
+        ev = Evaluation(x=np.asarray(x, dtype=float).copy(), M=float(pb.points.lam @ mu_i),
+                        mu=mu_i, q=q, kappa=kappa, pose_err=pose_err, feasible=passed,
+                        n_solutions=n_ok, clearance=margin)
+        return Judgement(ev, deficit, checked, tuple(reason))
+
+    def _shortfall(self, checker, robot, q) -> tuple[float, str]:
+        """Requirement shortfall [m] of configuration q by FCL (0 when it passes), and why."""
+        from optdesign.collision.verify import body_clearances
+
+        g = checker.check_groups([q[None]])[0]
+        d, what = 0.0, []
+        for c in ARM_CATEGORIES:
+            if g[c].in_contact:
+                d += -min(g[c].clearance, 0.0) + 1e-3  # contact: at least 1 mm short
+                f = g[c].first_contact
+                what.append(f"{c} contact {f.body_a}/{f.body_b} {g[c].clearance * 1e3:.1f} mm")
+        arm, bracket = body_clearances(checker, q, {"obstacles": ("chest", "table")})
+        for name, have in (("arm", arm), ("bracket", bracket)):
+            need = self.requirement[name]
+            if have < need:
+                d += need - max(have, 0.0)
+                what.append(f"{name} {have * 1e3:.1f} mm < {need * 1e3:.0f} mm")
+        return d, "; ".join(what)
+
+
+def make_judge(problem: DesignProblem, requirement: dict, settings: ExactSettings
+               ) -> ExactJudge:
+    """Judge factory for worker processes (picklable arguments)."""
+    return ExactJudge(problem, requirement, settings)
+
+
+@dataclass
+class ExactSearch:
+    """The outcome of :func:`exact_search`.
+
+    Attributes:
+        start: The judgement of the start design.
+        best: The best judgement found (lowest M; the start if nothing was better).
+        evaluations: Designs judged.
+        history: Best M after each generation.
+        settings: The settings used.
+    """
+
+    start: Judgement
+    best: Judgement
+    evaluations: int
+    history: list[float] = field(default_factory=list)
+    settings: ExactSettings = field(default_factory=ExactSettings)
+
+
+def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 settings: ExactSettings, seed: int, executor: Executor | None = None,
+                 progress=None) -> ExactSearch:
+    """CMA-ES over the design from ``x0``, each design judged by :class:`ExactJudge`.
+
+    Args:
+        factory_args: ``(problem, requirement, settings)`` for :func:`make_judge`.
+        x0: Start design (inside the bounds).
+        lower: Lower bounds of the design [m] / [rad].
+        upper: Upper bounds of the design [m] / [rad].
+        settings: Budget and CMA-ES settings.
+        seed: Seed of CMA-ES (runs repeat with it).
+        executor: Where the judgements run (default: this process).
+        progress: Called with each judgement's M.
+    """
+    import cma
+
+    executor = executor if executor is not None else InProcessExecutor()
+    span = upper - lower
+
+    def judge_all(X):
+        return executor.map(make_judge, factory_args, [np.asarray(x) for x in X],
+                            progress=(lambda j: progress(j.evaluation.M)) if progress
+                            else None)
+
+    start = judge_all([np.asarray(x0, dtype=float)])[0]
+    best, n, history = start, 1, []
+    es = cma.CMAEvolutionStrategy(np.clip((x0 - lower) / span, 0.0, 1.0), settings.sigma,
+                                  {"bounds": [0.0, 1.0], "popsize": settings.population,
+                                   "seed": int(seed) % (2**31 - 1) + 1, "verbose": -9,
+                                   "maxfevals": settings.evaluations - 1})
+    while not es.stop() and n < settings.evaluations:
+        U = es.ask()
+        U = U[: settings.evaluations - n]
+        X = [lower + np.clip(u, 0.0, 1.0) * span for u in U]
+        J = judge_all(X)
+        n += len(J)
+        for j in J:  # the first of equal M is kept: the result repeats with the seed
+            if j.evaluation.M < best.evaluation.M:
+                best = j
+        history.append(best.evaluation.M)
+        if len(U) < settings.population:
+            break  # budget spent mid-generation: the partial generation is judged, not told
+        es.tell(U, [np.log(j.evaluation.M) for j in J])
+    return ExactSearch(start, best, n, history, settings)

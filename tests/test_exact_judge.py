@@ -1,0 +1,94 @@
+"""The exact-judge design search (``optdesign.optimize.exact_judge``, issue 10)."""
+
+import numpy as np
+import pytest
+
+from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
+from optdesign.collision.verify import body_clearances
+from optdesign.errors import ConfigError
+from optdesign.optimize.exact_judge import ARM_CATEGORIES, ExactJudge, exact_search
+from optdesign.optimize.settings import ExactSettings
+from optdesign.robots import Robot
+from optdesign.study.config import load_study
+from optdesign.study.problem import design_problem
+
+#: A UR5+1 design of the collision-aware study at which the proxy's best candidate for P11
+#: has the wrist 3 inside the bracket (a pair one place apart, which the proxy leaves to FCL).
+UR5P1_DESIGN = np.array([0.4922, 0.1127, -0.1172, 0.0316, -0.15, 0.2624])
+
+
+@pytest.fixture(scope="module")
+def ur5p1():
+    study = load_study("filippeschi2021_clearance")
+    problem = design_problem(study, "ur5p1")
+    c = study.clearance
+    requirement = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
+    return problem, requirement, ExactJudge(problem, requirement, ExactSettings())
+
+
+def test_every_passed_point_is_free_on_the_exact_meshes_and_reaches_its_target(ur5p1):
+    """Rule: a passed point's configuration reaches its target and passes FCL.
+
+    FCL finds it free of arm contact, with the arm ≥ min_clearance and the bracket ≥ its
+    clearance from chest and table; M is Σ λ_i μ̃_i with the penalty where nothing passed.
+    """
+    problem, req, judge = ur5p1
+    j = judge(UR5P1_DESIGN)
+    e = j.evaluation
+    assert e.feasible.sum() >= 18
+    p_s, design = problem.split(UR5P1_DESIGN)
+    robot = Robot(problem.spec, design)
+    checker = CollisionChecker(build_robot_geometry(robot), build_scene(problem.patient, p_s))
+    for i in np.flatnonzero(e.feasible):
+        assert e.pose_err[i, 0] < 1e-9 and e.pose_err[i, 1] < 1e-9
+        g = checker.check_groups([e.q[i][None]])[0]
+        assert not any(g[c].in_contact for c in ARM_CATEGORIES), problem.points.names[i]
+        arm, bracket = body_clearances(checker, e.q[i], {"obstacles": ("chest", "table")})
+        assert arm >= req["arm"] and bracket >= req["bracket"]
+        assert e.kappa[i] < problem.kappa_max
+    fail = ~e.feasible
+    assert np.all(e.mu[fail] == problem.penalty * (1 + j.deficit[fail] / problem.length_scale))
+    assert e.M == pytest.approx(float(problem.points.lam @ e.mu), rel=1e-12)
+
+
+def test_the_exact_check_overrules_the_proxy(ur5p1):
+    """Rule: the proxy's best candidate is rejected when FCL finds contact in it.
+
+    P11: the wrist 3 inside the bracket; the next candidate that passes is taken.
+    """
+    problem, _, judge = ur5p1
+    j = judge(UR5P1_DESIGN)
+    i = problem.points.names.index("P11")
+    assert j.evaluation.feasible[i] and j.checked[i] >= 2
+    first_only = ExactJudge(problem, judge.requirement, ExactSettings(checks=1))(UR5P1_DESIGN)
+    assert not first_only.evaluation.feasible[i]
+    assert "wrist_3_link/bracket" in first_only.reason[i]
+
+
+def test_the_search_repeats_with_its_seed(ur5p1):
+    """Rule: the same seed gives the same best design and M (CMA-ES is seeded)."""
+    problem, req, _ = ur5p1
+    s = ExactSettings(evaluations=9, population=4, sigma=0.1)
+    runs = [exact_search((problem, req, s), UR5P1_DESIGN, problem.lower, problem.upper, s,
+                         seed=5) for _ in range(2)]
+    assert runs[0].evaluations == runs[1].evaluations == 9
+    np.testing.assert_array_equal(runs[0].best.evaluation.x, runs[1].best.evaluation.x)
+    assert runs[0].best.evaluation.M == runs[1].best.evaluation.M
+    assert runs[0].best.evaluation.M <= runs[0].start.evaluation.M
+
+
+def test_bad_exact_settings_name_the_key(tmp_path):
+    """Rule: a bad [exact] value, or 'exact' without [clearance], names the file and key."""
+    bad = tmp_path / "bad.toml"
+    text = load_study("filippeschi2021_clearance").path.read_text()
+    assert "sigma = 0.25" in text
+    bad.write_text(text.replace("sigma = 0.25", "sigma = 2.0"))
+    with pytest.raises(ConfigError) as err:
+        load_study(bad)
+    assert err.value.key == "exact.sigma" and str(bad) in str(err.value)
+    plain = load_study("filippeschi2021").path.read_text()
+    bad.write_text(plain.replace('methods = ["nested", "lifted", "hopping"]',
+                                 'methods = ["nested", "exact"]'))
+    with pytest.raises(ConfigError) as err:
+        load_study(bad)
+    assert err.value.key == "methods" and str(bad) in str(err.value)
