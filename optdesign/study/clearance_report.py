@@ -293,7 +293,15 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
         f"this study: {study.lifted.starts} starts drawn from the minima of the first "
         f"{study.lifted.from_starts} nested starts, ≤ {study.lifted.rounds} rounds, "
         f"≤ {study.lifted.max_iter} IPOPT iterations and ≤ {cs.nlp_max_wall_time:g} s per "
-        "solve (`study.toml` says why).", "",
+        "solve (`study.toml` says why)."
+        + (f" Exact method (issue 10): CMA-ES over the design from the best of those, "
+           f"{study.exact.evaluations} designs judged; at each, every target's closed-form "
+           f"IK candidates with κ < κ̃ (for 7-joint chains on a {study.exact.grid_points}-value"
+           f" θ7 / q7 grid) are checked on the FCL meshes best-first (those the proxy passes "
+           f"by μ̃, then the others by proxy margin; ≤ {study.exact.checks} per point) against"
+           " the requirement, FCL deciding; its design is final when every point passes and "
+           "its M is lower. Its proxy margins may be negative where FCL passes (the proxy "
+           "contains the meshes)." if "exact" in study.methods else ""), "",
         "| robot | M constrained [1e-4] | method | M unconstrained [1e-4] | M cost | proxy "
         "min clearance arm–chest / bracket–chest / table / self [mm] (unconstr.) | FCL "
         "config. robot–patient / robot–table / self [mm] (unconstr.) | FCL target "

@@ -94,6 +94,40 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
     return L
 
 
+def _exact_section(records: dict[str, dict]) -> list[str]:
+    """The exact-judge search (issue 10): designs judged on the FCL meshes."""
+    if not any(r.get("exact") for r in records.values()):
+        return []
+    L = ["", "## Exact judge: the design search checked on the FCL meshes", "",
+         "CMA-ES from the best design of the other methods; at every design each target's "
+         "closed-form IK candidates with κ < κ̃ are checked on the FCL meshes best-first and "
+         "the first that meets the clearance requirement is taken "
+         "(`optdesign.optimize.exact_judge`; settings in the study's `[exact]` table). Its "
+         "design is final when every point passes and M is lower.", "",
+         "| robot | start: M [1e-4] (points passing) | best: M [1e-4] (points passing) | "
+         "designs judged | wall [s] | final method |", "|---|---|---|---|---|---|"]
+
+    def m(j):
+        v = j["M"]
+        return (f"{v * 1e4:.4f}" if v is not None and j["points_passed"] == len(j["points"])
+                else f"{v:.3g}" if v is not None else "–") + (
+            f" ({j['points_passed']}/{len(j['points'])})")
+
+    for name, r in records.items():
+        e = r.get("exact")
+        if e:
+            L.append(f"| {name} | {m(e['start'])} | {m(e['best'])} | {e['evaluations']} | "
+                     f"{_g(e['wall_time'], '{:.0f}')} | {r['method']} |")
+    for name, r in records.items():
+        e = r.get("exact")
+        if e and not e["all_free"]:
+            bad = [f"{p['name']} ({p['reason']})" for p in e["best"]["points"] if not p["passed"]]
+            L.append("")
+            L.append(f"{name}: no design found with every point passing; best design's "
+                     "failing points: " + "; ".join(bad))
+    return L
+
+
 def _reproducibility_section(study: Study) -> list[str]:
     """The seed spread measured by ``optdesign bench robustness`` (if it has been run)."""
     import json
@@ -188,6 +222,7 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
                  f"{n['feasible_minima']} / {n['distinct_minima']} | {lifted} | {paper_seeds} | "
                  f"{_g(lw, '{:.1f}')} | {cmp} |")
     L += _hopping_section(records)
+    L += _exact_section(records)
     L += _reproducibility_section(study)
     L += ["", "## Closed-form certification of the chosen IK branches", ""]
     for name, r in records.items():
