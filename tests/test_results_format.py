@@ -141,3 +141,22 @@ def test_design_record_reader_names_the_file_and_the_key(tmp_path):
     path.write_text(json.dumps(rec))
     with pytest.raises(RecordError, match=r"ur5\.json: key 'points\[2\]\.q'"):
         read_design_record(path, 6)
+
+
+def test_compare_finds_a_changed_number_and_ignores_wall_clock_fields(tmp_path):
+    """Rule: `optdesign compare` exits 1 on a changed result, 0 when only wall clocks differ."""
+    from optdesign.config import REPO_ROOT
+
+    src = REPO_ROOT / "results" / "filippeschi2021"
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d in (a, b):
+        d.mkdir()
+        for f in src.glob("*.json"):
+            shutil.copy(f, d / f.name)
+    rec = json.loads((b / "ur5.json").read_text())
+    rec["nested"]["wall_time"] = 1.0 + (rec["nested"]["wall_time"] or 0.0)
+    (b / "ur5.json").write_text(json.dumps(rec))
+    assert main(["compare", str(a), str(b)]) == 0
+    rec["M"] = rec["M"] * (1 + 1e-15)
+    (b / "ur5.json").write_text(json.dumps(rec))
+    assert main(["compare", str(a), str(b)]) == 1

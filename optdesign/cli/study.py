@@ -1,4 +1,4 @@
-"""Study commands: ``run``, ``evaluate``, ``check``, ``sensitivity``, ``clearance``."""
+"""Study commands: ``run``, ``evaluate``, ``check``, ``compare``, ``sensitivity``, ``clearance``."""
 
 from __future__ import annotations
 
@@ -47,6 +47,27 @@ def _run(args) -> int:
                   collisions=not args.no_collisions, progress=not args.no_progress,
                   command_line=cmd)
     return 0
+
+
+def _compare_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("first", metavar="RESULTS_DIR", help="a results folder")
+    p.add_argument("second", metavar="RESULTS_DIR", help="the results folder to compare with")
+
+
+def _compare(args) -> int:
+    from optdesign.results_format.compare import WALL_CLOCK_FILES, WALL_CLOCK_KEYS, compare_folders
+
+    for d in (args.first, args.second):
+        if not Path(d).is_dir():
+            raise InputError(f"{d}: not a results folder")
+    diff, files, fields = compare_folders(args.first, args.second)
+    left_out = ", ".join(WALL_CLOCK_FILES + WALL_CLOCK_KEYS)
+    if not diff:
+        print(f"identical: {files} JSON files, {fields} fields (left out: {left_out})")
+        return 0
+    print("\n".join(diff[:100]) + (f"\n… {len(diff) - 100} more" if len(diff) > 100 else ""))
+    print(f"{len(diff)} differences in {files} JSON files, {fields} fields (left out: {left_out})")
+    return 1
 
 
 def _evaluate_args(p: argparse.ArgumentParser) -> None:
@@ -143,6 +164,8 @@ COMMANDS = (
             "mismatch", _check_args, _check),
     Command("sensitivity", "M of each stored optimum under other κ̃ (not re-optimised)",
             _sensitivity_args, _sensitivity),
+    Command("compare", "compare two results folders field by field, wall-clock fields left "
+            "out; non-zero when they differ", _compare_args, _compare),
     Command("clearance", "clearance.md: constrained vs unconstrained M, proxy and FCL "
             "clearances", _clearance_args, _clearance),
 )

@@ -1,0 +1,66 @@
+"""Field-by-field comparison of two results folders, wall-clock fields left out.
+
+Issue 11's rule "the default study's results are bit-identical before and after" is checked
+with it: every ``*.json`` file of either folder, every key, every number compared exactly
+(NaN equal to NaN), except what measures time rather than the study: the whole of
+``timings.json`` and every key in :data:`WALL_CLOCK_KEYS`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+#: Keys whose values are wall-clock measurements (they differ from run to run).
+WALL_CLOCK_KEYS = ("wall_time", "cost_process_seconds", "elapsed", "check_time", "plan_time")
+
+#: Files that hold wall-clock measurements only.
+WALL_CLOCK_FILES = ("timings.json",)
+
+
+def _walk(a, b, path: str, out: list[str]) -> int:
+    """Append the differences of two JSON values to ``out``; return the fields compared."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        n = 0
+        for k in sorted(set(a) | set(b)):
+            if k in WALL_CLOCK_KEYS:
+                continue
+            if k not in a or k not in b:
+                out.append(f"{path}/{k}: only in {'the second' if k not in a else 'the first'}")
+                continue
+            n += _walk(a[k], b[k], f"{path}/{k}", out)
+        return n
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            out.append(f"{path}: {len(a)} vs {len(b)} entries")
+            return 1
+        return sum(_walk(x, y, f"{path}[{i}]", out) for i, (x, y) in enumerate(zip(a, b)))
+    same = a == b and type(a) is type(b) or (
+        isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
+    if not same:
+        out.append(f"{path}: {a!r} vs {b!r}")
+    return 1
+
+
+def compare_folders(first: str | Path, second: str | Path) -> tuple[list[str], int, int]:
+    """Differences between two results folders (module docstring).
+
+    Returns:
+        ``(differences, files, fields)``: one line per difference (empty when identical),
+        the JSON files and the fields compared.
+    """
+    first, second = Path(first), Path(second)
+    out: list[str] = []
+    names = sorted({p.name for p in first.glob("*.json")} | {p.name for p in second.glob("*.json")})
+    files = fields = 0
+    for name in names:
+        if name in WALL_CLOCK_FILES:
+            continue
+        fa, fb = first / name, second / name
+        if not fa.exists() or not fb.exists():
+            out.append(f"{name}: only in {first if fa.exists() else second}")
+            continue
+        files += 1
+        fields += _walk(json.loads(fa.read_text()), json.loads(fb.read_text()), name, out)
+    return out, files, fields
