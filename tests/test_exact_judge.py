@@ -92,3 +92,21 @@ def test_bad_exact_settings_name_the_key(tmp_path):
     with pytest.raises(ConfigError) as err:
         load_study(bad)
     assert err.value.key == "methods" and str(bad) in str(err.value)
+
+
+def test_with_a_lift_height_every_passed_point_can_be_lifted_off_the_skin(ur5p1):
+    """Rule: with a lift height, a passed point's configuration can be lifted off the skin.
+
+    Its lift is followed and free (the start of every transition); M does not decrease.
+    """
+    from optdesign.collision.settings import CheckSettings
+    from optdesign.collision.verify import usable_lift
+
+    problem, _, judge = ur5p1
+    plain, lifted = judge(UR5P1_DESIGN), judge((UR5P1_DESIGN, 0.05))
+    assert lifted.evaluation.M >= plain.evaluation.M
+    p_s, design = problem.split(UR5P1_DESIGN)
+    robot = Robot(problem.spec, design)
+    checker = CollisionChecker(build_robot_geometry(robot), build_scene(problem.patient, p_s))
+    for i in np.flatnonzero(lifted.evaluation.feasible):
+        assert usable_lift(checker, robot, lifted.evaluation.q[i], 0.05, CheckSettings())

@@ -245,6 +245,23 @@ def verify_design(
     )
 
 
+def usable_lift(checker, robot, q: np.ndarray, lift: float, settings: CheckSettings):
+    """The lift transitions can start from at configuration ``q``, or None.
+
+    The first direction of :data:`~optdesign.collision.paths.LIFT_TURNS` that the tracker
+    follows (at least partly) with no arm contact on the way and no contact at the top (the
+    probe included: it is off the skin there) — the rule of the verification's ends.
+    """
+    for turn in LIFT_TURNS:
+        t = lifts(robot, q[None], lift, settings, turns=(turn,))[0]
+        if t.reached <= 0.0:
+            continue
+        on_lift, top = checker.check_groups([t.Q, t.top[None]])
+        if not _contact(on_lift, ARM_CATEGORIES) and not _contact(top, CATEGORIES):
+            return t
+    return None
+
+
 def _contact_free_lifts(checker, robot, Q, lift_of: dict, lift: float, settings) -> dict:
     """Lifts in contact turned further towards the vertical, where that direction is free.
 

@@ -21,7 +21,10 @@ that ``M = Σ λ_i μ̃_i`` (eq. 9) ranks infeasible designs by how far they are
 
 The search (:func:`exact_search`) is CMA-ES (pycma, Hansen's implementation) over the design
 scaled to the unit box, from the best design of the study's other methods; each generation is
-judged through the study's executor.
+judged through the study's executor. Its best design is judged once more with every chosen
+configuration also required to be liftable off the skin (the start of every transition,
+:func:`optdesign.collision.verify.usable_lift`): too dear inside the search, decisive at the
+end.
 """
 
 from __future__ import annotations
@@ -48,6 +51,9 @@ ARM_CATEGORIES = tuple(c for c in CATEGORIES if c != "probe")
 
 #: Shortfalls [in units of L] of points without a κ-feasible candidate and without any IK.
 NO_KAPPA_FEASIBLE, NO_IK = 2.0, 3.0
+
+#: Shortfall [m] of a candidate that passes at the target but cannot be lifted off the skin.
+NO_LIFT = 1e-3
 
 
 @dataclass(frozen=True)
@@ -94,8 +100,14 @@ class ExactJudge:
             self.grid = np.linspace(problem.joint_lower[6], problem.joint_upper[6],
                                     settings.grid_points)
 
-    def __call__(self, x: np.ndarray) -> Judgement:
-        """The judgement of design ``x``."""
+    def __call__(self, item) -> Judgement:
+        """The judgement of design ``x`` (item ``x``), or of ``(x, lift)``.
+
+        With a lift height [m], a candidate passes only if transitions can also start from
+        it: its lift off the skin is followed and free
+        (:func:`optdesign.collision.verify.usable_lift`, the verification's rule).
+        """
+        x, lift = item if isinstance(item, tuple) else (item, None)
         pb, st = self.problem, self.settings
         p_s, design = pb.split(x)
         robot = Robot(pb.spec, design)
@@ -130,6 +142,9 @@ class ExactJudge:
             for j in order[: st.checks]:
                 checked[i] += 1
                 d, what = self._shortfall(checker, robot, Q[j])
+                if d == 0.0 and lift is not None and not self._liftable(checker, robot, Q[j],
+                                                                        lift):
+                    d, what = NO_LIFT, f"no usable lift of {lift * 1e3:.0f} mm"
                 if d == 0.0:
                     mu[i], kappa[i], q[i], margin[i] = m[j], k[j], Q[j], marg[j]
                     break
@@ -149,6 +164,13 @@ class ExactJudge:
                         mu=mu_i, q=q, kappa=kappa, pose_err=pose_err, feasible=passed,
                         n_solutions=n_ok, clearance=margin)
         return Judgement(ev, deficit, checked, tuple(reason))
+
+    @staticmethod
+    def _liftable(checker, robot, q, lift: float) -> bool:
+        from optdesign.collision.settings import CheckSettings
+        from optdesign.collision.verify import usable_lift
+
+        return usable_lift(checker, robot, q, lift, CheckSettings()) is not None
 
     def _shortfall(self, checker, robot, q) -> tuple[float, str]:
         """Requirement shortfall [m] of configuration q by FCL (0 when it passes), and why."""
@@ -182,10 +204,12 @@ class ExactSearch:
 
     Attributes:
         start: The judgement of the start design.
-        best: The best judgement found (lowest M; the start if nothing was better).
-        evaluations: Designs judged.
+        best: The best design found (lowest M; the start if nothing was better), judged with
+            the lift check when the search had a lift height.
+        evaluations: Designs judged by the search.
         history: Best M after each generation.
         settings: The settings used.
+        searched: The search's best judgement before the lift check (``best`` without one).
     """
 
     start: Judgement
@@ -193,11 +217,12 @@ class ExactSearch:
     evaluations: int
     history: list[float] = field(default_factory=list)
     settings: ExactSettings = field(default_factory=ExactSettings)
+    searched: Judgement | None = None
 
 
 def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  settings: ExactSettings, seed: int, executor: Executor | None = None,
-                 progress=None) -> ExactSearch:
+                 progress=None, lift: float | None = None) -> ExactSearch:
     """CMA-ES over the design from ``x0``, each design judged by :class:`ExactJudge`.
 
     Args:
@@ -209,6 +234,9 @@ def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: 
         seed: Seed of CMA-ES (runs repeat with it).
         executor: Where the judgements run (default: this process).
         progress: Called with each judgement's M.
+        lift: Lift height [m]: the best design is judged once more with each point's
+            candidate required to be liftable off the skin (``best``; ``searched`` is the
+            search's own best). None: no lift check.
     """
     import cma
 
@@ -239,4 +267,7 @@ def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: 
         if len(U) < settings.population:
             break  # budget spent mid-generation: the partial generation is judged, not told
         es.tell(U, [np.log(j.evaluation.M) for j in J])
-    return ExactSearch(start, best, n, history, settings)
+    searched = best
+    if lift is not None:  # the best design again, each point's candidate liftable off the skin
+        best = executor.map(make_judge, factory_args, [(best.evaluation.x, lift)])[0]
+    return ExactSearch(start, best, n, history, settings, searched)

@@ -212,6 +212,8 @@ def exact_record(ev: NestedEvaluator, e, wall: dict) -> dict:
     return {"settings": asdict(e.settings), "evaluations": e.evaluations,
             "best_history": json_list(e.history), "start": judged(e.start),
             "best": judged(e.best), "all_free": bool(e.best.all_free),
+            "searched_best_M": json_float(e.searched.evaluation.M if e.searched is not None
+                                          else e.best.evaluation.M),
             "wall_time": wall.get("exact")}
 
 

@@ -102,8 +102,10 @@ def _exact_section(records: dict[str, dict]) -> list[str]:
          "CMA-ES from the best design of the other methods; at every design each target's "
          "closed-form IK candidates with κ < κ̃ are checked on the FCL meshes best-first and "
          "the first that meets the clearance requirement is taken "
-         "(`optdesign.optimize.exact_judge`; settings in the study's `[exact]` table). Its "
-         "design is final when every point passes and M is lower.", "",
+         "(`optdesign.optimize.exact_judge`; settings in the study's `[exact]` table). The "
+         "search's best design is judged once more with each chosen configuration also "
+         "required to be liftable off the skin (the start of every transition); that is the "
+         "\"best\" below, and it is final when every point passes and M is lower.", "",
          "| robot | start: M [1e-4] (points passing) | best: M [1e-4] (points passing) | "
          "designs judged | wall [s] | final method |", "|---|---|---|---|---|---|"]
 

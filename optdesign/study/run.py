@@ -294,8 +294,10 @@ def _exact_search(study: Study, ev: NestedEvaluator, robot_name: str, final: Eva
         return None
     bar = Progress(f"[{robot_name}] exact", study.exact.evaluations, enabled=progress_enabled)
     seed = study.seed + 1000 * robot_index(study, robot_name) + 13
+    from optdesign.collision.settings import DEFAULT_LIFT
+
     result = exact_search((ev.problem, requirement, study.exact), final.x, ev.lower, ev.upper,
-                          study.exact, seed, executor, progress=bar.step)
+                          study.exact, seed, executor, progress=bar.step, lift=DEFAULT_LIFT)
     if progress_enabled and bar.done < bar.total:
         bar.total = bar.done
         bar.step_to_end()
