@@ -443,8 +443,10 @@ def test_clearance_report_reads_the_records(tmp_path):
     """Rule: clearance.md's cost is (M_c − M_u)/M_u of the two records; infeasible: none.
 
     Run on a copy of the committed collision-aware results; the stored arm configurations
-    meet the requirement by proxy wherever the robot is feasible; every point that misses
-    it has evidence (its closest IK run misses the proxy requirement, and its FCL check).
+    meet the requirement wherever the robot is feasible — by the proxy for the nested and
+    lifted methods, by the exact check for the method ``exact`` (every point passed there;
+    the conservative proxy may fail it); every point that misses it has evidence (its
+    closest IK run misses the proxy requirement, and its FCL check).
     """
     import shutil
 
@@ -461,8 +463,12 @@ def test_clearance_report_reads_the_records(tmp_path):
         assert r["feasible"] == rec["all_feasible"]
         if r["feasible"]:
             assert r["cost_percent"] == pytest.approx(100 * (rec["M"] - ref["M"]) / ref["M"])
-            assert r["proxy"]["margin"] >= 0
-            assert r["proxy"]["arm_chest"] >= study.clearance.min_clearance - 1e-9
+            if rec["method"] == "exact":
+                assert rec["exact"]["all_free"]
+                assert all(p["passed"] for p in rec["exact"]["best"]["points"])
+            else:
+                assert r["proxy"]["margin"] >= 0
+                assert r["proxy"]["arm_chest"] >= study.clearance.min_clearance - 1e-9
         else:
             assert r["cost_percent"] is None
         # the listed infeasible points are the record's, each with a graded shortfall ≥ 0

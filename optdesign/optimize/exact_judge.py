@@ -85,7 +85,8 @@ class ExactJudge:
 
     Args:
         problem: The design problem; it must carry a clearance requirement.
-        requirement: ``{"arm": m, "bracket": m}`` clearances required from the obstacles.
+        requirement: ``{"arm": m, "bracket": m}`` clearances required from the obstacles
+            (``"obstacles"``: which, default chest and table).
         settings: The ``[exact]`` settings.
     """
 
@@ -95,6 +96,7 @@ class ExactJudge:
         self.problem, self.settings = problem, settings
         self.requirement = {"arm": float(requirement["arm"]),
                             "bracket": float(requirement["bracket"])}
+        self.obstacles = tuple(requirement.get("obstacles", ("chest", "table")))
         self.grid = None
         if problem.spec.nq == 7:
             self.grid = np.linspace(problem.joint_lower[6], problem.joint_upper[6],
@@ -183,7 +185,7 @@ class ExactJudge:
                 d += -min(g[c].clearance, 0.0) + 1e-3  # contact: at least 1 mm short
                 f = g[c].first_contact
                 what.append(f"{c} contact {f.body_a}/{f.body_b} {g[c].clearance * 1e3:.1f} mm")
-        arm, bracket = body_clearances(checker, q, {"obstacles": ("chest", "table")})
+        arm, bracket = body_clearances(checker, q, {"obstacles": self.obstacles})
         for name, have in (("arm", arm), ("bracket", bracket)):
             need = self.requirement[name]
             if have < need:

@@ -286,7 +286,8 @@ def _exact_search(study: Study, ev: NestedEvaluator, robot_name: str, final: Eva
     from optdesign.optimize.exact_judge import ExactJudge, exact_search
 
     c = study.clearance
-    requirement = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
+    requirement = {"arm": c.min_clearance, "bracket": c.bracket_clearance,
+                   "obstacles": tuple(c.obstacles)}
     try:
         ExactJudge(ev.problem, requirement, study.exact)(final.x)
     except InputError as exc:
