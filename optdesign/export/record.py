@@ -1,0 +1,50 @@
+"""Export of one stored optimum: ``<robot>.urdf``, ``meshes/``, ``configurations.json``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from optdesign.errors import InputError
+from optdesign.export.urdf import robot_urdf
+from optdesign.results_format import read_design_record, record_path
+from optdesign.robots import load_robot
+
+
+def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path | None = None
+                  ) -> list[Path]:
+    """Write the URDF, meshes and configurations of ``RESULTS_DIR/<robot>.json``.
+
+    Args:
+        results_dir: A study's results folder.
+        robot_name: The record's name (``ur5``, …).
+        out_dir: Where to write (default ``RESULTS_DIR/export_<robot>``).
+
+    Returns:
+        The files written (URDF, configurations).
+
+    Raises:
+        InputError: No such record, or a malformed one (naming file and key).
+    """
+    results_dir = Path(results_dir)
+    path = record_path(results_dir, robot_name)
+    if not path.exists():
+        raise InputError(f"{path}: no record of robot {robot_name!r} in {results_dir}")
+    rec = read_design_record(path)
+    robot = load_robot(rec.robot, rec.design)
+    rec = read_design_record(path, robot.nq)
+    out = Path(out_dir) if out_dir is not None else results_dir / f"export_{robot_name}"
+    out.mkdir(parents=True, exist_ok=True)
+    urdf = out / f"{robot_name}.urdf"
+    urdf.write_text(robot_urdf(robot, mesh_dir=out / "meshes"))
+    configs = out / "configurations.json"
+    targets = {n: [float(v) for v in q] for n, q in zip(rec.names, rec.q, strict=True)
+               if all(math.isfinite(v) for v in q)}
+    configs.write_text(json.dumps({
+        "robot": rec.robot, "design": rec.design, "base_in_patient_frame": {
+            "note": "Σ_S (patient frame) origin in the robot base frame Σ_0, axes parallel [m]",
+            "p_s": [float(v) for v in rec.p_s]},
+        "joint_names": [j.name for j in robot.spec.joints],
+        "tcp_frame": "probe_tip", "targets": targets}, indent=1) + "\n")
+    return [urdf, configs]

@@ -1,0 +1,86 @@
+"""URDF export of a stored optimum (``optdesign export``, issue 12, URDF part)."""
+
+import json
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from optdesign.cli import main
+from optdesign.config import REPO_ROOT
+from optdesign.errors import InputError
+from optdesign.export import export_record
+from optdesign.export.urdf import BRACKET_LINEAR_DENSITY, PROBE_MASS
+from optdesign.robots import read_chain_spec
+
+CASES = [("filippeschi2021", "ur5"), ("filippeschi2021", "ur5p1"), ("filippeschi2021", "panda"),
+         ("filippeschi2021_clearance", "ur5p1")]
+
+
+@pytest.mark.parametrize("study,robot", CASES)
+def test_exported_urdf_puts_probe_tip_at_every_stored_target(tmp_path, study, robot):
+    """Rule: Pinocchio on the exported URDF puts `probe_tip` at every stored target pose.
+
+    To 1e-9, at the stored configurations written to configurations.json, in the joints
+    named as in robots/<robot>.toml (the study's own kinematics, not the reference URDF's).
+    """
+    folder = REPO_ROOT / "results" / study
+    urdf, configs = export_record(folder, robot, tmp_path)
+    model = pin.buildModelFromUrdf(str(urdf))
+    data = model.createData()
+    cfg = json.loads(configs.read_text())
+    spec = read_chain_spec(robot)
+    assert cfg["joint_names"] == [j.name for j in spec.joints]
+    assert [model.names[i] for i in range(1, model.njoints)] == cfg["joint_names"]
+    rec = json.loads((folder / f"{robot}.json").read_text())
+    fid = model.getFrameId("probe_tip")
+    checked = 0
+    for p in rec["points"]:
+        if p["name"] not in cfg["targets"]:
+            assert not all(v is not None and math.isfinite(v) for v in p["q"])
+            continue
+        pin.framesForwardKinematics(model, data, np.array(cfg["targets"][p["name"]]))
+        np.testing.assert_allclose(data.oMf[fid].homogeneous, p["target_pose_base"],
+                                   atol=1e-9, err_msg=p["name"])
+        checked += 1
+    assert checked >= 13
+
+
+def test_exported_limits_meshes_and_masses(tmp_path):
+    """Rule: limits and efforts are the chain file's; meshes load; masses are stated.
+
+    The UR5+1 added joint keeps θ7 ∈ ±3π/4 and 28 Nm (paper 001 §3.5); Pinocchio builds
+    the collision geometry from the copied meshes; the probe and the bracket carry the
+    stated mass estimates, and the model's mass is the sum of the links' masses.
+    """
+    urdf, _ = export_record(REPO_ROOT / "results" / "filippeschi2021_clearance", "ur5p1",
+                            tmp_path)
+    root = ET.parse(urdf).getroot()
+    spec = read_chain_spec("ur5p1")
+    for j in spec.joints:
+        lim = root.find(f"joint[@name='{j.name}']/limit")
+        assert float(lim.get("lower")) == j.lower and float(lim.get("upper")) == j.upper
+        assert float(lim.get("effort")) == pytest.approx(j.effort)
+    added = root.find("joint[@name='added_joint']/limit")
+    assert float(added.get("upper")) == pytest.approx(3 * math.pi / 4)
+    assert float(added.get("effort")) == pytest.approx(28.0)
+    model = pin.buildModelFromUrdf(str(urdf))
+    geom = pin.buildGeomFromUrdf(model, str(urdf), pin.COLLISION, [str(tmp_path)])
+    assert geom.ngeoms == 7 + 2  # seven UR5 link meshes, bracket and probe cylinders
+    link_mass = {link.get("name"): float(link.find("inertial/mass").get("value"))
+                 for link in root.iter("link") if link.find("inertial") is not None}
+    assert link_mass["G"] == pytest.approx(PROBE_MASS)
+    (length,) = [float(c.get("length")) for c in
+                 root.findall("link[@name='flange']/visual/geometry/cylinder")]
+    assert link_mass["flange"] == pytest.approx(BRACKET_LINEAR_DENSITY * length, rel=1e-5)
+    assert sum(i.mass for i in model.inertias) == pytest.approx(sum(link_mass.values()))
+
+
+def test_export_of_a_missing_record_is_a_clear_error(tmp_path):
+    """Rule: no such record → InputError naming the file; the CLI prints it, exit 2."""
+    with pytest.raises(InputError, match=r"nosuch\.json"):
+        export_record(REPO_ROOT / "results" / "filippeschi2021", "nosuch", tmp_path)
+    assert main(["export", str(REPO_ROOT / "results" / "filippeschi2021"), "--robot",
+                 "nosuch", "--out", str(tmp_path)]) == 2
