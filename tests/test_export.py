@@ -84,3 +84,36 @@ def test_export_of_a_missing_record_is_a_clear_error(tmp_path):
         export_record(REPO_ROOT / "results" / "filippeschi2021", "nosuch", tmp_path)
     assert main(["export", str(REPO_ROOT / "results" / "filippeschi2021"), "--robot",
                  "nosuch", "--out", str(tmp_path)]) == 2
+
+
+@pytest.mark.parametrize("study,robot", [("filippeschi2021_clearance", "ur5p1"),
+                                         ("filippeschi2021", "panda")])
+def test_mjcf_scene_puts_probe_tip_at_every_keyframe_target(tmp_path, study, robot):
+    """Rule: MuJoCo's mj_kinematics of the MJCF scene puts `probe_tip` at every target.
+
+    To 1e-9, at each keyframe; one motor per joint limited to ± its torque limit; chest
+    and table are geoms of the world.
+    """
+    import mujoco
+
+    folder = REPO_ROOT / "results" / study
+    files = export_record(folder, robot, tmp_path, ("mjcf",))
+    model = mujoco.MjModel.from_xml_path(str(files[0]))
+    data = mujoco.MjData(model)
+    spec = read_chain_spec(robot)
+    assert model.nu == len(spec.joints)
+    np.testing.assert_allclose(model.actuator_ctrlrange[:, 1], [j.effort for j in spec.joints])
+    for name in ("chest", "table"):
+        gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+        assert gid >= 0 and model.geom_bodyid[gid] == 0
+    rec = json.loads((folder / f"{robot}.json").read_text())
+    poses = {p["name"]: np.array(p["target_pose_base"]) for p in rec["points"]}
+    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "probe_tip")
+    assert model.nkey >= 13
+    for k in range(model.nkey):
+        mujoco.mj_resetDataKeyframe(model, data, k)
+        mujoco.mj_kinematics(model, data)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = data.site_xmat[sid].reshape(3, 3), data.site_xpos[sid]
+        key = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_KEY, k)
+        np.testing.assert_allclose(T, poses[key], atol=1e-9, err_msg=key)

@@ -12,17 +12,18 @@ from optdesign.results_format import read_design_record, record_path
 from optdesign.robots import load_robot
 
 
-def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path | None = None
-                  ) -> list[Path]:
-    """Write the URDF, meshes and configurations of ``RESULTS_DIR/<robot>.json``.
+def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path | None = None,
+                  formats: tuple[str, ...] = ("urdf",)) -> list[Path]:
+    """Write the URDF and/or MJCF scene, meshes, configurations of ``RESULTS_DIR/<robot>.json``.
 
     Args:
         results_dir: A study's results folder.
         robot_name: The record's name (``ur5``, …).
         out_dir: Where to write (default ``RESULTS_DIR/export_<robot>``).
+        formats: ``"urdf"`` and/or ``"mjcf"`` (:mod:`.urdf`, :mod:`.mjcf`).
 
     Returns:
-        The files written (URDF, configurations).
+        The files written (models, then configurations).
 
     Raises:
         InputError: No such record, or a malformed one (naming file and key).
@@ -36,15 +37,29 @@ def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path 
     rec = read_design_record(path, robot.nq)
     out = Path(out_dir) if out_dir is not None else results_dir / f"export_{robot_name}"
     out.mkdir(parents=True, exist_ok=True)
-    urdf = out / f"{robot_name}.urdf"
-    urdf.write_text(robot_urdf(robot, mesh_dir=out / "meshes"))
-    configs = out / "configurations.json"
+    bad = [f for f in formats if f not in ("urdf", "mjcf")]
+    if bad or not formats:
+        raise InputError(f"export formats must be drawn from ['urdf', 'mjcf'], got {formats!r}")
     targets = {n: [float(v) for v in q] for n, q in zip(rec.names, rec.q, strict=True)
                if all(math.isfinite(v) for v in q)}
+    written = []
+    if "urdf" in formats:
+        urdf = out / f"{robot_name}.urdf"
+        urdf.write_text(robot_urdf(robot, mesh_dir=out / "meshes"))
+        written.append(urdf)
+    if "mjcf" in formats:
+        from optdesign.export.mjcf import scene_mjcf
+        from optdesign.patient import load_patient
+
+        mjcf = out / f"{robot_name}_scene.xml"
+        mjcf.write_text(scene_mjcf(robot, load_patient(rec.patient), rec.p_s, targets,
+                                   out / "meshes"))
+        written.append(mjcf)
+    configs = out / "configurations.json"
     configs.write_text(json.dumps({
         "robot": rec.robot, "design": rec.design, "base_in_patient_frame": {
             "note": "Σ_S (patient frame) origin in the robot base frame Σ_0, axes parallel [m]",
             "p_s": [float(v) for v in rec.p_s]},
         "joint_names": [j.name for j in robot.spec.joints],
         "tcp_frame": "probe_tip", "targets": targets}, indent=1) + "\n")
-    return [urdf, configs]
+    return written + [configs]

@@ -1,0 +1,109 @@
+"""MJCF scene of a stored optimum (issue 12): robot, patient, motors, target keyframes.
+
+The robot is that of the URDF export, placed with the patient; torque-limited motors; a
+keyframe per target configuration.
+
+Built with MuJoCo's own URDF reader and ``mujoco.MjSpec`` from :func:`~.urdf.robot_urdf`
+(one kinematic source: the study's DH rows), with ``fusestatic`` off so that the fixed
+frames ``flange``, ``G`` and ``probe_tip`` stay bodies; a site ``probe_tip`` at C. The chest
+(the convex polyhedron of :func:`optdesign.collision.scene.build_scene`) and the table box
+are world geoms at the study's base placement p_s (Σ_0 is the world frame). Each joint has a
+motor with ``ctrlrange = ±`` its torque limit (``robots/<name>.toml``); the keyframes are the
+stored target configurations. This is the scene the control simulators start from.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from optdesign.collision.scene import build_scene
+from optdesign.export.urdf import robot_urdf
+
+#: The MuJoCo compiler extension put into the URDF before MuJoCo reads it.
+_COMPILER = ('<mujoco><compiler fusestatic="false" discardvisual="true" strippath="true" '
+             'meshdir="{meshdir}" angle="radian"/></mujoco>')
+
+
+def scene_mjcf(robot, patient, p_s: np.ndarray, keyframes: dict[str, np.ndarray],
+               mesh_dir: str | Path) -> str:
+    """The MJCF text of the scene (module docstring).
+
+    Args:
+        robot: The chain under its design.
+        patient: The patient model.
+        p_s: Origin of Σ_S in Σ_0 [m].
+        keyframes: ``name -> (nq,)`` configurations.
+        mesh_dir: Folder holding the mesh files (written by the URDF export); the MJCF
+            names it ``meshes`` relative to itself.
+    """
+    import mujoco
+
+    mesh_dir = Path(mesh_dir).resolve()
+    urdf = robot_urdf(robot, mesh_dir=mesh_dir)
+    head = f'<robot name="{robot.name}_design">'
+    urdf = urdf.replace(head, head + "\n  " + _COMPILER.format(meshdir=mesh_dir), 1)
+    spec = mujoco.MjSpec.from_string(urdf)
+    spec.modelname = f"{robot.name}_design_scene"
+    site = spec.body("probe_tip").add_site()
+    site.name = "probe_tip"
+    scene = build_scene(patient, np.asarray(p_s, dtype=float))
+    chest = spec.add_mesh()
+    chest.name = "chest"
+    chest.uservert = scene.chest.vertices.astype(float).ravel().tolist()
+    world = spec.worldbody
+    g = world.add_geom()
+    g.name, g.type, g.meshname = "chest", mujoco.mjtGeom.mjGEOM_MESH, "chest"
+    g.rgba = [0.9, 0.75, 0.65, 0.6]
+    t = world.add_geom()
+    t.name, t.type = "table", mujoco.mjtGeom.mjGEOM_BOX
+    t.pos, t.size = scene.table_centre.tolist(), scene.table_half.tolist()
+    t.rgba = [0.5, 0.5, 0.55, 1.0]
+    for j in robot.spec.joints:
+        a = spec.add_actuator()
+        a.name, a.target, a.trntype = j.name, j.name, mujoco.mjtTrn.mjTRN_JOINT
+        a.ctrllimited, a.ctrlrange = True, [-j.effort, j.effort]
+    for name, q in keyframes.items():
+        k = spec.add_key()
+        k.name, k.qpos = name, [float(v) for v in q]
+    model = spec.compile()
+    xml = spec.to_xml().replace(f'meshdir="{mesh_dir}', 'meshdir="meshes')
+    return _full_precision(xml, model)
+
+
+def _num(v) -> str:
+    return " ".join(f"{float(x):.17g}" for x in np.ravel(v))
+
+
+def _full_precision(xml: str, model) -> str:
+    """Kinematic numbers and keyframes rewritten from the compiled model to 17 digits.
+
+    MuJoCo's XML writer rounds to ~6 digits, 6e-6 m at the probe.
+    """
+    import xml.etree.ElementTree as ET
+
+    import mujoco
+
+    root = ET.fromstring(xml)
+
+    def ident(kind, name):
+        return mujoco.mj_name2id(model, kind, name)
+
+    for b in root.iter("body"):
+        i = ident(mujoco.mjtObj.mjOBJ_BODY, b.get("name"))
+        b.set("pos", _num(model.body_pos[i]))
+        b.set("quat", _num(model.body_quat[i]))
+    for s in root.iter("site"):
+        i = ident(mujoco.mjtObj.mjOBJ_SITE, s.get("name"))
+        s.set("pos", _num(model.site_pos[i]))
+        s.set("quat", _num(model.site_quat[i]))
+    for j in root.iter("joint"):
+        i = ident(mujoco.mjtObj.mjOBJ_JOINT, j.get("name"))
+        if j.get("range") is not None:
+            j.set("range", _num(model.jnt_range[i]))
+    for k in root.iter("key"):
+        i = ident(mujoco.mjtObj.mjOBJ_KEY, k.get("name"))
+        k.set("qpos", _num(model.key_qpos[i]))
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode") + "\n"
