@@ -1,0 +1,34 @@
+"""Viewer command: ``view`` (issue 12: the stored optimum in the browser, viser)."""
+
+from __future__ import annotations
+
+import argparse
+
+from optdesign.cli.arguments import Command, add_results_dir, positive_int
+
+
+def _view_args(p: argparse.ArgumentParser) -> None:
+    add_results_dir(p, "folder with the study's <robot>.json records")
+    p.add_argument("--robot", required=True, help="the record to show (ur5, ur5p1, panda, …)")
+    p.add_argument("--port", type=positive_int, default=8080, help="port (default 8080)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="interface to bind (default 127.0.0.1: this machine only)")
+
+
+def _view(args) -> int:
+    import viser
+
+    from optdesign.viewer import DesignViewer
+
+    server = viser.ViserServer(host=args.host, port=args.port)
+    DesignViewer(args.results_dir, args.robot, server)
+    print(f"serving {args.robot} of {args.results_dir} on http://{args.host}:{args.port} "
+          "(Ctrl-C to stop)")
+    server.sleep_forever()
+    return 0
+
+
+COMMANDS = (
+    Command("view", "show a stored optimum in the browser: patient, table, robot with meshes, "
+            "a target chooser with μ̃ and κ (viser)", _view_args, _view),
+)

@@ -1,0 +1,5 @@
+"""A 3D viewer of a stored optimum in the browser (issue 12; viser): :class:`DesignViewer`."""
+
+from optdesign.viewer.app import DesignViewer
+
+__all__ = ["DesignViewer"]

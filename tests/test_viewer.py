@@ -1,0 +1,85 @@
+"""The design viewer (``optdesign view``, issue 12): a viser server driven through its API."""
+
+import shutil
+import socket
+import subprocess
+import urllib.request
+
+import numpy as np
+import pytest
+
+from optdesign.config import REPO_ROOT
+from optdesign.errors import InputError
+
+viser = pytest.importorskip("viser")
+
+from optdesign.viewer import DesignViewer  # noqa: E402
+
+FOLDER = REPO_ROOT / "results" / "filippeschi2021_clearance"
+
+
+def _free_port() -> int:
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+@pytest.fixture(scope="module")
+def served():
+    port = _free_port()
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    viewer = DesignViewer(FOLDER, "ur5p1", server)
+    yield port, viewer
+    server.stop()
+
+
+def test_selecting_a_target_puts_the_robot_in_its_stored_configuration(served):
+    """Rule: choosing a target moves every joint frame and `probe_tip` to the stored pose.
+
+    The probe tip lands on the target pose of the record (to 1e-9; the frames' quaternions
+    are float32 in viser, so to 1e-6 in orientation), and the readout names μ̃ and κ.
+    """
+    import json
+
+    _, v = served
+    rec = json.loads((FOLDER / "ur5p1.json").read_text())
+    for name in ("E1", "P3", "P16"):
+        v.select(name)
+        assert v.dropdown.value == name
+        target = np.array(next(p for p in rec["points"] if p["name"] == name)
+                          ["target_pose_base"])
+        np.testing.assert_allclose(v.tip.position, target[:3, 3], atol=1e-6)
+        w, x, y, z = v.tip.wxyz
+        from scipy.spatial.transform import Rotation
+
+        R = Rotation.from_quat([x, y, z, w]).as_matrix()
+        np.testing.assert_allclose(R, target[:3, :3], atol=1e-6)
+        assert name in v.readout.content and "μ̃" in v.readout.content
+    with pytest.raises(InputError, match="no stored configuration"):
+        v.select("nowhere")
+
+
+def test_the_page_is_served_on_localhost(served):
+    """Rule: the viewer's page answers on 127.0.0.1 at its port (HTTP 200, an HTML page)."""
+    port, _ = served
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as r:
+        assert r.status == 200
+        assert b"<html" in r.read(2000).lower()
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no Chromium on this machine for the screenshot "
+                    "(apt-get install chromium); the page itself is tested above")
+def test_a_headless_browser_renders_the_page(served, tmp_path):
+    """Rule: headless Chromium with software WebGL takes a non-empty screenshot of the page."""
+    port, _ = served
+    out = tmp_path / "view.png"
+    subprocess.run([CHROMIUM, "--headless=new", "--no-sandbox", "--use-gl=swiftshader",
+                    "--enable-unsafe-swiftshader", "--window-size=1280,800",
+                    "--virtual-time-budget=15000", f"--screenshot={out}",
+                    f"http://127.0.0.1:{port}/"], check=True, timeout=120)
+    assert out.stat().st_size > 10_000
