@@ -2,7 +2,6 @@
 
 import shutil
 import socket
-import subprocess
 import urllib.request
 
 import numpy as np
@@ -74,12 +73,18 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no Chromium on this machine for the screenshot "
                     "(apt-get install chromium); the page itself is tested above")
-def test_a_headless_browser_renders_the_page(served, tmp_path):
-    """Rule: headless Chromium with software WebGL takes a non-empty screenshot of the page."""
-    port, _ = served
+def test_a_headless_browser_renders_the_page(tmp_path):
+    """Rule: `optdesign view --screenshot` renders the page in headless Chromium.
+
+    A PNG of the window size, not blank: the scene's colours are in it.
+    """
+    from PIL import Image
+
+    from optdesign.cli import main
+
     out = tmp_path / "view.png"
-    subprocess.run([CHROMIUM, "--headless=new", "--no-sandbox", "--use-gl=swiftshader",
-                    "--enable-unsafe-swiftshader", "--window-size=1280,800",
-                    "--virtual-time-budget=15000", f"--screenshot={out}",
-                    f"http://127.0.0.1:{port}/"], check=True, timeout=120)
-    assert out.stat().st_size > 10_000
+    assert main(["view", str(FOLDER), "--robot", "ur5p1", "--target", "P3",
+                 "--screenshot", str(out)]) == 0
+    img = np.asarray(Image.open(out).convert("RGB"))
+    assert img.shape == (800, 1280, 3)
+    assert len(np.unique(img.reshape(-1, 3) // 32, axis=0)) > 8

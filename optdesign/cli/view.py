@@ -13,6 +13,9 @@ def _view_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", type=positive_int, default=8080, help="port (default 8080)")
     p.add_argument("--host", default="127.0.0.1",
                    help="interface to bind (default 127.0.0.1: this machine only)")
+    p.add_argument("--target", help="target shown first (default: the first stored)")
+    p.add_argument("--screenshot", metavar="PNG",
+                   help="write a headless-Chromium screenshot of the page and exit")
 
 
 def _view(args) -> int:
@@ -20,8 +23,15 @@ def _view(args) -> int:
 
     from optdesign.viewer import DesignViewer
 
+    if args.screenshot:
+        from optdesign.viewer.screenshot import screenshot
+
+        print(f"wrote {screenshot(args.results_dir, args.robot, args.screenshot, args.target)}")
+        return 0
     server = viser.ViserServer(host=args.host, port=args.port)
-    DesignViewer(args.results_dir, args.robot, server)
+    viewer = DesignViewer(args.results_dir, args.robot, server)
+    if args.target:
+        viewer.select(args.target)
     print(f"serving {args.robot} of {args.results_dir} on http://{args.host}:{args.port} "
           "(Ctrl-C to stop)")
     server.sleep_forever()

@@ -71,10 +71,16 @@ class DesignViewer:
         s.scene.add_box("/patient/table", color=(130, 130, 140),
                         dimensions=tuple(2 * scene.table_half),
                         position=tuple(scene.table_centre))
+        # camera: from the robot's side, looking at the middle between base and chest
+        mid = 0.5 * (np.zeros(3) + scene.table_centre)
+        s.initial_camera.look_at = tuple(mid)
+        s.initial_camera.position = tuple(mid + np.array([0.9, -1.3, 0.9]))
+        s.initial_camera.up = (0.0, 0.0, 1.0)
         self.frames = [s.scene.add_frame(f"/robot/frame_{k}", show_axes=False)
                        for k in range(robot.nq + 1)]
         for lm in link_meshes(robot):
             mesh = trimesh.load(lm.mesh, force="mesh")
+            mesh.visual.face_colors = (90, 110, 140, 255)
             s.scene.add_mesh_trimesh(f"/robot/frame_{lm.frame}/{lm.link}", mesh,
                                      wxyz=_wxyz(lm.offset[:3, :3]),
                                      position=tuple(lm.offset[:3, 3]))

@@ -1,0 +1,63 @@
+"""A screenshot of the design viewer by headless Chromium (issue 12).
+
+Serves the viewer on a free localhost port, puts the robot at a target, and lets Chromium
+with software WebGL (swiftshader) render the page into a PNG.
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import subprocess
+from pathlib import Path
+
+from optdesign.errors import OptdesignError
+
+
+def chromium() -> str | None:
+    """The Chromium executable, or None."""
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def free_port() -> int:
+    """A free TCP port on 127.0.0.1."""
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def screenshot(results_dir: str | Path, robot_name: str, out: str | Path,
+               target: str | None = None, size: tuple[int, int] = (1280, 800),
+               budget_ms: int = 15000) -> Path:
+    """Write a PNG of the viewer showing ``robot_name`` at ``target`` (default: the first).
+
+    Raises:
+        OptdesignError: No Chromium, or Chromium failed.
+    """
+    import viser
+
+    from optdesign.viewer import DesignViewer
+
+    exe = chromium()
+    if exe is None:
+        raise OptdesignError("no Chromium for the screenshot (apt-get install chromium)")
+    port = free_port()
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    try:
+        viewer = DesignViewer(results_dir, robot_name, server)
+        if target is not None:
+            viewer.select(target)
+        out = Path(out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        cmd = [exe, "--headless=new", "--no-sandbox", "--use-gl=swiftshader",
+               "--enable-unsafe-swiftshader", f"--window-size={size[0]},{size[1]}",
+               f"--virtual-time-budget={budget_ms}", f"--screenshot={out.resolve()}",
+               f"http://127.0.0.1:{port}/"]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+        if r.returncode != 0 or not out.exists():
+            raise OptdesignError(f"Chromium failed ({r.returncode}): {r.stderr[-500:]}")
+        return out
+    finally:
+        server.stop()
