@@ -28,13 +28,27 @@ def free_port() -> int:
     return port
 
 
+class ChromiumTimeout(OptdesignError):
+    """Chromium did not finish within the time allowed."""
+
+
 def screenshot(results_dir: str | Path, robot_name: str, out: str | Path,
                target: str | None = None, size: tuple[int, int] = (1280, 800),
-               budget_ms: int = 15000) -> Path:
+               budget_ms: int = 15000, timeout: float = 120.0) -> Path:
     """Write a PNG of the viewer showing ``robot_name`` at ``target`` (default: the first).
 
+    Args:
+        results_dir: A study's results folder.
+        robot_name: The record to show.
+        out: The PNG to write.
+        target: Target shown (default: the first stored).
+        size: Window size [px].
+        budget_ms: Chromium's virtual time budget for the page to load and render [ms].
+        timeout: Wall-time limit of the Chromium process [s].
+
     Raises:
-        OptdesignError: No Chromium, or Chromium failed.
+        OptdesignError: No Chromium, or Chromium failed; :class:`ChromiumTimeout` when it
+            did not finish in ``timeout``.
     """
     import viser
 
@@ -55,7 +69,11 @@ def screenshot(results_dir: str | Path, robot_name: str, out: str | Path,
                "--enable-unsafe-swiftshader", f"--window-size={size[0]},{size[1]}",
                f"--virtual-time-budget={budget_ms}", f"--screenshot={out.resolve()}",
                f"http://127.0.0.1:{port}/"]
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+        try:
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise ChromiumTimeout(f"Chromium did not finish the screenshot in {timeout:g} s "
+                                  "(software WebGL on a busy machine)") from None
         if r.returncode != 0 or not out.exists():
             raise OptdesignError(f"Chromium failed ({r.returncode}): {r.stderr[-500:]}")
         return out
