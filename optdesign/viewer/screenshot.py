@@ -9,6 +9,7 @@ from __future__ import annotations
 import shutil
 import socket
 import subprocess
+import tempfile
 from pathlib import Path
 
 from optdesign.errors import OptdesignError
@@ -59,14 +60,17 @@ def screenshot(results_dir: str | Path, robot_name: str, out: str | Path,
         raise OptdesignError("no Chromium for the screenshot (apt-get install chromium)")
     port = free_port()
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    profile = None
     try:
         viewer = DesignViewer(results_dir, robot_name, server)
         if target is not None:
             viewer.select(target)
         out = Path(out)
         out.parent.mkdir(parents=True, exist_ok=True)
+        profile = tempfile.mkdtemp(prefix="optdesign-chromium-")
         cmd = [exe, "--headless=new", "--no-sandbox", "--use-gl=swiftshader",
-               "--enable-unsafe-swiftshader", f"--window-size={size[0]},{size[1]}",
+               "--enable-unsafe-swiftshader", "--disable-dev-shm-usage", "--no-first-run",
+               f"--user-data-dir={profile}", f"--window-size={size[0]},{size[1]}",
                f"--virtual-time-budget={budget_ms}", f"--screenshot={out.resolve()}",
                f"http://127.0.0.1:{port}/"]
         try:
@@ -79,3 +83,5 @@ def screenshot(results_dir: str | Path, robot_name: str, out: str | Path,
         return out
     finally:
         server.stop()
+        if profile is not None:
+            shutil.rmtree(profile, ignore_errors=True)
