@@ -1,7 +1,6 @@
 """The design viewer (``optdesign view``, issue 12): a viser server driven through its API."""
 
 import shutil
-import socket
 import urllib.request
 
 import numpy as np
@@ -13,21 +12,14 @@ from optdesign.errors import InputError
 viser = pytest.importorskip("viser")
 
 from optdesign.viewer import DesignViewer  # noqa: E402
+from optdesign.viewer.screenshot import free_port  # noqa: E402
 
 FOLDER = REPO_ROOT / "results" / "filippeschi2021_clearance"
 
 
-def _free_port() -> int:
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 @pytest.fixture(scope="module")
 def served():
-    port = _free_port()
+    port = free_port()
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
     viewer = DesignViewer(FOLDER, "ur5p1", server)
     yield port, viewer

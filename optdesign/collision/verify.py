@@ -245,19 +245,29 @@ def verify_design(
     )
 
 
-def usable_lift(checker, robot, q: np.ndarray, lift: float, settings: CheckSettings):
+def _lift_in_contact(lft: Lift, on_lift: dict, top: dict) -> bool:
+    """Whether transitions cannot start from a lift.
+
+    Not started, arm contact on the way, or any contact at the top (the probe included: it
+    is off the skin there).
+    """
+    return lft.reached <= 0.0 or _contact(on_lift, ARM_CATEGORIES) or _contact(top, CATEGORIES)
+
+
+def usable_lift(checker, robot, q: np.ndarray, lift: float, settings: CheckSettings,
+                turns: tuple[float, ...] = LIFT_TURNS):
     """The lift transitions can start from at configuration ``q``, or None.
 
-    The first direction of :data:`~optdesign.collision.paths.LIFT_TURNS` that the tracker
-    follows (at least partly) with no arm contact on the way and no contact at the top (the
-    probe included: it is off the skin there) — the rule of the verification's ends.
+    The first direction of ``turns`` (entries of :data:`~optdesign.collision.paths.LIFT_TURNS`)
+    that the tracker follows, at least partly, without contact (:func:`_lift_in_contact`) —
+    the rule of the verification's ends.
     """
-    for turn in LIFT_TURNS:
+    for turn in turns:
         t = lifts(robot, q[None], lift, settings, turns=(turn,))[0]
         if t.reached <= 0.0:
             continue
         on_lift, top = checker.check_groups([t.Q, t.top[None]])
-        if not _contact(on_lift, ARM_CATEGORIES) and not _contact(top, CATEGORIES):
+        if not _lift_in_contact(t, on_lift, top):
             return t
     return None
 
@@ -265,41 +275,27 @@ def usable_lift(checker, robot, q: np.ndarray, lift: float, settings: CheckSetti
 def _contact_free_lifts(checker, robot, Q, lift_of: dict, lift: float, settings) -> dict:
     """Lifts in contact turned further towards the vertical, where that direction is free.
 
-    A lift (or its top) in contact, from a target configuration that is itself free, is
-    tried along the next directions of :data:`~optdesign.collision.paths.LIFT_TURNS`; the
-    first whose samples are free of arm contact and whose top is free of any contact (the
-    probe included) replaces it, with a note saying why. Others are left as they are.
+    A lift in contact (:func:`_lift_in_contact`) from a target configuration that is itself
+    free is replaced by :func:`usable_lift` over the directions turned further than it, with
+    a note saying why; others are left as they are.
     """
-    def in_contact(lft, on_lift, top):
-        return lft.reached <= 0.0 or _contact(on_lift, ARM_CATEGORIES) or _contact(top,
-                                                                                  CATEGORIES)
-
     keys = list(lift_of)
     res = checker.check_groups([Q[i][None] for i in keys] + [lift_of[i].Q for i in keys]
                                + [lift_of[i].top[None] for i in keys], workers=settings.workers)
     n = len(keys)
-    bad = [i for k, i in enumerate(keys)
-           if not _contact(res[k], ARM_CATEGORIES)
-           and in_contact(lift_of[i], res[n + k], res[2 * n + k])]
     out = dict(lift_of)
-    for turn in LIFT_TURNS:
-        if not bad:
-            break
-        todo = [i for i in bad if turn > out[i].turn]
-        if not todo:
+    for k, i in enumerate(keys):
+        if (_contact(res[k], ARM_CATEGORIES)
+                or not _lift_in_contact(lift_of[i], res[n + k], res[2 * n + k])):
             continue
-        tried = lifts(robot, Q[todo], lift, settings, turns=(turn,))
-        r = checker.check_groups([t.Q for t in tried] + [t.top[None] for t in tried],
-                                 workers=settings.workers)
-        for k, (i, t) in enumerate(zip(todo, tried, strict=True)):
-            if not in_contact(t, r[k], r[len(todo) + k]):
-                where = "vertically" if turn == 1.0 else (f"turned {turn:.0%} of the way from "
-                                                          "−z_p to the vertical")
-                why = lift_of[i].note or "the −z_p lift is in contact"
-                out[i] = Lift(t.Q, t.ok, f"lifted {where}: {why}"
-                              + (f"; {t.note}" if t.note else ""), t.reached, t.direction,
-                              t.turn)
-                bad.remove(i)
+        t = usable_lift(checker, robot, Q[i], lift, settings,
+                        turns=tuple(u for u in LIFT_TURNS if u > lift_of[i].turn))
+        if t is not None:
+            where = "vertically" if t.turn == 1.0 else (f"turned {t.turn:.0%} of the way from "
+                                                        "−z_p to the vertical")
+            why = lift_of[i].note or "the −z_p lift is in contact"
+            out[i] = Lift(t.Q, t.ok, f"lifted {where}: {why}" + (f"; {t.note}" if t.note else ""),
+                          t.reached, t.direction, t.turn)
     return out
 
 

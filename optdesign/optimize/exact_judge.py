@@ -35,7 +35,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
-from optdesign.collision.checks import CATEGORIES
+from optdesign.collision.report import ARM_CATEGORIES
+from optdesign.collision.settings import CheckSettings
+from optdesign.collision.verify import body_clearances, usable_lift
 from optdesign.errors import InputError
 from optdesign.ik.certify import closed_form_solutions
 from optdesign.index import mu_kappa_at
@@ -45,9 +47,6 @@ from optdesign.optimize.settings import ExactSettings
 from optdesign.problem import DesignProblem, Evaluation
 from optdesign.robots import Robot
 from optdesign.robots.geometry import chain_geometry
-
-#: FCL categories of the arm (the probe meets the skin by the task and is not judged).
-ARM_CATEGORIES = tuple(c for c in CATEGORIES if c != "probe")
 
 #: Shortfalls [in units of L] of points without a κ-feasible candidate and without any IK.
 NO_KAPPA_FEASIBLE, NO_IK = 2.0, 3.0
@@ -169,15 +168,10 @@ class ExactJudge:
 
     @staticmethod
     def _liftable(checker, robot, q, lift: float) -> bool:
-        from optdesign.collision.settings import CheckSettings
-        from optdesign.collision.verify import usable_lift
-
         return usable_lift(checker, robot, q, lift, CheckSettings()) is not None
 
     def _shortfall(self, checker, robot, q) -> tuple[float, str]:
         """Requirement shortfall [m] of configuration q by FCL (0 when it passes), and why."""
-        from optdesign.collision.verify import body_clearances
-
         g = checker.check_groups([q[None]])[0]
         d, what = 0.0, []
         for c in ARM_CATEGORIES:

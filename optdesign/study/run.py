@@ -283,22 +283,22 @@ def _exact_search(study: Study, ev: NestedEvaluator, robot_name: str, final: Eva
 
     None (and a log line) for a chain without a closed form.
     """
-    from optdesign.optimize.exact_judge import ExactJudge, exact_search
+    from optdesign.collision.settings import DEFAULT_LIFT
+    from optdesign.optimize.exact_judge import exact_search
 
     c = study.clearance
     requirement = {"arm": c.min_clearance, "bracket": c.bracket_clearance,
                    "obstacles": tuple(c.obstacles)}
-    try:
-        ExactJudge(ev.problem, requirement, study.exact)(final.x)
-    except InputError as exc:
-        log(f"[{robot_name}] exact judge skipped: {exc}")
-        return None
     bar = Progress(f"[{robot_name}] exact", study.exact.evaluations, enabled=progress_enabled)
     seed = study.seed + 1000 * robot_index(study, robot_name) + 13
-    from optdesign.collision.settings import DEFAULT_LIFT
-
-    result = exact_search((ev.problem, requirement, study.exact), final.x, ev.lower, ev.upper,
-                          study.exact, seed, executor, progress=bar.step, lift=DEFAULT_LIFT)
+    try:
+        result = exact_search((ev.problem, requirement, study.exact), final.x, ev.lower,
+                              ev.upper, study.exact, seed, executor, progress=bar.step,
+                              lift=DEFAULT_LIFT)
+    except InputError as exc:  # a chain without a closed form: the judge has no candidates
+        bar.step_to_end()
+        log(f"[{robot_name}] exact judge skipped: {exc}")
+        return None
     if progress_enabled and bar.done < bar.total:
         bar.total = bar.done
         bar.step_to_end()
