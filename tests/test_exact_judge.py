@@ -110,3 +110,46 @@ def test_with_a_lift_height_every_passed_point_can_be_lifted_off_the_skin(ur5p1)
     checker = CollisionChecker(build_robot_geometry(robot), build_scene(problem.patient, p_s))
     for i in np.flatnonzero(lifted.evaluation.feasible):
         assert usable_lift(checker, robot, lifted.evaluation.q[i], 0.05, CheckSettings())
+
+
+#: A Panda design of the collision-aware study at which P9 has no passing configuration:
+#: every κ-feasible closed-form candidate folds the forearm into the base (issue 10).
+PANDA_DESIGN = np.array([0.35002, 0.1447, 0.09204, -0.01667, 0.0037, 0.11168])
+
+
+def test_restarts_follow_while_a_point_fails_and_the_failure_is_checked_exhaustively():
+    """Rule: while the best design fails a point, the search restarts — first from the
+    unconstrained optimum, then from the best so far with a narrower step — and the final
+    failing points have every κ-feasible candidate checked on the meshes."""
+    study = load_study("filippeschi2021_clearance")
+    problem = design_problem(study, "panda")
+    c = study.clearance
+    req = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
+    s = ExactSettings(evaluations=4, population=4, sigma=0.03, restarts=2,
+                      restart_evaluations=4, restart_shrink=3.0)
+    other = PANDA_DESIGN + np.array([0.002, -0.04, -0.07, 0.045, 0.01, 0.0])
+    r = exact_search((problem, req, s), PANDA_DESIGN, problem.lower, problem.upper, s, seed=1,
+                     unconstrained=other)
+    assert not r.best.all_free
+    assert [x["origin"] for x in r.searches] == ["study", "unconstrained", "best so far"]
+    np.testing.assert_allclose([x["sigma"] for x in r.searches], [0.03, 0.03, 0.01])
+    assert r.evaluations == sum(x["evaluations"] for x in r.searches) == 12
+    assert r.best.evaluation.M == min(x["best_M"] for x in r.searches)
+    full = r.exhaustive
+    assert full is not None and not full.all_free
+    failing = np.flatnonzero(~full.evaluation.feasible)
+    assert len(failing) and all(full.checked[i] == full.evaluation.n_solutions[i]
+                                for i in failing if full.evaluation.n_solutions[i])
+
+
+def test_no_restart_once_every_point_passes(ur5p1):
+    """Rule: a search whose best passes every point does not restart (a start that passes
+    every point is such a search: any design failing a point has a larger, penalised M)."""
+    problem, req, judge = ur5p1
+    assert judge(UR5P1_DESIGN).all_free
+    s = ExactSettings(evaluations=4, population=4, sigma=0.05, restarts=2,
+                      restart_evaluations=4)
+    r = exact_search((problem, req, s), UR5P1_DESIGN, problem.lower, problem.upper, s, seed=1,
+                     unconstrained=UR5P1_DESIGN)
+    assert r.best.all_free
+    assert len(r.searches) == 1 and r.exhaustive is None and r.evaluations == 4

@@ -152,7 +152,8 @@ def study_requirement(results_dir: Path) -> dict | None:
             "obstacles": [str(o) for o in obstacles] if isinstance(obstacles, list)
             else ["chest", "table"],
             "bracket_free_length": float(t.get("bracket_free_length", 0.0)),
-            "source": str(path)}
+            # the folder's name, not its path: the run writes into ``<out>.partial`` first
+            "source": f"{Path(results_dir).name.removesuffix('.partial')}/study.toml"}
 
 
 def _mm(x: float) -> str:

@@ -30,7 +30,7 @@ end.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -50,6 +50,9 @@ from optdesign.robots.geometry import chain_geometry
 
 #: Shortfalls [in units of L] of points without a κ-feasible candidate and without any IK.
 NO_KAPPA_FEASIBLE, NO_IK = 2.0, 3.0
+
+#: ``checks`` that means every κ-feasible candidate of a point (the exhaustive judgement).
+EVERY_CANDIDATE = 10**9
 
 #: Shortfall [m] of a candidate that passes at the target but cannot be lifted off the skin.
 NO_LIFT = 1e-3
@@ -202,10 +205,16 @@ class ExactSearch:
         start: The judgement of the start design.
         best: The best design found (lowest M; the start if nothing was better), judged with
             the lift check when the search had a lift height.
-        evaluations: Designs judged by the search.
-        history: Best M after each generation.
+        evaluations: Designs judged by all searches.
+        history: Best M after each generation (all searches in turn).
         settings: The settings used.
         searched: The search's best judgement before the lift check (``best`` without one).
+        searches: One entry per CMA-ES search: where it started (``"study"``,
+            ``"unconstrained"`` or ``"best so far"``), its initial step, designs judged, and
+            the M and points passing of its start and of its best.
+        exhaustive: When ``best`` fails a point: ``best`` judged again with every κ-feasible
+            candidate of every point checked (not only the first ``checks``), the evidence
+            that the failing points have no passing configuration at that design.
     """
 
     start: Judgement
@@ -214,12 +223,51 @@ class ExactSearch:
     history: list[float] = field(default_factory=list)
     settings: ExactSettings = field(default_factory=ExactSettings)
     searched: Judgement | None = None
+    searches: list[dict] = field(default_factory=list)
+    exhaustive: Judgement | None = None
+
+
+def _passed(j: Judgement) -> int:
+    return int(j.evaluation.feasible.sum())
+
+
+def _cma(judge_all, x0, lower, upper, sigma: float, budget: int, population: int, seed: int):
+    """One CMA-ES search of ``budget`` judgements from ``x0``: (start, best, n, history)."""
+    import cma
+
+    span = upper - lower
+    start = judge_all([np.asarray(x0, dtype=float)])[0]
+    best, n, history = start, 1, []
+    es = cma.CMAEvolutionStrategy(np.clip((x0 - lower) / span, 0.0, 1.0), sigma,
+                                  {"bounds": [0.0, 1.0], "popsize": population,
+                                   "seed": int(seed) % (2**31 - 1) + 1, "verbose": -9,
+                                   "maxfevals": budget - 1})
+    while not es.stop() and n < budget:
+        U = es.ask()
+        U = U[: budget - n]
+        J = judge_all([lower + np.clip(u, 0.0, 1.0) * span for u in U])
+        n += len(J)
+        for j in J:  # the first of equal M is kept: the result repeats with the seed
+            if j.evaluation.M < best.evaluation.M:
+                best = j
+        history.append(best.evaluation.M)
+        if len(U) < population:
+            break  # budget spent mid-generation: the partial generation is judged, not told
+        es.tell(U, [np.log(j.evaluation.M) for j in J])
+    return start, best, n, history
 
 
 def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  settings: ExactSettings, seed: int, executor: Executor | None = None,
-                 progress=None, lift: float | None = None) -> ExactSearch:
+                 progress=None, lift: float | None = None,
+                 unconstrained: np.ndarray | None = None) -> ExactSearch:
     """CMA-ES over the design from ``x0``, each design judged by :class:`ExactJudge`.
+
+    While the best design does not pass every point, up to ``settings.restarts`` further
+    searches follow: the first from ``unconstrained`` (the study without the clearance
+    requirement; skipped when None), then from the best design so far, each with the
+    initial step narrowed by ``settings.restart_shrink``. Every search's best is judged with
+    the lift check; the lowest M of those is ``best``.
 
     Args:
         factory_args: ``(problem, requirement, settings)`` for :func:`make_judge`.
@@ -227,43 +275,60 @@ def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: 
         lower: Lower bounds of the design [m] / [rad].
         upper: Upper bounds of the design [m] / [rad].
         settings: Budget and CMA-ES settings.
-        seed: Seed of CMA-ES (runs repeat with it).
+        seed: Seed of CMA-ES (runs repeat with it; search k uses ``seed + k``).
         executor: Where the judgements run (default: this process).
         progress: Called with each judgement's M.
-        lift: Lift height [m]: the best design is judged once more with each point's
-            candidate required to be liftable off the skin (``best``; ``searched`` is the
-            search's own best). None: no lift check.
+        lift: Lift height [m]: each search's best design is judged once more with each
+            point's candidate required to be liftable off the skin (``best``; ``searched``
+            is the search's own best). None: no lift check.
+        unconstrained: Start of the first further search (inside the bounds), or None.
     """
-    import cma
-
     executor = executor if executor is not None else InProcessExecutor()
-    span = upper - lower
 
     def judge_all(X):
         return executor.map(make_judge, factory_args, [np.asarray(x) for x in X],
                             progress=(lambda j: progress(j.evaluation.M)) if progress
                             else None)
 
-    start = judge_all([np.asarray(x0, dtype=float)])[0]
-    best, n, history = start, 1, []
-    es = cma.CMAEvolutionStrategy(np.clip((x0 - lower) / span, 0.0, 1.0), settings.sigma,
-                                  {"bounds": [0.0, 1.0], "popsize": settings.population,
-                                   "seed": int(seed) % (2**31 - 1) + 1, "verbose": -9,
-                                   "maxfevals": settings.evaluations - 1})
-    while not es.stop() and n < settings.evaluations:
-        U = es.ask()
-        U = U[: settings.evaluations - n]
-        X = [lower + np.clip(u, 0.0, 1.0) * span for u in U]
-        J = judge_all(X)
-        n += len(J)
-        for j in J:  # the first of equal M is kept: the result repeats with the seed
-            if j.evaluation.M < best.evaluation.M:
-                best = j
-        history.append(best.evaluation.M)
-        if len(U) < settings.population:
-            break  # budget spent mid-generation: the partial generation is judged, not told
-        es.tell(U, [np.log(j.evaluation.M) for j in J])
-    searched = best
-    if lift is not None:  # the best design again, each point's candidate liftable off the skin
-        best = executor.map(make_judge, factory_args, [(best.evaluation.x, lift)])[0]
-    return ExactSearch(start, best, n, history, settings, searched)
+    def lift_checked(j: Judgement) -> Judgement:
+        if lift is None:
+            return j
+        return executor.map(make_judge, factory_args, [(j.evaluation.x, lift)])[0]
+
+    plan = [("study", np.asarray(x0, dtype=float), settings.sigma, settings.evaluations)]
+    first = None
+    best = searched = None
+    n_total, history, searches = 0, [], []
+    sigma = settings.sigma
+    for k in range(1 + settings.restarts):
+        if k > 0:
+            if best.all_free:
+                break
+            if k == 1 and unconstrained is not None:
+                plan.append(("unconstrained", np.clip(np.asarray(unconstrained, dtype=float),
+                                                      lower, upper),
+                             settings.sigma, settings.restart_evaluations))
+            else:
+                sigma = sigma / settings.restart_shrink
+                plan.append(("best so far", best.evaluation.x, sigma,
+                             settings.restart_evaluations))
+        origin, x_start, step, budget = plan[k]
+        start, found, n, hist = _cma(judge_all, x_start, lower, upper, step, budget,
+                                     settings.population, seed + k)
+        first = start if first is None else first
+        checked = lift_checked(found)
+        n_total += n
+        history += hist
+        searches.append({"origin": origin, "sigma": step, "evaluations": n,
+                         "start_M": start.evaluation.M, "start_passed": _passed(start),
+                         "best_M": checked.evaluation.M, "best_passed": _passed(checked)})
+        if best is None or checked.evaluation.M < best.evaluation.M:
+            best, searched = checked, found
+    exhaustive = None
+    if not best.all_free:
+        problem, requirement, _ = factory_args
+        every = replace(settings, checks=EVERY_CANDIDATE)
+        item = (best.evaluation.x, lift) if lift is not None else best.evaluation.x
+        exhaustive = executor.map(make_judge, (problem, requirement, every), [item])[0]
+    return ExactSearch(first, best, n_total, history, settings, searched, searches,
+                       exhaustive)

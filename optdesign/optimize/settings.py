@@ -40,6 +40,12 @@ class ExactSettings:
         evaluations: Designs judged by the search (CMA-ES budget) [-].
         sigma: Initial CMA-ES step, as a fraction of each variable's range [-].
         population: CMA-ES population per generation [-].
+        restarts: Further searches while the best design does not pass every point: the
+            first from the unconstrained optimum (when the study names one), the next from
+            the best design so far with the step divided by ``restart_shrink`` each time [-].
+        restart_evaluations: Designs judged by each further search [-].
+        restart_shrink: Factor by which each further search from the best design so far
+            narrows the initial step [-].
     """
 
     grid_points: int = 31
@@ -47,12 +53,18 @@ class ExactSettings:
     evaluations: int = 400
     sigma: float = 0.25
     population: int = 12
+    restarts: int = 0
+    restart_evaluations: int = 1200
+    restart_shrink: float = 3.0
 
     def __post_init__(self):
         for name, low in (("grid_points", 2), ("checks", 1), ("evaluations", 1),
-                          ("population", 2)):
+                          ("population", 2), ("restarts", 0), ("restart_evaluations", 1)):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < low:
                 raise InputError(f"[exact] {name}: expected an integer ≥ {low}, found {v!r}")
         if not (isinstance(self.sigma, (int, float)) and 0 < self.sigma <= 1):
             raise InputError(f"[exact] sigma: expected a number in (0, 1], found {self.sigma!r}")
+        if not (isinstance(self.restart_shrink, (int, float)) and self.restart_shrink >= 1):
+            raise InputError("[exact] restart_shrink: expected a number ≥ 1, found "
+                             f"{self.restart_shrink!r}")

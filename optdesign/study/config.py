@@ -137,11 +137,14 @@ def _exact(t: Table) -> ExactSettings:
     t.unknown_keys(set(ExactSettings.__dataclass_fields__))
     kw = {k: t.integer(k, getattr(d, k), minimum=low)
           for k, low in (("grid_points", 2), ("checks", 1), ("evaluations", 1),
-                         ("population", 2))}
+                         ("population", 2), ("restarts", 0), ("restart_evaluations", 1))}
     sigma = t.number("sigma", d.sigma, positive=True)
     if sigma > 1.0:
         raise t.error("sigma", "a fraction of each variable's range in (0, 1]", sigma)
-    return ExactSettings(sigma=sigma, **kw)
+    shrink = t.number("restart_shrink", d.restart_shrink, positive=True)
+    if shrink < 1.0:
+        raise t.error("restart_shrink", "a number ≥ 1", shrink)
+    return ExactSettings(sigma=sigma, restart_shrink=shrink, **kw)
 
 
 def _hopping(t: Table) -> HoppingSettings:

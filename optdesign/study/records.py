@@ -214,6 +214,9 @@ def exact_record(ev: NestedEvaluator, e, wall: dict) -> dict:
             "best": judged(e.best), "all_free": bool(e.best.all_free),
             "searched_best_M": json_float(e.searched.evaluation.M if e.searched is not None
                                           else e.best.evaluation.M),
+            "searches": [{**s, "start_M": json_float(s["start_M"]),
+                          "best_M": json_float(s["best_M"])} for s in e.searches],
+            "exhaustive": judged(e.exhaustive) if e.exhaustive is not None else None,
             "wall_time": wall.get("exact")}
 
 

@@ -122,11 +122,29 @@ def _exact_section(records: dict[str, dict]) -> list[str]:
                      f"{_g(e['wall_time'], '{:.0f}')} | {r['method']} |")
     for name, r in records.items():
         e = r.get("exact")
+        if e and len(e.get("searches", [])) > 1:
+            L += ["", f"{name}: the search restarted while no design passed every point "
+                  "(`[exact] restarts`); each search's best is judged with the lift check:", ""]
+            n = len(e["best"]["points"])
+            L += [f"- search {k + 1} from the {s['origin']} design (σ {s['sigma']:.3f}, "
+                  f"{s['evaluations']} designs): start {s['start_passed']}/{n} points passing"
+                  f" → best {s['best_passed']}/{n}" for k, s in enumerate(e["searches"])]
+    for name, r in records.items():
+        e = r.get("exact")
         if e and not e["all_free"]:
             bad = [f"{p['name']} ({p['reason']})" for p in e["best"]["points"] if not p["passed"]]
             L.append("")
             L.append(f"{name}: no design found with every point passing; best design's "
                      "failing points: " + "; ".join(bad))
+            full = e.get("exhaustive")
+            if full:
+                bad = [f"{p['name']}: {p['candidates_checked']} of "
+                       f"{p['kappa_feasible_candidates']} κ-feasible candidates checked, none "
+                       f"passes (nearest: {p['reason']})"
+                       for p in full["points"] if not p["passed"]]
+                L += ["", f"{name}, the best design with every κ-feasible closed-form "
+                      "candidate checked on the meshes (not only the first `checks`):", ""]
+                L += [f"- {b}" for b in bad]
     return L
 
 

@@ -291,10 +291,11 @@ def _exact_search(study: Study, ev: NestedEvaluator, robot_name: str, final: Eva
                    "obstacles": tuple(c.obstacles)}
     bar = Progress(f"[{robot_name}] exact", study.exact.evaluations, enabled=progress_enabled)
     seed = study.seed + 1000 * robot_index(study, robot_name) + 13
+    unconstrained = _unconstrained_design(study, ev, robot_name, log)
     try:
         result = exact_search((ev.problem, requirement, study.exact), final.x, ev.lower,
                               ev.upper, study.exact, seed, executor, progress=bar.step,
-                              lift=DEFAULT_LIFT)
+                              lift=DEFAULT_LIFT, unconstrained=unconstrained)
     except InputError as exc:  # a chain without a closed form: the judge has no candidates
         bar.step_to_end()
         log(f"[{robot_name}] exact judge skipped: {exc}")
@@ -303,6 +304,28 @@ def _exact_search(study: Study, ev: NestedEvaluator, robot_name: str, final: Eva
         bar.total = bar.done
         bar.step_to_end()
     return result
+
+
+def _unconstrained_design(study: Study, ev: NestedEvaluator, robot_name: str, log
+                          ) -> np.ndarray | None:
+    """The design of the study's ``compare_with`` results for this robot, or None.
+
+    Only read when the exact search may restart (``[exact] restarts > 0``); a missing or
+    unreadable record is logged and the restart from it skipped.
+    """
+    ref = study.clearance.compare_with
+    if study.exact.restarts == 0 or ref is None:
+        return None
+    from optdesign.results_format.files import read_json, record_path
+
+    path = record_path(ref, robot_name)
+    try:
+        design = read_json(path)["design"]
+        return ev.problem.vector({k: float(design[k]) for k in ev.problem.variables})
+    except (OptdesignError, KeyError, TypeError, ValueError) as exc:
+        log(f"[{robot_name}] exact search: no restart from the unconstrained optimum "
+            f"({path}: {exc!r})")
+        return None
 
 
 def _finite_rows(q: np.ndarray) -> np.ndarray | None:
