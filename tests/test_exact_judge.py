@@ -118,9 +118,11 @@ PANDA_DESIGN = np.array([0.35002, 0.1447, 0.09204, -0.01667, 0.0037, 0.11168])
 
 
 def test_restarts_follow_while_a_point_fails_and_the_failure_is_checked_exhaustively():
-    """Rule: while the best design fails a point, the search restarts — first from the
-    unconstrained optimum, then from the best so far with a narrower step — and the final
-    failing points have every κ-feasible candidate checked on the meshes."""
+    """Rule: while the best design fails a point, the search restarts.
+
+    First from the unconstrained optimum, then from the best so far with a narrower step;
+    the final failing points have every κ-feasible candidate checked on the meshes.
+    """
     study = load_study("filippeschi2021_clearance")
     problem = design_problem(study, "panda")
     c = study.clearance
@@ -143,8 +145,11 @@ def test_restarts_follow_while_a_point_fails_and_the_failure_is_checked_exhausti
 
 
 def test_no_restart_once_every_point_passes(ur5p1):
-    """Rule: a search whose best passes every point does not restart (a start that passes
-    every point is such a search: any design failing a point has a larger, penalised M)."""
+    """Rule: a search whose best passes every point does not restart.
+
+    A start that passes every point makes such a search: any design failing a point has a
+    larger, penalised M.
+    """
     problem, req, judge = ur5p1
     assert judge(UR5P1_DESIGN).all_free
     s = ExactSettings(evaluations=4, population=4, sigma=0.05, restarts=2,

@@ -52,6 +52,82 @@ def test_selecting_a_target_puts_the_robot_in_its_stored_configuration(served):
         v.select("nowhere")
 
 
+def test_a_move_follows_the_verified_transition_from_one_target_to_the_other(served):
+    """Rule: "move to" follows the transition that ``optdesign collide`` verified.
+
+    The path starts and ends at the stored configurations, passes through the stored lifted
+    ones and the planned waypoints, moves no joint more than the display step per sample,
+    and meets no contact where the verification found the transition free.
+    """
+    import json
+
+    from optdesign.viewer.transitions import DISPLAY_STEP
+
+    _, v = served
+    entry = next(e for e in json.loads((FOLDER / "collisions.json").read_text())["robots"]
+                 if e["robot"] == "ur5p1")
+    tops = {e["name"]: np.array(e["top"]) for e in entry["ends"]}
+    planned = next(t for t in entry["transitions"] if t["kind"] == "planned")
+    straight = next(t for t in entry["transitions"] if t["kind"] == "straight")
+    for t in (planned, straight):
+        v.select(t["a"])
+        path, met = v.move(t["b"], delay=0)
+        assert path.kind == t["kind"] and path.status == t["status"] == "free"
+        np.testing.assert_allclose(path.Q[0], v.configurations[t["a"]], atol=1e-12)
+        np.testing.assert_allclose(path.Q[-1], v.configurations[t["b"]], atol=1e-12)
+        assert np.abs(np.diff(path.Q, axis=0)).max() <= DISPLAY_STEP + 1e-12
+        for q in [tops[t["a"]], tops[t["b"]]] + [np.array(w) for w in t["waypoints"] or []]:
+            assert np.abs(path.Q - q).max(axis=1).min() < 1e-9
+        assert met == {}
+        assert v.current == t["b"] == v.dropdown.value
+    back, _ = v.transitions.path(planned["b"], planned["a"]), None
+    np.testing.assert_allclose(back.Q, v.transitions.path(planned["a"], planned["b"]).Q[::-1],
+                               atol=1e-12)
+
+
+def test_bodies_in_contact_are_shown_red_and_only_those(served):
+    """Rule: exactly the robot bodies the exact check finds in contact are shown red.
+
+    Each shows its red copy and hides the normal one; at a verified-free target none is red.
+    """
+    _, v = served
+    rng = np.random.default_rng(3)
+    for q in v.robot.random_configurations(300, rng):
+        touching = v.contacts(q)
+        if touching:
+            break
+    else:
+        pytest.fail("no random configuration of 300 in contact: the check sees no contact")
+    assert v.pose(q) == touching
+    for body, (normal, red) in v.bodies.items():
+        assert all(h.visible == (body in touching) for h in red)
+        assert all(h.visible == (body not in touching) for h in normal)
+    v.select("P3")
+    assert not any(h.visible for _, red in v.bodies.values() for h in red)
+    assert "contact" not in v.readout.content
+
+
+def test_grid_points_are_selectable_and_the_mu_map_colours_them(served):
+    """Rule: grid points can be shown like the targets, and the μ̃ map colours all 48.
+
+    One point per grid point, coloured by μ̃ (distinct colours where μ̃ differs).
+    """
+    import json
+
+    _, v = served
+    grid = json.loads((FOLDER / "ur5p1.json").read_text())["grid48"]
+    assert len(grid) == 48 and v.mu_map is not None
+    pts, cols = np.asarray(v.mu_map.points), np.asarray(v.mu_map.colors)
+    assert pts.shape == (48, 3) and cols.shape == (48, 3)
+    with_q = [p["name"] for p in grid
+              if p["q"] is not None and np.isfinite(np.asarray(p["q"], dtype=float)).all()]
+    assert with_q and set(with_q) <= set(v.targets)
+    v.select(with_q[0])
+    assert with_q[0] in v.readout.content and "μ̃ map" in v.readout.content
+    feasible = [i for i, p in enumerate(grid) if p["feasible"]]
+    assert len({tuple(cols[i]) for i in feasible}) > len(feasible) // 2
+
+
 def test_the_page_is_served_on_localhost(served):
     """Rule: the viewer's page answers on 127.0.0.1 at its port (HTTP 200, an HTML page)."""
     port, _ = served

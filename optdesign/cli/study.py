@@ -155,6 +155,28 @@ def _clearance(args) -> int:
     return 0
 
 
+def _figures_args(p: argparse.ArgumentParser) -> None:
+    add_results_dir(p, "results folder of a study run (its study.toml and <robot>.json)")
+
+
+def _figures(args) -> int:
+    from optdesign.results_format import find_records, read_json
+    from optdesign.study.config import load_study
+    from optdesign.study.figures import write_figures
+
+    folder = Path(args.results_dir)
+    if not (folder / "study.toml").exists():
+        raise InputError(f"{folder}: no study.toml (not a results folder of optdesign run)")
+    study = load_study(folder / "study.toml")
+    paths, _ = find_records(folder)
+    records = {p.stem: read_json(p) for p in paths if p.stem in study.robots}
+    if not records:
+        raise InputError(f"{folder}: no record of the study's robots {list(study.robots)}")
+    for path in write_figures(study, records, folder):
+        print(f"wrote {path}")
+    return 0
+
+
 COMMANDS = (
     Command("run", "run a study: MultiStart nested + lifted NLP, verified, results/ written",
             _run_args, _run),
@@ -168,4 +190,6 @@ COMMANDS = (
             "out; non-zero when they differ", _compare_args, _compare),
     Command("clearance", "clearance.md: constrained vs unconstrained M, proxy and FCL "
             "clearances", _clearance_args, _clearance),
+    Command("figures", "redraw a results folder's figures from its records (not re-run)",
+            _figures_args, _figures),
 )

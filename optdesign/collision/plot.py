@@ -23,7 +23,7 @@ from optdesign.kinematics.numeric import chain_frames
 VIEWS = ((22, -55), (8, 35))  # (elevation, azimuth) of the two panels [deg]
 
 
-def _surfaces(geometry, F):
+def body_surfaces(geometry, F):
     """(body name, kind, world vertices, faces) of every body surface to draw."""
     poses = geometry.part_poses(F)
     seen, out = set(), []
@@ -112,7 +112,7 @@ def plot_pose(robot, patient, p_s, q, out: str | Path, *, title: str = "",
     geometry = build_robot_geometry(robot, settings)
     scene = build_scene(patient, p_s, sections=settings.chest_sections)
     F = chain_frames(robot.geometry, np.asarray(q, dtype=float)[None])[0]
-    surfaces = _surfaces(geometry, F)
+    surfaces = body_surfaces(geometry, F)
     pts = np.vstack([v for _, kind, v, _ in surfaces if kind != "fixed"] or
                     [v for _, _, v, _ in surfaces])
     lo, hi = pts.min(axis=0) - 0.05, pts.max(axis=0) + 0.05

@@ -358,29 +358,47 @@ def _draw_chest(ax, patient: dict, p_s: np.ndarray) -> list[np.ndarray]:
     return [np.array([X.min(), Y.min(), Z.min()]), np.array([X.max(), Y.max(), Z.max()])]
 
 
-def _draw_pose(ax, robot, p: dict, record: dict, p_s: np.ndarray, offset: float):
-    """Links, probe, target and chest of one posed configuration; returns drawn points."""
+def _draw_pose(ax, robot, p: dict, record: dict, p_s: np.ndarray, geometry):
+    """The robot's collision meshes, probe, target and chest at one posed configuration.
+
+    The bodies are the example-robot-data collision meshes (and the bracket and probe
+    cylinders) of :func:`optdesign.collision.build_robot_geometry`, the model
+    ``optdesign collide`` checks. Joint-frame origins inside the chest are marked.
+
+    Returns:
+        The drawn points (for the axis limits) and how many frame origins lie in the chest.
+    """
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from optdesign.collision.plot import body_surfaces
+    from optdesign.kinematics.numeric import chain_frames
+
     q = _q(p)
     joints = robot.joint_poses(q)[:, :3, 3]
-    flange = robot.flange_pose(q)[:3, 3]
     Tc = robot.fk(q)
     C, zp = Tc[:3, 3], Tc[:3, 2]
-    G = C - offset * zp
-    chain = np.vstack([joints, flange, G])
     patient = record.get("patient") or {}
-    inside = _inside_chest(chain - p_s, patient)
-    ax.plot(*chain.T, color="0.25", lw=5, solid_capstyle="round", zorder=3, label="links")
-    ax.scatter(*joints[~inside[:len(joints)]].T, s=28, color="tab:blue", edgecolor="k",
-               lw=0.4, depthshade=False, zorder=4, label="joint frame origins")
+    inside = _inside_chest(joints - p_s, patient)
+    F = chain_frames(robot.geometry, np.asarray(q, dtype=float)[None])[0]
+    drawn = [joints, C[None]]
+    labelled = set()
+    for _, kind, v, faces in body_surfaces(geometry, F):
+        colour, alpha, label = ({"probe": ("tab:orange", 0.8, "probe G→C"),
+                                 "bracket": ("goldenrod", 0.8, "bracket flange→G")}
+                                .get(kind, ("lightsteelblue", 0.55, "links (collision meshes)")))
+        poly = Poly3DCollection(v[faces], facecolor=colour, alpha=alpha, edgecolor="none")
+        ax.add_collection3d(poly)
+        if label not in labelled:  # one legend entry per kind of body
+            labelled.add(label)
+            ax.plot([], [], [], color=colour, lw=6, label=label)
+        if kind != "fixed":
+            drawn.append(v)
     if inside.any():
-        ax.scatter(*chain[inside].T, s=45, color=_C_INF, edgecolor="k", lw=0.4,
-                   depthshade=False, zorder=4, label="inside the chest")
-    ax.plot(*np.vstack([G, C]).T, color="tab:orange", lw=4, zorder=5, label="probe G→C")
-    ax.scatter(*C, s=25, color="tab:orange", edgecolor="k", depthshade=False, zorder=6)
+        ax.scatter(*joints[inside].T, s=45, color=_C_INF, edgecolor="k", lw=0.4,
+                   depthshade=False, zorder=4, label="frame origin inside the chest")
     ax.quiver(*C, *(0.08 * Tc[:3, 0]), color="tab:red", lw=1, arrow_length_ratio=0.3)
     ax.quiver(*C, *(-0.08 * zp), color="tab:blue", lw=1, arrow_length_ratio=0.3)
     ax.scatter(0, 0, 0, marker="s", s=60, color="k", depthshade=False, label="base Σ0")
-    drawn = [chain, C[None]]
     drawn += _draw_chest(ax, patient, p_s)
     _draw_targets(ax, record, p_s)
     return drawn, int(inside.sum())
@@ -420,13 +438,15 @@ def _pose_figure(study, robot_key: str, record: dict, out_dir: Path) -> Path:
     ncol = 2 if len(targets) > 1 else 1
     nrow = max(1, math.ceil(len(targets) / ncol))
     fig = plt.figure(figsize=(5.6 * ncol, 5.0 * nrow), layout="constrained")
-    robot = None
+    robot = geometry = None
     if targets:
+        from optdesign.collision import build_robot_geometry
+
         robot = load_robot(record["robot"], {k: v for k, v in design.items()
                                               if k not in PLACEMENT})
-        offset = float(getattr(getattr(robot.spec, "tool", None), "contact_offset", 0.04))
+        geometry = build_robot_geometry(robot)
     for i, p in enumerate(targets or [None]):
-        ax = fig.add_subplot(nrow, ncol, i + 1, projection="3d")
+        ax = fig.add_subplot(nrow, ncol, i + 1, projection="3d", computed_zorder=False)
         if p is None:
             drawn = _draw_chest(ax, patient, p_s)
             _draw_targets(ax, record, p_s)
@@ -435,7 +455,7 @@ def _pose_figure(study, robot_key: str, record: dict, out_dir: Path) -> Path:
             ax.set_title("no feasible configuration stored: nothing to pose",
                          color=_C_INF, fontsize=9)
         else:
-            drawn, n_in = _draw_pose(ax, robot, p, record, p_s, offset)
+            drawn, n_in = _draw_pose(ax, robot, p, record, p_s, geometry)
             kap = p.get("kappa")
             warn = f"\n{n_in} frame origin(s) inside the chest" if n_in else ""
             ax.set_title(f"{p['name']}: μ̃ = {_fmt(p['mu'])}, κ = {_fmt(kap)}{warn}",
