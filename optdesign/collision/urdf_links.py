@@ -15,7 +15,10 @@ paper's rounded values (SPEC §1), and < 1e-9 for the Panda). Frame ``k`` is an 
 Chains: ``ur5`` and ``ur5p1`` (its first six links are the UR5's: rows 1–5 are shared,
 so the joint frames 0…6 coincide) use ``ur5_robot.urdf``; ``panda`` and ``panda_axis``
 (the Panda translated along world Y by the axis, SPEC §1) use ``panda.urdf``; the hand and
-fingers are not used (the end-effector is ours).
+fingers are not used (the end-effector is ours). A chain read from a URDF
+(``convention = "urdf"``, :mod:`optdesign.robots.urdf_chain`) maps onto its own file: its
+base link is the reference, each link with a collision mesh rides on the frame of the moving
+joint that carries it, and ``X_k`` is constant by construction (tested to 1e-9).
 """
 
 from __future__ import annotations
@@ -53,6 +56,8 @@ class UrdfChain:
         arm: Slice of our q that is the URDF's q (remaining URDF joints are set to 0).
         axis_joint: Index of a prismatic joint translating the URDF base along world Y, or
             None.
+        joint_names: Names of the URDF joints that our q drives, in order (a URDF chain;
+            None: the first URDF joints in model order, ``arm``).
     """
 
     urdf: str
@@ -61,6 +66,7 @@ class UrdfChain:
     frames: tuple[int, ...]
     arm: slice
     axis_joint: int | None = None
+    joint_names: tuple[str, ...] | None = None
 
 
 URDF_CHAINS = {
@@ -89,9 +95,22 @@ class LinkMesh:
     offset: np.ndarray
 
 
+def urdf_chain(robot) -> UrdfChain | None:
+    """The URDF mapping of a robot: :data:`URDF_CHAINS` by name, or its own URDF, or None."""
+    chain = URDF_CHAINS.get(robot.name)
+    src = getattr(robot.spec, "urdf", None)
+    if chain is not None or src is None:
+        return chain
+    meshes = _collision_meshes(str(src.path))
+    carried = [(link, frame) for link, frame in src.links if link in meshes]
+    return UrdfChain(str(src.path), src.base_link, tuple(lk for lk, _ in carried),
+                     tuple(f for _, f in carried), slice(0, robot.nq),
+                     joint_names=tuple(j.name for j in robot.spec.joints))
+
+
 @lru_cache(maxsize=None)
 def _urdf_model(relative: str):
-    path = urdf_path(relative)
+    path = Path(relative) if Path(relative).is_absolute() else urdf_path(relative)
     model = pin.buildModelFromUrdf(str(path))
     return path, model
 
@@ -120,10 +139,18 @@ def _collision_meshes(relative: str) -> dict[str, tuple[Path, np.ndarray]]:
                 continue
             name = mesh.get("filename", "")
             prefix = "package://example-robot-data/robots/"
-            if not name.startswith(prefix):
-                raise OptdesignError(f"{path}: unexpected mesh location {name!r}")
-            out[link.get("name")] = (example_robot_data_dir() / name[len(prefix):],
-                                     _origin(col.find("origin")))
+            if name.startswith(prefix):
+                file = example_robot_data_dir() / name[len(prefix):]
+            elif "://" not in name:  # relative to the URDF
+                file = (path.parent / name.removeprefix("file://")).resolve()
+            else:
+                raise OptdesignError(f"{path}: link {link.get('name')!r}: unexpected mesh "
+                                     f"location {name!r} (package://example-robot-data/… "
+                                     "or a path relative to the URDF)")
+            if not file.is_file():
+                raise OptdesignError(f"{path}: link {link.get('name')!r}: mesh {file} is "
+                                     "missing")
+            out[link.get("name")] = (file, _origin(col.find("origin")))
             break
     return out
 
@@ -142,7 +169,11 @@ def reference_link_poses(chain: UrdfChain, q: np.ndarray) -> np.ndarray:
     data = model.createData()
     qq = np.zeros(model.nq)
     arm = np.asarray(q, dtype=float)[chain.arm]
-    qq[: len(arm)] = arm
+    if chain.joint_names is not None:
+        for name, v in zip(chain.joint_names, arm, strict=True):
+            qq[model.joints[model.getJointId(name)].idx_q] = v
+    else:
+        qq[: len(arm)] = arm
     pin.framesForwardKinematics(model, data, qq)
     ref = rigid_inverse(data.oMf[model.getFrameId(chain.reference)].homogeneous)
     if chain.axis_joint is not None:
@@ -195,7 +226,7 @@ def link_meshes(robot) -> list[LinkMesh]:
     Args:
         robot: Our robot; its ``spec.name`` selects the URDF mapping (:data:`URDF_CHAINS`).
     """
-    chain = URDF_CHAINS.get(robot.name)
+    chain = urdf_chain(robot)
     if chain is None:
         return []
     meshes = _collision_meshes(chain.urdf)

@@ -27,7 +27,7 @@ import pinocchio as pin
 
 from optdesign.collision.meshes import segment_frame
 from optdesign.collision.settings import CheckSettings
-from optdesign.collision.urdf_links import URDF_CHAINS, link_meshes, link_offsets
+from optdesign.collision.urdf_links import link_meshes, link_offsets, urdf_chain
 from optdesign.reference_models import urdf_path
 from optdesign.robots.geometry import chain_geometry, probe_transform
 
@@ -73,7 +73,7 @@ def _cylinder(link: ET.Element, T: np.ndarray, radius: float, length: float) -> 
 
 def _reference_inertials(robot) -> dict[str, ET.Element]:
     """``URDF link -> its <inertial>`` in the example-robot-data URDF of the chain."""
-    chain = URDF_CHAINS.get(robot.name)
+    chain = urdf_chain(robot)
     if chain is None:
         return {}
     root = ET.parse(urdf_path(chain.urdf)).getroot()
@@ -121,7 +121,7 @@ def robot_urdf(robot, mesh_dir: str | Path | None = None, mesh_prefix: str = "me
     if mesh_dir is not None:
         Path(mesh_dir).mkdir(parents=True, exist_ok=True)
     inertials = _reference_inertials(robot)
-    chain = URDF_CHAINS.get(robot.name)
+    chain = urdf_chain(robot)
     offsets = dict(zip(chain.links, link_offsets(robot, chain), strict=True)) if chain else {}
     for lm in link_meshes(robot):
         link = links[lm.frame]

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 
 def _rx(t):
@@ -77,7 +78,10 @@ def _joint_frames(spec, q, val):
     post_prev = ca.SX.eye(4)
     for i, j in enumerate(spec.joints):
         a, d = val(j.a), val(j.d)
-        if spec.convention == "standard":
+        if spec.convention == "urdf":  # constant transforms read from the URDF
+            pre = ca.SX(ca.DM(np.array(j.pre, dtype=float).reshape(4, 4)))
+            post = ca.SX(ca.DM(np.array(j.post, dtype=float).reshape(4, 4)))
+        elif spec.convention == "standard":
             pre = _rz(j.theta)
             post = _tr(z=d) @ _tr(x=a) @ _rx(j.alpha)
         else:

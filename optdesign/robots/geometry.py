@@ -7,7 +7,8 @@ translation along (prismatic) the local z axis, so that
 
 where ``P_i = post_{i-1} · pre_i`` and, per convention (SPEC §1),
 standard ``pre_i = Rz(θ_i^off)``, ``post_i = Tz(d_i) Tx(a_i) Rx(α_i)``;
-modified ``pre_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i^off)``, ``post_i = Tz(d_i)``.
+modified ``pre_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i^off)``, ``post_i = Tz(d_i)``;
+urdf: ``pre_i``, ``post_i`` as read from the URDF (:mod:`optdesign.robots.urdf_chain`).
 ``P_tip = post_{n-1} · T_p · Tz(‖GC‖)`` with ``T_p`` of paper 001, eq. 2.
 """
 
@@ -56,8 +57,15 @@ def _row_transforms(convention: str, theta: float, alpha: float, a: float,
     return rot_x(alpha) @ trans(x=a) @ rot_z(theta), trans(z=d)
 
 
+def _urdf_pre_post(spec: ChainSpec) -> tuple[list, list]:
+    return ([np.array(j.pre, dtype=float).reshape(4, 4) for j in spec.joints],
+            [np.array(j.post, dtype=float).reshape(4, 4) for j in spec.joints])
+
+
 def pre_post(spec: ChainSpec, design: Mapping[str, float]) -> tuple[list, list]:
     """The ``pre_i`` and ``post_i`` transforms of every row (see module docstring)."""
+    if spec.convention == "urdf":
+        return _urdf_pre_post(spec)
     pre, post = [], []
     for j in spec.joints:
         a, d = spec.resolve(j.a, design), spec.resolve(j.d, design)
@@ -82,11 +90,26 @@ def _placements(convention: str, rows: tuple) -> tuple[np.ndarray, np.ndarray]:
     return P, flange
 
 
+@lru_cache(maxsize=64)
+def _urdf_placements(rows: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """(P_0 … P_{n-1}, post_{n-1}) of URDF rows ((pre, post) flattened); cached, read-only."""
+    pre = [np.array(a, dtype=float).reshape(4, 4) for a, _ in rows]
+    post = [np.array(b, dtype=float).reshape(4, 4) for _, b in rows]
+    P = np.array([pre[0]] + [post[i - 1] @ pre[i] for i in range(1, len(rows))])
+    flange = post[-1].copy()
+    P.flags.writeable = False
+    flange.flags.writeable = False
+    return P, flange
+
+
 def chain_geometry(spec: ChainSpec, design: Mapping[str, float]) -> ChainGeometry:
     """Placements ``P_i`` and ``P_tip`` of the chain under ``design``."""
-    rows = tuple((j.theta, j.alpha, spec.resolve(j.a, design), spec.resolve(j.d, design))
-                 for j in spec.joints)
-    placements, flange = _placements(spec.convention, rows)
+    if spec.convention == "urdf":
+        placements, flange = _urdf_placements(tuple((j.pre, j.post) for j in spec.joints))
+    else:
+        rows = tuple((j.theta, j.alpha, spec.resolve(j.a, design), spec.resolve(j.d, design))
+                     for j in spec.joints)
+        placements, flange = _placements(spec.convention, rows)
     tip = flange @ probe_transform(spec, design)
     tip[:3, 3] += tip[:3, 2] * spec.tool.contact_offset  # · Tz(‖GC‖)
     prismatic = np.array([j.type == "prismatic" for j in spec.joints])

@@ -6,8 +6,11 @@ A chain is a list of Denavit–Hartenberg rows in one of two conventions (SPEC �
 * ``modified`` (Craig): ``A_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i) Tz(d_i)``, where row ``i``
   of the file carries the ``a_{i-1}, α_{i-1}`` that precede joint ``i``.
 
-followed by the probe transform ``T_p`` (paper 001, eq. 2) and the contact offset
-``‖GC‖`` along ``z_p``. Any of ``a``, ``d`` of a row and ``x, y, z, beta`` of the tool may be
+or a URDF (``convention = "urdf"`` with a ``[urdf]`` table naming the file, ``base_link`` and
+``flange_link``; :mod:`optdesign.robots.urdf_chain`), whose joints then carry their constant
+transforms ``pre``/``post`` instead of DH numbers, and whose limits and efforts are the
+URDF's. Either is followed by the probe transform ``T_p`` (paper 001, eq. 2) and the contact
+offset ``‖GC‖`` along ``z_p``. Any of ``a``, ``d`` of a row and ``x, y, z, beta`` of the tool may be
 the name of a design variable instead of a number (UR5+1: row 6's ``d`` is ``z_G``).
 """
 
@@ -21,7 +24,10 @@ from typing import Mapping
 from optdesign.config import Table, load_toml, resolve_data_file
 from optdesign.errors import ConfigError, InputError
 
-CONVENTIONS = ("standard", "modified")
+CONVENTIONS = ("standard", "modified", "urdf")
+
+#: Prefix of a ``[urdf] file`` inside the installed example-robot-data package.
+EXAMPLE_ROBOT_DATA = "example-robot-data:"
 JOINT_TYPES = ("revolute", "prismatic")
 
 #: A number, or the name of a design variable.
@@ -30,7 +36,11 @@ Param = float | str
 
 @dataclass(frozen=True)
 class JointRow:
-    """One DH row: its joint and the constant geometry around it (SI units, radians)."""
+    """One DH row: its joint and the constant geometry around it (SI units, radians).
+
+    A URDF chain's rows have zero DH numbers and carry ``pre``/``post`` instead: the
+    constant 4×4 transforms before and after the joint's motion, flattened row-major.
+    """
 
     name: str
     type: str
@@ -41,6 +51,25 @@ class JointRow:
     lower: float
     upper: float
     effort: float
+    pre: tuple[float, ...] | None = None
+    post: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class UrdfSource:
+    """Where a URDF chain comes from (the ``[urdf]`` table).
+
+    Attributes:
+        path: The URDF file.
+        base_link: The link that is our base frame Σ_0.
+        flange_link: The link the tool is mounted on.
+        links: ``(link, frame)`` of the chain's links (our frame index carrying each).
+    """
+
+    path: Path
+    base_link: str
+    flange_link: str
+    links: tuple[tuple[str, int], ...]
 
 
 @dataclass(frozen=True)
@@ -70,6 +99,7 @@ class ChainSpec:
     kappa_max: float
     approach_joint: int | None = None
     extra: Mapping[str, object] = field(default_factory=dict)
+    urdf: UrdfSource | None = None
 
     @property
     def nq(self) -> int:
@@ -178,11 +208,20 @@ def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
     path = resolve_data_file(name_or_path, "robots")
     root = Table(load_toml(path), path)
     root.unknown_keys(
-        {"name", "title", "convention", "source", "design", "tool", "index", "joints", "dynamics"}
+        {"name", "title", "convention", "source", "design", "tool", "index", "joints", "dynamics",
+         "urdf"}
     )
     dtab = root.table("design", {})
     design = {k: dtab.number(k) for k in dtab.data}
-    joints = tuple(_joint(t, design) for t in root.tables("joints"))
+    convention = root.string("convention", choices=CONVENTIONS)
+    urdf = None
+    if convention == "urdf":
+        joints, urdf = _urdf_joints(root, path)
+    else:
+        if root.has("urdf"):
+            raise root.error("urdf", "a [urdf] table only with convention = \"urdf\"",
+                             "a [urdf] table")
+        joints = tuple(_joint(t, design) for t in root.tables("joints"))
     names = [j.name for j in joints]
     if len(set(names)) != len(names):
         raise ConfigError(path, "joints.name", "unique joint names", names)
@@ -201,7 +240,7 @@ def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
         path=path,
         name=root.string("name"),
         title=root.string("title", ""),
-        convention=root.string("convention", choices=CONVENTIONS),
+        convention=convention,
         source=root.string("source", ""),
         joints=joints,
         tool=tool,
@@ -210,4 +249,40 @@ def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
         kappa_max=it.number("kappa_max", positive=True),
         approach_joint=_approach_joint(it, len(joints)),
         extra={k: root.data[k] for k in ("dynamics",) if k in root.data},
+        urdf=urdf,
     )
+
+
+def _urdf_file(t: Table, path: Path) -> Path:
+    """``[urdf] file``: ``example-robot-data:<path>`` or a path relative to the TOML file."""
+    name = t.string("file")
+    if name.startswith(EXAMPLE_ROBOT_DATA):
+        from optdesign.reference_models import urdf_path
+
+        try:
+            return urdf_path(name[len(EXAMPLE_ROBOT_DATA):])
+        except Exception as exc:  # noqa: BLE001 - the package's message, with our key
+            raise t.error("file", "a file of the installed example-robot-data",
+                          f"{name!r} ({exc})") from None
+    f = Path(name) if Path(name).is_absolute() else path.parent / name
+    if not f.is_file():
+        raise t.error("file", "an existing URDF file (relative to the robot file)", repr(name))
+    return f
+
+
+def _urdf_joints(root: Table, path: Path) -> tuple[tuple[JointRow, ...], UrdfSource]:
+    """The joints of a ``convention = "urdf"`` robot file (:mod:`.urdf_chain`)."""
+    from optdesign.robots.urdf_chain import read_urdf_chain
+
+    if root.has("joints"):
+        raise root.error("joints", "no [[joints]] rows with convention = \"urdf\" (the URDF "
+                         "gives them)", "[[joints]] rows")
+    t = root.table("urdf")
+    t.unknown_keys({"file", "base_link", "flange_link"})
+    chain = read_urdf_chain(_urdf_file(t, path), t.string("base_link"), t.string("flange_link"))
+    rows = tuple(JointRow(name=j.name, type=j.type, a=0.0, alpha=0.0, d=0.0, theta=0.0,
+                          lower=j.lower, upper=j.upper, effort=j.effort,
+                          pre=tuple(float(v) for v in j.pre.ravel()),
+                          post=tuple(float(v) for v in j.post.ravel()))
+                 for j in chain.joints)
+    return rows, UrdfSource(chain.path, chain.base, chain.flange, chain.links)

@@ -11,6 +11,12 @@ def rot_x(t: float) -> np.ndarray:
     return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
 
 
+def rot_y(t: float) -> np.ndarray:
+    """4×4 rotation about y by ``t`` [rad]."""
+    c, s = np.cos(t), np.sin(t)
+    return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1]], dtype=float)
+
+
 def rot_z(t: float) -> np.ndarray:
     """4×4 rotation about z by ``t`` [rad]."""
     c, s = np.cos(t), np.sin(t)

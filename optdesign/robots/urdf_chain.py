@@ -1,0 +1,215 @@
+"""A serial chain read from a URDF between a named base link and flange link (issue 12).
+
+The joints between ``base_link`` and ``flange_link`` give the chain; fixed joints are folded
+into the constant transforms. A URDF joint moves its child by ``O_k · R(a_k, q)`` (revolute)
+or ``O_k · T(a_k q)`` (prismatic), ``O_k`` its ``<origin>`` and ``a_k`` its ``<axis>``. With
+``A_k`` a rotation taking ``z`` to ``a_k``, ``R(a_k, q) = A_k Rz(q) A_kᵀ``, so the chain is
+the product of :mod:`optdesign.robots.geometry` with motions about local ``z``::
+
+    T_base,flange(q) = pre_0 J(q_0) post_0 · pre_1 J(q_1) post_1 · … · pre_{n-1} J(q_{n-1})
+                       · post_{n-1}
+
+    pre_k = F_k · O_k · A_k,   post_k = A_kᵀ (k < n-1),   post_{n-1} = A_{n-1}ᵀ · F_n
+
+where ``F_k`` is the product of the fixed joints from the previous moving joint's child (the
+base for k = 0) to joint k's parent, and ``F_n`` those from the last moving joint's child to
+the flange. Between the base and the lowest common ancestor of base and flange only fixed
+joints may lie (they are passed upwards, inverted). Joint limits and efforts come from the
+URDF's ``<limit>``; joints other than revolute, prismatic and fixed are refused, as are
+missing limits or efforts, with the file and the element named.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from optdesign.errors import ConfigError
+from optdesign.robots.transforms import rot_x, rot_y, rot_z
+
+#: URDF joint types of a chain's moving joints, and the one folded into the transforms.
+MOVING_TYPES, FIXED_TYPE = ("revolute", "prismatic"), "fixed"
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """One moving joint of the chain (SI units, radians)."""
+
+    name: str
+    type: str
+    lower: float
+    upper: float
+    effort: float
+    pre: np.ndarray  # (4, 4)
+    post: np.ndarray  # (4, 4)
+
+
+@dataclass(frozen=True)
+class UrdfChainData:
+    """The chain between ``base`` and ``flange`` of a URDF.
+
+    Attributes:
+        path: The URDF file.
+        base: Base link (our frame Σ_0).
+        flange: Flange link (the frame the tool is mounted on).
+        joints: Moving joints, base to flange.
+        links: ``(link, frame)`` of every link on the chain: our frame index (0 = base,
+            k = after moving joint k − 1) that carries it.
+    """
+
+    path: Path
+    base: str
+    flange: str
+    joints: tuple[UrdfJoint, ...]
+    links: tuple[tuple[str, int], ...]
+
+
+def _floats(path: Path, key: str, text: str | None, n: int, default: str) -> list[float]:
+    parts = (text if text is not None else default).split()
+    try:
+        values = [float(v) for v in parts]
+    except ValueError:
+        values = []
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise ConfigError(path, key, f"{n} finite numbers", repr(text))
+    return values
+
+
+def _origin(path: Path, key: str, el) -> np.ndarray:
+    """``<origin xyz rpy>`` as a 4×4 (URDF: R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    T = np.eye(4)
+    if el is None:
+        return T
+    x, y, z = _floats(path, f"{key}.origin.xyz", el.get("xyz"), 3, "0 0 0")
+    r, p, w = _floats(path, f"{key}.origin.rpy", el.get("rpy"), 3, "0 0 0")
+    T[:3, :3] = (rot_z(w) @ rot_y(p) @ rot_x(r))[:3, :3]
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def axis_alignment(a: np.ndarray) -> np.ndarray:
+    """A rotation ``A`` (4×4) with ``A · e_z = a`` for a unit vector ``a``."""
+    a = np.asarray(a, dtype=float) / np.linalg.norm(a)
+    A = np.eye(4)
+    c = float(a[2])
+    if c > 1.0 - 1e-12:
+        return A
+    if c < -1.0 + 1e-12:
+        return rot_x(math.pi)
+    k = np.cross([0.0, 0.0, 1.0], a)
+    k /= np.linalg.norm(k)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    s = math.sqrt(max(0.0, 1.0 - c * c))
+    A[:3, :3] = np.eye(3) + s * K + (1.0 - c) * K @ K
+    return A
+
+
+def read_urdf_chain(path: str | Path, base: str, flange: str) -> UrdfChainData:
+    """The serial chain of ``path`` from link ``base`` to link ``flange`` (module docstring).
+
+    Raises:
+        ConfigError: The file does not parse; a link is missing; the links do not form a
+            serial chain (a moving joint above the base, or no path); a joint of another
+            type; missing or bad ``<limit>`` values — naming the file and the element.
+    """
+    path = Path(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise ConfigError(path, "<robot>", "a readable URDF (XML) file", str(exc)) from None
+    if root.tag != "robot":
+        raise ConfigError(path, "<robot>", "a URDF whose root element is <robot>", root.tag)
+    links = {el.get("name") for el in root.iter("link")}
+    for name, what in ((base, "base_link"), (flange, "flange_link")):
+        if name not in links:
+            raise ConfigError(path, f"link[{name}]", f"the {what} among the URDF's links",
+                              sorted(links))
+    parent_joint = {}
+    for el in root.iter("joint"):
+        child = el.find("child")
+        if child is not None:
+            parent_joint[child.get("link")] = el
+
+    def ancestors(link):  # [link, parent, grandparent, …] up to the root
+        out, seen = [link], {link}
+        while out[-1] in parent_joint:
+            up = parent_joint[out[-1]].find("parent").get("link")
+            if up in seen:
+                raise ConfigError(path, f"joint[{parent_joint[out[-1]].get('name')}]",
+                                  "a tree of links", "a loop")
+            out.append(up)
+            seen.add(up)
+        return out
+
+    up_base, up_flange = ancestors(base), ancestors(flange)
+    common = next((lk for lk in up_base if lk in set(up_flange)), None)
+    if common is None:
+        raise ConfigError(path, f"link[{flange}]", f"a link connected to {base!r}",
+                          "no common ancestor")
+    up = up_base[: up_base.index(common)]  # base … below the common ancestor
+    down = list(reversed(up_flange[: up_flange.index(common)]))  # below common … flange
+    F = np.eye(4)
+    for link in up:
+        el = parent_joint[link]
+        key = f"joint[{el.get('name')}]"
+        if el.get("type") != FIXED_TYPE:
+            raise ConfigError(path, key, f"only fixed joints between {base!r} and the chain's "
+                              f"root {common!r} (a serial chain from the base)",
+                              f"type {el.get('type')!r}")
+        F = F @ np.linalg.inv(_origin(path, key, el.find("origin")))
+    joints: list[UrdfJoint] = []
+    chain_links = [(base, 0)] + [(lk, 0) for lk in up[1:]] + ([(common, 0)] if up else [])
+    A_prev = None
+    for link in down:
+        el = parent_joint[link]
+        name, kind = el.get("name"), el.get("type")
+        key = f"joint[{name}]"
+        O = _origin(path, key, el.find("origin"))
+        if kind == FIXED_TYPE:
+            F = F @ O
+            chain_links.append((link, len(joints)))
+            continue
+        if kind not in MOVING_TYPES:
+            raise ConfigError(path, f"{key}.type", f"one of {[*MOVING_TYPES, FIXED_TYPE]}",
+                              repr(kind))
+        a = np.array(_floats(path, f"{key}.axis.xyz", (el.find("axis").get("xyz")
+                                                       if el.find("axis") is not None
+                                                       else None), 3, "1 0 0"))
+        if np.linalg.norm(a) < 1e-9:
+            raise ConfigError(path, f"{key}.axis.xyz", "a non-zero axis", a.tolist())
+        lim = el.find("limit")
+        if lim is None:
+            raise ConfigError(path, f"{key}.limit", "a <limit> with lower, upper and effort",
+                              "no <limit>")
+        vals = {}
+        for attr in ("lower", "upper", "effort"):
+            v = lim.get(attr)
+            vals[attr] = _floats(path, f"{key}.limit.{attr}", v, 1, "")[0] if v is not None \
+                else None
+            if vals[attr] is None:
+                raise ConfigError(path, f"{key}.limit.{attr}", "a number", "missing")
+        if not vals["lower"] < vals["upper"]:
+            raise ConfigError(path, f"{key}.limit", "lower < upper",
+                              f"{vals['lower']}, {vals['upper']}")
+        if not vals["effort"] > 0:
+            raise ConfigError(path, f"{key}.limit.effort", "a positive effort", vals["effort"])
+        A = axis_alignment(a)
+        if joints:  # the previous joint's post: its A_kᵀ
+            prev = joints[-1]
+            joints[-1] = UrdfJoint(prev.name, prev.type, prev.lower, prev.upper, prev.effort,
+                                   prev.pre, A_prev.T.copy())
+        joints.append(UrdfJoint(name, kind, vals["lower"], vals["upper"], vals["effort"],
+                                F @ O @ A, np.eye(4)))
+        A_prev, F = A, np.eye(4)
+        chain_links.append((link, len(joints)))
+    if not joints:
+        raise ConfigError(path, f"link[{flange}]", f"moving joints between {base!r} and it",
+                          "none")
+    last = joints[-1]
+    joints[-1] = UrdfJoint(last.name, last.type, last.lower, last.upper, last.effort,
+                           last.pre, A_prev.T @ F)
+    return UrdfChainData(path, base, flange, tuple(joints), tuple(chain_links))
