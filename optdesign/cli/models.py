@@ -21,11 +21,15 @@ def _robots(args) -> int:
     for name in names:
         s = read_chain_spec(name)
         print(f"## {s.name}: {s.title}")
-        print(f"DoF {s.nq}, {s.convention} DH, design variables {list(s.design_names)}, "
+        kind = (f"from the URDF {s.urdf.path.name} ({s.urdf.base_link} → "
+                f"{s.urdf.flange_link})" if s.urdf is not None else f"{s.convention} DH")
+        print(f"DoF {s.nq}, {kind}, design variables {list(s.design_names)}, "
               f"κ̃ = {s.kappa_max:g} (L = {s.length_scale:g} m)")
         print(f"source: {s.source}")
-        print("| joint | type | a [m] | α [deg] | d [m] | θ_off [deg] | limits | effort |")
-        print("|---|---|---|---|---|---|---|---|")
+        dh = s.urdf is None
+        print("| joint | type | " + ("a [m] | α [deg] | d [m] | θ_off [deg] | " if dh else "")
+              + "limits | effort |")
+        print("|---|---|" + ("---|---|---|---|" if dh else "") + "---|---|")
         for j in s.joints:
             if j.type == "revolute":
                 lim = f"[{math.degrees(j.lower):.0f}, {math.degrees(j.upper):.0f}] deg"
@@ -33,8 +37,9 @@ def _robots(args) -> int:
             else:
                 lim = f"[{j.lower:.3f}, {j.upper:.3f}] m"
                 eff = f"{j.effort:g} N"
-            print(f"| {j.name} | {j.type} | {_fmt(j.a)} | {math.degrees(j.alpha):.1f} | "
-                  f"{_fmt(j.d)} | {math.degrees(j.theta):.1f} | {lim} | {eff} |")
+            rows = (f"{_fmt(j.a)} | {math.degrees(j.alpha):.1f} | {_fmt(j.d)} | "
+                    f"{math.degrees(j.theta):.1f} | " if dh else "")
+            print(f"| {j.name} | {j.type} | {rows}{lim} | {eff} |")
         print()
     return 0
 
