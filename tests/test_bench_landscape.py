@@ -1,0 +1,35 @@
+"""``optdesign bench landscape`` (issue 9): the UR5's exact objective by the closed form."""
+
+import json
+
+import numpy as np
+
+from optdesign.bench.landscape import closed_form_objective
+from optdesign.config import REPO_ROOT
+from optdesign.results_format import read_json
+from optdesign.study.config import load_study
+from optdesign.study.problem import design_problem
+
+
+def test_the_closed_form_objective_equals_the_committed_optimum():
+    """Rule: at the committed UR5 optimum, M* equals the stored M to 1e-9 relative.
+
+    The record is certified: every point uses the best κ-feasible closed-form branch.
+    """
+    problem = design_problem(load_study("filippeschi2021"), "ur5")
+    rec = read_json(REPO_ROOT / "results" / "filippeschi2021" / "ur5.json")
+    x = problem.vector(rec["design"])
+    assert abs(closed_form_objective(problem)(x) - rec["M"]) <= 1e-9 * rec["M"]
+
+
+def test_bench_landscape_quick_writes_its_table(tmp_path):
+    """Rule: the quick benchmark writes a table with one M per seed and the spread."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "optdesign", "bench", "landscape", "--quick",
+                        "--out", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    d = json.loads((tmp_path / "landscape.json").read_text())
+    assert len(d["runs"]) == 2 and all(np.isfinite(x["M"]) for x in d["runs"])
+    assert "spread" in (tmp_path / "landscape.md").read_text()
