@@ -260,13 +260,21 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
                      f"{c['M_closed_form'] * 1e4:.4f}e-4 vs chosen {r['M'] * 1e4:.4f}e-4")
         L.append(f"- {name}: {c['found_best_count']}/{len(c['points'])} points use the best "
                  f"κ-feasible closed-form branch ({c['kind']}); {total}.")
-    L += ["", "## The published optima evaluated in our model (SPEC §5)", "",
-          "Table 2's y_s and z_s lie outside the bounds the paper states (y_s ≥ "
-          f"{study.bounds['y_s'][0]:.2f}, z_s ≤ {study.bounds['z_s'][1]:.2f}). We evaluate the "
-          "published designs as printed and under two sign readings of p_s.", "",
-          "| robot | reading of p_s | p_s [m] | inside bounds | feasible points | "
-          "unreachable / κ-filtered | unreachable by closed form | M [1e-4] | ε₂₁ |",
-          "|---|---|---|---|---|---|---|---|---|"]
+    if any(r.get("published") for r in records.values()):
+        L += _published_section(study, records)
+    L += ["", "## Timing", "", f"Wall time per robot and method [s]: {timings}", ""]
+    (out_dir / "summary.md").write_text("\n".join(L))
+
+
+def _published_section(study: Study, records: dict[str, dict]) -> list[str]:
+    """Table 2's optima evaluated in our model, for the robots that have published values."""
+    L = ["", "## The published optima evaluated in our model (SPEC §5)", "",
+         "Table 2's y_s and z_s lie outside the bounds the paper states (y_s ≥ "
+         f"{study.bounds['y_s'][0]:.2f}, z_s ≤ {study.bounds['z_s'][1]:.2f}). We evaluate the "
+         "published designs as printed and under two sign readings of p_s.", "",
+         "| robot | reading of p_s | p_s [m] | inside bounds | feasible points | "
+         "unreachable / κ-filtered | unreachable by closed form | M [1e-4] | ε₂₁ |",
+         "|---|---|---|---|---|---|---|---|---|"]
     for name, r in records.items():
         n_points = len(r["points"])
         for conv, v in r["published"].items():
@@ -283,6 +291,5 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
           "The paper gives no patient coordinates (SPEC §3); ours (`patient/average.toml`) put "
           "the P grid over x_S ∈ [−0.12, 0.15] m, and the unreachable poses are mostly at its "
           "lateral edge — so the published optima do not transfer to our patient, and M values "
-          "are comparable only in order of magnitude.", "",
-          "## Timing", "", f"Wall time per robot and method [s]: {timings}", ""]
-    (out_dir / "summary.md").write_text("\n".join(L))
+          "are comparable only in order of magnitude."]
+    return L
