@@ -105,7 +105,10 @@ def _exact_section(records: dict[str, dict]) -> list[str]:
          "(`optdesign.optimize.exact_judge`; settings in the study's `[exact]` table). The "
          "search's best design is judged once more with each chosen configuration also "
          "required to be liftable off the skin (the start of every transition); that is the "
-         "\"best\" below, and it is final when every point passes and M is lower.", "",
+         "\"best\" below; it is final when its M is lower than the other methods' and every "
+         "point passes, or when no method found a design passing every point (then it is the "
+         "closest to buildable by the exact judge, and the report says what still fails).",
+         "",
          "| robot | start: M [1e-4] (points passing) | best: M [1e-4] (points passing) | "
          "designs judged | wall [s] | final method |", "|---|---|---|---|---|---|"]
 

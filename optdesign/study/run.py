@@ -267,7 +267,10 @@ def run_robot(study: Study, robot_name: str, *, executor: Executor | None = None
         t3 = time.perf_counter()
         exact = _exact_search(study, ev, robot_name, final, executor, progress_enabled, log)
         wall["exact"] = time.perf_counter() - t3
-        if exact is not None and exact.best.all_free and exact.best.evaluation.M < final.M:
+        # a design failing a point is final only when no method found a feasible one: then
+        # it is the closest to buildable by the exact judge (lower graded M)
+        if exact is not None and exact.best.evaluation.M < final.M and (
+                exact.best.all_free or not final.all_feasible):
             final_method, final = "exact", exact.best.evaluation
     grid_ev = NestedEvaluator(study, robot_name, points="grid48")
     grid = grid_ev.evaluate(final.x, extra_seeds=_finite_rows(final.q))
