@@ -161,3 +161,20 @@ def test_a_headless_browser_renders_the_page(tmp_path):
     img = np.asarray(Image.open(out).convert("RGB"))
     assert img.shape == (800, 1280, 3)
     assert len(np.unique(img.reshape(-1, 3) // 32, axis=0)) > 8
+
+
+def test_without_robot_the_studys_first_robot_is_shown(tmp_path):
+    """Rule: `optdesign view DIR` without --robot shows the study's first robot with a record.
+
+    In study.toml order; a folder without records is a clear error.
+    """
+    from optdesign.cli.view import _default_robot
+
+    assert _default_robot(FOLDER) == "ur5"
+    part = tmp_path / "part"
+    part.mkdir()
+    shutil.copy(FOLDER / "study.toml", part / "study.toml")
+    shutil.copy(FOLDER / "panda.json", part / "panda.json")
+    assert _default_robot(part) == "panda"
+    with pytest.raises(InputError, match="no robot record"):
+        _default_robot(tmp_path)
