@@ -16,7 +16,7 @@ from optdesign.export.urdf import BRACKET_LINEAR_DENSITY, PROBE_MASS
 from optdesign.robots import read_chain_spec
 
 CASES = [("filippeschi2021", "ur5"), ("filippeschi2021", "ur5p1"), ("filippeschi2021", "panda"),
-         ("filippeschi2021_clearance", "ur5p1")]
+         ("filippeschi2021_clearance", "ur5p1"), ("ur10_example", "ur10")]
 
 
 @pytest.mark.parametrize("study,robot", CASES)
@@ -87,7 +87,7 @@ def test_export_of_a_missing_record_is_a_clear_error(tmp_path):
 
 
 @pytest.mark.parametrize("study,robot", [("filippeschi2021_clearance", "ur5p1"),
-                                         ("filippeschi2021", "panda")])
+                                         ("filippeschi2021", "panda"), ("ur10_example", "ur10")])
 def test_mjcf_scene_puts_probe_tip_at_every_keyframe_target(tmp_path, study, robot):
     """Rule: MuJoCo's mj_kinematics of the MJCF scene puts `probe_tip` at every target.
 

@@ -21,12 +21,18 @@ def record(name):
     return json.loads((RESULTS / f"{name}.json").read_text())
 
 
-def test_optdesign_check_passes_on_the_committed_results():
-    """Rule: `optdesign check` recomputes every stored optimum and finds no mismatch."""
-    r = subprocess.run([sys.executable, "-m", "optdesign", "check", str(RESULTS)],
+@pytest.mark.parametrize("folder", ["filippeschi2021", "filippeschi2021_clearance",
+                                    "ur10_example"])
+def test_optdesign_check_passes_on_the_committed_results(folder):
+    """Rule: `optdesign check` recomputes every stored optimum and finds no mismatch.
+
+    For each committed study folder, the URDF-robot example (issue 12) included.
+    """
+    path = ROOT / "results" / folder
+    r = subprocess.run([sys.executable, "-m", "optdesign", "check", str(path)],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert all(rep.ok for rep in check_results(RESULTS))
+    assert all(rep.ok for rep in check_results(path))
 
 
 def test_check_detects_a_tampered_record(tmp_path):

@@ -13,7 +13,8 @@ import math
 from pathlib import Path
 
 #: Keys whose values are wall-clock measurements (they differ from run to run).
-WALL_CLOCK_KEYS = ("wall_time", "cost_process_seconds", "elapsed", "check_time", "plan_time")
+WALL_CLOCK_KEYS = ("wall_time", "cost_process_seconds", "elapsed", "check_time", "plan_time",
+                   "elapsed_s", "check_time_s", "plan_time_s")  # the last: collisions.json
 
 #: Files that hold wall-clock measurements only.
 WALL_CLOCK_FILES = ("timings.json",)
