@@ -158,3 +158,28 @@ def test_no_restart_once_every_point_passes(ur5p1):
                      unconstrained=UR5P1_DESIGN)
     assert r.best.all_free
     assert len(r.searches) == 1 and r.exhaustive is None and r.evaluations == 4
+
+
+def test_each_failing_point_of_a_design_that_cannot_be_built_is_drawn(tmp_path):
+    """Rule: each point a final (non-buildable) exact design fails is drawn.
+
+    At its nearest candidate, which does not pass (a contact or a shortfall).
+    """
+    import json
+    import shutil
+
+    from optdesign.config import REPO_ROOT
+    from optdesign.study.failing_figures import failing_point_figures
+
+    folder = REPO_ROOT / "results" / "filippeschi2021_clearance"
+    rec = json.loads((folder / "panda.json").read_text())
+    assert rec["method"] == "exact" and not rec["exact"]["all_free"]
+    failing = {p["name"] for p in rec["exact"]["best"]["points"] if not p["passed"]}
+    for f in ("study.toml", "panda.json"):
+        shutil.copy(folder / f, tmp_path / f)
+    study = load_study(tmp_path / "study.toml")
+    figures = failing_point_figures(study, tmp_path)
+    assert {f["point"] for f in figures} == failing
+    for f in figures:
+        assert (tmp_path / f["file"]).stat().st_size > 10_000
+        assert f["reason"] and (f["clearance"] <= 0.0 or "<" in f["reason"])

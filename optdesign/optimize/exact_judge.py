@@ -69,12 +69,15 @@ class Judgement:
         deficit: (N,) requirement shortfall d_i [m] (0 where the point passed).
         checked: (N,) candidates checked exactly.
         reason: (N,) why a point did not pass (empty where it passed).
+        nearest: (N, n) the checked candidate with the smallest shortfall at each point that
+            did not pass (NaN elsewhere): the configuration that comes closest.
     """
 
     evaluation: Evaluation
     deficit: np.ndarray
     checked: np.ndarray
     reason: tuple[str, ...]
+    nearest: np.ndarray | None = None
 
     @property
     def all_free(self) -> bool:
@@ -125,6 +128,7 @@ class ExactJudge:
         q, margin = np.full((N, n), np.nan), np.full(N, np.nan)
         deficit, checked = np.zeros(N), np.zeros(N, dtype=int)
         n_ok, reason = np.zeros(N, dtype=int), [""] * N
+        nearest = np.full((N, n), np.nan)
         for i in range(N):
             if not valid[i].any():
                 deficit[i], reason[i] = NO_IK * L, "no closed-form IK solution"
@@ -153,7 +157,7 @@ class ExactJudge:
                     mu[i], kappa[i], q[i], margin[i] = m[j], k[j], Q[j], marg[j]
                     break
                 if d < best_d:
-                    best_d, why = d, what
+                    best_d, why, nearest[i] = d, what, Q[j]
             else:
                 deficit[i], reason[i] = best_d, why
         passed = np.isfinite(mu)
@@ -167,7 +171,7 @@ class ExactJudge:
         ev = Evaluation(x=np.asarray(x, dtype=float).copy(), M=float(pb.points.lam @ mu_i),
                         mu=mu_i, q=q, kappa=kappa, pose_err=pose_err, feasible=passed,
                         n_solutions=n_ok, clearance=margin)
-        return Judgement(ev, deficit, checked, tuple(reason))
+        return Judgement(ev, deficit, checked, tuple(reason), nearest)
 
     @staticmethod
     def _liftable(checker, robot, q, lift: float) -> bool:

@@ -300,8 +300,10 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
            f" θ7 / q7 grid) are checked on the FCL meshes best-first (those the proxy passes "
            f"by μ̃, then the others by proxy margin; ≤ {study.exact.checks} per point) against"
            " the requirement, FCL deciding; its design is final when every point passes and "
-           "its M is lower. Its proxy margins may be negative where FCL passes (the proxy "
-           "contains the meshes)." if "exact" in study.methods else ""), "",
+           "its M is lower, or when no method found a design passing every point (the "
+           "closest to buildable; `summary.md` lists its restarts). Its proxy margins may be "
+           "negative where FCL passes (the proxy contains the meshes)."
+           if "exact" in study.methods else ""), "",
         "| robot | M constrained [1e-4] | method | M unconstrained [1e-4] | M cost | proxy "
         "min clearance arm–chest / bracket–chest / table / self [mm] (unconstr.) | FCL "
         "config. robot–patient / robot–table / self [mm] (unconstr.) | FCL target "
@@ -417,6 +419,18 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
                          f"{_mm(cl.get('self'))} | " + "/".join(t["worst"]["bodies"] or [])
                          + f" | {_mm(t['probe_depth'])} |")
         lines.append("")
+    from optdesign.study.failing_figures import failing_point_figures
+
+    failing = failing_point_figures(study, folder)
+    if failing:
+        lines += ["Points that the final design of a robot without a buildable design fails, "
+                  "each drawn at its nearest candidate (every κ-feasible closed-form candidate "
+                  "checked on the meshes; the pair marked is the first contact, else the "
+                  "closest pair):", ""]
+        lines += [f"- {f['robot']} {f['point']}: {f['reason']} — "
+                  f"{f['pair'][0]}/{f['pair'][1]} {_mm(f['clearance'])} mm "
+                  f"(`{f['file']}`)" for f in failing]
+        lines.append("")
     sm = None
     if cs.self_clearance is not None and rows:
         from optdesign.clearance.spheres import build_self_model
@@ -454,6 +468,6 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
          "self_excluded_pairs": None if sm is None else {
              k: [{"a": a, "b": b, "reason": why} for a, b, why in m.excluded]
              for k, m in sm.items()},
-         "compare_with": ref_txt, "robots": rows},
+         "compare_with": ref_txt, "robots": rows, "failing_points": failing},
         indent=1, default=float) + "\n")
     return text

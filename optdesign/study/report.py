@@ -259,8 +259,10 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
                      "the sweep grid, so there is no closed-form total (the chosen "
                      "configuration there lies between grid values)")
         else:
+            chosen = (f"{r['M'] * 1e4:.4f}e-4" if r.get("all_feasible", True)
+                      else f"{r['M']:.3g} (penalised: not every point has a configuration)")
             total = (f"Σ λ μ̃ over the closed-form best branches = "
-                     f"{c['M_closed_form'] * 1e4:.4f}e-4 vs chosen {r['M'] * 1e4:.4f}e-4")
+                     f"{c['M_closed_form'] * 1e4:.4f}e-4 vs chosen {chosen}")
         L.append(f"- {name}: {c['found_best_count']}/{len(c['points'])} points use the best "
                  f"κ-feasible closed-form branch ({c['kind']}); {total}.")
     if any(r.get("published") for r in records.values()):
