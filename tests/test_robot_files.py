@@ -22,7 +22,7 @@ def write(tmp_path, text):
     "edit, key, expected, found",
     [
         (lambda s: s.replace('convention = "standard"', 'convention = "sideways"'),
-         "convention", "one of ['standard', 'modified']", "'sideways'"),
+         "convention", "one of ['standard', 'modified', 'urdf']", "'sideways'"),
         (lambda s: s.replace("limits_deg = [-360.0, 360.0]", "limits_deg = [360.0, -360.0]", 1),
          "joints[0].limits_deg", "lower < upper", "[360.0, -360.0]"),
         (lambda s: s.replace("d = 0.0895", 'd = "zero"', 1),
