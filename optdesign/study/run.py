@@ -292,7 +292,8 @@ def _exact_search(study: Study, ev: NestedEvaluator, robot_name: str, final: Eva
     c = study.clearance
     requirement = {"arm": c.min_clearance, "bracket": c.bracket_clearance,
                    "obstacles": tuple(c.obstacles)}
-    bar = Progress(f"[{robot_name}] exact", study.exact.evaluations, enabled=progress_enabled)
+    most = study.exact.evaluations + study.exact.restarts * study.exact.restart_evaluations
+    bar = Progress(f"[{robot_name}] exact", most, enabled=progress_enabled)  # shrunk at the end
     seed = study.seed + 1000 * robot_index(study, robot_name) + 13
     unconstrained = _unconstrained_design(study, ev, robot_name, log)
     try:
