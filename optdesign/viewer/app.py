@@ -141,6 +141,7 @@ class DesignViewer:
 
     def _mu_map(self):
         """The 48 grid points on the chest coloured by log μ̃ (grey without a feasible one)."""
+        self.mu_range = None
         if not self.grid:
             return None
         from matplotlib import colormaps
@@ -156,8 +157,6 @@ class DesignViewer:
             rgb = colormaps["viridis"]((lm - lm.min()) / span)[:, :3]
             colours[ok] = (255 * rgb).astype(np.uint8)
             self.mu_range = (float(mu[ok].min()), float(mu[ok].max()))
-        else:
-            self.mu_range = None
         return self.server.scene.add_point_cloud("/patient/mu_map", P.astype(np.float32),
                                                  colours, point_size=0.018,
                                                  point_shape="circle")
