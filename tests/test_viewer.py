@@ -178,3 +178,25 @@ def test_without_robot_the_studys_first_robot_is_shown(tmp_path):
     assert _default_robot(part) == "panda"
     with pytest.raises(InputError, match="no robot record"):
         _default_robot(tmp_path)
+
+
+def test_a_record_without_grid_or_verification_is_shown_with_straight_moves(tmp_path):
+    """Rule: a record without the 48-point grid and without collisions.json still shows.
+
+    No μ̃ map; a move is the straight joint path, marked unverified.
+    """
+    import json
+
+    rec = json.loads((FOLDER / "ur5p1.json").read_text())
+    rec.pop("grid48", None)
+    (tmp_path / "ur5p1.json").write_text(json.dumps(rec))
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        v = DesignViewer(tmp_path, "ur5p1", server)
+        assert v.mu_map is None and "μ̃ map" not in v.readout.content
+        v.select("E1")
+        path, _ = v.move("P3", delay=0)
+        assert path.kind == "unverified" and "not checked" in path.note
+        np.testing.assert_allclose(path.Q[-1], v.configurations["P3"], atol=1e-12)
+    finally:
+        server.stop()
