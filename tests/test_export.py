@@ -117,3 +117,35 @@ def test_mjcf_scene_puts_probe_tip_at_every_keyframe_target(tmp_path, study, rob
         T[:3, :3], T[:3, 3] = data.site_xmat[sid].reshape(3, 3), data.site_xpos[sid]
         key = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_KEY, k)
         np.testing.assert_allclose(T, poses[key], atol=1e-9, err_msg=key)
+
+
+@pytest.mark.parametrize("study,robot", [("filippeschi2021", "panda"),
+                                         ("filippeschi2021_clearance", "ur5p1"),
+                                         ("ur10_example", "ur10")])
+def test_mjcf_dynamics_equal_pinocchio_on_the_exported_urdf(tmp_path, study, robot):
+    """Rule: the MJCF plant and a Pinocchio model of the exported URDF are the same robot.
+
+    With contacts off and torques within the limits applied through the motors, MuJoCo's
+    joint accelerations equal Pinocchio's ABA to 1e-10 relative at random states (the
+    inertial numbers are written to 17 digits; MuJoCo's own writer rounds them to ~6,
+    which costs ~1e-6 relative in the mass matrix).
+    """
+    import mujoco
+
+    folder = REPO_ROOT / "results" / study
+    urdf, mjcf, _ = export_record(folder, robot, tmp_path, ("urdf", "mjcf"))
+    model = pin.buildModelFromUrdf(str(urdf))
+    data = model.createData()
+    plant = mujoco.MjModel.from_xml_path(str(mjcf))
+    plant.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    state = mujoco.MjData(plant)
+    effort = np.array([j.effort for j in read_chain_spec(robot).joints])
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit)
+        v, tau = rng.normal(size=model.nv), rng.uniform(-1, 1, model.nv) * effort
+        state.qpos[:], state.qvel[:], state.ctrl[:] = q, v, tau
+        mujoco.mj_forward(plant, state)
+        assert state.nefc == 0  # no contact or limit constraint acts
+        a = pin.aba(model, data, q, v, tau)
+        assert np.linalg.norm(state.qacc - a) <= 1e-10 * np.linalg.norm(a)

@@ -77,9 +77,11 @@ def _num(v) -> str:
 
 
 def _full_precision(xml: str, model) -> str:
-    """Kinematic numbers and keyframes rewritten from the compiled model to 17 digits.
+    """Kinematic and inertial numbers and keyframes rewritten from the compiled model.
 
-    MuJoCo's XML writer rounds to ~6 digits, 6e-6 m at the probe.
+    To 17 digits: MuJoCo's XML writer rounds to ~6 digits, 6e-6 m at the probe and ~1e-6
+    relative in the mass matrix (the control simulators compare the plant's dynamics with a
+    Pinocchio model of the same URDF).
     """
     import xml.etree.ElementTree as ET
 
@@ -94,6 +96,12 @@ def _full_precision(xml: str, model) -> str:
         i = ident(mujoco.mjtObj.mjOBJ_BODY, b.get("name"))
         b.set("pos", _num(model.body_pos[i]))
         b.set("quat", _num(model.body_quat[i]))
+        inertial = b.find("inertial")
+        if inertial is not None:
+            inertial.set("pos", _num(model.body_ipos[i]))
+            inertial.set("quat", _num(model.body_iquat[i]))
+            inertial.set("mass", _num(model.body_mass[i]))
+            inertial.set("diaginertia", _num(model.body_inertia[i]))
     for s in root.iter("site"):
         i = ident(mujoco.mjtObj.mjOBJ_SITE, s.get("name"))
         s.set("pos", _num(model.site_pos[i]))
