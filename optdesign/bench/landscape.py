@@ -37,26 +37,22 @@ def add_arguments(p) -> None:
 
 
 def closed_form_objective(problem):
-    """``M*(x)`` of a UR5 design problem by the closed form (module docstring)."""
-    from optdesign.ik.certify import closed_form_solutions
-    from optdesign.index import mu_kappa_at
+    """``M*(x)`` of a UR5 design problem by the closed form (module docstring).
+
+    The per-point best is :func:`optdesign.ik.certify.certify`'s closed-form optimum.
+    """
+    from optdesign.ik.certify import certify
     from optdesign.robots import Robot
-    from optdesign.robots.geometry import chain_geometry
 
     if problem.spec.nq != 6:
         raise InputError(f"bench landscape needs a 6-joint chain with a closed form, got "
                          f"{problem.spec.name}")
+    unused = np.zeros(problem.n_points)  # certify compares with a multistart; none here
 
     def M(x: np.ndarray) -> float:
         p_s, design = problem.split(x)
-        robot = Robot(problem.spec, design)
-        q, valid = closed_form_solutions(robot, problem.target_poses(p_s))
-        mu = np.full(valid.shape, np.inf)
-        if valid.any():
-            m, k = mu_kappa_at(chain_geometry(problem.spec, design), q[valid], problem.w_t,
-                               problem.w_u, problem.spec.length_scale)
-            mu[valid] = np.where(k < problem.kappa_max, m, np.inf)
-        best = mu.min(axis=1)
+        best = certify(Robot(problem.spec, design), problem.target_poses(p_s), unused,
+                       kappa_max=problem.kappa_max, w_u=problem.w_u).mu_closed_form
         bad = ~np.isfinite(best)
         return float(problem.points.lam @ np.where(bad, 0.0, best)) + INFEASIBLE_POINT * bad.sum()
 

@@ -299,24 +299,21 @@ def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: 
             return j
         return executor.map(make_judge, factory_args, [(j.evaluation.x, lift)])[0]
 
-    plan = [("study", np.asarray(x0, dtype=float), settings.sigma, settings.evaluations)]
-    first = None
-    best = searched = None
+    origin, x_start = "study", np.asarray(x0, dtype=float)
+    step, budget = settings.sigma, settings.evaluations
+    first = best = searched = None
     n_total, history, searches = 0, [], []
-    sigma = settings.sigma
     for k in range(1 + settings.restarts):
         if k > 0:
             if best.all_free:
                 break
+            budget = settings.restart_evaluations
             if k == 1 and unconstrained is not None:
-                plan.append(("unconstrained", np.clip(np.asarray(unconstrained, dtype=float),
-                                                      lower, upper),
-                             settings.sigma, settings.restart_evaluations))
+                origin, step = "unconstrained", settings.sigma
+                x_start = np.clip(np.asarray(unconstrained, dtype=float), lower, upper)
             else:
-                sigma = sigma / settings.restart_shrink
-                plan.append(("best so far", best.evaluation.x, sigma,
-                             settings.restart_evaluations))
-        origin, x_start, step, budget = plan[k]
+                origin, x_start = "best so far", best.evaluation.x
+                step = step / settings.restart_shrink
         start, found, n, hist = _cma(judge_all, x_start, lower, upper, step, budget,
                                      settings.population, seed + k)
         first = start if first is None else first

@@ -57,44 +57,35 @@ def _row_transforms(convention: str, theta: float, alpha: float, a: float,
     return rot_x(alpha) @ trans(x=a) @ rot_z(theta), trans(z=d)
 
 
-def _urdf_pre_post(spec: ChainSpec) -> tuple[list, list]:
-    return ([np.array(j.pre, dtype=float).reshape(4, 4) for j in spec.joints],
-            [np.array(j.post, dtype=float).reshape(4, 4) for j in spec.joints])
+def _row_pair(convention: str, row: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """``(pre_i, post_i)`` of one numeric row: (θ, α, a, d), or URDF (pre, post) flattened."""
+    if convention == "urdf":
+        return tuple(np.array(m, dtype=float).reshape(4, 4) for m in row)
+    return _row_transforms(convention, *row)
+
+
+def _rows(spec: ChainSpec, design: Mapping[str, float]) -> tuple:
+    """The chain's numeric rows under ``design`` (hashable: the cache key of the placements)."""
+    if spec.convention == "urdf":
+        return tuple((j.pre, j.post) for j in spec.joints)
+    return tuple((j.theta, j.alpha, spec.resolve(j.a, design), spec.resolve(j.d, design))
+                 for j in spec.joints)
 
 
 def pre_post(spec: ChainSpec, design: Mapping[str, float]) -> tuple[list, list]:
     """The ``pre_i`` and ``post_i`` transforms of every row (see module docstring)."""
-    if spec.convention == "urdf":
-        return _urdf_pre_post(spec)
-    pre, post = [], []
-    for j in spec.joints:
-        a, d = spec.resolve(j.a, design), spec.resolve(j.d, design)
-        p, q = _row_transforms(spec.convention, j.theta, j.alpha, a, d)
-        pre.append(p)
-        post.append(q)
-    return pre, post
+    pre, post = zip(*(_row_pair(spec.convention, r) for r in _rows(spec, design)))
+    return list(pre), list(post)
 
 
 @lru_cache(maxsize=64)
 def _placements(convention: str, rows: tuple) -> tuple[np.ndarray, np.ndarray]:
-    """(P_0 … P_{n-1}, post_{n-1}) of numeric rows (θ, α, a, d); cached, read-only.
+    """(P_0 … P_{n-1}, post_{n-1}) of numeric rows (:func:`_rows`); cached, read-only.
 
     Optimisers evaluate thousands of designs of one chain whose rows rarely change (most
     design variables are in the tool), so the rows' transforms are built once.
     """
-    pre, post = zip(*(_row_transforms(convention, *r) for r in rows))
-    P = np.array([pre[0]] + [post[i - 1] @ pre[i] for i in range(1, len(rows))])
-    flange = post[-1].copy()
-    P.flags.writeable = False
-    flange.flags.writeable = False
-    return P, flange
-
-
-@lru_cache(maxsize=64)
-def _urdf_placements(rows: tuple) -> tuple[np.ndarray, np.ndarray]:
-    """(P_0 … P_{n-1}, post_{n-1}) of URDF rows ((pre, post) flattened); cached, read-only."""
-    pre = [np.array(a, dtype=float).reshape(4, 4) for a, _ in rows]
-    post = [np.array(b, dtype=float).reshape(4, 4) for _, b in rows]
+    pre, post = zip(*(_row_pair(convention, r) for r in rows))
     P = np.array([pre[0]] + [post[i - 1] @ pre[i] for i in range(1, len(rows))])
     flange = post[-1].copy()
     P.flags.writeable = False
@@ -104,12 +95,7 @@ def _urdf_placements(rows: tuple) -> tuple[np.ndarray, np.ndarray]:
 
 def chain_geometry(spec: ChainSpec, design: Mapping[str, float]) -> ChainGeometry:
     """Placements ``P_i`` and ``P_tip`` of the chain under ``design``."""
-    if spec.convention == "urdf":
-        placements, flange = _urdf_placements(tuple((j.pre, j.post) for j in spec.joints))
-    else:
-        rows = tuple((j.theta, j.alpha, spec.resolve(j.a, design), spec.resolve(j.d, design))
-                     for j in spec.joints)
-        placements, flange = _placements(spec.convention, rows)
+    placements, flange = _placements(spec.convention, _rows(spec, design))
     tip = flange @ probe_transform(spec, design)
     tip[:3, 3] += tip[:3, 2] * spec.tool.contact_offset  # · Tz(‖GC‖)
     prismatic = np.array([j.type == "prismatic" for j in spec.joints])

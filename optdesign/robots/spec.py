@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Mapping
 
 from optdesign.config import Table, load_toml, resolve_data_file
-from optdesign.errors import ConfigError, InputError
+from optdesign.errors import ConfigError, InputError, OptdesignError
 
 CONVENTIONS = ("standard", "modified", "urdf")
 
@@ -261,7 +261,7 @@ def _urdf_file(t: Table, path: Path) -> Path:
 
         try:
             return urdf_path(name[len(EXAMPLE_ROBOT_DATA):])
-        except Exception as exc:  # noqa: BLE001 - the package's message, with our key
+        except OptdesignError as exc:  # the package's message, with our key
             raise t.error("file", "a file of the installed example-robot-data",
                           f"{name!r} ({exc})") from None
     f = Path(name) if Path(name).is_absolute() else path.parent / name

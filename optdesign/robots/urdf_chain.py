@@ -108,6 +108,24 @@ def axis_alignment(a: np.ndarray) -> np.ndarray:
     return A
 
 
+def _limits(path: Path, key: str, lim) -> tuple[float, float, float]:
+    """``(lower, upper, effort)`` of a joint's ``<limit>``; ConfigError naming what is wrong."""
+    if lim is None:
+        raise ConfigError(path, f"{key}.limit", "a <limit> with lower, upper and effort",
+                          "no <limit>")
+    vals = []
+    for attr in ("lower", "upper", "effort"):
+        if lim.get(attr) is None:
+            raise ConfigError(path, f"{key}.limit.{attr}", "a number", "missing")
+        vals.append(_floats(path, f"{key}.limit.{attr}", lim.get(attr), 1, "")[0])
+    lower, upper, effort = vals
+    if not lower < upper:
+        raise ConfigError(path, f"{key}.limit", "lower < upper", f"{lower}, {upper}")
+    if not effort > 0:
+        raise ConfigError(path, f"{key}.limit.effort", "a positive effort", effort)
+    return lower, upper, effort
+
+
 def read_urdf_chain(path: str | Path, base: str, flange: str) -> UrdfChainData:
     """The serial chain of ``path`` from link ``base`` to link ``flange`` (module docstring).
 
@@ -161,9 +179,8 @@ def read_urdf_chain(path: str | Path, base: str, flange: str) -> UrdfChainData:
                               f"root {common!r} (a serial chain from the base)",
                               f"type {el.get('type')!r}")
         F = F @ np.linalg.inv(_origin(path, key, el.find("origin")))
-    joints: list[UrdfJoint] = []
+    moving: list[tuple] = []  # (name, type, lower, upper, effort, pre, A) per moving joint
     chain_links = [(base, 0)] + [(lk, 0) for lk in up[1:]] + ([(common, 0)] if up else [])
-    A_prev = None
     for link in down:
         el = parent_joint[link]
         name, kind = el.get("name"), el.get("type")
@@ -171,45 +188,25 @@ def read_urdf_chain(path: str | Path, base: str, flange: str) -> UrdfChainData:
         O = _origin(path, key, el.find("origin"))
         if kind == FIXED_TYPE:
             F = F @ O
-            chain_links.append((link, len(joints)))
+            chain_links.append((link, len(moving)))
             continue
         if kind not in MOVING_TYPES:
             raise ConfigError(path, f"{key}.type", f"one of {[*MOVING_TYPES, FIXED_TYPE]}",
                               repr(kind))
-        a = np.array(_floats(path, f"{key}.axis.xyz", (el.find("axis").get("xyz")
-                                                       if el.find("axis") is not None
-                                                       else None), 3, "1 0 0"))
+        axis = el.find("axis")
+        a = np.array(_floats(path, f"{key}.axis.xyz",
+                             axis.get("xyz") if axis is not None else None, 3, "1 0 0"))
         if np.linalg.norm(a) < 1e-9:
             raise ConfigError(path, f"{key}.axis.xyz", "a non-zero axis", a.tolist())
-        lim = el.find("limit")
-        if lim is None:
-            raise ConfigError(path, f"{key}.limit", "a <limit> with lower, upper and effort",
-                              "no <limit>")
-        vals = {}
-        for attr in ("lower", "upper", "effort"):
-            v = lim.get(attr)
-            vals[attr] = _floats(path, f"{key}.limit.{attr}", v, 1, "")[0] if v is not None \
-                else None
-            if vals[attr] is None:
-                raise ConfigError(path, f"{key}.limit.{attr}", "a number", "missing")
-        if not vals["lower"] < vals["upper"]:
-            raise ConfigError(path, f"{key}.limit", "lower < upper",
-                              f"{vals['lower']}, {vals['upper']}")
-        if not vals["effort"] > 0:
-            raise ConfigError(path, f"{key}.limit.effort", "a positive effort", vals["effort"])
+        lower, upper, effort = _limits(path, key, el.find("limit"))
         A = axis_alignment(a)
-        if joints:  # the previous joint's post: its A_kᵀ
-            prev = joints[-1]
-            joints[-1] = UrdfJoint(prev.name, prev.type, prev.lower, prev.upper, prev.effort,
-                                   prev.pre, A_prev.T.copy())
-        joints.append(UrdfJoint(name, kind, vals["lower"], vals["upper"], vals["effort"],
-                                F @ O @ A, np.eye(4)))
-        A_prev, F = A, np.eye(4)
-        chain_links.append((link, len(joints)))
-    if not joints:
+        moving.append((name, kind, lower, upper, effort, F @ O @ A, A))
+        F = np.eye(4)
+        chain_links.append((link, len(moving)))
+    if not moving:
         raise ConfigError(path, f"link[{flange}]", f"moving joints between {base!r} and it",
                           "none")
-    last = joints[-1]
-    joints[-1] = UrdfJoint(last.name, last.type, last.lower, last.upper, last.effort,
-                           last.pre, A_prev.T @ F)
+    # post_k = A_kᵀ, and the last one also carries the fixed joints up to the flange
+    joints = [UrdfJoint(*m[:6], m[6].T @ (F if k == len(moving) - 1 else np.eye(4)))
+              for k, m in enumerate(moving)]
     return UrdfChainData(path, base, flange, tuple(joints), tuple(chain_links))
