@@ -60,6 +60,10 @@ def scene_mjcf(robot, patient, p_s: np.ndarray, keyframes: dict[str, np.ndarray]
     t.name, t.type = "table", mujoco.mjtGeom.mjGEOM_BOX
     t.pos, t.size = scene.table_centre.tolist(), scene.table_half.tolist()
     t.rgba = [0.5, 0.5, 0.55, 1.0]
+    armature = robot.spec.extra.get("dynamics", {}).get("armature")
+    if armature is not None:  # reflected motor inertia ([dynamics] of robots/<name>.toml)
+        for j, value in zip(robot.spec.joints, armature, strict=True):
+            spec.joint(j.name).armature = float(value)
     for j in robot.spec.joints:
         a = spec.add_actuator()
         a.name, a.target, a.trntype = j.name, j.name, mujoco.mjtTrn.mjTRN_JOINT

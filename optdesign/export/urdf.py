@@ -90,6 +90,32 @@ def _inertial_pose(el: ET.Element) -> np.ndarray:
     return T
 
 
+def _carriage(root: ET.Element, spec) -> None:
+    """The moving mass of a prismatic first joint (``[dynamics] carriage_mass``), if stated.
+
+    A fixed child ``carriage`` of ``link_1`` at its origin, a solid box of ``carriage_size``
+    (the robot's base sits on it); the mass is the data file's estimate.
+    """
+    dyn = spec.extra.get("dynamics", {})
+    if "carriage_mass" not in dyn:
+        return
+    if spec.joints[0].type != "prismatic":
+        raise ValueError(f"{spec.path}: carriage_mass needs a prismatic first joint")
+    mass = float(dyn["carriage_mass"])
+    sx, sy, sz = dyn.get("carriage_size", (0.3, 0.3, 0.05))
+    link = ET.SubElement(root, "link", name="carriage")
+    inertial = ET.SubElement(link, "inertial")
+    ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
+    ET.SubElement(inertial, "mass", value=f"{mass:.17g}")
+    ET.SubElement(inertial, "inertia", ixx=f"{mass * (sy**2 + sz**2) / 12:.17g}",
+                  iyy=f"{mass * (sx**2 + sz**2) / 12:.17g}",
+                  izz=f"{mass * (sx**2 + sy**2) / 12:.17g}", ixy="0", ixz="0", iyz="0")
+    joint = ET.SubElement(root, "joint", name="carriage_joint", type="fixed")
+    ET.SubElement(joint, "origin", xyz="0 0 0", rpy="0 0 0")
+    ET.SubElement(joint, "parent", link="link_1")
+    ET.SubElement(joint, "child", link="carriage")
+
+
 def robot_urdf(robot, mesh_dir: str | Path | None = None, mesh_prefix: str = "meshes/",
                settings: CheckSettings | None = None) -> str:
     """The URDF text of ``robot`` (a :class:`~optdesign.robots.chain.Robot` with its design).
@@ -146,6 +172,7 @@ def robot_urdf(robot, mesh_dir: str | Path | None = None, mesh_prefix: str = "me
         ET.SubElement(joint, "axis", xyz="0 0 1")
         ET.SubElement(joint, "limit", lower=f"{j.lower:.17g}", upper=f"{j.upper:.17g}",
                       effort=f"{j.effort:.6g}", velocity=f"{VELOCITY_LIMIT[j.type]:g}")
+    _carriage(root, spec)
     # end-effector: flange (Σ_n), G (T_p, eq. 2) with the bracket, probe_tip (C) with the probe
     T_p = probe_transform(spec, robot.design)
     gc = spec.tool.contact_offset

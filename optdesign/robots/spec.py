@@ -248,9 +248,39 @@ def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
         length_scale=it.number("length_scale", positive=True),
         kappa_max=it.number("kappa_max", positive=True),
         approach_joint=_approach_joint(it, len(joints)),
-        extra={k: root.data[k] for k in ("dynamics",) if k in root.data},
+        extra={"dynamics": _dynamics(root)} if root.has("dynamics") else {},
         urdf=urdf,
     )
+
+
+def _dynamics(root: Table) -> dict[str, object]:
+    """The ``[dynamics]`` table: the moving mass of a prismatic axis and its speed limit.
+
+    Keys (all optional): ``carriage_mass`` [kg], ``carriage_size`` (3 lengths of the box it
+    is modelled as [m]), ``axis_speed_limit`` [m/s], ``armature`` (reflected motor inertia
+    per joint [kg m²] or [kg]).
+    """
+    t = root.table("dynamics")
+    t.unknown_keys({"carriage_mass", "carriage_size", "axis_speed_limit", "armature"})
+    if t.has("armature"):
+        arm = t.vector("armature", len(root.tables("joints")) if root.has("joints") else None)
+        if min(arm) < 0:
+            raise t.error("armature", "non-negative numbers", arm)
+        out_arm = tuple(arm)
+    else:
+        out_arm = None
+    out: dict[str, object] = {}
+    for key in ("carriage_mass", "axis_speed_limit"):
+        if t.has(key):
+            out[key] = t.number(key, positive=True)
+    if t.has("carriage_size"):
+        size = t.vector("carriage_size", 3)
+        if min(size) <= 0:
+            raise t.error("carriage_size", "three positive lengths [m]", size)
+        out["carriage_size"] = tuple(size)
+    if out_arm is not None:
+        out["armature"] = out_arm
+    return out
 
 
 def _urdf_file(t: Table, path: Path) -> Path:

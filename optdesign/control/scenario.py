@@ -1,0 +1,217 @@
+"""Control scenarios: ``studies/control/*.toml``, validated on load (issue 13).
+
+A scenario names the design it simulates (a study's record of the Panda, put on the axis at
+q₀ = 0), the plant and skin settings, the controller's gains (paper 000's as defaults), the
+reference of its ``kind`` and a list of ``[[cases]]`` that vary the controller (the first
+case is the scenario's main run). Keys and their meaning are in the shipped files;
+:func:`load_scenario` raises :class:`~optdesign.errors.ConfigError` naming the file, the key,
+what was expected and what was found.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from optdesign.config import REPO_ROOT, Table, data_dir, load_toml, resolve_data_file
+from optdesign.control.controller import AXIS_MODES, JLA_MODES, MODES
+from optdesign.control.plant import INTEGRATORS
+from optdesign.control.skin import SkinModel
+from optdesign.errors import ConfigError
+
+KINDS = ("line", "self_rotation", "examination")
+DAMPINGS = ("velocity", "velocity_error")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a scenario: overrides of the controller."""
+
+    name: str
+    mode: str
+    jla: str | None = None          # none / classical / adaptive (decoupled mode only)
+    K_jla: tuple[float, ...] | None = None
+    x_lim: float | None = None
+    damping: str | None = None
+    note: str = ""
+    jla_scale: float = 1.0          # factor on the applied JLA torque (a sensitivity study)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario file (module docstring)."""
+
+    path: Path
+    name: str
+    title: str
+    source: str
+    kind: str
+    robot: str
+    design: Path
+    duration: float
+    timestep: float
+    integrator: str
+    skin: SkinModel
+    K_p: np.ndarray
+    K_d: np.ndarray
+    K_p_null: np.ndarray
+    K_d_null: np.ndarray
+    damping: str
+    axis: dict
+    force: dict
+    jla: dict
+    reference: dict
+    cases: tuple[Case, ...]
+    claims: dict = field(default_factory=dict)
+    reflex_margin: float | None = None
+
+
+def _positive_vector(t: Table, key: str, n: int) -> np.ndarray:
+    v = t.vector(key, n)
+    if min(v) < 0:
+        raise t.error(key, f"{n} non-negative numbers", v)
+    return np.array(v)
+
+
+def _reference(root: Table, kind: str) -> dict:
+    t = root.table(kind)
+    if kind == "line":
+        t.unknown_keys({"start", "probe_axis", "lateral_axis", "direction", "length",
+                        "t_start", "move_time", "ready"})
+        out = {k: np.array(t.vector(k, 3)) for k in ("start", "probe_axis", "lateral_axis",
+                                                       "direction")}
+        for k in ("probe_axis", "lateral_axis", "direction"):
+            if np.linalg.norm(out[k]) < 1e-9:
+                raise t.error(k, "a non-zero vector", out[k].tolist())
+        if abs(out["probe_axis"] @ out["lateral_axis"]) > 1e-6 * np.linalg.norm(
+                out["probe_axis"]) * np.linalg.norm(out["lateral_axis"]):
+            raise t.error("lateral_axis", "a vector orthogonal to probe_axis",
+                          out["lateral_axis"].tolist())
+        out["length"] = t.number("length", positive=True)
+        out["ready"] = np.array(t.vector("ready", 7))
+    elif kind == "self_rotation":
+        t.unknown_keys({"window", "beyond_limit_deg", "force", "press_time", "t_start",
+                        "move_time"})
+        out = {"window": t.string("window"), "beyond_limit": math.radians(
+            t.number("beyond_limit_deg", positive=True)), "force": t.number("force", positive=True),
+            "press_time": t.number("press_time", positive=True)}
+    else:
+        t.unknown_keys({"windows", "force", "press_time", "joint_speed", "settle_time"})
+        w = t.raw("windows")
+        if not isinstance(w, list) or len(w) < 2 or not all(isinstance(x, str) for x in w):
+            raise t.error("windows", "a list of at least two target names", repr(w))
+        out = {"windows": tuple(w), "force": t.number("force", positive=True),
+               "press_time": t.number("press_time", positive=True),
+               "joint_speed": t.number("joint_speed", positive=True),
+               "settle_time": t.number("settle_time", 1.0, positive=True)}
+        return out
+    out["t_start"] = t.number("t_start", positive=True)
+    out["move_time"] = t.number("move_time", positive=True)
+    return out
+
+
+def _case(t: Table, default_mode: str) -> Case:
+    t.unknown_keys({"name", "mode", "jla", "K_jla", "x_lim", "damping", "note", "jla_scale"})
+    mode = t.string("mode", default_mode, choices=MODES)
+    jla = t.string("jla", None, choices=JLA_MODES) if t.has("jla") else None
+    if jla is not None and mode != "decoupled":
+        raise t.error("jla", "joint-limit avoidance only in mode = \"decoupled\"", jla)
+    K = None
+    if jla == "classical":
+        K = tuple(_positive_vector(t, "K_jla", 7))
+    elif t.has("K_jla"):
+        raise t.error("K_jla", "K_jla only with jla = \"classical\"", t.raw("K_jla"))
+    x_lim = t.number("x_lim", positive=True) if t.has("x_lim") else None
+    damping = t.string("damping", choices=DAMPINGS) if t.has("damping") else None
+    scale = t.number("jla_scale", 1.0, positive=True)
+    if scale != 1.0 and jla is None:
+        raise t.error("jla_scale", "jla_scale only with a jla mode", scale)
+    return Case(t.string("name"), mode, jla, K, x_lim, damping, t.string("note", ""), scale)
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Read and validate a scenario (``studies/control/<name>.toml`` or a path).
+
+    Raises:
+        ConfigError: Naming the file, the key, what was expected and what was found.
+    """
+    name = str(name_or_path)
+    if not name.endswith(".toml") and "/" not in name:
+        path = data_dir("studies") / "control" / f"{name}.toml"
+        if not path.is_file():
+            names = sorted(f.stem for f in path.parent.glob("*.toml"))
+            raise ConfigError(name, "<name>", f"a scenario name in {names} or a path to a "
+                              ".toml file", "unknown")
+    else:
+        path = resolve_data_file(name, "studies")
+    root = Table(load_toml(path), path)
+    root.unknown_keys({"name", "title", "source", "kind", "robot", "design", "duration",
+                       "plant", "skin", "controller", "axis", "force", "jla", "cases",
+                       "claims", *KINDS})
+    kind = root.string("kind", choices=KINDS)
+    design = Path(root.string("design"))
+    if not design.is_absolute():
+        design = REPO_ROOT / design
+    if not design.exists():
+        raise root.error("design", "a study's design record (e.g. results/<study>/panda.json)",
+                         f"{design} (no such file)")
+    pt = root.table("plant", {})
+    pt.unknown_keys({"timestep", "integrator", "limit_reflex_deg"})
+    reflex = (math.radians(pt.number("limit_reflex_deg", positive=True))
+              if pt.has("limit_reflex_deg") else None)
+    timestep = pt.number("timestep", 1e-3, positive=True)
+    if timestep > 0.01:
+        raise pt.error("timestep", "a step of at most 0.01 s", timestep)
+    st = root.table("skin", {})
+    st.unknown_keys({"stiffness", "damping", "friction", "slip_velocity", "face_radius"})
+    d = SkinModel()
+    skin = SkinModel(*(st.number(k, getattr(d, k), positive=(k != "friction"))
+                       for k in ("stiffness", "damping", "friction", "slip_velocity",
+                                 "face_radius")))
+    if skin.friction < 0:
+        raise st.error("friction", "a non-negative number", skin.friction)
+    ct = root.table("controller")
+    ct.unknown_keys({"mode", "K_p", "K_d_factor", "K_p_null", "K_d_null_factor", "damping"})
+    K_p = _positive_vector(ct, "K_p", 6)
+    K_d = ct.number("K_d_factor", positive=True) * np.sqrt(K_p)
+    K_p_null = _positive_vector(ct, "K_p_null", 8)
+    K_d_null = _positive_vector(ct, "K_d_null_factor", 8) * np.sqrt(K_p_null)
+    mode = ct.string("mode", choices=MODES)
+    at = root.table("axis", {})
+    at.unknown_keys({"mode", "x_lim", "K_v", "K_pos"})
+    axis = {"mode": at.string("mode", "speed", choices=AXIS_MODES),
+            "x_lim": at.number("x_lim", 0.45, positive=True),
+            "K_v": at.number("K_v", 2000.0, positive=True),
+            "K_pos": at.number("K_pos", 5.0, positive=True)}
+    ft = root.table("force", {})
+    ft.unknown_keys({"k_f", "release_time", "max_depth"})
+    force = {k: ft.number(k, v, positive=True) for k, v in
+             (("k_f", 0.01), ("release_time", 0.3), ("max_depth", 0.08))}
+    jt = root.table("jla", {})
+    jt.unknown_keys({"D", "units", "margin_deg", "k_max"})
+    jla = {"D": jt.number("D", 2.0, positive=True),
+           "units": jt.string("units", "sqrt", choices=("sqrt", "linear")),
+           "margin": math.radians(jt.number("margin_deg", 30.0, positive=True)),
+           "k_max": jt.number("k_max", 20.0, positive=True)}
+    cases = (tuple(_case(t, mode) for t in root.tables("cases")) if root.has("cases")
+             else (Case("main", mode),))
+    names = [c.name for c in cases]
+    if len(set(names)) != len(names):
+        raise root.error("cases", "unique case names", names)
+    duration = root.number("duration", positive=True)
+    reference = _reference(root, kind)
+    for key in ("t_start",):
+        if key in reference and reference[key] + reference["move_time"] > duration:
+            raise root.error(f"{kind}.move_time",
+                             f"t_start + move_time within duration = {duration} s",
+                             reference[key] + reference["move_time"])
+    claims = root.table("claims", {}).data
+    return Scenario(path, root.string("name"), root.string("title", ""),
+                    root.string("source", ""), kind, root.string("robot", "panda_axis"), design,
+                    duration, timestep, pt.string("integrator", "implicitfast",
+                                                  choices=INTEGRATORS), skin, K_p, K_d,
+                    K_p_null, K_d_null, ct.string("damping", "velocity", choices=DAMPINGS), axis,
+                    force, jla, reference, cases, dict(claims), reflex)

@@ -1,0 +1,148 @@
+"""The closed loop: controller (Pinocchio model) + plant (MuJoCo) at the control rate.
+
+Each step: measure ``(q, q̇)`` and the skin's force on the probe (the F/T sensor) from the
+plant, update the controller's model, compute the torques, step the plant. Every step is
+recorded (``t, q, dq, tau, x, x_des, f_contact``: the format of ``trajectory.npz``,
+:mod:`.results`). A run that diverges (a non-finite state, or a joint speed above
+``max_speed``) stops with :class:`SimulationDiverged`, naming the time and the state; no
+result of it is written.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from optdesign.errors import OptdesignError
+
+#: Joint speed [rad/s] (or [m/s] for the axis) above which a run is taken as diverged:
+#: about 4× the Panda's joint speed limits (2.2–2.6 rad/s).
+MAX_SPEED = 10.0
+
+
+class SimulationDiverged(OptdesignError):
+    """A simulation left the physical range (module docstring)."""
+
+    def __init__(self, t: float, q: np.ndarray, dq: np.ndarray, why: str):
+        self.t, self.q, self.dq = t, q, dq
+        super().__init__(
+            f"simulation diverged at t = {t:.3f} s ({why}); q = "
+            + np.array2string(q, precision=4) + ", dq = " + np.array2string(dq, precision=3)
+            + ". Gains too high for the 1 kHz step, or a reference the robot cannot follow;"
+            " no results were written")
+
+
+@dataclass
+class Trajectory:
+    """A recorded run (arrays per step; see :mod:`.results` for units)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    x: np.ndarray
+    x_des: np.ndarray
+    f_contact: np.ndarray
+    tau_null: np.ndarray
+    k_jla: np.ndarray | None
+    depth: np.ndarray
+    joint_names: list[str]
+    reflex_t: float | None = None
+
+
+def quaternion_wxyz(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w, x, y, z), w ≥ 0, of rotation matrices (N, 3, 3).
+
+    Shepperd's method: from the largest of ``1 + tr R`` and ``1 + 2 R_kk − tr R``.
+    """
+    R = np.asarray(R, dtype=float)
+    tr = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
+    cand = np.stack([1 + tr, 1 + 2 * R[:, 0, 0] - tr, 1 + 2 * R[:, 1, 1] - tr,
+                     1 + 2 * R[:, 2, 2] - tr], axis=1)
+    k = np.argmax(cand, axis=1)
+    out = np.empty((R.shape[0], 4))
+    r = np.sqrt(np.maximum(cand[np.arange(len(k)), k], 1e-300))
+    d21, d02, d10 = R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]
+    s21, s02, s10 = R[:, 2, 1] + R[:, 1, 2], R[:, 0, 2] + R[:, 2, 0], R[:, 1, 0] + R[:, 0, 1]
+    rows = [np.stack([r, d21 / r, d02 / r, d10 / r], 1),
+            np.stack([d21 / r, r, s10 / r, s02 / r], 1),
+            np.stack([d02 / r, s10 / r, r, s21 / r], 1),
+            np.stack([d10 / r, s02 / r, s21 / r, r], 1)]
+    for j in range(4):
+        out[k == j] = rows[j][k == j]
+    out *= 0.5
+    out[out[:, 0] < 0] *= -1.0
+    return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+
+def run(plant, model, controller, reference, q0: np.ndarray, *, max_speed: float = MAX_SPEED,
+        reflex_margin: float | None = None, progress=None) -> Trajectory:
+    """Simulate ``reference.steps`` control steps from ``q0`` at rest.
+
+    Args:
+        plant: The :class:`~.plant.Plant`.
+        model: The controller's :class:`~.model.ControllerModel`.
+        controller: The :class:`~.controller.Controller`.
+        reference: The :class:`~.references.Reference` (its length sets the run's).
+        q0: Start configuration.
+        max_speed: Divergence bound on the joint speeds.
+        reflex_margin: If given, the robot's joint-limit reflex [rad]: when a joint comes
+            within this margin of its mechanical limit the robot stops, brakes engaged, for
+            the rest of the run (the Franka aborts the motion on a joint-limit violation);
+            the time is :attr:`Trajectory.reflex_t`.
+        progress: Optional callable ``(done_steps)`` called every 1000 steps.
+
+    Raises:
+        SimulationDiverged: See the module docstring.
+    """
+    N, n, dt = reference.steps, model.nq, reference.dt
+    if abs(plant.model.opt.timestep - dt) > 1e-12:
+        raise ValueError(f"reference step {dt} s differs from the plant's "
+                         f"{plant.model.opt.timestep} s")
+    plant.reset(q0)
+    Q, DQ, TAU, TN = (np.zeros((N, n)) for _ in range(4))
+    P, Rm, F = np.empty((N, 3)), np.empty((N, 3, 3)), np.zeros((N, 3))
+    depth = np.empty(N)
+    K = np.zeros((N, n - 1)) if controller.jla is not None else None
+    rp, rR, rv, rq, rf = reference.p, reference.R, reference.v, reference.q_ref, reference.f_d
+    data = plant.data
+    arm_only = controller.mode != "redundant"
+    reflex_t = None
+    if reflex_margin is not None:
+        lo = plant.model.jnt_range[:, 0] + reflex_margin
+        hi = plant.model.jnt_range[:, 1] - reflex_margin
+    for i in range(N):
+        if reflex_t is not None:  # braked: the state holds
+            Q[i], DQ[i], TAU[i], P[i], Rm[i], F[i] = Q[i - 1], 0.0, 0.0, P[i - 1], Rm[i - 1], \
+                F[i - 1]
+            depth[i] = depth[i - 1]
+            continue
+        q = data.qpos.copy()
+        dq = data.qvel.copy()
+        st = model.update(q, dq)
+        tau = controller.torque(q, dq, st, rp[i], rR[i], rv[i], rq[i], rf[i], plant.push, dt)
+        plant.step(tau)
+        Q[i], DQ[i], TAU[i] = q, dq, data.actuator_force
+        P[i], Rm[i], F[i] = st.p, st.R, plant.force
+        if arm_only:
+            TN[i, 1:] = controller.last_null
+            if K is not None:
+                K[i] = controller.last_k_jla
+        else:
+            TN[i] = controller.last_null
+        depth[i] = controller.depth
+        if reflex_margin is not None and ((q < lo) | (q > hi)).any():
+            reflex_t = i * dt
+        if i % 10 == 0 and not (np.isfinite(dq).all() and np.abs(dq).max() < max_speed):
+            why = "non-finite state" if not np.isfinite(dq).all() else (
+                f"joint speed {np.abs(dq).max():.1f} > {max_speed}")
+            raise SimulationDiverged(i * dt, q, dq, why)
+        if progress is not None and i % 1000 == 999:
+            progress(i + 1)
+    x = np.hstack([P, quaternion_wxyz(Rm)])
+    x_des = np.hstack([reference.p, quaternion_wxyz(reference.R)])
+    f_probe = np.einsum("nji,nj->ni", Rm, F)  # Rᵀ F: the skin's force in the probe frame
+    names = list(model.joint_names)
+    return Trajectory(reference.t, Q, DQ, TAU, x, x_des, f_probe, TN, K, depth, names,
+                      reflex_t)
