@@ -5,4 +5,4 @@ Each benchmark is a module ``optdesign.bench.<name>`` exposing ``add_arguments(p
 timings), quoting medians and ratios.
 """
 
-BENCHMARKS = ("ik", "study", "collide", "evaluator", "robustness", "landscape")
+BENCHMARKS = ("ik", "study", "collide", "evaluator", "robustness", "landscape", "sim")

@@ -109,6 +109,13 @@ def _line(setup, runs) -> dict:
                             "with_axis_final_error_m": final_err}, err > 0.05 > final_err,
                 "criterion: with the axis locked the final error exceeds 50 mm; with the axis "
                 "it is below 50 mm."))
+            wa = np.array(a["manipulability"]["arm"])
+            claims.append(claim(
+                "performed by the arm alone, the manipulability would decrease to zero (the "
+                "workspace limit is reached)", "decreases to zero",
+                {"arm_alone_start": float(wa[0]), "arm_alone_min": float(wa.min())},
+                wa.min() <= 0.2 * wa[0],
+                "criterion: the arm's sqrt(det(J Jᵀ)) falls below 20 % of its start value."))
     else:
         x_lim = setup.controller(main_case).axis.x_lim
         ok_switch = m["axis_start_s"] is not None and abs(

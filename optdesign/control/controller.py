@@ -114,7 +114,6 @@ class Controller:
             f_meas: Measured push along the probe axis [N].
             dt: Control period [s].
         """
-        z_p = st.R[:, 2]
         if f_d == f_d:  # not NaN: the force loop integrates
             self.depth += dt * self.force.k_f * (f_d - f_meas)
             self.depth = max(-self.force.max_depth, min(self.force.max_depth, self.depth))
@@ -127,7 +126,7 @@ class Controller:
                 g.K_p_null, g.K_d_null, self.depth, g.damping == "velocity_error")
             return tau
         error = np.empty(6)
-        error[:3] = p_d + self.depth * z_p - st.p
+        error[:3] = p_d + self.depth * st.R[:, 2] - st.p
         error[3:] = laws.rotation_error(R_d, st.R)
         return self._decoupled(q, dq, st, error, p_d, v_d, q_ref)
 

@@ -62,13 +62,11 @@ class ControllerModel:
     def update(self, q: np.ndarray, dq: np.ndarray) -> ModelState:
         """Kinematics and compensation at ``(q, q̇)`` (module docstring)."""
         m, d = self.model, self.data
-        pin.computeJointJacobians(m, d, q)
-        pin.updateFramePlacement(m, d, self.frame)
-        J = np.ascontiguousarray(pin.getFrameJacobian(m, d, self.frame,
-                                                      pin.LOCAL_WORLD_ALIGNED))
+        J = np.ascontiguousarray(pin.computeFrameJacobian(m, d, q, self.frame,
+                                                          pin.LOCAL_WORLD_ALIGNED))
         tau = pin.nonLinearEffects(m, d, q, dq)
-        M = d.oMf[self.frame]
-        return ModelState(M.translation.copy(), M.rotation.copy(), J, tau)
+        M = d.oMf[self.frame]  # placed by computeFrameJacobian
+        return ModelState(M.translation, M.rotation, J, tau)
 
     def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(p, R)`` of the probe frame at C in Σ_0 for ``q``."""

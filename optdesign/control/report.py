@@ -35,7 +35,9 @@ def write_report(out: Path, metrics: dict, figures: list[str]) -> Path:
         short = {k: v for k, v in m.items() if k not in ("manipulability",)}
         lines += [f"### `{name}`", "", "```json", json.dumps(short, indent=1, default=str),
                   "```", ""]
-    lines += ["## Run", "", f"Simulated {metrics['simulated_s']:.1f} s per case; wall "
+    every = metrics.get("stored_every_steps", 1)
+    lines += ["## Run", "", f"Simulated {metrics['simulated_s']:.1f} s per case at 1 kHz "
+              f"(metrics on every step; `trajectory.npz` keeps every {every}. step); wall "
               + ", ".join(f"{k} {v:.1f} s" for k, v in metrics["wall_s"].items()) + ".", ""]
     lines += ["## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
     return write_text(out / "report.md", "\n".join(lines))

@@ -34,15 +34,23 @@ def _atomic(path: Path, write) -> None:
     os.replace(tmp, path)
 
 
-def write_trajectory(path: str | Path, tr) -> Path:
-    """Write a :class:`~.simulate.Trajectory` as ``trajectory.npz`` (module docstring)."""
+def write_trajectory(path: str | Path, tr, every: int = 1) -> Path:
+    """Write a :class:`~.simulate.Trajectory` as ``trajectory.npz`` (module docstring).
+
+    Args:
+        path: The file.
+        tr: The trajectory.
+        every: Keep every ``every``-th control step (the metrics are computed on all of
+            them before; the stored ``t`` says which steps were kept).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    arrays = {"t": tr.t, "q": tr.q, "dq": tr.dq, "tau": tr.tau, "x": tr.x, "x_des": tr.x_des,
-              "f_contact": tr.f_contact, "tau_null": tr.tau_null, "depth": tr.depth,
-              "joint_names": np.array(tr.joint_names)}
+    s = slice(None, None, every)
+    arrays = {"t": tr.t[s], "q": tr.q[s], "dq": tr.dq[s], "tau": tr.tau[s], "x": tr.x[s],
+              "x_des": tr.x_des[s], "f_contact": tr.f_contact[s], "tau_null": tr.tau_null[s],
+              "depth": tr.depth[s], "joint_names": np.array(tr.joint_names)}
     if tr.k_jla is not None:
-        arrays["k_jla"] = tr.k_jla
+        arrays["k_jla"] = tr.k_jla[s]
     for k, v in arrays.items():
         if v.dtype.kind == "f" and not np.isfinite(v).all():
             raise ValueError(f"trajectory array {k!r} holds non-finite values; not written")

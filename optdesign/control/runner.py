@@ -87,6 +87,13 @@ class Setup:
                              f"{r['start'].tolist()} from the ready seed (IK failed)")
         q0 = np.r_[0.0, res.q[0, 0]]
         p0, R0 = self.model.pose(q0)
+        T_end = T.copy()
+        T_end[:3, 3] = p0 + r["length"] * r["direction"] / np.linalg.norm(r["direction"])
+        end = solve_ik(self.robot, T_end[None], seeds=np.vstack([q0, np.r_[0.3, q0[1:]]]))
+        if not end.success[0].any():
+            raise InputError(f"{sc.path}: line: the end of the line {T_end[:3, 3].round(3)} m "
+                             f"is outside the reachable space of {self.robot.name} (IK of the "
+                             "whole platform failed); shorten it or move its start")
         ref = references.line(p0, R0, r["direction"], r["length"], r["t_start"],
                               r["move_time"], sc.duration, q0, sc.timestep)
         self.info.update(start_q=q0, start_p=p0)
@@ -175,14 +182,16 @@ def run_scenario(scenario: Scenario, out_dir: str | Path, progress: bool = False
             bar.close()
         path = (out / "trajectory.npz" if k == 0
                 else out / "cases" / case.name / "trajectory.npz")
-        write_trajectory(path, tr)
+        write_trajectory(path, tr, scenario.record_every)
         runs[case.name] = (case, tr, wall)
     metrics = claims_mod.evaluate(setup, runs)
-    metrics["scenario"] = {"name": scenario.name, "file": str(scenario.path), "kind":
-                           scenario.kind, "title": scenario.title, "source": scenario.source,
-                           "design": str(scenario.design), "robot": scenario.robot}
+    metrics["scenario"] = {"name": scenario.name, "file": _repo_relative(scenario.path),
+                           "kind": scenario.kind, "title": scenario.title,
+                           "source": scenario.source, "design": _repo_relative(scenario.design),
+                           "robot": scenario.robot}
     metrics["wall_s"] = {name: wall for name, (_, _, wall) in runs.items()}
     metrics["simulated_s"] = float(setup.reference.steps * scenario.timestep)
+    metrics["stored_every_steps"] = scenario.record_every
     write_json(out / "metrics.json", metrics)
     from optdesign.control.figures import scenario_figures
     from optdesign.control.report import write_report
@@ -190,6 +199,15 @@ def run_scenario(scenario: Scenario, out_dir: str | Path, progress: bool = False
     figures = scenario_figures(setup, runs, out)
     write_report(out, metrics, figures)
     return metrics
+
+
+def _repo_relative(path: Path) -> str:
+    from optdesign.config import REPO_ROOT
+
+    try:
+        return str(Path(path).resolve().relative_to(REPO_ROOT))
+    except ValueError:
+        return str(path)
 
 
 def _bar(enabled: bool, desc: str, total: int):

@@ -67,6 +67,7 @@ class Scenario:
     cases: tuple[Case, ...]
     claims: dict = field(default_factory=dict)
     reflex_margin: float | None = None
+    record_every: int = 1
 
 
 def _positive_vector(t: Table, key: str, n: int) -> np.ndarray:
@@ -159,7 +160,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise root.error("design", "a study's design record (e.g. results/<study>/panda.json)",
                          f"{design} (no such file)")
     pt = root.table("plant", {})
-    pt.unknown_keys({"timestep", "integrator", "limit_reflex_deg"})
+    pt.unknown_keys({"timestep", "integrator", "limit_reflex_deg", "record_every"})
+    record_every = pt.integer("record_every", 1, minimum=1)
     reflex = (math.radians(pt.number("limit_reflex_deg", positive=True))
               if pt.has("limit_reflex_deg") else None)
     timestep = pt.number("timestep", 1e-3, positive=True)
@@ -214,4 +216,4 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
                     duration, timestep, pt.string("integrator", "implicitfast",
                                                   choices=INTEGRATORS), skin, K_p, K_d,
                     K_p_null, K_d_null, ct.string("damping", "velocity", choices=DAMPINGS), axis,
-                    force, jla, reference, cases, dict(claims), reflex)
+                    force, jla, reference, cases, dict(claims), reflex, record_every)
