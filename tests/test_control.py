@@ -342,3 +342,60 @@ def test_unreachable_line_is_a_clear_error(tmp_path):
     p.write_text(src)
     with pytest.raises(InputError, match="outside the reachable space"):
         Setup(load_scenario(p), tmp_path / "out")
+
+
+@pytest.mark.parametrize("scenario", ["line_redundant", "line_decoupled", "self_rotation",
+                                      "examination"])
+def test_committed_control_results_follow_the_format(scenario):
+    """Committed control results follow the format.
+
+    Rule (issue 13, results format): every committed results/control/<scenario>/ has a
+    trajectory.npz with t (N,), q, dq, tau (N, n), x, x_des (N, 7) with unit quaternions,
+    f_contact (N, 3), joint_names, all finite; and metrics.json whose claims carry claim,
+    paper, ours, verdict ∈ {reproduced, not reproduced} and why.
+    """
+    import json
+
+    from optdesign.config import REPO_ROOT
+    from optdesign.control.results import read_trajectory
+
+    folder = REPO_ROOT / "results" / "control" / scenario
+    tr = read_trajectory(folder / "trajectory.npz")
+    N, n = tr["q"].shape
+    assert tr["t"].shape == (N,) and np.all(np.diff(tr["t"]) > 0)
+    for k in ("dq", "tau"):
+        assert tr[k].shape == (N, n)
+    for k in ("x", "x_des"):
+        assert tr[k].shape == (N, 7)
+        assert np.allclose(np.linalg.norm(tr[k][:, 3:], axis=1), 1.0)
+    assert tr["f_contact"].shape == (N, 3) and len(tr["joint_names"]) == n
+    for k, v in tr.items():
+        if v.dtype.kind == "f":
+            assert np.isfinite(v).all(), k
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert metrics["claims"]
+    for c in metrics["claims"]:
+        assert set(c) == {"claim", "paper", "ours", "verdict", "why"}
+        assert c["verdict"] in ("reproduced", "not reproduced")
+    assert (folder / "report.md").exists()
+
+
+def test_compiled_redundant_loop_equals_the_general_loop(design):
+    """Compiled redundant loop equals the general loop.
+
+    Rule: the fully redundant mode's fast loop (compiled step) records exactly what the
+    general loop records (the general one runs when a joint-limit reflex is set; a margin of
+    1e-9 rad never triggers here), contact included.
+    """
+    model = design["model"]
+    q0 = design["configs"]["E4"]
+    p0, R0 = model.pose(q0)
+    ref = self_rotation(p0, R0, 0.3, 1.0, 0.5, 1.6, q0, 12.0, 1.0, 1e-3)
+    runs = []
+    for margin in (None, 1e-9):
+        ctl = Controller("redundant", _gains(), model.lower, model.upper)
+        runs.append(run(_plant(design), model, ctl, ref, q0, reflex_margin=margin))
+    a, b = runs
+    assert (np.abs(a.f_contact).sum(axis=1) > 0).any()
+    for k in ("q", "dq", "tau", "x", "f_contact", "tau_null", "depth"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k

@@ -97,6 +97,20 @@ class Controller:
         if self.mode not in MODES:
             raise ValueError(f"controller mode must be one of {list(MODES)}, got {self.mode!r}")
 
+    def update_depth(self, f_d: float, f_meas: float, dt: float) -> float:
+        """One step of the force loop (module docstring); returns the offset d [m]."""
+        if f_d == f_d:  # not NaN: the force loop integrates
+            d = self.depth + dt * self.force.k_f * (f_d - f_meas)
+            self.depth = max(-self.force.max_depth, min(self.force.max_depth, d))
+        else:
+            self.depth -= dt * self.depth / self.force.release_time
+        return self.depth
+
+    def packed_gains(self) -> np.ndarray:
+        """``(K_p, K_d, K_p,null, K_d,null)`` for :func:`.kernels.redundant_step`."""
+        g = self.gains
+        return np.concatenate([g.K_p, g.K_d, g.K_p_null, g.K_d_null]).astype(float)
+
     def torque(self, q: np.ndarray, dq: np.ndarray, st, p_d: np.ndarray, R_d: np.ndarray,
                v_d: np.ndarray, q_ref: np.ndarray, f_d: float, f_meas: float, dt: float
                ) -> np.ndarray:
@@ -114,11 +128,7 @@ class Controller:
             f_meas: Measured push along the probe axis [N].
             dt: Control period [s].
         """
-        if f_d == f_d:  # not NaN: the force loop integrates
-            self.depth += dt * self.force.k_f * (f_d - f_meas)
-            self.depth = max(-self.force.max_depth, min(self.force.max_depth, self.depth))
-        else:
-            self.depth -= dt * self.depth / self.force.release_time
+        self.update_depth(f_d, f_meas, dt)
         g = self.gains
         if self.mode == "redundant":  # compiled: the benchmarked 8-DoF loop
             tau, self.last_null = redundant_torque(

@@ -52,3 +52,28 @@ def redundant_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K
     null = K_p_null * (q_ref - q) - K_d_null * dq
     tau_null = projected(J, null)
     return J.T @ F + tau_null + tau_comp, tau_null
+
+
+@nb.njit(cache=True)
+def redundant_step(J, H, q, dq, tau_comp, refs, i, gains, depth, velocity_error, Q, DQ, P,
+                   Rm, TN):  # pragma: no cover - compiled
+    """One step of :func:`redundant_torque` reading packed inputs, recording its row ``i``.
+
+    ``H`` is the 4×4 pose of the probe frame; ``refs[i]`` packs ``(p_d 3, R_d 9 row-major,
+    v_d 6, q_ref n)``; ``gains`` packs ``(K_p 6, K_d 6, K_p,null n, K_d,null n)``. Writes
+    ``Q[i], DQ[i], P[i], Rm[i], TN[i]`` (the measured state, the pose and τ_ℵ) and returns τ.
+    """
+    n = q.shape[0]
+    r = refs[i]
+    R = H[:3, :3].copy()
+    p = H[:3, 3].copy()
+    tau, tau_null = redundant_torque(
+        J, p, R, q, dq, tau_comp, r[0:3], r[3:12].reshape(3, 3), r[12:18], r[18:18 + n],
+        gains[0:6], gains[6:12], gains[12:12 + n], gains[12 + n:12 + 2 * n], depth,
+        velocity_error)
+    Q[i] = q
+    DQ[i] = dq
+    P[i] = p
+    Rm[i] = R
+    TN[i] = tau_null
+    return tau

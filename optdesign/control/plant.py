@@ -84,12 +84,14 @@ class Plant:
         self.ctrl_high = m.actuator_ctrlrange[:, 1].copy()
         self._vel = np.zeros(6)
         self._zero3 = np.zeros(3)
-        self._out = np.zeros(6)
+        self._out = np.zeros(7)
         self._site_type = mujoco.mjtObj.mjOBJ_SITE
         self.force = np.zeros(3)
         self.push = 0.0
         self._touching = False
         self.skin_on = chest is not None
+        self._xpos = self.data.site_xpos[self.site]  # views into MjData's fixed buffers
+        self._xmat = self.data.site_xmat[self.site]
         self._skin = skin_parameters(skin)
         self._chest = chest.packed() if chest is not None else None
 
@@ -140,16 +142,14 @@ class Plant:
         depth = 0.0
         if self.skin_on:
             mj.mj_objectVelocity(m, d, self._site_type, self.site, self._vel, 0)
-            xmat = d.site_xmat[self.site]
             out = self._out
-            depth = skin_kernel(self._skin, self._chest, d.site_xpos[self.site],
-                                xmat[2::3], self._vel[3:], self._vel[:3], out)
+            depth = skin_kernel(self._skin, self._chest, self._xpos, self._xmat, self._vel, out)
             if depth > 0.0:
                 d.qfrc_applied[:] = 0.0
                 self.force[:] = out[:3]
-                mj.mj_applyFT(m, d, self.force, self._zero3, out[3:], self.body,
+                mj.mj_applyFT(m, d, self.force, self._zero3, out[3:6], self.body,
                               d.qfrc_applied)
-                self.push = -float(xmat[2] * out[0] + xmat[5] * out[1] + xmat[8] * out[2])
+                self.push = float(out[6])
                 self._touching = True
             elif self._touching:
                 d.qfrc_applied[:] = 0.0

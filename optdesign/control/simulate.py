@@ -76,6 +76,51 @@ def quaternion_wxyz(R: np.ndarray) -> np.ndarray:
     return out / np.linalg.norm(out, axis=1, keepdims=True)
 
 
+def _redundant_loop(plant, model, controller, reference, max_speed, progress, arrays):
+    """The fully redundant mode's loop with the compiled step.
+
+    :func:`.kernels.redundant_step`: the same law and records as the general loop in
+    :func:`run` (tested equal), fewer Python calls per step.
+    """
+    import pinocchio as pin
+
+    from optdesign.control.kernels import redundant_step
+
+    Q, DQ, TAU, TN, P, Rm, F, depth = arrays
+    N, dt = reference.steps, reference.dt
+    refs = np.hstack([reference.p, reference.R.reshape(-1, 9), reference.v, reference.q_ref])
+    gains = controller.packed_gains()
+    verr = controller.gains.damping == "velocity_error"
+    pm, pd, frame = model.model, model.data, model.frame
+    lwa = pin.LOCAL_WORLD_ALIGNED
+    jac, nle, oMf = pin.computeFrameJacobian, pin.nonLinearEffects, pd.oMf
+    data = plant.data
+    rf = reference.f_d.tolist()  # Python floats: cheaper scalar arithmetic per step
+    for i in range(N):
+        q = data.qpos.copy()
+        dq = data.qvel.copy()
+        J = np.ascontiguousarray(jac(pm, pd, q, frame, lwa))
+        tau_comp = nle(pm, pd, q, dq)
+        depth[i] = controller.update_depth(rf[i], plant.push, dt)
+        tau = redundant_step(J, oMf[frame].homogeneous, q, dq, tau_comp, refs, i, gains,
+                             depth[i], verr, Q, DQ, P, Rm, TN)
+        plant.step(tau)
+        TAU[i] = data.actuator_force
+        F[i] = plant.force
+        if i % 10 == 0 and not (np.isfinite(dq).all() and np.abs(dq).max() < max_speed):
+            why = "non-finite state" if not np.isfinite(dq).all() else (
+                f"joint speed {np.abs(dq).max():.1f} > {max_speed}")
+            raise SimulationDiverged(i * dt, q, dq, why)
+        if progress is not None and i % 1000 == 999:
+            progress(i + 1)
+    controller.last_null = TN[-1]
+    x = np.hstack([P, quaternion_wxyz(Rm)])
+    x_des = np.hstack([reference.p, quaternion_wxyz(reference.R)])
+    f_probe = np.einsum("nji,nj->ni", Rm, F)
+    return Trajectory(reference.t, Q, DQ, TAU, x, x_des, f_probe, TN, None, depth,
+                      list(model.joint_names), None)
+
+
 def run(plant, model, controller, reference, q0: np.ndarray, *, max_speed: float = MAX_SPEED,
         reflex_margin: float | None = None, progress=None) -> Trajectory:
     """Simulate ``reference.steps`` control steps from ``q0`` at rest.
@@ -108,6 +153,9 @@ def run(plant, model, controller, reference, q0: np.ndarray, *, max_speed: float
     rp, rR, rv, rq, rf = reference.p, reference.R, reference.v, reference.q_ref, reference.f_d
     data = plant.data
     arm_only = controller.mode != "redundant"
+    if not arm_only and reflex_margin is None:
+        return _redundant_loop(plant, model, controller, reference, max_speed, progress,
+                               (Q, DQ, TAU, TN, P, Rm, F, depth))
     reflex_t = None
     if reflex_margin is not None:
         lo = plant.model.jnt_range[:, 0] + reflex_margin

@@ -80,12 +80,18 @@ def skin_parameters(skin: SkinModel) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def skin_kernel(par, chest, C, z_p, v_C, w, out):  # pragma: no cover - compiled
+def skin_kernel(par, chest, C, xmat, vel, out):  # pragma: no cover - compiled
     """The skin's force on the probe (module docstring) into ``out``; returns δ [m].
 
-    ``out[0:3]`` the force [N] in Σ_0, ``out[3:6]`` its point of application [m] (both zero
-    force and ``C`` when not touching).
+    Inputs as MuJoCo has them: ``C`` the site position, ``xmat`` its orientation (9,
+    row-major; z_p is its third column), ``vel`` its velocity ``(ω, v_C)`` in Σ_0.
+    ``out[0:3]`` the force [N] in Σ_0, ``out[3:6]`` its point of application [m] (zero force
+    and ``C`` when not touching), ``out[6]`` the push against the probe axis ``−z_pᵀ F`` [N].
     """
+    z_p = np.array([xmat[2], xmat[5], xmat[8]])
+    w = vel[0:3]
+    v_C = vel[3:6]
+    out[6] = 0.0
     k, c, mu, v_eps, R = par[0], par[1], par[2], par[3], par[4]
     a, b = chest[0], chest[1]
     cx = C[0] - R * z_p[0] - chest[4]
@@ -135,6 +141,7 @@ def skin_kernel(par, chest, C, z_p, v_C, w, out):  # pragma: no cover - compiled
     out[1] = scale * ty
     out[2] = fn * nz + scale * tz
     out[3], out[4], out[5] = px, py, pz
+    out[6] = -(z_p[0] * out[0] + z_p[1] * out[1] + z_p[2] * out[2])
     return depth
 
 
@@ -153,8 +160,9 @@ def contact_force(skin: SkinModel, chest: Chest, C: np.ndarray, z_p: np.ndarray,
     Returns:
         ``(force [N], point of application [m], depth δ [m])``; zero force when not touching.
     """
-    out = np.empty(6)
-    depth = skin_kernel(skin_parameters(skin), chest.packed(), np.asarray(C, float),
-                        np.asarray(z_p, float), np.asarray(v_C, float), np.asarray(w, float),
-                        out)
+    out = np.empty(7)
+    xmat = np.zeros(9)
+    xmat[2::3] = z_p
+    depth = skin_kernel(skin_parameters(skin), chest.packed(), np.asarray(C, float), xmat,
+                        np.r_[np.asarray(w, float), np.asarray(v_C, float)], out)
     return out[:3].copy(), out[3:].copy(), float(depth)
