@@ -30,7 +30,7 @@ FOLDERS = [ROOT / "results" / "filippeschi2021", ROOT / "results" / "filippeschi
 #: Committed JSON files written by write_json: the records, summary.json and timings.json
 #: (collisions.json and clearance.json are written by their own commands' writers).
 WRITTEN = [p for d in FOLDERS for p in sorted(d.glob("*.json"))
-           if p.stem not in ("collisions", "clearance")]
+           if p.stem not in ("collisions", "clearance", "provenance")]
 
 
 @pytest.mark.parametrize("path", WRITTEN, ids=lambda p: f"{p.parent.name}/{p.name}")

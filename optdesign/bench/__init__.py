@@ -5,4 +5,5 @@ Each benchmark is a module ``optdesign.bench.<name>`` exposing ``add_arguments(p
 timings), quoting medians and ratios.
 """
 
-BENCHMARKS = ("ik", "study", "collide", "evaluator", "robustness", "landscape", "sim")
+BENCHMARKS = ("ik", "study", "collide", "evaluator", "robustness", "landscape", "sim",
+              "sweep")

@@ -144,3 +144,66 @@ def local_executor(workers: int) -> Executor:
     if int(workers) < 1:
         raise InputError(f"workers must be a positive integer, got {workers}")
     return InProcessExecutor() if int(workers) == 1 else LocalProcessPool(int(workers))
+
+
+class DaskExecutor(Executor):
+    """Items on a Dask distributed cluster: the engine for work beyond one machine.
+
+    Args:
+        address: A scheduler address (``tcp://host:8786``), or ``"local"`` for a
+            ``LocalCluster`` of ``workers`` single-threaded processes on this machine.
+        workers: Worker processes of the local cluster (ignored with an address).
+
+    Each Dask worker process builds a worker object the first time it is given an item for
+    it (the same per-process cache as :class:`LocalProcessPool`); results come back in the
+    order of the items. Point it at a cluster with ``dask scheduler`` / ``dask worker ADDRESS
+    --nthreads 1`` by hand, or with dask-jobqueue (SLURM, PBS) — README, "Sweeps".
+    """
+
+    def __init__(self, address: str, workers: int = 2):
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError as exc:  # pragma: no cover - dask is a dependency
+            raise InputError(f"--scheduler needs dask[distributed] installed ({exc})") from None
+        self._cluster = None
+        if address == "local":
+            if int(workers) < 1:
+                raise InputError(f"workers must be a positive integer, got {workers}")
+            self._cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1,
+                                         processes=True, dashboard_address=None)
+            self._client = Client(self._cluster)
+        else:
+            try:
+                self._client = Client(address, timeout="20s")
+            except OSError as exc:
+                raise InputError(f"no Dask scheduler at {address!r}: {exc}") from None
+        self.workers = max(1, sum(self._client.nthreads().values()))
+
+    def map(self, factory: Factory, factory_args: tuple, items: Sequence, *,
+            progress: Callable | None = None) -> list:
+        """See :meth:`Executor.map`."""
+        from dask.distributed import as_completed
+
+        key = object_key(factory, factory_args)
+        futures = [self._client.submit(_call_in_worker, (key, factory, factory_args, item),
+                                       pure=False) for item in items]
+        index = {f.key: k for k, f in enumerate(futures)}
+        out = [None] * len(items)
+        for fut in as_completed(futures):
+            out[index[fut.key]] = fut.result()
+            if progress:
+                progress(out[index[fut.key]])
+        return out
+
+    def close(self) -> None:
+        """Disconnect; stop the local cluster if this executor started it."""
+        self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def make_executor(workers: int, scheduler: str | None = None) -> Executor:
+    """The executor of ``--workers`` / ``--scheduler``: local unless a scheduler is named."""
+    if scheduler:
+        return DaskExecutor(scheduler, workers)
+    return local_executor(workers)

@@ -17,7 +17,7 @@ WALL_CLOCK_KEYS = ("wall_time", "cost_process_seconds", "elapsed", "check_time",
                    "elapsed_s", "check_time_s", "plan_time_s")  # the last: collisions.json
 
 #: Files that hold wall-clock measurements only.
-WALL_CLOCK_FILES = ("timings.json",)
+WALL_CLOCK_FILES = ("timings.json", "provenance.json")
 
 
 def _walk(a, b, path: str, out: list[str]) -> int:

@@ -74,6 +74,10 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     shutil.copy(study.path, tmp / "study.toml")
+    from optdesign.results_format.provenance import FILE, provenance
+
+    write_json(tmp / FILE, provenance(Path(study.path).read_text(), seed=study.seed,
+                                      command=command_line))
     records, timings = {}, {}
     t0 = time.perf_counter()
     for name in study.robots:

@@ -1,0 +1,152 @@
+"""``optdesign sweep SWEEP``: every cell as a full study, resumable, on any executor.
+
+Each cell runs the study pipeline (:func:`optdesign.study.pipeline.run_study`) in one worker
+(its own solves in that process, Numba on one thread), into ``OUT/cells/<cell id>/results``,
+and stores its table row in ``OUT/cells/<cell id>/row.json`` the moment it finishes (written
+to a temporary name, then renamed). A sweep started again skips the cells whose row exists,
+so an interrupted sweep (Ctrl-C, SIGKILL, a lost Dask worker) resumes where it stopped and
+gives the same table; a cell whose study fails is recorded with its error and the others go
+on. The cells are items of an :class:`~optdesign.optimize.executor.Executor` — the local
+process pool or Dask — so the table does not depend on where they ran.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+from optdesign.results_format import read_json
+from optdesign.results_format.files import json_text
+from optdesign.results_format.provenance import FILE as PROVENANCE
+from optdesign.results_format.provenance import provenance
+from optdesign.sweep.spec import Cell, Sweep, load_sweep
+
+
+def _atomic_json(path: Path, data) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json_text(data))
+    os.replace(tmp, path)
+
+
+def cell_row(cell: Cell, results: Path) -> dict:
+    """The table row of a finished cell: per robot design, M, ε, κ, feasibility, collisions."""
+    summary = read_json(results / "summary.json")
+    rows = summary["rows"] if isinstance(summary, dict) and "rows" in summary else summary
+    coll = {}
+    if (results / "collisions.json").exists():
+        for e in read_json(results / "collisions.json").get("robots", []):
+            coll[e["robot"]] = e
+    robots = {}
+    for name in [r["robot"] for r in rows]:
+        rec = read_json(results / f"{name}.json")
+        kappa = [p["kappa"] for p in rec["points"] if p.get("kappa") is not None]
+        c = coll.get(name)
+        robots[name] = {
+            "method": rec["method"], "design": rec["design"], "M": rec["M"],
+            "epsilon": rec.get("epsilon"), "kappa_max": max(kappa) if kappa else None,
+            "feasible": bool(rec["all_feasible"]),
+            "collision_free": None if c is None else bool(c["collision_free"]),
+            "targets_free": None if c is None else sum(bool(x["free"])
+                                                       for x in c["configurations"]),
+            "transitions_free": None if c is None else int(
+                c["transition_counts"]["straight"] + c["transition_counts"]["planned"]),
+        }
+    return {"cell": cell.id, "index": cell.index, "params": cell.params, "robots": robots,
+            "error": None}
+
+
+class CellRunner:
+    """Worker object of the sweep (built once per worker process; picklable arguments).
+
+    Args:
+        sweep_path: The sweep file.
+        out_dir: The sweep's results folder.
+        command: The command line, recorded in each cell's provenance.
+    """
+
+    def __init__(self, sweep_path: str, out_dir: str, command: str):
+        import numba
+
+        numba.set_num_threads(1)  # one cell per core, whatever the executor
+        self.sweep = load_sweep(sweep_path)
+        self.cells = self.sweep.cells()
+        self.out = Path(out_dir)
+        self.command = command
+
+    def __call__(self, index: int) -> dict:
+        """Run cell ``index`` (or return its stored row)."""
+        from optdesign.optimize.executor import InProcessExecutor
+        from optdesign.study.config import load_study
+        from optdesign.study.pipeline import run_study
+        from optdesign.sweep.overrides import cell_files
+
+        cell = self.cells[index]
+        folder = self.out / "cells" / cell.id
+        row_file = folder / "row.json"
+        if row_file.exists():
+            return read_json(row_file)
+        t0 = time.perf_counter()
+        try:
+            path = cell_files(self.sweep, cell, folder)
+            study = load_study(path)
+            run_study(study, folder / "results", executor=InProcessExecutor(), force=True,
+                      figures=self.sweep.figures, collisions=self.sweep.collisions,
+                      progress=False, command_line=f"{self.command} (cell {cell.id})",
+                      log=lambda _msg: None)
+            row = cell_row(cell, folder / "results")
+        except Exception as exc:  # noqa: BLE001 - a failing cell is recorded, the sweep goes on
+            row = {"cell": cell.id, "index": cell.index, "params": cell.params, "robots": {},
+                   "error": f"{type(exc).__name__}: {exc}"}
+        row["wall_s"] = time.perf_counter() - t0
+        _atomic_json(row_file, row)
+        return row
+
+
+def run_sweep(sweep: Sweep, out: Path, executor, *, progress: bool = True,
+              command: str = "optdesign sweep") -> list[dict]:
+    """Run (or resume) every cell of ``sweep`` into ``out``; write the table and plots.
+
+    Returns:
+        The rows, in cell order.
+    """
+    from optdesign.sweep.table import write_table
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cells = sweep.cells()
+    text = sweep.path.read_text()
+    _atomic_json(out / PROVENANCE, provenance(text, seed=None, command=command, extra={
+        "base_study": str(sweep.base), "cells": len(cells),
+        "executor": type(executor).__name__, "workers": executor.workers}))
+    (out / "sweep.toml").write_text(text)
+    done = [c.index for c in cells if (out / "cells" / c.id / "row.json").exists()]
+    todo = [c.index for c in cells if c.index not in done]
+    bar = _bar(progress, sweep.name, len(cells), len(done))
+    rows = {i: read_json(out / "cells" / cells[i].id / "row.json") for i in done}
+    if todo:
+        got = executor.map(CellRunner, (str(sweep.path), str(out), command), todo,
+                           progress=(lambda _r: bar.update(1)) if bar else None)
+        rows.update(dict(zip(todo, got, strict=True)))
+    if bar:
+        bar.close()
+    ordered = [rows[c.index] for c in cells]
+    write_table(sweep, ordered, out)
+    return ordered
+
+
+def _bar(enabled: bool, desc: str, total: int, initial: int):
+    import sys
+
+    if not enabled or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=desc, unit="cell")
+
+
+def read_rows(out: Path) -> list[dict]:
+    """The stored rows of a sweep folder, in cell order."""
+    rows = [json.loads(p.read_text()) for p in Path(out).glob("cells/*/row.json")]
+    return sorted(rows, key=lambda r: r["index"])

@@ -1,0 +1,181 @@
+"""Sweeps (issue 15): sweep files, resume after SIGKILL, Dask = local pool, bad input."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from optdesign.config import REPO_ROOT
+from optdesign.errors import ConfigError
+from optdesign.sweep.spec import load_sweep
+
+TINY = """
+name = "tiny"
+description = "test sweep"
+base = "filippeschi2021"
+
+[fixed]
+robots = ["ur5"]
+methods = ["nested"]
+"multistart.starts" = 2
+"multistart.max_local_evaluations" = 15
+
+[run]
+figures = false
+collisions = false
+
+[[axes]]
+key = "index.kappa_max.ur5"
+values = {values}
+"""
+
+
+def _write(tmp_path, text, name="s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def _table(folder: Path) -> list[dict]:
+    """table.csv without its wall-clock column."""
+    with open(folder / "table.csv") as fh:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(fh)]
+
+
+def test_cells_are_the_product_of_the_axes_with_zips_and_ranges(tmp_path):
+    """Cells are the product of the axes with zips and ranges.
+
+    Rule: axes multiply (the last varies fastest), a zip varies its keys together, a range
+    gives num evenly spaced values with both ends; fixed overrides go to every cell.
+    """
+    text = TINY.replace("values = {values}", "range = {start = 40.0, stop = 60.0, num = 3}")
+    text += """
+[[axes]]
+zip = [{key = "index.axial_force", values = [10.0, 14.0]},
+       {key = "index.lateral_force", values = [4.0, 6.0]}]
+"""
+    sweep = load_sweep(_write(tmp_path, text))
+    cells = sweep.cells()
+    assert len(cells) == 6
+    assert [c.params["index.kappa_max.ur5"] for c in cells] == [40, 40, 50, 50, 60, 60]
+    assert [(c.params["index.axial_force"], c.params["index.lateral_force"])
+            for c in cells[:2]] == [(10.0, 4.0), (14.0, 6.0)]
+    assert all(c.overrides["multistart.starts"] == 2 for c in cells)
+    assert len({c.id for c in cells}) == 6
+
+
+@pytest.mark.parametrize("change, key", [
+    (("index.kappa_max.ur5", "index.kapa_max.ur5"), "kapa_max"),
+    (("values = {values}", "values = []"), "values"),
+    (("values = {values}", "range = {start = 1.0, stop = 2.0, num = 0}"), "num"),
+    (('"multistart.starts" = 2', '"multistart.starts" = -3'), "starts"),
+    (('base = "filippeschi2021"', 'base = "no_such_study"'), "<name>"),
+])
+def test_bad_sweep_files_name_the_key(tmp_path, change, key):
+    """Bad sweep files name the key.
+
+    Rule (issue 15, bad input): an override of an unknown key, an empty list or range, a
+    bad value or base: ConfigError naming the file and the key, before any cell runs.
+    """
+    text = TINY.replace(*change).replace("{values}", "[40.0, 60.0]")
+    with pytest.raises(ConfigError) as exc:
+        load_sweep(_write(tmp_path, text))
+    assert key in str(exc.value)
+
+
+def test_unequal_zip_is_refused(tmp_path):
+    """Unequal zip is refused.
+
+    Rule: the keys of a zip need lists of equal length.
+    """
+    text = TINY.replace('key = "index.kappa_max.ur5"\nvalues = {values}',
+                        'zip = [{key = "index.axial_force", values = [10.0, 14.0]}, '
+                        '{key = "index.lateral_force", values = [4.0]}]')
+    with pytest.raises(ConfigError, match="equal length"):
+        load_sweep(_write(tmp_path, text))
+
+
+def _run(args, **kw):
+    return subprocess.run([sys.executable, "-m", "optdesign", *args], capture_output=True,
+                          text=True, cwd=REPO_ROOT, **kw)
+
+
+def test_sweep_killed_midway_resumes_to_the_same_table(tmp_path):
+    """Sweep killed midway resumes to the same table.
+
+    Rule (issue 15, resume): a sweep SIGKILLed after its first cell finished, started again,
+    gives the same table as an uninterrupted run and keeps the finished cell (not re-run).
+    """
+    sweep = _write(tmp_path, TINY.replace("{values}", "[40.0, 50.0, 60.0]"))
+    full = _run(["sweep", str(sweep), "--out", str(tmp_path / "full"), "--no-progress"])
+    assert full.returncode == 0, full.stderr
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "optdesign", "sweep", str(sweep), "--out",
+                             str(out), "--no-progress"], cwd=REPO_ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline and not list(out.glob("cells/*/row.json")):
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished = list(out.glob("cells/*/row.json"))
+    assert finished and not (out / "table.csv").exists()
+    stamps = {p: p.stat().st_mtime_ns for p in finished}
+    again = _run(["sweep", str(sweep), "--out", str(out), "--no-progress"])
+    assert again.returncode == 0, again.stderr
+    assert _table(out) == _table(tmp_path / "full")
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # not re-run
+
+
+def test_dask_local_cluster_gives_the_same_table_as_the_local_pool(tmp_path):
+    """Dask LocalCluster gives the same table as the local pool.
+
+    Rule (issue 15, execution): the table does not depend on the executor or the workers.
+    """
+    sweep = _write(tmp_path, TINY.replace("{values}", "[40.0, 60.0]"))
+    local = _run(["sweep", str(sweep), "--out", str(tmp_path / "local"), "--workers", "2",
+                  "--no-progress"])
+    assert local.returncode == 0, local.stderr
+    dask = _run(["sweep", str(sweep), "--out", str(tmp_path / "dask"), "--workers", "2",
+                 "--scheduler", "local", "--no-progress"])
+    assert dask.returncode == 0, dask.stderr
+    assert _table(tmp_path / "dask") == _table(tmp_path / "local")
+    assert (tmp_path / "dask" / "provenance.json").exists()
+
+
+def test_a_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    """A failing cell is recorded and the sweep goes on.
+
+    Rule (issue 15, bad input): a cell whose study fails is recorded with its error; the
+    other cells still run and the table has both.
+    """
+    from optdesign.optimize.executor import InProcessExecutor
+    from optdesign.sweep import runner
+
+    sweep = load_sweep(_write(tmp_path, TINY.replace("{values}", "[40.0, 60.0]")))
+    real = runner.cell_row
+
+    def flaky(cell, results):
+        if cell.index == 0:
+            raise RuntimeError("boom in cell 0")
+        return real(cell, results)
+
+    import numba
+
+    monkeypatch.setattr(runner, "cell_row", flaky)
+    threads = numba.get_num_threads()
+    try:
+        with InProcessExecutor() as ex:
+            rows = runner.run_sweep(sweep, tmp_path / "out", ex, progress=False)
+    finally:
+        numba.set_num_threads(threads)  # the cell runner pins this process to one thread
+    assert "boom in cell 0" in rows[0]["error"] and rows[1]["error"] is None
+    table = (tmp_path / "out" / "table.md").read_text()
+    assert "boom in cell 0" in table and "ur5" in table
