@@ -9,17 +9,41 @@ from optdesign.cli.arguments import Command
 
 
 def _simulate_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="a scenario of studies/control/ (line_redundant, "
-                   "line_decoupled, self_rotation, examination) or a path to one")
+    p.add_argument("scenario", help="a scenario of studies/control/ (simulator I: "
+                   "line_redundant, line_decoupled, self_rotation, examination; simulator II: "
+                   "cooperative_*) or a path to one")
     p.add_argument("--out", metavar="DIR",
                    help="output folder (default results/control/<scenario>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+#: Scenario kinds of control simulator II (issue 14, :mod:`optdesign.cooperative`).
+COOPERATIVE_KINDS = ("admittance", "singularity")
+
+
+def _kind(name: str) -> str | None:
+    """The ``kind`` of a scenario file, or None when it cannot be read (the loader says why)."""
+    from optdesign.config import data_dir, load_toml
+    from optdesign.errors import ConfigError
+
+    p = Path(name)
+    if not name.endswith(".toml") and "/" not in name:
+        p = data_dir("studies") / "control" / f"{name}.toml"
+    try:
+        return load_toml(p).get("kind") if p.is_file() else None
+    except ConfigError:
+        return None
+
+
 def _simulate(args) -> int:
     from optdesign.config import REPO_ROOT
-    from optdesign.control.runner import run_scenario
-    from optdesign.control.scenario import load_scenario
+
+    if _kind(args.scenario) in COOPERATIVE_KINDS:
+        from optdesign.cooperative.runner import run_scenario
+        from optdesign.cooperative.scenario import load_scenario
+    else:
+        from optdesign.control.runner import run_scenario
+        from optdesign.control.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     out = Path(args.out) if args.out else REPO_ROOT / "results" / "control" / scenario.name

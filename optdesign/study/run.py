@@ -41,34 +41,36 @@ def make_evaluator(study: Study, robot_name: str) -> NestedEvaluator:
 
 
 class Progress:
-    """A one-line progress bar on stderr (``[robot] stage k/n best …``)."""
+    """A progress bar on stderr (tqdm): ``[robot] stage k/n, best M``.
+
+    Quiet when disabled (``--no-progress``) or when the stream is not a terminal.
+    """
 
     def __init__(self, label: str, total: int, stream=sys.stderr, enabled: bool = True):
-        self.label, self.total, self.done, self.stream = label, total, 0, stream
-        self.enabled = enabled
+        self.label, self.total, self.done = label, total, 0
         self.best = float("inf")
-        self.t0 = time.perf_counter()
+        self._bar = None
+        if enabled and getattr(stream, "isatty", lambda: False)():
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=label, file=stream, leave=True,
+                             dynamic_ncols=True, unit="run")
 
     def step(self, f: float | None = None) -> None:
         """Advance by one item, remembering the best objective seen."""
         self.done += 1
         if f is not None:
             self.best = min(self.best, f)
-        if self.enabled:
-            n = 24
-            k = int(n * self.done / max(self.total, 1))
-            bar = "#" * k + "." * (n - k)
-            self.stream.write(f"\r{self.label} [{bar}] {self.done}/{self.total} "
-                              f"best M={self.best:.5g} {time.perf_counter() - self.t0:.0f}s")
-            if self.done == self.total:
-                self.stream.write("\n")
-            self.stream.flush()
+        if self._bar is not None:
+            self._bar.set_postfix_str(f"best M={self.best:.5g}", refresh=False)
+            self._bar.update(1)
+            if self.done >= self.total:
+                self._bar.close()
 
     def step_to_end(self) -> None:
-        """Finish the line when the work ended early (the total was an upper bound)."""
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
+        """Finish the bar when the work ended early (the total was an upper bound)."""
+        if self._bar is not None:
+            self._bar.close()
 
 
 @dataclass
