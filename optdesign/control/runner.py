@@ -193,6 +193,10 @@ def run_scenario(scenario: Scenario, out_dir: str | Path, progress: bool = False
     metrics["simulated_s"] = float(setup.reference.steps * scenario.timestep)
     metrics["stored_every_steps"] = scenario.record_every
     write_json(out / "metrics.json", metrics)
+    from optdesign.results_format.provenance import FILE, provenance
+
+    write_json(out / FILE, provenance(scenario.path.read_text(), seed=None,
+                                      command=f"optdesign simulate {scenario.name}"))
     from optdesign.control.figures import scenario_figures
     from optdesign.control.report import write_report
 

@@ -239,6 +239,10 @@ def run_scenario(scenario, out_dir=None, progress: bool = False) -> dict:
     }
     metrics["claims"] = claims_for(sc, cases, metrics)
     write_json(out / "metrics.json", metrics)
+    from optdesign.results_format.provenance import FILE, provenance
+
+    write_json(out / FILE, provenance(Path(sc.path).read_text(), seed=None,
+                                      command=f"optdesign simulate {sc.name}"))
     write_figures(out, sc, runs)
     write_report(out, sc, metrics)
     return metrics
