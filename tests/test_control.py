@@ -383,9 +383,10 @@ def test_committed_control_results_follow_the_format(scenario):
 def test_compiled_redundant_loop_equals_the_general_loop(design):
     """Compiled redundant loop equals the general loop.
 
-    Rule: the fully redundant mode's fast loop (compiled step) records exactly what the
-    general loop records (the general one runs when a joint-limit reflex is set; a margin of
-    1e-9 rad never triggers here), contact included.
+    Rule: the fully redundant mode's fast loop (compiled step) records what the general loop
+    records (the general one runs when a joint-limit reflex is set; a margin of 1e-9 rad
+    never triggers here), contact included — to rounding: the fast loop moves MuJoCo's body
+    velocity to the probe site itself instead of calling mj_objectVelocity.
     """
     model = design["model"]
     q0 = design["configs"]["E4"]
@@ -398,4 +399,5 @@ def test_compiled_redundant_loop_equals_the_general_loop(design):
     a, b = runs
     assert (np.abs(a.f_contact).sum(axis=1) > 0).any()
     for k in ("q", "dq", "tau", "x", "f_contact", "tau_null", "depth"):
-        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+        u, v = getattr(a, k), getattr(b, k)
+        assert np.abs(u - v).max() <= 1e-9 * max(1.0, np.abs(v).max()), k

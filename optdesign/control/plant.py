@@ -12,7 +12,7 @@ export``; :class:`Plant` loads the MJCF. Plant settings, stated where a user see
 * no joint friction or armature (paper 000 eq. 2's τ_f is not modelled; the controller's
   model has none either);
 * MuJoCo's collision detection is off: the only contact is the probe on the skin,
-  :mod:`.skin`, applied as an external force at the contact point (``mj_applyFT``). Contacts
+  :mod:`.skin`, applied as the probe body's external wrench (``xfrc_applied``). Contacts
   between links and with the table are the collision verification's business (issue 10),
   on the exact meshes.
 
@@ -83,8 +83,7 @@ class Plant:
         self.ctrl_low = m.actuator_ctrlrange[:, 0].copy()
         self.ctrl_high = m.actuator_ctrlrange[:, 1].copy()
         self._vel = np.zeros(6)
-        self._zero3 = np.zeros(3)
-        self._out = np.zeros(7)
+        self._out = np.zeros(10)
         self._site_type = mujoco.mjtObj.mjOBJ_SITE
         self.force = np.zeros(3)
         self.push = 0.0
@@ -92,6 +91,8 @@ class Plant:
         self.skin_on = chest is not None
         self._xpos = self.data.site_xpos[self.site]  # views into MjData's fixed buffers
         self._xmat = self.data.site_xmat[self.site]
+        self._com = self.data.xipos[self.body]
+        self._wrench = self.data.xfrc_applied[self.body]
         self._skin = skin_parameters(skin)
         self._chest = chest.packed() if chest is not None else None
 
@@ -105,7 +106,7 @@ class Plant:
         self._mj.mj_resetData(self.model, self.data)
         self.data.qpos[:] = q
         self.data.qvel[:] = 0.0 if dq is None else dq
-        self.data.qfrc_applied[:] = 0.0
+        self.data.xfrc_applied[:] = 0.0
         self.force[:] = 0.0
         self.push, self._touching = 0.0, False
         self._mj.mj_forward(self.model, self.data)
@@ -143,16 +144,16 @@ class Plant:
         if self.skin_on:
             mj.mj_objectVelocity(m, d, self._site_type, self.site, self._vel, 0)
             out = self._out
-            depth = skin_kernel(self._skin, self._chest, self._xpos, self._xmat, self._vel, out)
+            depth = skin_kernel(self._skin, self._chest, self._xpos, self._xmat, self._vel,
+                                self._com, out)
             if depth > 0.0:
-                d.qfrc_applied[:] = 0.0
                 self.force[:] = out[:3]
-                mj.mj_applyFT(m, d, self.force, self._zero3, out[3:6], self.body,
-                              d.qfrc_applied)
+                self._wrench[:3] = out[:3]
+                self._wrench[3:] = out[7:10]
                 self.push = float(out[6])
                 self._touching = True
             elif self._touching:
-                d.qfrc_applied[:] = 0.0
+                self._wrench[:] = 0.0
                 self.force[:] = 0.0
                 self.push = 0.0
                 self._touching = False

@@ -77,42 +77,61 @@ def quaternion_wxyz(R: np.ndarray) -> np.ndarray:
 
 
 def _redundant_loop(plant, model, controller, reference, max_speed, progress, arrays):
-    """The fully redundant mode's loop with the compiled step.
+    """The fully redundant mode's loop with one compiled step per control period.
 
-    :func:`.kernels.redundant_step`: the same law and records as the general loop in
-    :func:`run` (tested equal), fewer Python calls per step.
+    :func:`.kernels.redundant_step` does the force loop, the control law, the skin contact
+    and the records in one call; the same equations and order as the general loop in
+    :func:`run` (tested equal): ``mj_step1`` (the plant's kinematics at the state), the
+    model at the measured state, the step, ``mj_step2``.
     """
+    import mujoco
     import pinocchio as pin
 
-    from optdesign.control.kernels import redundant_step
+    from optdesign.control.kernels import pack_step_parameters, redundant_step
 
     Q, DQ, TAU, TN, P, Rm, F, depth = arrays
-    N, dt = reference.steps, reference.dt
-    refs = np.hstack([reference.p, reference.R.reshape(-1, 9), reference.v, reference.q_ref])
-    gains = controller.packed_gains()
-    verr = controller.gains.damping == "velocity_error"
+    N, n, dt = reference.steps, model.nq, reference.dt
+    refs = np.hstack([reference.p, reference.R.reshape(-1, 9), reference.v, reference.q_ref,
+                      reference.f_d[:, None]])
+    g, fl = controller.gains, controller.force
+    m, d = plant.model, plant.data
+    skin = plant._skin if plant.skin_on else np.zeros(5)  # k = 0: no skin
+    chest = plant._chest if plant.skin_on else np.ones(7)
+    par = pack_step_parameters(controller.packed_gains(), g.damping == "velocity_error",
+                               np.array([fl.k_f, fl.max_depth, fl.release_time, dt]), skin,
+                               chest, m.actuator_ctrlrange)
+    state = np.array([controller.depth, 0.0])
+    rec = np.zeros((N, 4 * n + 16))
     pm, pd, frame = model.model, model.data, model.frame
     lwa = pin.LOCAL_WORLD_ALIGNED
     jac, nle, oMf = pin.computeFrameJacobian, pin.nonLinearEffects, pd.oMf
-    data = plant.data
-    rf = reference.f_d.tolist()  # Python floats: cheaper scalar arithmetic per step
+    step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+    body = plant.body
+    xpos, xmat, wrench = plant._xpos, plant._xmat, plant._wrench
+    cvel, body_com = d.cvel[body], d.xipos[body]
+    root_com = d.subtree_com[m.body_rootid[body]]
+    ctrl, qpos, qvel = d.ctrl, d.qpos, d.qvel
     for i in range(N):
-        q = data.qpos.copy()
-        dq = data.qvel.copy()
-        J = np.ascontiguousarray(jac(pm, pd, q, frame, lwa))
+        q, dq = qpos, qvel  # views: read before mj_step2 changes them
+        step1(m, d)
+        J = jac(pm, pd, q, frame, lwa)
         tau_comp = nle(pm, pd, q, dq)
-        depth[i] = controller.update_depth(rf[i], plant.push, dt)
-        tau = redundant_step(J, oMf[frame].homogeneous, q, dq, tau_comp, refs, i, gains,
-                             depth[i], verr, Q, DQ, P, Rm, TN)
-        plant.step(tau)
-        TAU[i] = data.actuator_force
-        F[i] = plant.force
+        redundant_step(J, oMf[frame].homogeneous, q, dq, tau_comp, refs, i, par, state,
+                       xpos, xmat, cvel, root_com, body_com, ctrl, wrench, rec)
+        step2(m, d)
         if i % 10 == 0 and not (np.isfinite(dq).all() and np.abs(dq).max() < max_speed):
+            q, dq = q.copy(), dq.copy()
             why = "non-finite state" if not np.isfinite(dq).all() else (
                 f"joint speed {np.abs(dq).max():.1f} > {max_speed}")
             raise SimulationDiverged(i * dt, q, dq, why)
         if progress is not None and i % 1000 == 999:
             progress(i + 1)
+    controller.depth = float(state[0])
+    plant.push = float(state[1])
+    Q[:], DQ[:] = rec[:, :n], rec[:, n:2 * n]
+    P[:], Rm[:] = rec[:, 2 * n:2 * n + 3], rec[:, 2 * n + 3:2 * n + 12].reshape(N, 3, 3)
+    TN[:], TAU[:] = rec[:, 2 * n + 12:3 * n + 12], rec[:, 3 * n + 12:4 * n + 12]
+    F[:], depth[:] = rec[:, 4 * n + 12:4 * n + 15], rec[:, 4 * n + 15]
     controller.last_null = TN[-1]
     x = np.hstack([P, quaternion_wxyz(Rm)])
     x_des = np.hstack([reference.p, quaternion_wxyz(reference.R)])

@@ -14,7 +14,8 @@ friction on the tangential velocity ``v_t`` of the contact point). The numbers a
 sources are in :class:`SkinModel` and in the scenario files (``studies/control/*.toml``).
 MuJoCo's own soft contact is not used for the skin because its stiffness is an acceleration
 gain scaled by the constraint's effective mass, not a stiffness in N/m that a tissue value
-can be stated in; the force is applied to the plant with ``mj_applyFT``.
+can be stated in; the force is applied to the plant as the probe body's external wrench
+(``xfrc_applied``).
 """
 
 from __future__ import annotations
@@ -80,18 +81,23 @@ def skin_parameters(skin: SkinModel) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def skin_kernel(par, chest, C, xmat, vel, out):  # pragma: no cover - compiled
+def skin_kernel(par, chest, C, xmat, vel, com, out):  # pragma: no cover - compiled
     """The skin's force on the probe (module docstring) into ``out``; returns δ [m].
 
     Inputs as MuJoCo has them: ``C`` the site position, ``xmat`` its orientation (9,
-    row-major; z_p is its third column), ``vel`` its velocity ``(ω, v_C)`` in Σ_0.
-    ``out[0:3]`` the force [N] in Σ_0, ``out[3:6]`` its point of application [m] (zero force
-    and ``C`` when not touching), ``out[6]`` the push against the probe axis ``−z_pᵀ F`` [N].
+    row-major; z_p is its third column), ``vel`` its velocity ``(ω, v_C)`` in Σ_0, ``com``
+    the centre of mass of the body the force acts on. ``out[0:3]`` the force [N] in Σ_0,
+    ``out[3:6]`` its point of application [m] (zero force and ``C`` when not touching),
+    ``out[6]`` the push against the probe axis ``−z_pᵀ F`` [N], ``out[7:10]`` the force's
+    moment about ``com`` [N m] (with ``out[0:3]``, MuJoCo's ``xfrc_applied`` of the body).
     """
     z_p = np.array([xmat[2], xmat[5], xmat[8]])
     w = vel[0:3]
     v_C = vel[3:6]
     out[6] = 0.0
+    out[7] = 0.0
+    out[8] = 0.0
+    out[9] = 0.0
     k, c, mu, v_eps, R = par[0], par[1], par[2], par[3], par[4]
     a, b = chest[0], chest[1]
     cx = C[0] - R * z_p[0] - chest[4]
@@ -142,6 +148,10 @@ def skin_kernel(par, chest, C, xmat, vel, out):  # pragma: no cover - compiled
     out[2] = fn * nz + scale * tz
     out[3], out[4], out[5] = px, py, pz
     out[6] = -(z_p[0] * out[0] + z_p[1] * out[1] + z_p[2] * out[2])
+    ax, ay, az = px - com[0], py - com[1], pz - com[2]
+    out[7] = ay * out[2] - az * out[1]
+    out[8] = az * out[0] - ax * out[2]
+    out[9] = ax * out[1] - ay * out[0]
     return depth
 
 
@@ -160,9 +170,10 @@ def contact_force(skin: SkinModel, chest: Chest, C: np.ndarray, z_p: np.ndarray,
     Returns:
         ``(force [N], point of application [m], depth δ [m])``; zero force when not touching.
     """
-    out = np.empty(7)
+    out = np.empty(10)
     xmat = np.zeros(9)
     xmat[2::3] = z_p
     depth = skin_kernel(skin_parameters(skin), chest.packed(), np.asarray(C, float), xmat,
-                        np.r_[np.asarray(w, float), np.asarray(v_C, float)], out)
+                        np.r_[np.asarray(w, float), np.asarray(v_C, float)],
+                        np.asarray(C, float), out)
     return out[:3].copy(), out[3:].copy(), float(depth)
