@@ -1,8 +1,8 @@
 """``optdesign bench sweep``: speed-up of 2 workers over 1 on a sweep (issue 15).
 
-Workload: a 4-cell sweep of the default study (κ̃ of the UR5 at 40, 50, 60, 70; the UR5
-alone, the nested MultiStart from 8 starts, no collision check or figures — every cell a
-full study of a few seconds), run into fresh folders with 1 worker and with 2 workers of the
+Workload: a 6-cell sweep of the default study (κ̃ of the UR5 at 40, 45, …, 65; the UR5
+alone, the nested MultiStart from 32 starts, no collision check or figures — every cell a
+full study of ~10–20 s), run into fresh folders with 1 worker and with 2 workers of the
 local process pool (each cell on one core, Numba on one thread), after one warm-up cell that
 fills the Numba cache. Target: ≥ 1.8× on the 2-core machine. The two tables must be equal
 (the results do not depend on the worker count).
@@ -30,7 +30,7 @@ base = "filippeschi2021"
 [fixed]
 robots = ["ur5"]
 methods = ["nested"]
-"multistart.starts" = 8
+"multistart.starts" = 32
 
 [run]
 figures = false
@@ -58,7 +58,7 @@ def run(args) -> int:
     from optdesign.sweep.runner import run_sweep
     from optdesign.sweep.spec import load_sweep
 
-    values = "[40.0, 60.0]" if args.quick else "[40.0, 50.0, 60.0, 70.0]"
+    values = "[40.0, 60.0]" if args.quick else "[40.0, 45.0, 50.0, 55.0, 60.0, 65.0]"
     walls: dict[int, list[float]] = {1: [], 2: []}
     equal = True
     with tempfile.TemporaryDirectory() as tmp:
@@ -92,7 +92,7 @@ def run(args) -> int:
           f"Produced by `optdesign bench sweep{' --quick' if args.quick else ''}` on "
           f"{result['date']} ({os.cpu_count()} cores, load average before "
           f"{result['machine']['load_avg'][0]:.2f}); {cells} cells, each a study of the UR5 "
-          "(nested MultiStart, 8 starts), median of "
+          "(nested MultiStart, 32 starts), median of "
           f"{len(walls[1])} repeat(s), after a warm-up that fills the Numba cache.", "",
           "| workers | wall [s] |", "|---|---|",
           f"| 1 | {med[1]:.1f} |", f"| 2 | {med[2]:.1f} |", "",
