@@ -46,6 +46,23 @@ def resolve_data_file(name_or_path: str | Path, kind: str) -> Path:
     )
 
 
+def resolve_named_file(name_or_path: str | Path, kind: str, sub: str, what: str) -> Path:
+    """A bare name in ``<repo>/<kind>/<sub>/`` (e.g. a scenario, a sweep) or a path to a TOML.
+
+    Raises:
+        ConfigError: No such name (the message lists the valid ones) or no such file.
+    """
+    name = str(name_or_path)
+    if name.endswith(".toml") or "/" in name:
+        return resolve_data_file(name, kind)
+    path = data_dir(kind) / sub / f"{name}.toml"
+    if not path.is_file():
+        names = sorted(f.stem for f in path.parent.glob("*.toml"))
+        raise ConfigError(name, "<name>", f"a {what} name in {names} or a path to a .toml file",
+                          "unknown")
+    return path
+
+
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Parse a TOML file; syntax errors become :class:`ConfigError`."""
     path = Path(path)

@@ -179,3 +179,25 @@ def test_a_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch)
     assert "boom in cell 0" in rows[0]["error"] and rows[1]["error"] is None
     table = (tmp_path / "out" / "table.md").read_text()
     assert "boom in cell 0" in table and "ur5" in table
+
+
+def test_a_study_on_dask_equals_the_study_on_the_local_pool(tmp_path):
+    """A study on Dask equals the study on the local pool.
+
+    Rule (issue 15, one executor interface): the multistart starts of `optdesign run` on a
+    Dask LocalCluster give the same records as on the local process pool.
+    """
+    import json
+
+    text = (REPO_ROOT / "studies" / "filippeschi2021.toml").read_text()
+    text = text.replace('methods = ["nested", "lifted", "hopping"]', 'methods = ["nested"]')
+    study = _write(tmp_path, text, "study.toml")
+    outs = []
+    for extra, name in (([], "local"), (["--scheduler", "local"], "dask")):
+        out = tmp_path / name
+        r = _run(["run", str(study), "--robots", "ur5", "--starts", "4", "--workers", "2",
+                  "--out", str(out), "--no-figures", "--no-collisions", "--no-progress",
+                  *extra])
+        assert r.returncode == 0, r.stderr
+        outs.append(json.loads((out / "ur5.json").read_text()))
+    assert outs[0]["M"] == outs[1]["M"] and outs[0]["design"] == outs[1]["design"]

@@ -23,6 +23,10 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="RESULTS_DIR",
                    help="results folder (default: the study's `output`)")
     add_workers(p)
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the local solves on a Dask cluster: a scheduler address "
+                        "(tcp://host:8786) or 'local' for a LocalCluster of --workers "
+                        "processes (the results do not depend on it)")
     p.add_argument("--seed", type=int, help="override the study's random seed")
     p.add_argument("--starts", type=positive_int,
                    help="override the number of starts per robot")
@@ -34,14 +38,14 @@ def _run_args(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args) -> int:
-    from optdesign.optimize.executor import local_executor
+    from optdesign.optimize.executor import make_executor
     from optdesign.study.config import load_study
     from optdesign.study.pipeline import run_study, with_overrides
 
     study = with_overrides(load_study(args.study), seed=args.seed, starts=args.starts,
                            robots=args.robots)
     cmd = "optdesign run " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["run"] else "optdesign run"
-    with local_executor(args.workers) as executor:
+    with make_executor(args.workers, args.scheduler) as executor:
         run_study(study, Path(args.out) if args.out else None, executor=executor,
                   force=args.force, figures=not args.no_figures,
                   collisions=not args.no_collisions, progress=not args.no_progress,

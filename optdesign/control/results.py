@@ -17,21 +17,14 @@ Files are written to a temporary name and renamed, so a folder never holds half 
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from optdesign.errors import InputError
-from optdesign.results_format.files import json_text
+from optdesign.results_format.files import json_text, write_atomic
 
 TRAJECTORY_KEYS = ("t", "q", "dq", "tau", "x", "x_des", "f_contact", "joint_names")
-
-
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
 
 
 def write_trajectory(path: str | Path, tr, every: int = 1) -> Path:
@@ -59,7 +52,7 @@ def write_trajectory(path: str | Path, tr, every: int = 1) -> Path:
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **arrays)
 
-    _atomic(path, write)
+    write_atomic(path, write)
     return path
 
 
@@ -79,14 +72,14 @@ def read_trajectory(path: str | Path) -> dict[str, np.ndarray]:
 def write_json(path: str | Path, obj) -> Path:
     """Write JSON atomically (the results format's text: sorted keys, NaN/inf as null)."""
     path = Path(path)
-    _atomic(path, lambda tmp: tmp.write_text(json_text(obj)))
+    write_atomic(path, lambda tmp: tmp.write_text(json_text(obj)))
     return path
 
 
 def write_text(path: str | Path, text: str) -> Path:
     """Write text atomically."""
     path = Path(path)
-    _atomic(path, lambda tmp: tmp.write_text(text))
+    write_atomic(path, lambda tmp: tmp.write_text(text))
     return path
 
 

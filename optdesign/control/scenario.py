@@ -16,11 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from optdesign.config import REPO_ROOT, Table, data_dir, load_toml, resolve_data_file
+from optdesign.config import REPO_ROOT, Table, load_toml, resolve_named_file
 from optdesign.control.controller import AXIS_MODES, JLA_MODES, MODES
 from optdesign.control.plant import INTEGRATORS
 from optdesign.control.skin import SkinModel
-from optdesign.errors import ConfigError
 
 KINDS = ("line", "self_rotation", "examination")
 DAMPINGS = ("velocity", "velocity_error")
@@ -139,15 +138,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     Raises:
         ConfigError: Naming the file, the key, what was expected and what was found.
     """
-    name = str(name_or_path)
-    if not name.endswith(".toml") and "/" not in name:
-        path = data_dir("studies") / "control" / f"{name}.toml"
-        if not path.is_file():
-            names = sorted(f.stem for f in path.parent.glob("*.toml"))
-            raise ConfigError(name, "<name>", f"a scenario name in {names} or a path to a "
-                              ".toml file", "unknown")
-    else:
-        path = resolve_data_file(name, "studies")
+    path = resolve_named_file(name_or_path, "studies", "control", "scenario")
     root = Table(load_toml(path), path)
     root.unknown_keys({"name", "title", "source", "kind", "robot", "design", "duration",
                        "plant", "skin", "controller", "axis", "force", "jla", "cases",

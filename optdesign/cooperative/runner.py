@@ -23,7 +23,6 @@ Files (the format of the control simulator I, with ``f_op`` instead of ``f_conta
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -36,13 +35,7 @@ from optdesign.cooperative.scenario import Scenario, build_fixture, load_scenari
 from optdesign.cooperative.simulate import Trajectory, limit_hits, simulate
 from optdesign.errors import InputError
 from optdesign.kinematics.numeric import fk_jacobian
-from optdesign.results_format.files import write_json
-
-
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
+from optdesign.results_format.files import write_atomic, write_json
 
 
 def write_trajectory(path: str | Path, tr: Trajectory, every: int = 1) -> Path:
@@ -69,7 +62,7 @@ def write_trajectory(path: str | Path, tr: Trajectory, every: int = 1) -> Path:
             np.savez_compressed(fh, **{k: (v.astype(np.float32) if v.dtype.kind == "f"
                                            and k != "t" else v) for k, v in arrays.items()})
 
-    _atomic(path, write)
+    write_atomic(path, write)
     return path
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -93,6 +94,18 @@ def _default(o):
 def json_text(data) -> str:
     """The text :func:`write_json` writes (sorted keys, indent 1, final newline)."""
     return json.dumps(data, indent=1, sort_keys=True, default=_default) + "\n"
+
+
+def write_atomic(path: str | Path, write) -> Path:
+    """``write(tmp)`` to a temporary name beside ``path``, then rename it to ``path``.
+
+    A folder never holds half a file, whatever interrupts the writer.
+    """
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    os.replace(tmp, path)
+    return path
 
 
 def write_json(path: str | Path, data) -> None:

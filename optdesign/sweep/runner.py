@@ -13,21 +13,18 @@ process pool or Dask — so the table does not depend on where they ran.
 from __future__ import annotations
 
 import json
-import os
 import time
 from pathlib import Path
 
 from optdesign.results_format import read_json
-from optdesign.results_format.files import json_text
+from optdesign.results_format.files import json_text, write_atomic
 from optdesign.results_format.provenance import FILE as PROVENANCE
 from optdesign.results_format.provenance import provenance
 from optdesign.sweep.spec import Cell, Sweep, load_sweep
 
 
 def _atomic_json(path: Path, data) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json_text(data))
-    os.replace(tmp, path)
+    write_atomic(path, lambda tmp: tmp.write_text(json_text(data)))
 
 
 def cell_row(cell: Cell, results: Path) -> dict:

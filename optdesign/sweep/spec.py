@@ -26,8 +26,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from optdesign.config import Table, data_dir, load_toml, resolve_data_file
-from optdesign.errors import ConfigError
+from optdesign.config import Table, load_toml, resolve_data_file, resolve_named_file
 
 PREFIXES = ("patient.", "robot.")
 
@@ -138,15 +137,7 @@ def load_sweep(name_or_path: str | Path) -> Sweep:
             that name no entry of the base files are found here too
             (:func:`optdesign.sweep.overrides.check_keys`).
     """
-    name = str(name_or_path)
-    if not name.endswith(".toml") and "/" not in name:
-        path = data_dir("studies") / "sweeps" / f"{name}.toml"
-        if not path.is_file():
-            names = sorted(f.stem for f in path.parent.glob("*.toml"))
-            raise ConfigError(name, "<name>", f"a sweep name in {names} or a path to a .toml "
-                              "file", "unknown")
-    else:
-        path = resolve_data_file(name, "studies")
+    path = resolve_named_file(name_or_path, "studies", "sweeps", "sweep")
     root = Table(load_toml(path), path)
     root.unknown_keys({"name", "description", "base", "fixed", "axes", "run"})
     base = resolve_data_file(root.string("base"), "studies")
