@@ -33,9 +33,11 @@ class SkinModel:
 
     Attributes:
         stiffness: k [N/m]. Default 1000 N/m: a rigid flat punch of radius a = 20 mm on an
-            elastic half-space has k = 2 a E/(1 − ν²) (Sneddon 1965); with E = 20 kPa
-            (chest skin and subcutaneous fat lie in 10–100 kPa in indentation studies) and
-            ν = 0.49 this is 1.07 kN/m, i.e. ~12 mm of indentation at paper 001's 12 N.
+            elastic half-space has k = 2 a E/(1 − ν²) (Sneddon, Int. J. Eng. Sci. 3, 1965);
+            with E = 20 kPa — the order Krouskop et al. (Ultrasonic Imaging 20, 1998)
+            report for fat tissue under small compression (18–24 kPa), the layer under the
+            probe on the chest — and ν = 0.49 (nearly incompressible tissue) this is
+            1.07 kN/m, i.e. ~12 mm of indentation at paper 001's 12 N.
         damping: c [N s/m]: a relaxation time c/k of 20 ms (an estimate, stated as such).
         friction: μ of gel-lubricated skin (an estimate: ultrasound gel makes it low).
         slip_velocity: v_ε of the friction's regularisation [m/s].
