@@ -93,7 +93,7 @@ def test_mutated_sweep_files_give_only_the_package_error(tmp_path, capsys, path,
     _dry_run(tmp_path, _mutated(SWEEP, path, action, value), None, capsys)
 
 
-@pytest.mark.parametrize("name", ["smoke"])
+@pytest.mark.parametrize("name", ["smoke", "kappa", "patient_size", "axial_force"])
 def test_shipped_sweeps_validate(name, capsys):
     """Shipped sweeps validate.
 
