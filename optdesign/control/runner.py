@@ -138,8 +138,10 @@ class Setup:
         ref = references.joint_path_reference(self.model, segments, sc.timestep)
         q0 = self.configurations[r["windows"][0]]
         self.info.update(legs=legs, segments=[(k, d) for k, _, d, _ in segments])
-        if sc.duration < ref.steps * sc.timestep:
-            self.info["note"] = "duration extended to the reference's length"
+        if ref.steps * sc.timestep > sc.duration:
+            raise InputError(f"{sc.path}: duration: the legs and presses last "
+                             f"{ref.steps * sc.timestep:.1f} s, more than duration = "
+                             f"{sc.duration:g} s; raise it")
         return q0, ref
 
     def controller(self, case: Case) -> Controller:
