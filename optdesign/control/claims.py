@@ -151,9 +151,9 @@ def _variant_note(cases, runs) -> str:
     return ""
 
 
-def _rotation_about_axis(tr, R0: np.ndarray) -> np.ndarray:
-    """Unwrapped rotation angle of the probe about its start axis z_p [rad]."""
-    q = tr.x[:, 3:]
+def _rotation_about_axis(quats: np.ndarray, R0: np.ndarray) -> np.ndarray:
+    """Unwrapped rotation angle about the start axis z_p of orientations (N, 4 w-x-y-z) [rad]."""
+    q = quats
     out = np.empty(len(q))
     for i, (w, x, y, z) in enumerate(q):
         R = _quat_matrix(w, x, y, z)
@@ -171,8 +171,7 @@ def _quat_matrix(w, x, y, z) -> np.ndarray:
 def rotation_angles(tr) -> tuple[np.ndarray, np.ndarray]:
     """``(φ_d, φ_r)``: desired and achieved self-rotation about the probe axis [rad]."""
     R0 = _quat_matrix(*tr.x_des[0, 3:])
-    des = type("Desired", (), {"x": tr.x_des})
-    return _rotation_about_axis(des, R0), _rotation_about_axis(tr, R0)
+    return _rotation_about_axis(tr.x_des[:, 3:], R0), _rotation_about_axis(tr.x[:, 3:], R0)
 
 
 def _self_rotation(setup, runs) -> dict:
