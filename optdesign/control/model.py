@@ -74,11 +74,6 @@ class ControllerModel:
         M = self.data.oMf[self.frame]
         return M.translation.copy(), M.rotation.copy()
 
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q) (paper 000 eq. 2), symmetric."""
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
-
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q̈ by the articulated-body algorithm (no contact, no friction)."""
         return pin.aba(self.model, self.data, q, dq, tau).copy()

@@ -115,11 +115,6 @@ class Plant:
         """Measured ``(q, q̇)`` (copies)."""
         return self.data.qpos.copy(), self.data.qvel.copy()
 
-    def probe_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(p, R)`` of the probe frame at C as the plant has it (after the last step)."""
-        d = self.data
-        return d.site_xpos[self.site].copy(), d.site_xmat[self.site].reshape(3, 3).copy()
-
     def energy(self) -> float:
         """Potential plus kinetic energy [J] at the start of the last step.
 

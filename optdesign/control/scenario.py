@@ -11,7 +11,7 @@ what was expected and what was found.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -64,7 +64,6 @@ class Scenario:
     jla: dict
     reference: dict
     cases: tuple[Case, ...]
-    claims: dict = field(default_factory=dict)
     reflex_margin: float | None = None
     record_every: int = 1
 
@@ -142,7 +141,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     root = Table(load_toml(path), path)
     root.unknown_keys({"name", "title", "source", "kind", "robot", "design", "duration",
                        "plant", "skin", "controller", "axis", "force", "jla", "cases",
-                       "claims", *KINDS})
+                       *KINDS})
     kind = root.string("kind", choices=KINDS)
     design = Path(root.string("design"))
     if not design.is_absolute():
@@ -201,10 +200,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise root.error(f"{kind}.move_time",
                              f"t_start + move_time within duration = {duration} s",
                              reference[key] + reference["move_time"])
-    claims = root.table("claims", {}).data
     return Scenario(path, root.string("name"), root.string("title", ""),
                     root.string("source", ""), kind, root.string("robot", "panda_axis"), design,
                     duration, timestep, pt.string("integrator", "implicitfast",
                                                   choices=INTEGRATORS), skin, K_p, K_d,
                     K_p_null, K_d_null, ct.string("damping", "velocity", choices=DAMPINGS), axis,
-                    force, jla, reference, cases, dict(claims), reflex, record_every)
+                    force, jla, reference, cases, reflex, record_every)

@@ -12,7 +12,6 @@ process pool or Dask — so the table does not depend on where they ran.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -142,8 +141,3 @@ def _bar(enabled: bool, desc: str, total: int, initial: int):
 
     return tqdm(total=total, initial=initial, desc=desc, unit="cell")
 
-
-def read_rows(out: Path) -> list[dict]:
-    """The stored rows of a sweep folder, in cell order."""
-    rows = [json.loads(p.read_text()) for p in Path(out).glob("cells/*/row.json")]
-    return sorted(rows, key=lambda r: r["index"])
