@@ -63,7 +63,7 @@ def _dry_run(tmp_path, sweep: dict, study: dict | None, capsys) -> None:
         assert err.startswith("optdesign sweep: error:") and err.count("\n") == 1
 
 
-FUZZ = settings(max_examples=120, deadline=None,
+FUZZ = settings(max_examples=120, deadline=None, derandomize=True,  # repeatable in CI
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 

@@ -41,7 +41,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args._run(args) or 0)
     except OptdesignError as exc:
-        print(f"optdesign {args.command}: error: {exc}", file=sys.stderr)
+        one_line = str(exc).replace("\r", "\\r").replace("\n", "\\n")  # a value may hold one
+        print(f"optdesign {args.command}: error: {one_line}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("optdesign: interrupted", file=sys.stderr)
