@@ -91,6 +91,7 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
             "M_before_hopping": min([rec["nested"]["best_M"]] + [
                 s["M_reverified"] for s in rec["lifted"]["starts"]
                 if s["M_reverified"] is not None]),
+            "M_after_hopping": (rec.get("hopping") or {}).get("best_M"),
             "wall_time": timings.get(row["robot"], {}),
             "near_best": ((rec.get("hopping") or {}).get("near_best") or {}).get("designs"),
         }
@@ -170,6 +171,9 @@ def _tabulate(args, runs: list[dict]) -> int:
                                     for r in runs],
             "wall_hopping": [r["robots"][name]["wall_time"].get("hopping", 0.0)
                              for r in runs],
+            "M_after_hopping": [r["robots"][name].get("M_after_hopping") for r in runs],
+            "wall_exchange": [r["robots"][name]["wall_time"].get("exchange", 0.0)
+                              for r in runs],
             "design_spread": _design_spread([r["robots"][name]["x"] for r in runs], variables),
             "methods": [r["robots"][name]["method"] for r in runs],
             "variables": variables, "design_names": names,
@@ -212,16 +216,26 @@ def _tabulate(args, runs: list[dict]) -> int:
                  + f" | {t['spread']:.2%} | {t['worst_vs_best_known']:.3f} | "
                  f"{'met' if ok else '**not met**'} | {min(t['M_nested']) * 1e4:.3f}–"
                  f"{max(t['M_nested']) * 1e4:.3f} |")
+    exchanged = any(any(t.get("wall_exchange", [])) for t in table.values())
     L += ["", "The trade-off, from the same runs: the study without its global phase (nested "
-          "MultiStart + lifted NLP, the method before issue 9) against the full study (basin "
-          "hopping added). Spread of M over the seeds and median wall time of the phases:", "",
-          "| robot | spread without hopping | wall [s] | spread with hopping | wall [s] |",
-          "|---|---|---|---|---|"]
+          "MultiStart + lifted NLP, the method before issue 9), after basin hopping"
+          + (", and the full study (branch exchanges added)" if exchanged else
+             " (the full study)")
+          + ". Spread of M over the seeds and median wall time up to that phase:", "",
+          "| robot | spread without hopping | wall [s] | spread with hopping | wall [s] |"
+          + (" spread with exchanges | wall [s] |" if exchanged else ""),
+          "|---|---|---|---|---|" + ("---|---|" if exchanged else "")]
     for name, t in table.items():
         b = t["M_before_hopping"]
-        L.append(f"| {name} | {max(b) / min(b) - 1:.1%} | {np.median(t['wall_before_hopping']):.0f}"
-                 f" | {t['spread']:.1%} | "
-                 f"{np.median(np.add(t['wall_before_hopping'], t['wall_hopping'])):.0f} |")
+        to_hop = np.add(t["wall_before_hopping"], t["wall_hopping"])
+        h = [m for m in t.get("M_after_hopping") or [] if m is not None] if exchanged else []
+        hop = (f"{max(h) / min(h) - 1:.1%}" if h else "–") if exchanged else f"{t['spread']:.1%}"
+        row = (f"| {name} | {max(b) / min(b) - 1:.1%} | {np.median(t['wall_before_hopping']):.0f}"
+               f" | {hop} | {np.median(to_hop):.0f} |")
+        if exchanged:
+            row += (f" {t['spread']:.1%} | "
+                    f"{np.median(np.add(to_hop, t['wall_exchange'])):.0f} |")
+        L.append(row)
     L += ["", "Largest difference of each design variable over the seeds:", ""]
     for name, t in table.items():
         L.append(f"- {name}: {t['design_spread']}")

@@ -156,6 +156,25 @@ def closed_form_solutions(robot, targets: np.ndarray, theta7: np.ndarray | None 
     return np.concatenate(qs, axis=-2), np.concatenate(oks, axis=-1)
 
 
+def closed_form_table(robot, targets: np.ndarray, *, w_u: np.ndarray,
+                      theta7: np.ndarray | None = None):
+    """Every closed-form solution of ``targets`` with its μ̃ and κ (eqs. 8, 11).
+
+    Returns:
+        (q, valid, mu, kappa): as :func:`closed_form_solutions`, and (N, K) μ̃ and κ, inf
+        where a solution is not valid.
+    """
+    q, valid = closed_form_solutions(robot, targets, theta7)
+    # μ̃ and κ of the valid branches only (elementwise, so the same numbers as over all
+    # branches; the q7 sweep leaves most of the Panda's 728 slots per target invalid)
+    mu, kappa = np.full(valid.shape, np.inf), np.full(valid.shape, np.inf)
+    if valid.any():
+        mu[valid], kappa[valid] = mu_kappa_at(robot.geometry, q[valid],
+                                              torque_weights(robot.effort), w_u,
+                                              robot.length_scale)
+    return q, valid, mu, kappa
+
+
 @dataclass(frozen=True)
 class Certification:
     """Per-target comparison of the multistart's choice with the closed-form optimum.
@@ -184,14 +203,7 @@ def certify(robot, targets: np.ndarray, mu_multistart: np.ndarray, *, kappa_max:
     Raises:
         InputError: No closed form for the chain (see :func:`closed_form_solutions`).
     """
-    q, valid = closed_form_solutions(robot, targets, theta7)
-    # μ̃ and κ of the valid branches only (elementwise, so the same numbers as over all
-    # branches; the q7 sweep leaves most of the Panda's 728 slots per target invalid)
-    mu, kappa = np.full(valid.shape, np.inf), np.full(valid.shape, np.inf)
-    if valid.any():
-        mu[valid], kappa[valid] = mu_kappa_at(robot.geometry, q[valid],
-                                              torque_weights(robot.effort), w_u,
-                                              robot.length_scale)
+    q, valid, mu, kappa = closed_form_table(robot, targets, w_u=w_u, theta7=theta7)
     feasible = valid & (kappa < kappa_max)
     mu = np.where(feasible, mu, np.inf)
     best = best_of_ties(mu)  # branch order decides between tied branches

@@ -537,6 +537,19 @@ def lift(evaluator: DesignEvaluator, x0: np.ndarray, problem: LiftedProblem | No
     if closed_form:
         _, q0 = _with_closed_form(evaluator, x0, np.where(e0.feasible, e0.mu, np.inf), q0)
     res = problem.solve(x0, q0)
+    return rebranch(evaluator, problem, res, rounds=rounds, rebranch_tol=rebranch_tol,
+                    closed_form=closed_form, abandon_above=abandon_above, t0=t0)
+
+
+def rebranch(evaluator: DesignEvaluator, problem: LiftedProblem, res: LiftedResult, *,
+             rounds: int, rebranch_tol: float = 1e-9, closed_form: bool = True,
+             abandon_above: float | None = None, t0: float | None = None) -> LiftedResult:
+    """Up to ``rounds − 1`` further solves after ``res``, re-choosing IK branches (:func:`lift`).
+
+    Returns the best converged solve (``res`` if none is better), with ``iterations``,
+    ``history`` and ``wall_time`` (from ``t0``, default now) covering ``res`` and the rounds.
+    """
+    t0 = time.perf_counter() if t0 is None else t0
     best, history, iterations = res, list(res.history), res.iterations
     for _ in range(rounds - 1):
         if not res.success or (abandon_above is not None and res.objective > abandon_above):

@@ -13,6 +13,7 @@ from optdesign.clearance.settings import ClearanceSettings, parse_clearance
 from optdesign.config import REPO_ROOT, Table, load_toml, resolve_data_file
 from optdesign.errors import ConfigError
 from optdesign.index import PENALTY, wrench_weights
+from optdesign.optimize.exchange import ExchangeSettings
 from optdesign.optimize.hopping import HoppingSettings
 from optdesign.optimize.robust import AGGREGATES
 from optdesign.optimize.settings import ExactSettings, LiftedSettings
@@ -22,7 +23,7 @@ from optdesign.robots import read_chain_spec
 __all__ = ["HoppingSettings", "IKSettings", "LiftedSettings", "MultistartSettings",
            "RobustSettings", "Study", "load_study"]
 
-METHODS = ("nested", "lifted", "hopping", "exact")
+METHODS = ("nested", "lifted", "hopping", "exchange", "exact")
 LOCAL_SOLVERS = ("L-BFGS-B", "Powell", "Nelder-Mead")
 PLACEMENT = ("x_s", "y_s", "z_s")
 _ANGLES = ("beta",)
@@ -84,6 +85,7 @@ class Study:
         published: Table 2 values per robot (design in SI units, ``M``, ``epsilon``).
         clearance: The minimum-clearance requirement (``[clearance]``, issue 5), or None.
         hopping: Basin-hopping settings (``[hopping]``, method ``hopping``).
+        exchange: Branch-exchange settings (``[exchange]``, method ``exchange``, issue 9).
         exact: Exact-judge search settings (``[exact]``, method ``exact``, issue 10).
         robot_files: The robot file of each entry of ``robots``: ``robots/<name>.toml``
             beside the study file when there is one (a sweep cell's overridden robot),
@@ -112,6 +114,7 @@ class Study:
     raw: Mapping[str, object] = field(default_factory=dict)
     clearance: ClearanceSettings | None = None
     hopping: HoppingSettings = field(default_factory=HoppingSettings)
+    exchange: ExchangeSettings = field(default_factory=ExchangeSettings)
     exact: ExactSettings = field(default_factory=ExactSettings)
     robot_files: Mapping[str, Path] = field(default_factory=dict)
 
@@ -228,6 +231,25 @@ def _hopping(t: Table) -> HoppingSettings:
     return HoppingSettings(steps=tuple(float(v) for v in steps), **kw)
 
 
+def _exchange(t: Table) -> ExchangeSettings:
+    """The ``[exchange]`` table (:class:`~optdesign.optimize.exchange.ExchangeSettings`)."""
+    d = ExchangeSettings()
+    t.unknown_keys(set(ExchangeSettings.__dataclass_fields__))
+    kw = {k: t.integer(k, getattr(d, k), minimum=1)
+          for k in ("elites", "candidates", "max_exchanges")}
+    kw.update({k: t.number(k, getattr(d, k), positive=True)
+               for k in ("min_joint_change", "kappa_relax", "rtol")})
+    kw["elite_distance"] = t.number("elite_distance", d.elite_distance)
+    kw["rebranch_within"] = t.number("rebranch_within", d.rebranch_within)
+    if kw["rebranch_within"] < 0.0:
+        raise t.error("rebranch_within", "a number ≥ 0 (relative to M)", kw["rebranch_within"])
+    if kw["kappa_relax"] < 1.0:
+        raise t.error("kappa_relax", "a factor ≥ 1 on κ̃", kw["kappa_relax"])
+    if not 0.0 <= kw["elite_distance"] <= 1.0:
+        raise t.error("elite_distance", "a scaled distance in [0, 1]", kw["elite_distance"])
+    return ExchangeSettings(**kw)
+
+
 def _robust(t: Table, patient: str, methods: list) -> RobustSettings:
     """The ``[robust]`` table (:class:`RobustSettings`); ``patient`` is the study's.
 
@@ -284,7 +306,7 @@ def load_study(name_or_path: str | Path) -> Study:
     root = Table(load_toml(path), path)
     root.unknown_keys({"name", "description", "patient", "robots", "methods", "seed", "output",
                        "bounds", "index", "ik", "multistart", "lifted", "published", "clearance",
-                       "hopping", "exact", "robust"})
+                       "hopping", "exchange", "exact", "robust"})
     robots = root.raw("robots")
     if not isinstance(robots, list) or not robots or not all(isinstance(r, str) for r in robots):
         raise root.error("robots", "a non-empty list of robot names", repr(robots))
@@ -303,6 +325,9 @@ def load_study(name_or_path: str | Path) -> Study:
                          repr(methods))
     if "hopping" in methods and "lifted" not in methods:
         raise root.error("methods", "'lifted' beside 'hopping' (basin hopping starts from the "
+                         "lifted optima)", repr(methods))
+    if "exchange" in methods and "lifted" not in methods:
+        raise root.error("methods", "'lifted' beside 'exchange' (branch exchanges start from "
                          "lifted optima)", repr(methods))
     if "exact" in methods and not root.has("clearance"):
         raise root.error("methods", "a [clearance] table beside 'exact' (the exact judge checks "
@@ -364,6 +389,8 @@ def load_study(name_or_path: str | Path) -> Study:
         raw=root.data,
         clearance=parse_clearance(root.table("clearance")) if root.has("clearance") else None,
         hopping=_hopping(root.table("hopping")) if root.has("hopping") else HoppingSettings(),
+        exchange=(_exchange(root.table("exchange")) if root.has("exchange")
+                  else ExchangeSettings()),
         exact=_exact(root.table("exact")) if root.has("exact") else ExactSettings(),
         robot_files=robot_files,
         robust=(_robust(root.table("robust"), root.string("patient", "average"), methods)

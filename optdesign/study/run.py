@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -91,6 +91,7 @@ class RobotOutcome:
     wall_time: dict
     hopping: object | None = None
     exact: object | None = None
+    exchange: list | None = None
 
 
 class LiftedSolver:
@@ -127,10 +128,49 @@ class LiftedSolver:
             return {"start_x": x0, "result": failed_lift(self.problem, x0, str(exc))}
         rec = {"start_x": x0, "result": res}
         if res.success:
-            q = np.clip(res.q, ev.joint_lower, ev.joint_upper)
-            with_q = ev.evaluate(res.x, extra_seeds=q)
-            rec.update(M_paper_seeds=ev.evaluate(res.x).M, M_reverified=with_q.M,
-                       evaluation=with_q)
+            rec.update(reverified(ev, res))
+        return rec
+
+
+def reverified(ev: NestedEvaluator, res) -> dict:
+    """A converged lifted result re-evaluated by the nested evaluator.
+
+    ``M_paper_seeds``: with the paper's six seeds; ``M_reverified`` and ``evaluation``:
+    with the lifted joints added as seeds (the M that ranks designs in the study).
+    """
+    q = np.clip(res.q, ev.joint_lower, ev.joint_upper)
+    with_q = ev.evaluate(res.x, extra_seeds=q)
+    return {"M_paper_seeds": ev.evaluate(res.x).M, "M_reverified": with_q.M,
+            "evaluation": with_q}
+
+
+class ExchangeSolver:
+    """Branch exchanges (:mod:`optdesign.optimize.exchange`) from one lifted optimum.
+
+    ``solver(result)`` runs :func:`~optdesign.optimize.exchange.exchange_descent` from a
+    converged :class:`~optdesign.optimize.lifted.LiftedResult` and returns a record like
+    :class:`LiftedSolver`'s (``result``, ``M_reverified``, ``evaluation``) with the
+    ``outcome`` (:class:`~optdesign.optimize.exchange.ExchangeOutcome` without its result).
+    """
+
+    def __init__(self, study: Study, robot_name: str):
+        from optdesign.optimize.lifted import LiftedProblem
+
+        self.study = study
+        self.evaluator = make_evaluator(study, robot_name)
+        self.problem = LiftedProblem(self.evaluator.problem, study.lifted)
+
+    def __call__(self, start) -> dict:
+        """The record of the exchange descent from the lifted result ``start``."""
+        from optdesign.optimize.exchange import exchange_descent
+
+        ev = self.evaluator
+        out = exchange_descent(ev, self.problem, start,
+                               lambda r: reverified(ev, r)["M_reverified"],
+                               self.study.exchange, rounds=self.study.lifted.rounds)
+        rec = {"start_x": np.asarray(start.x, float), "result": out.result,
+               "outcome": replace(out, result=None)}
+        rec.update(reverified(ev, out.result))
         return rec
 
 
@@ -193,6 +233,36 @@ def _hop(study: Study, ev: NestedEvaluator, robot_index: int, lifted: list[dict]
         bar.total = bar.done
         bar.step_to_end()
     return result
+
+
+def exchange_starts(study: Study, ev: NestedEvaluator, lifted: list[dict], hopping) -> list:
+    """The converged lifted results the exchange starts from: the ``elites`` best distinct.
+
+    From the hopping archive when hopping ran, else from the lifted starts; distinct by
+    the exchange's ``elite_distance`` (:func:`~optdesign.optimize.hopping.distinct`).
+    """
+    from optdesign.optimize.hopping import Optimum, distinct
+
+    if hopping is not None:
+        pool = list(hopping.archive)
+    else:
+        pool = [Optimum(r["result"].x, r.get("M_reverified", float("inf")), ("start", k),
+                        r["start_x"], r) for k, r in enumerate(lifted)]
+    pool = [o for o in pool if o.payload is not None and o.payload["result"].success]
+    es = study.exchange
+    chosen = distinct(pool, ev.lower, ev.upper, es.elite_distance, study.hopping.rtol)
+    return [o.payload["result"] for o in chosen[: es.elites]]
+
+
+def _exchange(study: Study, ev: NestedEvaluator, lifted: list[dict], hopping,
+              executor: Executor, progress_enabled: bool) -> list[dict]:
+    """Branch exchanges from the best distinct optima found (:func:`exchange_starts`)."""
+    starts = exchange_starts(study, ev, lifted, hopping)
+    if not starts:
+        return []
+    bar = Progress(f"[{ev.spec.name}] exchange", len(starts), enabled=progress_enabled)
+    return executor.map(ExchangeSolver, (study, ev.spec.name), starts,
+                        progress=lambda r: bar.step(r.get("M_reverified")))
 
 
 def robot_index(study: Study, robot_name: str) -> int:
@@ -273,6 +343,17 @@ def run_robot(study: Study, robot_name: str, *, executor: Executor | None = None
         best = hopping.best(ev.lower, ev.upper, study.hopping.rtol)
         if best.origin[0] == "hop" and best.M < final.M:
             final_method, final = "hopping", best.payload["evaluation"]
+    exchange = None
+    if "exchange" in study.methods and lifted:
+        t4 = time.perf_counter()
+        exchange = _exchange(study, ev, lifted, hopping, executor, progress_enabled)
+        wall["exchange"] = time.perf_counter() - t4
+        wall["exchange_cost"] = sum(r["outcome"].wall_time for r in exchange)
+        ok = [r for r in exchange if "evaluation" in r]
+        if ok:
+            best = min(ok, key=lambda r: r["M_reverified"])
+            if best["M_reverified"] < final.M * (1.0 - study.exchange.rtol):
+                final_method, final = "exchange", best["evaluation"]
     exact = None
     if "exact" in study.methods:
         t3 = time.perf_counter()
@@ -290,7 +371,7 @@ def run_robot(study: Study, robot_name: str, *, executor: Executor | None = None
     if stored is not None and sum(stored.reused.values()):
         log(f"[{robot_name}] {resume_line(stored)}")
     return RobotOutcome(robot_name, ev, runs, minima, lifted, final_method, final, grid, cert,
-                        published, wall, hopping, exact)
+                        published, wall, hopping, exact, exchange)
 
 
 def resume_line(stored: CheckpointingExecutor) -> str:
