@@ -99,12 +99,13 @@ def run(args) -> int:
              f"(ratio {warm['wall_time'] / TARGET_S:.2f}). Cold and warm M "
              f"{'identical' if same else 'DIFFER'}.", "",
              "Cold run, per robot:", "",
-             "| robot | nested [s] | lifted [s] | hopping [s] | total [s] | M |",
-             "|---|---|---|---|---|---|"]
+             "| robot | nested [s] | lifted [s] | hopping [s] | exchange [s] | total [s] | M |",
+             "|---|---|---|---|---|---|---|"]
     for name, t in cold["timings"].items():
         if isinstance(t, dict):
             lines.append(f"| {name} | {t.get('nested', 0):.1f} | {t.get('lifted', 0):.1f} | "
-                         f"{t.get('hopping', 0):.1f} | {t.get('total', 0):.1f} | "
+                         f"{t.get('hopping', 0):.1f} | {t.get('exchange', 0):.1f} | "
+                         f"{t.get('total', 0):.1f} | "
                          f"{data['M'].get(name, float('nan')):.5g} |")
     lines.append("")
     (out / "study.md").write_text("\n".join(lines))
