@@ -188,7 +188,10 @@ def _tabulate(args, runs: list[dict]) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / f"{args.name}.json").write_text(json.dumps(data, indent=1) + "\n")
-    cmd = f"optdesign bench robustness --seeds {' '.join(map(str, args.seeds))}"
+    cmd = "optdesign bench robustness"
+    if args.study != "filippeschi2021":
+        cmd += f" --study {args.study}"
+    cmd += f" --seeds {' '.join(map(str, args.seeds))}"
     if args.robots:
         cmd += f" --robots {' '.join(args.robots)}"
     if args.set:
