@@ -126,6 +126,29 @@ def test_stored_items_are_not_computed_again_and_come_back_identical(tmp_path):
     assert [r.start for r in again] == [0, 1, 2, 3, 4, 5]
 
 
+def test_an_item_asked_twice_in_one_run_is_a_repeat_not_a_resume(tmp_path):
+    """Rule: only checkpoints written before this run count as resumed.
+
+    One executor computes an item, then is asked for it again: the second answer comes from
+    the store, identical and without a call, and is counted under ``repeated``, so that a
+    fresh run does not report "resumed" (the resume log line). A new executor on the same
+    store counts the same item as reused.
+    """
+    from optdesign.study.run import resume_line
+
+    xs = list(np.random.default_rng(1).standard_normal((2, 3)))
+    store = CheckpointStore(tmp_path / "ck")
+    ex = CheckpointingExecutor(InProcessExecutor(), store)
+    CALLS.clear()
+    first = ex.map(Square, (2.0,), list(enumerate(xs)))
+    again = ex.map(Square, (2.0,), [(1, xs[1])])
+    assert CALLS == [0, 1] and _same(again[0], first[1])
+    assert ex.reused["Square"] == 0 and ex.repeated["Square"] == 1
+    assert resume_line(ex).startswith("resumed: 0 of 3 solves")
+    _, later = _map(store, 2.0, xs)
+    assert later.reused["Square"] == 2 and later.repeated["Square"] == 0
+
+
 def test_a_corrupt_or_misplaced_checkpoint_is_recomputed_not_a_crash(tmp_path):
     """Rule: a truncated, non-JSON or renamed checkpoint is ignored, not a crash.
 

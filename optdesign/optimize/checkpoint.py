@@ -301,7 +301,9 @@ class CheckpointingExecutor(Executor):
         store: Where the results are kept.
 
     Attributes:
-        reused: Items taken from the store, per stage.
+        reused: Items taken from the store that an earlier run wrote (a resume), per stage.
+        repeated: Items taken from the store that this executor wrote itself (the same item
+            asked for twice in one run, e.g. one design judged twice), per stage.
         computed: Items computed (and stored), per stage.
     """
 
@@ -309,7 +311,9 @@ class CheckpointingExecutor(Executor):
         self.inner, self.store = inner, store
         self.workers = inner.workers
         self.reused: Counter = Counter()
+        self.repeated: Counter = Counter()
         self.computed: Counter = Counter()
+        self._written: set[tuple[str, str]] = set()
 
     def map(self, factory: Factory, factory_args: tuple, items: Sequence, *,
             progress: Callable | None = None) -> list:
@@ -326,7 +330,10 @@ class CheckpointingExecutor(Executor):
             found, value = self.store.load(stage, key)
             if found:
                 out[k] = value
-                self.reused[stage] += 1
+                if (stage, key) in self._written:
+                    self.repeated[stage] += 1
+                else:
+                    self.reused[stage] += 1
                 if progress:
                     progress(value)
             else:
@@ -337,6 +344,7 @@ class CheckpointingExecutor(Executor):
         def arrived(pair):
             k, result = pair
             self.store.save(stage, keys[k], result)  # the moment it finishes
+            self._written.add((stage, keys[k]))
             self.computed[stage] += 1
             if progress:
                 progress(result)

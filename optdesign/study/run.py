@@ -376,11 +376,11 @@ def run_robot(study: Study, robot_name: str, *, executor: Executor | None = None
 
 def resume_line(stored: CheckpointingExecutor) -> str:
     """``resumed: R of T solves from checkpoints (stage r/t, …)``: what a resumed run reused."""
-    stages = sorted(set(stored.reused) | set(stored.computed))
+    stages = sorted(set(stored.reused) | set(stored.computed) | set(stored.repeated))
     reused = sum(stored.reused.values())
-    total = reused + sum(stored.computed.values())
-    per = ", ".join(f"{s} {stored.reused[s]}/{stored.reused[s] + stored.computed[s]}"
-                    for s in stages)
+    asked = {s: stored.reused[s] + stored.computed[s] + stored.repeated[s] for s in stages}
+    total = sum(asked.values())
+    per = ", ".join(f"{s} {stored.reused[s]}/{asked[s]}" for s in stages)
     return f"resumed: {reused} of {total} solves from checkpoints ({per})"
 
 
