@@ -122,8 +122,9 @@ class ExchangeOutcome:
 
 def _angle_change(a: np.ndarray, b: np.ndarray) -> float:
     """Largest joint difference between two configurations, angles wrapped to (−π, π]."""
-    d = np.asarray(a, float) - np.asarray(b, float)
-    return float(np.max(np.abs(np.arctan2(np.sin(d), np.cos(d)))))
+    from optdesign.ik.analytic_ur5 import wrap_angle
+
+    return float(np.max(np.abs(wrap_angle(np.asarray(a, float) - np.asarray(b, float)))))
 
 
 def exchange_candidates(evaluator, x: np.ndarray, q: np.ndarray, mu: np.ndarray,

@@ -132,16 +132,31 @@ class LiftedSolver:
         return rec
 
 
-def reverified(ev: NestedEvaluator, res) -> dict:
+def with_lifted_seeds(ev: NestedEvaluator, res) -> Evaluation:
+    """The nested evaluation at a lifted result's design with its joints added as seeds.
+
+    Its M is ``M_reverified``, the M that ranks designs in the study.
+    """
+    return ev.evaluate(res.x, extra_seeds=np.clip(res.q, ev.joint_lower, ev.joint_upper))
+
+
+def reverified(ev: NestedEvaluator, res, evaluation: Evaluation | None = None) -> dict:
     """A converged lifted result re-evaluated by the nested evaluator.
 
     ``M_paper_seeds``: with the paper's six seeds; ``M_reverified`` and ``evaluation``:
-    with the lifted joints added as seeds (the M that ranks designs in the study).
+    :func:`with_lifted_seeds` (passed in as ``evaluation`` when already computed).
     """
-    q = np.clip(res.q, ev.joint_lower, ev.joint_upper)
-    with_q = ev.evaluate(res.x, extra_seeds=q)
+    with_q = with_lifted_seeds(ev, res) if evaluation is None else evaluation
     return {"M_paper_seeds": ev.evaluate(res.x).M, "M_reverified": with_q.M,
             "evaluation": with_q}
+
+
+def lifted_optima(lifted: list[dict]) -> list:
+    """The lifted records as :class:`~optdesign.optimize.hopping.Optimum` (start archive)."""
+    from optdesign.optimize.hopping import Optimum
+
+    return [Optimum(r["result"].x, r.get("M_reverified", float("inf")), ("start", k),
+                    r["start_x"], r) for k, r in enumerate(lifted)]
 
 
 class ExchangeSolver:
@@ -165,12 +180,19 @@ class ExchangeSolver:
         from optdesign.optimize.exchange import exchange_descent
 
         ev = self.evaluator
-        out = exchange_descent(ev, self.problem, start,
-                               lambda r: reverified(ev, r)["M_reverified"],
-                               self.study.exchange, rounds=self.study.lifted.rounds)
+        # every re-verification, by result object (the returned result is among them and
+        # alive, so its id is its own): the final record reuses it instead of evaluating again
+        seen: dict[int, Evaluation] = {}
+
+        def reverify(r) -> float:
+            seen[id(r)] = with_lifted_seeds(ev, r)
+            return seen[id(r)].M
+
+        out = exchange_descent(ev, self.problem, start, reverify, self.study.exchange,
+                               rounds=self.study.lifted.rounds)
         rec = {"start_x": np.asarray(start.x, float), "result": out.result,
                "outcome": replace(out, result=None)}
-        rec.update(reverified(ev, out.result))
+        rec.update(reverified(ev, out.result, seen.get(id(out.result))))
         return rec
 
 
@@ -213,11 +235,10 @@ def _lift_all(study: Study, ev: NestedEvaluator, runs, executor: Executor,
 def _hop(study: Study, ev: NestedEvaluator, robot_index: int, lifted: list[dict],
          executor: Executor, progress_enabled: bool):
     """Basin hopping (:mod:`optdesign.optimize.hopping`) from the lifted optima."""
-    from optdesign.optimize.hopping import Optimum, basin_hopping
+    from optdesign.optimize.hopping import basin_hopping
 
     hs = study.hopping
-    starts = [Optimum(r["result"].x, r.get("M_reverified", float("inf")), ("start", k),
-                      r["start_x"], r) for k, r in enumerate(lifted)]
+    starts = lifted_optima(lifted)
     bar = Progress(f"[{ev.spec.name}] hopping", hs.generations * hs.elite * hs.per_elite,
                    enabled=progress_enabled)
 
@@ -241,13 +262,9 @@ def exchange_starts(study: Study, ev: NestedEvaluator, lifted: list[dict], hoppi
     From the hopping archive when hopping ran, else from the lifted starts; distinct by
     the exchange's ``elite_distance`` (:func:`~optdesign.optimize.hopping.distinct`).
     """
-    from optdesign.optimize.hopping import Optimum, distinct
+    from optdesign.optimize.hopping import distinct
 
-    if hopping is not None:
-        pool = list(hopping.archive)
-    else:
-        pool = [Optimum(r["result"].x, r.get("M_reverified", float("inf")), ("start", k),
-                        r["start_x"], r) for k, r in enumerate(lifted)]
+    pool = list(hopping.archive) if hopping is not None else lifted_optima(lifted)
     pool = [o for o in pool if o.payload is not None and o.payload["result"].success]
     es = study.exchange
     chosen = distinct(pool, ev.lower, ev.upper, es.elite_distance, study.hopping.rtol)
