@@ -110,6 +110,34 @@ def test_a_failed_start_is_refused(evaluator, problem, start):
                          ExchangeSettings())
 
 
+def test_a_candidate_whose_solve_raises_is_skipped_not_fatal(evaluator, problem, start):
+    """Rule: one candidate on which IPOPT raises (SolverError) does not end the descent.
+
+    The first candidate's solve raises; the descent goes on with the others and counts the
+    failed one among its solves.
+    """
+    from optdesign.errors import SolverError
+
+    class FirstSolveRaises:
+        def __init__(self, inner):
+            self.inner, self.calls = inner, 0
+
+        def solve(self, *a, **k):
+            self.calls += 1
+            if self.calls == 1:
+                raise SolverError("ipopt", "exception", "injected")
+            return self.inner.solve(*a, **k)
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+    s = ExchangeSettings(candidates=3, max_exchanges=1)
+    wrapped = FirstSolveRaises(problem)
+    out = exchange_descent(evaluator, wrapped, start, M_of(evaluator), s)
+    assert wrapped.calls >= 2, "the descent stopped at the failing candidate"
+    assert out.solves >= 2 and out.M <= M_of(evaluator)(start)
+
+
 @pytest.mark.parametrize("kw", [dict(elites=0), dict(candidates=0), dict(kappa_relax=0.9),
                                 dict(min_joint_change=0.0), dict(elite_distance=1.5),
                                 dict(rebranch_within=-0.1), dict(max_exchanges=0)])

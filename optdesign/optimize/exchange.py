@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from optdesign.errors import InputError
+from optdesign.errors import InputError, SolverError
 
 
 @dataclass(frozen=True)
@@ -196,11 +196,14 @@ def exchange_descent(evaluator, problem, start, reverify, settings: ExchangeSett
         for _, i, q_i in cands[: settings.candidates]:
             q0 = best.q.copy()
             q0[i] = q_i
-            res = problem.solve(best.x, q0)
             solves += 1
-            if not res.success or res.objective >= M * (1.0 + settings.rebranch_within):
-                continue  # too far above the current M for re-branching to win it back
-            res = rebranch(evaluator, problem, res, rounds=rounds)
+            try:
+                res = problem.solve(best.x, q0)
+                if not res.success or res.objective >= M * (1.0 + settings.rebranch_within):
+                    continue  # too far above the current M for re-branching to win it back
+                res = rebranch(evaluator, problem, res, rounds=rounds)
+            except SolverError:
+                continue  # IPOPT raised on this candidate: it cannot lower M
             M_new = float(reverify(res))
             if M_new < M * (1.0 - settings.rtol):
                 kept.append(Exchange(i, M, M_new, solves))
