@@ -55,3 +55,31 @@ def test_every_variant_changes_something_of_the_run():
     """Rule: each variant other than the reference differs from it in workers or environment."""
     for name, _, env, workers in VARIANTS[1:]:
         assert env or workers is not None, name
+
+
+def test_summary_md_shows_the_machine_variants_of_its_own_study_only(tmp_path, monkeypatch):
+    """Rule: summary.md's machine table comes from results/bench/machine.json of the same
+    study (not a quick or other-seed run), one row per variant with its verdict."""
+    import optdesign.config
+    from optdesign.study.config import load_study
+    from optdesign.study.report import _machine_section
+
+    ref = {"variant": "reference", "what": "as given", "robots": {"ur5": _robot(1e-4, [0.1])}}
+    bad = {"variant": "BLAS kernels", "what": "`OPENBLAS_CORETYPE=Prescott`",
+           "robots": {"ur5": _robot(2e-4, [0.1])},
+           "against": _against(ref["robots"], {"ur5": _robot(2e-4, [0.1])})}
+    data = {"study": "filippeschi2021", "seed": None, "quick": False, "robots": ["ur5"],
+            "runs": [ref, bad], "M_rtol": 1e-6, "x_rtol": 1e-6}
+    (tmp_path / "results" / "bench").mkdir(parents=True)
+    path = tmp_path / "results" / "bench" / "machine.json"
+    study = load_study("filippeschi2021")
+    monkeypatch.setattr(optdesign.config, "REPO_ROOT", tmp_path)
+    assert _machine_section(study) == []  # no benchmark run: no section
+    path.write_text(json.dumps(data))
+    md = "\n".join(_machine_section(study))
+    assert "| reference | as given | 1.0000 | — |" in md
+    assert "| BLAS kernels | `OPENBLAS_CORETYPE=Prescott` | 2.0000 | **no** |" in md
+    path.write_text(json.dumps(dict(data, quick=True)))
+    assert _machine_section(study) == []
+    path.write_text(json.dumps(dict(data, study="other")))
+    assert _machine_section(study) == []

@@ -148,3 +148,30 @@ def multistart(factory: Callable, factory_args: tuple, starts: np.ndarray, lower
     executor = executor if executor is not None else InProcessExecutor()
     return executor.map(LocalSolver, (factory, factory_args, lower, upper, local_kw),
                         list(enumerate(starts)), progress=progress)
+
+
+def basin_coverage(n_starts: int, n_minima: int) -> tuple[float, float]:
+    """Bayesian estimates of how much of the landscape a multistart has seen.
+
+    Boender & Rinnooy Kan (1987), "Bayesian stopping rules for multistart global optimization
+    methods", Math. Programming 37:59–80: after ``n`` local solves from independent uniform
+    starts that found ``w`` distinct local minima, the posterior expectation of the number of
+    local minima is ``w (n − 1) / (n − w − 2)`` (unbounded for ``n ≤ w + 2``), and that of the
+    total relative volume of the basins of the minima found is
+    ``(n − w − 1)(n + w) / (n (n − 1))`` (taken as 0 where negative). A multistart whose
+    minima are almost all distinct has seen a small part of its landscape, whatever its best M.
+
+    Returns:
+        ``(expected number of minima, expected covered fraction)``; the first is ``inf`` when
+        the estimate is unbounded.
+
+    Raises:
+        InputError: ``n_starts < 2`` or ``n_minima`` not in ``1 … n_starts``.
+    """
+    n, w = int(n_starts), int(n_minima)
+    if n < 2 or not 1 <= w <= n:
+        raise InputError(f"basin_coverage needs n_starts >= 2 and 1 <= n_minima <= n_starts, "
+                         f"got {n_starts} and {n_minima}")
+    expected = w * (n - 1) / (n - w - 2) if n > w + 2 else float("inf")
+    covered = max(0.0, (n - w - 1) * (n + w) / (n * (n - 1)))
+    return expected, covered

@@ -197,6 +197,36 @@ def _reproducibility_section(study: Study) -> list[str]:
     for name, t in data["table"].items():
         L.append(f"| {name} | {', '.join(f'{m * 1e4:.4f}' for m in t['M'])} | "
                  f"{t['spread']:.2%} |")
+    return L + _machine_section(study)
+
+
+def _machine_section(study: Study) -> list[str]:
+    """The machine variants measured by ``optdesign bench machine`` (if it has been run)."""
+    import json
+
+    from optdesign.config import REPO_ROOT
+
+    path = REPO_ROOT / "results" / "bench" / "machine.json"
+    if not path.exists():
+        return []
+    data = json.loads(path.read_text())
+    if data.get("study") != study.name or data.get("quick") or data.get("seed") is not None:
+        return []
+    robots = data["robots"]
+    L = ["", "## Reproducibility across machines", "",
+         "Measured by `optdesign bench machine` (`results/bench/machine.md`): this study's "
+         "command once per variant of what differs between machines, compared with the "
+         f"reference run (same M within {data['M_rtol']:g} relative and the same design within "
+         f"{data['x_rtol']:g} of each range).", "",
+         "| variant | what differs | " + " | ".join(f"{r} M [1e-4]" for r in robots)
+         + " | reproduces |", "|---|---|" + "---|" * len(robots) + "---|"]
+    for run in data["runs"]:
+        against = run.get("against")
+        verdict = ("—" if against is None else
+                   "yes" if all(a["reproduces"] for a in against.values()) else "**no**")
+        L.append(f"| {run['variant']} | {run['what']} | "
+                 + " | ".join(f"{run['robots'][r]['M'] * 1e4:.4f}" if r in run["robots"]
+                              else "–" for r in robots) + f" | {verdict} |")
     return L
 
 
@@ -240,9 +270,14 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
           "Cost is in process-seconds (the sum over local runs, independent of the number of "
           "workers): the nested column is the whole MultiStart; the lifted column is the "
           f"first {study.lifted.from_starts} nested runs it starts from plus its NLP solves.", "",
+          "Basins seen (Boender & Rinnooy Kan 1987): from the nested MultiStart's n uniform "
+          "starts and its w distinct minima, the posterior expected number of local minima "
+          "w(n−1)/(n−w−2) and the expected fraction of the design space covered by the basins "
+          "of the minima found, (n−w−1)(n+w)/(n(n−1)).", "",
           "| robot | nested best M [1e-4] | nested cost [s] | feasible / distinct minima | "
+          "basins seen: minima expected, volume covered | "
           "lifted best M re-verified [1e-4] | with paper seeds only [1e-4] | lifted cost [s] | "
-          "lifted vs nested |", "|---|---|---|---|---|---|---|---|"]
+          "lifted vs nested |", "|---|---|---|---|---|---|---|---|---|"]
     for name, r in records.items():
         n = r["nested"]
         ok = [s for s in r["lifted"]["starts"] if s["M_reverified"] is not None]
@@ -268,7 +303,8 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
         if ok and lw is not None and lw > n["cost_process_seconds"]:
             cmp += " (but at a higher cost)"
         L.append(f"| {name} | {m4(n['best_M'])} | {n['cost_process_seconds']:.1f} | "
-                 f"{n['feasible_minima']} / {n['distinct_minima']} | {lifted} | {paper_seeds} | "
+                 f"{n['feasible_minima']} / {n['distinct_minima']} | {_basins(n)} | "
+                 f"{lifted} | {paper_seeds} | "
                  f"{_g(lw, '{:.1f}')} | {cmp} |")
     L += _hopping_section(records)
     L += _exchange_section(records)
@@ -296,6 +332,16 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
         L += _published_section(study, records)
     L += ["", "## Timing", "", f"Wall time per robot and method [s]: {timings}", ""]
     (out_dir / "summary.md").write_text("\n".join(L))
+
+
+def _basins(nested: dict) -> str:
+    """The nested MultiStart's basin-coverage estimates (:func:`basin_coverage`)."""
+    from optdesign.optimize.multistart import basin_coverage
+
+    if nested["starts"] < 2 or not 1 <= nested["distinct_minima"] <= nested["starts"]:
+        return "–"
+    expected, covered = basin_coverage(nested["starts"], nested["distinct_minima"])
+    return f"{'unbounded' if expected == float('inf') else f'{expected:.0f}'}, {covered:.0%}"
 
 
 def _published_section(study: Study, records: dict[str, dict]) -> list[str]:
