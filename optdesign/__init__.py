@@ -9,11 +9,28 @@ Public API (see README):
 * :func:`solve_ik` — batched weighted damped least-squares IK.
 """
 
-from optdesign.errors import ConfigError, InputError, OptdesignError
-from optdesign.ik import solve_ik
-from optdesign.index import force_index
-from optdesign.patient import grid_targets, load_patient, optimisation_targets
-from optdesign.robots import Robot, load_robot
+import os as _os
+
+#: The floating-point environment the package pins before NumPy loads (issue 9: the same
+#: command gives the same answer on every machine). NumPy's and SciPy's OpenBLAS pick their
+#: kernels by CPU (Haswell/Zen, SkylakeX, …) and split work over as many threads as the
+#: machine has; kernels and split change the round-off, and the search amplifies round-off
+#: into another basin (``results/bench/machine_unpinned.md``: this CPU's own kernels
+#: against others move the UR5's optimum by 0.8 %). ``Nehalem`` kernels run on every CPU
+#: NumPy's wheels support (their baseline is x86-64-v2) and one BLAS thread removes the
+#: split; CasADi's own OpenBLAS (IPOPT's MUMPS) is built for one CPU type anyway. A value
+#: already set in the environment is kept (``optdesign bench machine`` sets others), and the
+#: pin has no effect when NumPy was imported before this package; ``provenance.json``
+#: records the kernels actually in use.
+PINNED_ENVIRONMENT = {"OPENBLAS_CORETYPE": "Nehalem", "OPENBLAS_NUM_THREADS": "1"}
+for _key, _value in PINNED_ENVIRONMENT.items():
+    _os.environ.setdefault(_key, _value)
+
+from optdesign.errors import ConfigError, InputError, OptdesignError  # noqa: E402
+from optdesign.ik import solve_ik  # noqa: E402
+from optdesign.index import force_index  # noqa: E402
+from optdesign.patient import grid_targets, load_patient, optimisation_targets  # noqa: E402
+from optdesign.robots import Robot, load_robot  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -28,7 +28,7 @@ def test_a_variant_reproduces_only_within_both_tolerances():
 
 
 def test_report_names_every_variant_and_exits_1_when_one_does_not_reproduce(tmp_path):
-    """Rule: the table has one row per variant; the exit code is 1 iff a variant differs."""
+    """Rule: one row per variant; exit 1 iff a variant in the pinned environment differs."""
     ref = {"variant": "reference", "what": "as given", "wall_time": 10.0,
            "robots": {"ur5": _robot(1e-4, [0.1, 0.2])}}
     good = {"variant": "one worker", "what": "`--workers 1`", "wall_time": 11.0,
@@ -42,11 +42,16 @@ def test_report_names_every_variant_and_exits_1_when_one_does_not_reproduce(tmp_
     args = SimpleNamespace(out=str(tmp_path), study="filippeschi2021", seed=None, robots=None,
                            quick=False)
     assert _write(args, [ref, good], "optdesign run filippeschi2021") == 0
-    assert _write(args, [ref, good, bad], "optdesign run filippeschi2021") == 1
+    # a variant that overrides the pin may differ; one in the pinned environment may not
+    worse = dict(bad, variant="one thread")
+    assert _write(args, [ref, good, worse], "optdesign run filippeschi2021") == 1
+    assert "pinned environment that do not reproduce the reference: one thread" in (
+        tmp_path / "machine.md").read_text()
+    assert _write(args, [ref, good, bad], "optdesign run filippeschi2021") == 0
     md = (tmp_path / "machine.md").read_text()
     for name in ("reference", "one worker", "BLAS kernels"):
         assert f"| {name} |" in md
-    assert "do not reproduce the reference: BLAS kernels" in md
+    assert "override the pin (expected to differ) and differ: BLAS kernels" in md
     data = json.loads((tmp_path / "machine.json").read_text())
     assert [r["variant"] for r in data["runs"]] == ["reference", "one worker", "BLAS kernels"]
 
@@ -58,8 +63,11 @@ def test_every_variant_changes_something_of_the_run():
 
 
 def test_summary_md_shows_the_machine_variants_of_its_own_study_only(tmp_path, monkeypatch):
-    """Rule: summary.md's machine table comes from results/bench/machine.json of the same
-    study (not a quick or other-seed run), one row per variant with its verdict."""
+    """Rule: summary.md's machine table is the same study's bench machine run.
+
+    From results/bench/machine.json of the same study (not a quick or other-seed run), one
+    row per variant with its verdict.
+    """
     import optdesign.config
     from optdesign.study.config import load_study
     from optdesign.study.report import _machine_section
@@ -83,3 +91,36 @@ def test_summary_md_shows_the_machine_variants_of_its_own_study_only(tmp_path, m
     assert _machine_section(study) == []
     path.write_text(json.dumps(dict(data, study="other")))
     assert _machine_section(study) == []
+
+
+def _blas_in_subprocess(env_extra: dict) -> dict:
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("OPENBLAS_")}
+    env.update(env_extra)
+    code = ("import json, optdesign; from optdesign.results_format.provenance import "
+            "blas_in_use; print(json.dumps(blas_in_use()))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+def test_importing_the_package_pins_openblas_kernels_and_threads_unless_set():
+    """Rule: importing optdesign before NumPy pins OpenBLAS's kernels and threads.
+
+    OpenBLAS then runs with optdesign.PINNED_ENVIRONMENT's kernels and one thread; a value
+    the user set is kept.
+    """
+    import pytest
+
+    from optdesign import PINNED_ENVIRONMENT
+
+    pinned = _blas_in_subprocess({})
+    if pinned["core"] is None:
+        pytest.skip("NumPy is not linked to scipy-openblas here: no OpenBLAS kernels to pin")
+    assert pinned["core"] == PINNED_ENVIRONMENT["OPENBLAS_CORETYPE"]
+    assert pinned["OPENBLAS_NUM_THREADS"] == PINNED_ENVIRONMENT["OPENBLAS_NUM_THREADS"]
+    own = _blas_in_subprocess({"OPENBLAS_CORETYPE": "Sandybridge"})
+    assert own["core"] == "Sandybridge" and own["OPENBLAS_CORETYPE"] == "Sandybridge"

@@ -6,17 +6,24 @@ scheduling). With one machine at hand, this benchmark runs the same study comman
 *variant* of the things that differ between machines and compares every result with the
 reference run, field by field (:func:`optdesign.results_format.compare.compare_folders`):
 
-* ``reference``: the command as given (``--workers 2``);
+* ``reference``: the command as given (``--workers 2``), in the package's pinned
+  floating-point environment (``optdesign.PINNED_ENVIRONMENT``: OpenBLAS's Nehalem kernels,
+  one BLAS thread);
 * ``one worker``: ``--workers 1`` (another process scheduling: every solve in one process);
-* ``one thread``: ``NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1`` (no
-  threaded kernels);
-* ``BLAS kernels``: ``OPENBLAS_CORETYPE=Prescott``: OpenBLAS's kernels for an SSE3-only x86-64
-  CPU instead of the ones it picks for this CPU (NumPy and SciPy's BLAS/LAPACK; they give
-  other round-off, e.g. in eigendecompositions);
+* ``one thread``: ``NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1`` (no threaded compiled kernels);
 * ``NumPy SIMD``: ``NPY_DISABLE_CPU_FEATURES=X86_V3``: NumPy's universal functions without
   their AVX2/FMA code paths, as on a CPU without them;
 * ``Numba CPU``: ``NUMBA_CPU_NAME=generic`` with an empty cache: the compiled kernels built for
-  a generic x86-64 instead of this CPU.
+  a generic x86-64 instead of this CPU;
+* ``BLAS kernels``: ``OPENBLAS_CORETYPE=Haswell``: the pin overridden by the kernels OpenBLAS
+  picks for this CPU unpinned (AVX2) — what another machine would use without the pin;
+* ``BLAS threads``: ``OPENBLAS_NUM_THREADS=2``: the pin overridden by two BLAS threads, as
+  OpenBLAS starts on a 2-core machine unpinned.
+
+The last two show what the pin protects against; they are expected to differ.
+``results/bench/machine_unpinned.md`` is the same benchmark before the pin (commit ba887d3),
+where its ``BLAS kernels`` variant was ``OPENBLAS_CORETYPE=Prescott`` against this CPU's own
+kernels and ``one thread`` also set ``OPENBLAS_NUM_THREADS=1``.
 
 Each variant is one subprocess, one after the other. A variant *reproduces* the reference
 when M agrees within 1e-6 relative and the design within 1e-6 of each variable's range; it is
@@ -45,14 +52,20 @@ X_RTOL = 1e-6
 VARIANTS = (
     ("reference", "the command as given", {}, None),
     ("one worker", "`--workers 1`", {}, 1),
-    ("one thread", "`NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1`",
-     {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}, None),
-    ("BLAS kernels", "`OPENBLAS_CORETYPE=Prescott`", {"OPENBLAS_CORETYPE": "Prescott"}, None),
+    ("one thread", "`NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1`",
+     {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}, None),
     ("NumPy SIMD", "`NPY_DISABLE_CPU_FEATURES=X86_V3`",
      {"NPY_DISABLE_CPU_FEATURES": "X86_V3"}, None),
     ("Numba CPU", "`NUMBA_CPU_NAME=generic`, empty Numba cache",
      {"NUMBA_CPU_NAME": "generic", "NUMBA_CACHE_DIR": "{tmp}/numba-generic"}, None),
+    ("BLAS kernels", "`OPENBLAS_CORETYPE=Haswell` (pin overridden)",
+     {"OPENBLAS_CORETYPE": "Haswell"}, None),
+    ("BLAS threads", "`OPENBLAS_NUM_THREADS=2` (pin overridden)",
+     {"OPENBLAS_NUM_THREADS": "2"}, None),
 )
+
+#: Variants that override the pinned environment: expected to differ, not a failure.
+OVERRIDES_PIN = frozenset({"BLAS kernels", "BLAS threads"})
 
 
 def add_arguments(p) -> None:
@@ -154,10 +167,11 @@ def _write(args, runs: list[dict], command: str) -> int:
     opts += [f"--seed {args.seed}"] if args.seed is not None else []
     opts += [f"--robots {' '.join(args.robots)}"] if args.robots else []
     opts += ["--quick"] if args.quick else []
+    shown = command.replace(str(Path(tempfile.gettempdir())), "…")
     lines = ["# Benchmark: does the answer depend on the machine? (issue 9)", "",
              f"Produced by `optdesign bench machine{' ' + ' '.join(opts) if opts else ''}`: "
-             f"the study command (reference: `{command.replace(str(Path(tempfile.gettempdir())), '…')}`"
-             f" with its own output folder) once per variant of what differs between machines, "
+             f"the study command (reference: `{shown}` with its own output folder) once "
+             "per variant of what differs between machines, "
              f"in subprocesses one after the other ({os.cpu_count()} CPUs, shared machine; "
              f"load average at the end {os.getloadavg()[0]:.2f}). A variant reproduces the "
              f"reference when M agrees within {M_RTOL:g} relative and every design variable "
@@ -182,10 +196,14 @@ def _write(args, runs: list[dict], command: str) -> int:
         else:
             cells += ["—", "—"]
         lines.append("| " + " | ".join(cells) + " |")
-    bad = [run for run in runs[1:] if not all(a["reproduces"] for a in run["against"].values())]
-    lines += ["", ("Every variant reproduces the reference." if not bad else
-                   "Variants that do not reproduce the reference: "
-                   + ", ".join(r["variant"] for r in bad) + ".")]
+    differ = [run["variant"] for run in runs[1:]
+              if not all(a["reproduces"] for a in run["against"].values())]
+    bad = [v for v in differ if v not in OVERRIDES_PIN]
+    lines += ["", ("Every variant in the pinned environment reproduces the reference."
+                   if not bad else "Variants in the pinned environment that do not reproduce "
+                   "the reference: " + ", ".join(bad) + "."),
+              "Variants that override the pin (expected to differ) and differ: "
+              + (", ".join(v for v in differ if v in OVERRIDES_PIN) or "none") + "."]
     for run in runs[1:]:
         if run["first_differences"]:
             lines += ["", f"First differing fields, {run['variant']}:", ""]

@@ -41,6 +41,31 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def blas_in_use() -> dict:
+    """The kernels and threads of NumPy's OpenBLAS in this process (see ``PINNED_ENVIRONMENT``).
+
+    ``core`` is what OpenBLAS reports (``scipy_openblas_get_corename64_``), ``None`` where
+    NumPy is not linked to scipy-openblas (another BLAS, another platform).
+    """
+    import ctypes
+    import glob
+
+    import numpy
+
+    core = None
+    libs = Path(numpy.__file__).parent.parent / "numpy.libs"
+    for path in sorted(glob.glob(str(libs / "libscipy_openblas64_*.so"))):
+        try:
+            get = ctypes.CDLL(path).scipy_openblas_get_corename64_
+        except (OSError, AttributeError):
+            continue
+        get.restype = ctypes.c_char_p
+        core = get().decode()
+        break
+    return {"core": core, "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
+            "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS")}
+
+
 def config_hash(text: str) -> str:
     """SHA-256 of a configuration's text (hex)."""
     return hashlib.sha256(text.encode()).hexdigest()
@@ -66,6 +91,7 @@ def provenance(config_text: str, *, seed: int | None, command: str, extra: dict 
         "python": sys.version.split()[0],
         "machine": {"cpu": cpu_model(), "cores": os.cpu_count(), "os": platform.platform(),
                     "host": platform.node()},
+        "blas": blas_in_use(),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         **(extra or {}),
     }

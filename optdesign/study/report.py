@@ -197,7 +197,7 @@ def _reproducibility_section(study: Study) -> list[str]:
     for name, t in data["table"].items():
         L.append(f"| {name} | {', '.join(f'{m * 1e4:.4f}' for m in t['M'])} | "
                  f"{t['spread']:.2%} |")
-    return L + _machine_section(study)
+    return L
 
 
 def _machine_section(study: Study) -> list[str]:
@@ -310,6 +310,7 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
     L += _exchange_section(records)
     L += _exact_section(records)
     L += _reproducibility_section(study)
+    L += _machine_section(study)
     L += ["", "## Closed-form certification of the chosen IK branches", ""]
     for name, r in records.items():
         c = r["certification"]
