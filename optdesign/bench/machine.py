@@ -77,6 +77,8 @@ def add_arguments(p) -> None:
     p.add_argument("--variants", nargs="+", metavar="NAME",
                    help="only these variants (names of the module docstring; the reference "
                         "always runs)")
+    p.add_argument("--from-json", metavar="PATH",
+                   help="re-tabulate the runs stored in a machine.json (no study is run)")
 
 
 def _command(args, out_dir: Path, workers: int) -> list[str]:
@@ -120,6 +122,12 @@ def _against(ref: dict, run: dict) -> dict:
 
 def run(args) -> int:
     """Run every variant and write ``machine.md`` / ``machine.json``."""
+    if args.from_json:
+        data = json.loads(Path(args.from_json).read_text())
+        args.study, args.seed, args.quick = data["study"], data["seed"], data["quick"]
+        command = data.get("command") or " ".join(
+            ["optdesign"] + _command(args, Path("DIR"), data["runs"][0]["workers"])[3:])
+        return _write(args, data["runs"], command, data.get("load_average_end"))
     chosen = [v for v in VARIANTS if v[0] == "reference" or not args.variants
               or v[0] in args.variants]
     unknown = set(args.variants or ()) - {v[0] for v in VARIANTS}
@@ -145,37 +153,38 @@ def run(args) -> int:
                    "robots": _robots(out_dir, summary)}
             if ref_dir is None:
                 ref_dir, ref = out_dir, rec
+                command = " ".join(["optdesign"] + cmd[3:]).replace(str(out_dir), "DIR")
             else:
                 diff, files, fields = compare_folders(ref_dir, out_dir)
                 rec.update(fields_compared=fields, fields_differing=len(diff),
                            first_differences=diff[:5],
                            against=_against(ref["robots"], rec["robots"]))
             runs.append(rec)
-    return _write(args, runs, " ".join(["optdesign"] + cmd[3:]))
+    return _write(args, runs, command)
 
 
-def _write(args, runs: list[dict], command: str) -> int:
+def _write(args, runs: list[dict], command: str, load=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     ref = runs[0]
     robots = list(ref["robots"])
     data = {"study": args.study, "seed": args.seed, "robots": robots, "runs": runs,
+            "command": command,
             "M_rtol": M_RTOL, "x_rtol": X_RTOL, "cpu_count": os.cpu_count(),
-            "quick": bool(args.quick), "load_average_end": os.getloadavg()}
+            "quick": bool(args.quick), "load_average_end": load or os.getloadavg()}
     (out / "machine.json").write_text(json.dumps(data, indent=1) + "\n")
     opts = [f"--study {args.study}"] if args.study != "filippeschi2021" else []
     opts += [f"--seed {args.seed}"] if args.seed is not None else []
     opts += [f"--robots {' '.join(args.robots)}"] if args.robots else []
     opts += ["--quick"] if args.quick else []
-    shown = command.replace(str(Path(tempfile.gettempdir())), "…")
     lines = ["# Benchmark: does the answer depend on the machine? (issue 9)", "",
              f"Produced by `optdesign bench machine{' ' + ' '.join(opts) if opts else ''}`: "
-             f"the study command (reference: `{shown}` with its own output folder) once "
+             f"the study command (reference: `{command}`, each variant with its own DIR) once "
              "per variant of what differs between machines, "
              f"in subprocesses one after the other ({os.cpu_count()} CPUs, shared machine; "
-             f"load average at the end {os.getloadavg()[0]:.2f}). A variant reproduces the "
-             f"reference when M agrees within {M_RTOL:g} relative and every design variable "
-             f"within {X_RTOL:g} of its range; fields differing counts every JSON field of the "
+             f"load average at the end {data['load_average_end'][0]:.2f}). A variant "
+             f"reproduces the reference when M agrees within {M_RTOL:g} relative and every "
+             f"design variable within {X_RTOL:g} of its range; fields differing counts every JSON field of the "
              "results that differs at all (wall-clock fields left out).", "",
              "| variant | what differs | wall [s] | "
              + " | ".join(f"{r}: M [1e-4] | {r}: ΔM/M | {r}: max Δx / range" for r in robots)
