@@ -184,8 +184,8 @@ def _write(args, runs: list[dict], command: str, load=None) -> int:
              f"in subprocesses one after the other ({os.cpu_count()} CPUs, shared machine; "
              f"load average at the end {data['load_average_end'][0]:.2f}). A variant "
              f"reproduces the reference when M agrees within {M_RTOL:g} relative and every "
-             f"design variable within {X_RTOL:g} of its range; fields differing counts every JSON field of the "
-             "results that differs at all (wall-clock fields left out).", "",
+             f"design variable within {X_RTOL:g} of its range; fields differing counts every "
+             "JSON field of the results that differs at all (wall-clock fields left out).", "",
              "| variant | what differs | wall [s] | "
              + " | ".join(f"{r}: M [1e-4] | {r}: ΔM/M | {r}: max Δx / range" for r in robots)
              + " | fields differing | reproduces |",
