@@ -124,3 +124,28 @@ def test_importing_the_package_pins_openblas_kernels_and_threads_unless_set():
     assert pinned["OPENBLAS_NUM_THREADS"] == PINNED_ENVIRONMENT["OPENBLAS_NUM_THREADS"]
     own = _blas_in_subprocess({"OPENBLAS_CORETYPE": "Sandybridge"})
     assert own["core"] == "Sandybridge" and own["OPENBLAS_CORETYPE"] == "Sandybridge"
+
+
+def test_checkpoints_of_other_blas_kernels_are_not_reused():
+    """Rule: the checkpoint key covers the BLAS kernels in use.
+
+    A run resumed under other kernels (another round-off) computes its starts again instead
+    of mixing the two.
+    """
+    import os
+    import subprocess
+    import sys
+
+    code = ("import optdesign; from optdesign.optimize.checkpoint import source_fingerprint; "
+            "print(source_fingerprint())")
+
+    def key(extra):
+        env = {k: v for k, v in os.environ.items() if not k.startswith("OPENBLAS_")}
+        env.update(extra)
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           env=env)
+        assert r.returncode == 0, r.stderr
+        return r.stdout.strip()
+
+    assert key({}) == key({})
+    assert key({}) != key({"OPENBLAS_CORETYPE": "Sandybridge"})

@@ -44,6 +44,7 @@ import numpy as np
 
 from optdesign.optimize.executor import Executor, Factory
 from optdesign.results_format.files import write_atomic
+from optdesign.results_format.provenance import blas_in_use
 
 #: Packages whose versions enter every key (they compute the stored results).
 _LIBRARIES = ("numpy", "scipy", "numba", "casadi", "pinocchio", "cma", "python-fcl")
@@ -196,8 +197,9 @@ def fingerprint(obj) -> str:
 def source_fingerprint() -> str:
     """SHA-256 of the code and data that compute a stored result.
 
-    The package's ``*.py``, the ``robots/`` and ``patient/`` files, and the versions of the
-    numerical libraries (:data:`_LIBRARIES`).
+    The package's ``*.py``, the ``robots/`` and ``patient/`` files, the versions of the
+    numerical libraries (:data:`_LIBRARIES`) and the BLAS kernels and threads in use
+    (:func:`~optdesign.results_format.provenance.blas_in_use`).
     """
     from importlib.metadata import PackageNotFoundError, version
 
@@ -217,6 +219,8 @@ def source_fingerprint() -> str:
             h.update(f"{lib}={version(lib)}".encode())
         except PackageNotFoundError:
             h.update(f"{lib}=absent".encode())
+    # the BLAS kernels and threads in use change the round-off, and so the results
+    h.update(json.dumps(blas_in_use(), sort_keys=True).encode())
     return h.hexdigest()
 
 
