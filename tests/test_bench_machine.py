@@ -93,18 +93,23 @@ def test_summary_md_shows_the_machine_variants_of_its_own_study_only(tmp_path, m
     assert _machine_section(study) == []
 
 
-def _blas_in_subprocess(env_extra: dict) -> dict:
+def _python_output(code: str, env_extra: dict) -> str:
+    """Standard output of ``python -c code`` with no OPENBLAS_* variable but ``env_extra``."""
     import os
     import subprocess
     import sys
 
     env = {k: v for k, v in os.environ.items() if not k.startswith("OPENBLAS_")}
     env.update(env_extra)
-    code = ("import json, optdesign; from optdesign.results_format.provenance import "
-            "blas_in_use; print(json.dumps(blas_in_use()))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
-    return json.loads(r.stdout)
+    return r.stdout.strip()
+
+
+def _blas_in_subprocess(env_extra: dict) -> dict:
+    return json.loads(_python_output(
+        "import json, optdesign; from optdesign.results_format.provenance import "
+        "blas_in_use; print(json.dumps(blas_in_use()))", env_extra))
 
 
 def test_importing_the_package_pins_openblas_kernels_and_threads_unless_set():
@@ -132,20 +137,11 @@ def test_checkpoints_of_other_blas_kernels_are_not_reused():
     A run resumed under other kernels (another round-off) computes its starts again instead
     of mixing the two.
     """
-    import os
-    import subprocess
-    import sys
-
     code = ("import optdesign; from optdesign.optimize.checkpoint import source_fingerprint; "
             "print(source_fingerprint())")
 
     def key(extra):
-        env = {k: v for k, v in os.environ.items() if not k.startswith("OPENBLAS_")}
-        env.update(extra)
-        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           env=env)
-        assert r.returncode == 0, r.stderr
-        return r.stdout.strip()
+        return _python_output(code, extra)
 
     assert key({}) == key({})
     assert key({}) != key({"OPENBLAS_CORETYPE": "Sandybridge"})

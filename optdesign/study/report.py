@@ -177,17 +177,23 @@ def _exact_section(records: dict[str, dict]) -> list[str]:
     return L
 
 
-def _reproducibility_section(study: Study) -> list[str]:
-    """The seed spread measured by ``optdesign bench robustness`` (if it has been run)."""
+def _bench_of(study: Study, name: str) -> dict | None:
+    """``results/bench/<name>.json`` if it measured this study (not a quick run), else None."""
     import json
 
     from optdesign.config import REPO_ROOT
 
-    path = REPO_ROOT / "results" / "bench" / "robustness.json"
+    path = REPO_ROOT / "results" / "bench" / f"{name}.json"
     if not path.exists():
-        return []
+        return None
     data = json.loads(path.read_text())
-    if data.get("study") != study.name or data.get("quick"):
+    return None if data.get("study") != study.name or data.get("quick") else data
+
+
+def _reproducibility_section(study: Study) -> list[str]:
+    """The seed spread measured by ``optdesign bench robustness`` (if it has been run)."""
+    data = _bench_of(study, "robustness")
+    if data is None:
         return []
     L = ["", "## Reproducibility over seeds", "",
          f"Measured by `optdesign bench robustness` (`results/bench/robustness.md`): the study "
@@ -202,15 +208,8 @@ def _reproducibility_section(study: Study) -> list[str]:
 
 def _machine_section(study: Study) -> list[str]:
     """The machine variants measured by ``optdesign bench machine`` (if it has been run)."""
-    import json
-
-    from optdesign.config import REPO_ROOT
-
-    path = REPO_ROOT / "results" / "bench" / "machine.json"
-    if not path.exists():
-        return []
-    data = json.loads(path.read_text())
-    if data.get("study") != study.name or data.get("quick") or data.get("seed") is not None:
+    data = _bench_of(study, "machine")
+    if data is None or data.get("seed") is not None:
         return []
     robots = data["robots"]
     L = ["", "## Reproducibility across machines", "",
