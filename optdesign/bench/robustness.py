@@ -92,6 +92,9 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
                 s["M_reverified"] for s in rec["lifted"]["starts"]
                 if s["M_reverified"] is not None]),
             "M_after_hopping": (rec.get("hopping") or {}).get("best_M"),
+            "M_before_polish": (rec.get("hopping") or {}).get("best_M_before_polish"),
+            "polish_cost": sum(s["wall_time"] for s in (rec.get("hopping") or {}).get(
+                "solves", []) if s["origin"][0] == "polish"),
             "wall_time": timings.get(row["robot"], {}),
             "near_best": ((rec.get("hopping") or {}).get("near_best") or {}).get("designs"),
         }
@@ -172,6 +175,8 @@ def _tabulate(args, runs: list[dict]) -> int:
             "wall_hopping": [r["robots"][name]["wall_time"].get("hopping", 0.0)
                              for r in runs],
             "M_after_hopping": [r["robots"][name].get("M_after_hopping") for r in runs],
+            "M_before_polish": [r["robots"][name].get("M_before_polish") for r in runs],
+            "polish_cost": [r["robots"][name].get("polish_cost", 0.0) for r in runs],
             "wall_exchange": [r["robots"][name]["wall_time"].get("exchange", 0.0)
                               for r in runs],
             "design_spread": _design_spread([r["robots"][name]["x"] for r in runs], variables),
@@ -239,6 +244,21 @@ def _tabulate(args, runs: list[dict]) -> int:
             row += (f" {t['spread']:.1%} | "
                     f"{np.median(np.add(to_hop, t['wall_exchange'])):.0f} |")
         L.append(row)
+    polished = [(n, t) for n, t in table.items()
+                if any(m is not None for m in t.get("M_before_polish") or [])
+                and any(t.get("polish_cost") or [])]
+    if polished:
+        L += ["", "The fine stage of the hopping (`polish_steps`), from the same runs: best M "
+              "[1e-4] per seed before it and after it, and its median cost in process-seconds "
+              "(the sum over its NLP solves, independent of the number of workers):", "",
+              "| robot | before the fine stage | spread | after it | spread | cost [process-s] |",
+              "|---|---|---|---|---|---|"]
+        for name, t in polished:
+            b = [m for m in t["M_before_polish"] if m is not None]
+            a = [m for m in t["M_after_hopping"] if m is not None]
+            L.append(f"| {name} | {', '.join(f'{m * 1e4:.4f}' for m in b)} | "
+                     f"{max(b) / min(b) - 1:.1%} | {', '.join(f'{m * 1e4:.4f}' for m in a)} | "
+                     f"{max(a) / min(a) - 1:.1%} | {np.median(t['polish_cost']):.0f} |")
     L += ["", "Largest difference of each design variable over the seeds:", ""]
     for name, t in table.items():
         L.append(f"- {name}: {t['design_spread']}")

@@ -16,7 +16,13 @@ basin hopping"):
    (``coordinate_moves`` of them) with one variable moved to a bound or re-drawn uniformly,
    and solves the local NLP from every perturbed design (in parallel);
 3. it stops after ``patience`` generations without an improvement of the best M by more
-   than ``rtol`` (relative), or after ``generations``.
+   than ``rtol`` (relative), or after ``generations``;
+4. with ``polish_steps``, a fine stage follows: the same generations with only small
+   Gaussian steps (no coordinate moves) around the ``elite`` best distinct optima, however
+   close to each other, until ``polish_patience`` generations bring no improvement (or
+   ``polish_generations``). The coarse stage finds the funnel; within it the landscape is
+   rough on the scale of millimetres (the κ̃ boundaries of many points meet there), and
+   steps of 1–10 % of the range rarely land in a better neighbouring basin.
 
 The perturbations of generation g come from ``numpy.random.default_rng([seed, g])`` and
 the local solves are deterministic, so the result depends neither on the executor nor on
@@ -54,6 +60,10 @@ class HoppingSettings:
         abandon: A hop stops re-branching once its objective exceeds ``abandon`` × the best
             M (its basin is not a contender; it is still recorded).
         rtol: Relative improvement of M that counts as an improvement.
+        polish_steps: Step sizes σ of the fine stage (fractions of each range, cycled);
+            empty: no fine stage.
+        polish_generations: Maximum number of fine generations.
+        polish_patience: Fine generations without improvement before stopping.
     """
 
     elite: int = 2
@@ -66,9 +76,13 @@ class HoppingSettings:
     elite_distance: float = 0.1
     abandon: float = 1.25
     rtol: float = 1e-6
+    polish_steps: tuple[float, ...] = ()
+    polish_generations: int = 12
+    polish_patience: int = 4
 
     def __post_init__(self):
-        for k in ("elite", "per_elite", "generations", "patience"):
+        for k in ("elite", "per_elite", "generations", "patience", "polish_generations",
+                  "polish_patience"):
             if int(getattr(self, k)) < 1:
                 raise InputError(f"hopping {k} must be >= 1, got {getattr(self, k)}")
         if not 0 <= self.coordinate_moves <= self.per_elite:
@@ -78,6 +92,9 @@ class HoppingSettings:
             raise InputError(f"hopping abandon must be > 1, got {self.abandon}")
         if not self.steps or any(not 0.0 < s <= 1.0 for s in self.steps):
             raise InputError(f"hopping steps must be fractions in (0, 1], got {self.steps}")
+        if any(not 0.0 < s <= 1.0 for s in self.polish_steps):
+            raise InputError(f"hopping polish_steps must be fractions in (0, 1], got "
+                             f"{self.polish_steps}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,7 +104,8 @@ class Optimum:
     Attributes:
         x: Design vector.
         M: Objective (inf for a failed solve).
-        origin: Where it came from: ``("start", k)`` or ``("hop", generation, k)``.
+        origin: Where it came from: ``("start", k)``, ``("hop", generation, k)`` or, in the
+            fine stage, ``("polish", generation, k)``.
         start_x: The design the local solve started from.
         payload: Whatever the local solver returned beside x and M (kept for the records).
     """
@@ -105,15 +123,19 @@ class HoppingResult:
 
     Attributes:
         archive: Every optimum, in the order found (starts first).
-        best_history: Best M after the starts and after each generation.
-        generations: Generations run.
-        stopped: ``"patience"`` or ``"generations"``.
+        best_history: Best M after the starts and after each generation (coarse, then fine).
+        generations: Coarse generations run.
+        stopped: Why the coarse stage stopped: ``"patience"`` or ``"generations"``.
+        polish_generations: Fine generations run (0 without a fine stage).
+        polish_stopped: Why the fine stage stopped (``""`` without one).
     """
 
     archive: list[Optimum] = field(default_factory=list)
     best_history: list[float] = field(default_factory=list)
     generations: int = 0
     stopped: str = ""
+    polish_generations: int = 0
+    polish_stopped: str = ""
 
     def best(self, lower, upper, rtol: float = 1e-6) -> Optimum:
         """The best optimum (the first found among those of equal M to ``rtol``)."""
@@ -181,7 +203,7 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
                   starts: Sequence[Optimum], lower: np.ndarray, upper: np.ndarray,
                   settings: HoppingSettings, seed: int,
                   progress: Callable[[int, float], None] | None = None) -> HoppingResult:
-    """Monotonic basin hopping from ``starts`` (module docstring).
+    """Monotonic basin hopping from ``starts``, then the fine stage (module docstring).
 
     Args:
         solve_batch: ``solve_batch(designs, abandon_above)`` solves the local problem from
@@ -199,26 +221,41 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
     if not any(np.isfinite(o.M) for o in out.archive):
         out.stopped = "no finite start"
         return out
+    out.best_history.append(out.best(lower, upper, settings.rtol).M)
+    s = settings
+    out.generations, out.stopped = _stage(
+        out, solve_batch, lower, upper, s, "hop", s.steps, s.coordinate_moves,
+        s.elite_distance, s.generations, s.patience, lambda g: [seed, g], progress)
+    if s.polish_steps:
+        out.polish_generations, out.polish_stopped = _stage(
+            out, solve_batch, lower, upper, s, "polish", s.polish_steps, 0, 0.0,
+            s.polish_generations, s.polish_patience, lambda g: [seed, 1, g], progress)
+    return out
+
+
+def _stage(out: HoppingResult, solve_batch, lower, upper, settings: HoppingSettings,
+           label: str, steps, coordinate_moves: int, elite_distance: float,
+           generations: int, patience: int, rng_key, progress) -> tuple[int, str]:
+    """Generations of perturb-and-solve on ``out``'s archive; (generations run, why stopped).
+
+    The perturbations of generation g come from ``numpy.random.default_rng(rng_key(g))``.
+    """
     best = out.best(lower, upper, settings.rtol).M
-    out.best_history.append(best)
     stall = 0
-    out.stopped = "generations"
-    for g in range(settings.generations):
-        elites = distinct(out.archive, lower, upper, settings.elite_distance,
+    for g in range(generations):
+        elites = distinct(out.archive, lower, upper, elite_distance,
                           settings.rtol)[: settings.elite]
-        rng = np.random.default_rng([seed, g])
-        proposals, steps = [], settings.steps
+        rng = np.random.default_rng(rng_key(g))
+        proposals = []
         for e in elites:
-            n_gauss = settings.per_elite - settings.coordinate_moves
-            for k in range(n_gauss):
+            for k in range(settings.per_elite - coordinate_moves):
                 proposals.append(perturb(e.x, lower, upper, steps[k % len(steps)], rng))
-            for _ in range(settings.coordinate_moves):
+            for _ in range(coordinate_moves):
                 proposals.append(redraw_one(e.x, lower, upper, rng))
         results = solve_batch(proposals, settings.abandon * best)
         for k, (x0, (x, M, payload)) in enumerate(zip(proposals, results)):
-            out.archive.append(Optimum(np.asarray(x, float), float(M), ("hop", g, k),
+            out.archive.append(Optimum(np.asarray(x, float), float(M), (label, g, k),
                                        x0, payload))
-        out.generations = g + 1
         new_best = out.best(lower, upper, settings.rtol).M
         out.best_history.append(new_best)
         if progress:
@@ -227,7 +264,6 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
             best, stall = new_best, 0
         else:
             stall += 1
-            if stall >= settings.patience:
-                out.stopped = "patience"
-                break
-    return out
+            if stall >= patience:
+                return g + 1, "patience"
+    return generations, "generations"

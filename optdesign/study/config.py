@@ -215,7 +215,8 @@ def _hopping(t: Table) -> HoppingSettings:
     d = HoppingSettings()
     t.unknown_keys(set(HoppingSettings.__dataclass_fields__))
     kw = {k: t.integer(k, getattr(d, k), minimum=1)
-          for k in ("elite", "per_elite", "generations", "patience")}
+          for k in ("elite", "per_elite", "generations", "patience", "polish_generations",
+                    "polish_patience")}
     kw["coordinate_moves"] = t.integer("coordinate_moves", d.coordinate_moves, minimum=0)
     kw.update({k: t.number(k, getattr(d, k), positive=True)
                for k in ("x_tolerance", "elite_distance", "abandon", "rtol")})
@@ -223,6 +224,12 @@ def _hopping(t: Table) -> HoppingSettings:
     if (not isinstance(steps, list) or not steps
             or not all(isinstance(v, (int, float)) and 0 < v <= 1 for v in steps)):
         raise t.error("steps", "a non-empty list of fractions in (0, 1]", repr(steps))
+    polish = t.raw("polish_steps", list(d.polish_steps))
+    if (not isinstance(polish, list)
+            or not all(isinstance(v, (int, float)) and 0 < v <= 1 for v in polish)):
+        raise t.error("polish_steps", "a list of fractions in (0, 1] (empty: no fine stage)",
+                      repr(polish))
+    kw["polish_steps"] = tuple(float(v) for v in polish)
     if kw["coordinate_moves"] > kw["per_elite"]:
         raise t.error("coordinate_moves", f"an integer in [0, per_elite = {kw['per_elite']}]",
                       kw["coordinate_moves"])

@@ -180,17 +180,22 @@ def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict) -> dict:
 
     hs = study.hopping
     best = h.best(ev.lower, ev.upper, hs.rtol)
+    coarse = distinct([o for o in h.archive if o.origin[0] != "polish"], ev.lower, ev.upper,
+                      0.0, hs.rtol)[0]
     near = [o for o in distinct(h.archive, ev.lower, ev.upper, hs.x_tolerance, hs.rtol)
             if o.M <= best.M * (1 + SHARED_OPTIMUM_BAND)]
     return {
-        "settings": {**asdict(hs), "steps": list(hs.steps)},
+        "settings": {**asdict(hs), "steps": list(hs.steps),
+                     "polish_steps": list(hs.polish_steps)},
         "generations_run": h.generations, "stopped": h.stopped,
+        "polish_generations_run": h.polish_generations, "polish_stopped": h.polish_stopped,
+        "best_M_before_polish": json_float(coarse.M),
         "best_history": json_list(h.best_history),
         "best_M": json_float(best.M), "best_origin": list(best.origin),
         "solves": [{"origin": list(o.origin), "start_x": json_list(o.start_x), "x": json_list(o.x),
                     "M_reverified": json_float(o.M), "status": o.payload["result"].status,
                     "wall_time": o.payload["result"].wall_time}
-                   for o in h.archive if o.origin[0] == "hop"],
+                   for o in h.archive if o.origin[0] != "start"],
         "near_best": {"band": SHARED_OPTIMUM_BAND,
                       "designs": [{"M": o.M, "design": ev.named(o.x), "origin": list(o.origin)}
                                   for o in near]},

@@ -69,9 +69,12 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
          "perturbed design (`optdesign.optimize.hopping`; settings in the study's "
          f"`[hopping]` table). Designs {within} of the best M that lie apart (scaled "
          "distance above the merge tolerance) are listed: they share the optimum.", "",
+         "With `polish_steps` a fine stage follows (small steps around the best optima "
+         "only); its columns show M before it and its generations.", "",
          "| robot | lifted best M [1e-4] | after hopping [1e-4] | generations (stopped) | "
+         "before the fine stage [1e-4] | fine generations (stopped) | "
          f"NLP solves | cost [process-s] | distinct designs {within} |",
-         "|---|---|---|---|---|---|---|"]
+         "|---|---|---|---|---|---|---|---|---|"]
     for name, r in records.items():
         h = r.get("hopping")
         if not h:
@@ -80,7 +83,10 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
         near = h["near_best"]["designs"]
         L.append(f"| {name} | {_g(min(ok) * 1e4 if ok else None, '{:.4f}')} | "
                  f"{_g(h['best_M'] * 1e4 if h['best_M'] is not None else None, '{:.4f}')} | "
-                 f"{h['generations_run']} ({h['stopped']}) | {len(h['solves'])} | "
+                 f"{h['generations_run']} ({h['stopped']}) | "
+                 f"{_m4(h.get('best_M_before_polish')) if h.get('polish_generations_run') else '–'}"
+                 f" | {h.get('polish_generations_run', 0)} ({h.get('polish_stopped') or '–'}) | "
+                 f"{len(h['solves'])} | "
                  f"{_g(h['cost_process_seconds'], '{:.1f}')} | {len(near)} |")
     for name, r in records.items():
         h = r.get("hopping")

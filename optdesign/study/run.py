@@ -239,8 +239,9 @@ def _hop(study: Study, ev: NestedEvaluator, robot_index: int, lifted: list[dict]
 
     hs = study.hopping
     starts = lifted_optima(lifted)
-    bar = Progress(f"[{ev.spec.name}] hopping", hs.generations * hs.elite * hs.per_elite,
-                   enabled=progress_enabled)
+    most = (hs.generations + (hs.polish_generations if hs.polish_steps else 0))
+    bar = Progress(f"[{ev.spec.name}] hopping", most * hs.elite * hs.per_elite,
+                   enabled=progress_enabled)  # shrunk to the solves run at the end
 
     def solve_batch(xs, abandon_above):
         recs = executor.map(LiftedSolver, (study, ev.spec.name),
@@ -356,9 +357,9 @@ def run_robot(study: Study, robot_name: str, *, executor: Executor | None = None
                        progress_enabled)
         wall["hopping"] = time.perf_counter() - t2
         wall["hopping_cost"] = wall["lifted_cost"] + sum(
-            o.payload["result"].wall_time for o in hopping.archive if o.origin[0] == "hop")
+            o.payload["result"].wall_time for o in hopping.archive if o.origin[0] != "start")
         best = hopping.best(ev.lower, ev.upper, study.hopping.rtol)
-        if best.origin[0] == "hop" and best.M < final.M:
+        if best.origin[0] != "start" and best.M < final.M:
             final_method, final = "hopping", best.payload["evaluation"]
     exchange = None
     if "exchange" in study.methods and lifted:
