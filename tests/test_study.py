@@ -27,8 +27,9 @@ def tiny_study(tmp_path, name="tiny", robots='["ur5p1"]', methods='["nested"]', 
     text = text.replace("starts = 64", "starts = 3")
     text = text.replace("max_local_evaluations = 400", "max_local_evaluations = 40")
     text = text.replace("starts = 6\n", "starts = 1\n").replace("starts = 3\n", "starts = 1\n")
-    # basin hopping: one generation of two perturbations of one elite
-    for k, v in [("elite", 1), ("per_elite", 2), ("coordinate_moves", 1), ("generations", 1)]:
+    # basin hopping: one generation of two perturbations of one elite, one fine generation
+    for k, v in [("elite", 1), ("per_elite", 2), ("coordinate_moves", 1), ("generations", 1),
+                 ("polish_generations", 1), ("polish_patience", 1)]:
         text = re.sub(rf"^{k} = \d+", f"{k} = {v}", text, flags=re.M)
     p = tmp_path / f"{name}.toml"
     p.write_text(text + extra)
@@ -62,6 +63,9 @@ def test_default_study_is_the_papers_setting():
     (lambda t: t.replace("coordinate_moves = 3", "coordinate_moves = 7"),
      "hopping.coordinate_moves"),
     (lambda t: t.replace("steps = [0.02, 0.05, 0.1]", "steps = [0.02, 2.0]"), "hopping.steps"),
+    (lambda t: t.replace("polish_steps = [0.002,", "polish_steps = [-0.002,"),
+     "hopping.polish_steps"),
+    (lambda t: t.replace("polish_patience = 5", "polish_patience = 0"), "hopping.polish_patience"),
     (lambda t: t.replace("starts = 64", 'starts = "many"'), "multistart.starts"),
     (lambda t: t.replace('robots = ["ur5", "ur5p1", "panda"]', 'robots = ["ur6"]'), "robots"),
 ])
