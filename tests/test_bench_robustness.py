@@ -26,3 +26,39 @@ def test_design_spread_reports_mm_and_degrees():
     """Rule: the design spread is the per-variable range over seeds, mm for lengths, ° for β."""
     text = _design_spread([[0.1, 0.0], [0.103, 0.01745329]], ["x_s", "beta"])
     assert text == "x_s 3 mm, beta 1.0°"
+
+
+def _stored_run(seed, chains):
+    x = [0.6, 0.1, -0.39, 0.01, 0.12, 0.06, 2.0]
+    names = ["x_s", "y_s", "z_s", "x_G", "y_G", "z_G", "beta"]
+    rob = {"M": min(chains) * 0.99e-4, "method": "hopping", "design": dict(zip(names, x)),
+           "x": x, "variables": names, "bounds": {}, "M_nested": 4e-4,
+           "M_before_hopping": 2e-4, "M_after_hopping": min(chains) * 0.99e-4,
+           "M_before_polish": min(chains) * 1e-4, "polish_cost": 10.0,
+           "M_chains": [m * 1e-4 for m in chains], "wall_time": {"nested": 1.0, "hopping": 2.0},
+           "near_best": []}
+    return {"seed": seed, "wall_time": 3.0, "command": "optdesign run", "robots": {"ur5": rob}}
+
+
+def test_chain_table_gives_the_spread_of_the_best_of_the_first_k_chains(tmp_path):
+    """Rule: the chains table's column k is the spread over seeds of min(first k chains).
+
+    Seeds' chains (1.5, 1.3, 1.4), (1.3, 1.6, 1.3), (1.31, 1.3, 1.5): the first chains alone
+    spread 1.5 / 1.3 − 1 = 15.4 %, the best of two or three 1.3 everywhere: 0.0 %.
+    """
+    from argparse import Namespace
+    import json
+
+    from optdesign.bench.robustness import run
+
+    stored = {"study": "filippeschi2021", "seeds": [1, 2, 3], "overrides": ["chains=3"],
+              "runs": [_stored_run(1, [1.5, 1.3, 1.4]), _stored_run(2, [1.3, 1.6, 1.3]),
+                       _stored_run(3, [1.31, 1.3, 1.5])], "load_average_end": [1.0, 1.0, 1.0]}
+    src = tmp_path / "stored.json"
+    src.write_text(json.dumps(stored))
+    args = Namespace(seeds=[1], from_json=str(src), out=str(tmp_path), name="rb", quick=False,
+                     robots=None, set=[], study="filippeschi2021")
+    assert run(args) == 0
+    md = (tmp_path / "rb.md").read_text()
+    row = next(line for line in md.splitlines() if line.startswith("| ur5 | 15.4%"))
+    assert row.split(" | ")[1:4] == ["15.4%", "0.0%", "0.0%"]

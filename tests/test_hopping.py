@@ -10,6 +10,7 @@ from optdesign.optimize.hopping import (
     Optimum,
     basin_hopping,
     distinct,
+    pooled_basin_hopping,
     redraw_one,
 )
 
@@ -116,7 +117,8 @@ def test_redraw_one_changes_exactly_one_variable_within_bounds():
 
 @pytest.mark.parametrize("kw", [{"elite": 0}, {"steps": ()}, {"steps": (1.5,)},
                                 {"coordinate_moves": 9}, {"abandon": 1.0},
-                                {"polish_steps": (0.0,)}, {"polish_patience": 0}])
+                                {"polish_steps": (0.0,)}, {"polish_patience": 0},
+                                {"chains": 0}])
 def test_bad_settings_raise_input_error(kw):
     """Rule: settings outside their domain raise InputError naming the setting."""
     with pytest.raises(InputError):
@@ -175,3 +177,42 @@ def test_without_polish_steps_there_is_no_fine_stage():
                         HoppingSettings(generations=2, patience=2), 0)
     assert res.polish_generations == 0 and res.polish_stopped == ""
     assert all(o.origin[0] != "polish" for o in res.archive)
+
+
+def test_one_chain_is_the_single_search():
+    """Rule: pooled hopping with one chain gives exactly basin_hopping's archive."""
+    s = HoppingSettings(generations=3, patience=3, polish_steps=(0.01,), polish_generations=2)
+    st = starts_from([np.array([2.0, 2.0])])
+    a = basin_hopping(local_batch, st, LOWER, UPPER, s, 4)
+    b = pooled_basin_hopping(local_batch, [st], LOWER, UPPER, s, [4])
+    assert [(o.M, o.origin) for o in a.archive] == [(o.M, o.origin) for o in b.archive]
+    assert a.best_history == b.best_history and b.chains == []
+
+
+def test_chains_are_independent_searches_pooled_before_the_fine_stage():
+    """Rule: each chain is the coarse search from its own starts and seed; the pool holds
+    them all, tagged by chain, its best is the best of the chains, and the fine stage starts
+    from the pool (never above it)."""
+    s = HoppingSettings(generations=3, patience=3, coordinate_moves=1,
+                        polish_steps=(0.005, 0.01), polish_generations=3, polish_patience=3)
+    coarse = HoppingSettings(generations=3, patience=3, coordinate_moves=1)
+    starts = [starts_from([np.array([4.0, 4.0])]), starts_from([np.array([-3.0, 2.0])])]
+    res = pooled_basin_hopping(local_batch, starts, LOWER, UPPER, s, [1, 2])
+    alone = [basin_hopping(local_batch, st, LOWER, UPPER, coarse, sd)
+             for st, sd in zip(starts, [1, 2])]
+    n = [len(a.archive) for a in alone]
+    assert [o.M for o in res.archive[: n[0] + n[1]]] == [o.M for a in alone for o in a.archive]
+    assert [o.chain for o in res.archive[: n[0] + n[1]]] == [0] * n[0] + [1] * n[1]
+    assert {o.origin[0] for o in res.archive[n[0] + n[1]:]} <= {"polish"}
+    pooled = min(a.best(LOWER, UPPER).M for a in alone)
+    assert res.best_history[len(alone[0].best_history)] == pooled
+    assert res.best(LOWER, UPPER).M <= pooled
+    assert [c.best(LOWER, UPPER).M for c in res.chains] == [a.best(LOWER, UPPER).M
+                                                            for a in alone]
+
+
+def test_pooled_hopping_wants_one_seed_per_chain():
+    """Rule: a seed list that does not match the chains raises InputError."""
+    with pytest.raises(InputError):
+        pooled_basin_hopping(local_batch, [starts_from([np.zeros(2)])] * 2, LOWER, UPPER,
+                             HoppingSettings(), [1])

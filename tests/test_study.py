@@ -66,6 +66,8 @@ def test_default_study_is_the_papers_setting():
     (lambda t: t.replace("polish_steps = [0.002,", "polish_steps = [-0.002,"),
      "hopping.polish_steps"),
     (lambda t: t.replace("polish_patience = 5", "polish_patience = 0"), "hopping.polish_patience"),
+    (lambda t: t.replace("polish_patience = 5", "polish_patience = 5\nchains = 5"),
+     "hopping.chains"),
     (lambda t: t.replace("starts = 64", 'starts = "many"'), "multistart.starts"),
     (lambda t: t.replace('robots = ["ur5", "ur5p1", "panda"]', 'robots = ["ur6"]'), "robots"),
 ])
@@ -242,3 +244,28 @@ def test_a_robot_run_alone_gets_the_seed_it_has_in_the_full_study():
     for name in study.robots:
         alone = study.with_overrides(robots=(name,))
         assert robot_index(alone, name) == robot_index(study, name) == study.robots.index(name)
+
+
+def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
+    """Rule (issue 9, ``[hopping] chains``): chain c lifts the minima of its own nested starts
+    and hops independently; the record lists every chain, its solves carry their chain, and
+    the final M is at most every chain's best (the pool's best, then the fine stage).
+    """
+    study = tiny_study(tmp_path, robots='["ur5"]', methods='["nested", "lifted", "hopping"]')
+    text = re.sub(r"^starts = \d+", "starts = 4", study.read_text(), count=1, flags=re.M)
+    text = re.sub(r"^from_starts = \d+", "from_starts = 2", text, flags=re.M)
+    study.write_text(text.replace("polish_patience = 1", "polish_patience = 1\nchains = 2"))
+    assert load_study(study).hopping.chains == 2
+    out = tmp_path / "chains"
+    r = run_cli("run", study, "--out", out, "--no-figures", "--no-collisions", "--no-progress",
+                "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    rec = json.loads((out / "ur5.json").read_text())
+    h = rec["hopping"]
+    assert len(h["chains"]) == 2
+    starts_1 = [s for s in h["solves"] if s["chain"] == 1 and s["origin"][0] == "start"]
+    # its starts are nested minima reached from nested starts 2 and 3 only
+    own = [m["x"] for m in rec["nested"]["minima"] if set(m["runs"]) <= {2, 3}]
+    assert starts_1 and all(s["start_x"] in own for s in starts_1)
+    finite = [c["best_M"] for c in h["chains"] if c["best_M"] is not None]
+    assert finite and rec["M"] <= min(finite) * (1 + 1e-12)

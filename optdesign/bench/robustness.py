@@ -93,6 +93,7 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
                 if s["M_reverified"] is not None]),
             "M_after_hopping": (rec.get("hopping") or {}).get("best_M"),
             "M_before_polish": (rec.get("hopping") or {}).get("best_M_before_polish"),
+            "M_chains": [c["best_M"] for c in (rec.get("hopping") or {}).get("chains") or []],
             "polish_cost": sum(s["wall_time"] for s in (rec.get("hopping") or {}).get(
                 "solves", []) if s["origin"][0] == "polish"),
             "wall_time": timings.get(row["robot"], {}),
@@ -176,6 +177,7 @@ def _tabulate(args, runs: list[dict]) -> int:
                              for r in runs],
             "M_after_hopping": [r["robots"][name].get("M_after_hopping") for r in runs],
             "M_before_polish": [r["robots"][name].get("M_before_polish") for r in runs],
+            "M_chains": [r["robots"][name].get("M_chains") or [] for r in runs],
             "polish_cost": [r["robots"][name].get("polish_cost", 0.0) for r in runs],
             "wall_exchange": [r["robots"][name]["wall_time"].get("exchange", 0.0)
                               for r in runs],
@@ -259,6 +261,25 @@ def _tabulate(args, runs: list[dict]) -> int:
             L.append(f"| {name} | {', '.join(f'{m * 1e4:.4f}' for m in b)} | "
                      f"{max(b) / min(b) - 1:.1%} | {', '.join(f'{m * 1e4:.4f}' for m in a)} | "
                      f"{max(a) / min(a) - 1:.1%} | {np.median(t['polish_cost']):.0f} |")
+    chained = [(n, t) for n, t in table.items()
+               if t.get("M_chains") and all(len(c) > 1 for c in t["M_chains"])]
+    if chained:
+        k_max = min(len(c) for _, t in chained for c in t["M_chains"])
+        L += ["", "Independent coarse searches (`chains`), from the same runs: the spread over "
+              "the seeds of the best M of the first k chains alone, before the fine stage "
+              "(each chain's best M per seed in brackets):", "",
+              "| robot | " + " | ".join(f"k = {k}" for k in range(1, k_max + 1))
+              + " | chains per seed [1e-4] |",
+              "|---|" + "---|" * (k_max + 1)]
+        for name, t in chained:
+            cells = []
+            for k in range(1, k_max + 1):
+                best = [min(np.inf if m is None else m for m in c[:k]) for c in t["M_chains"]]
+                cells.append(f"{max(best) / min(best) - 1:.1%}")
+            per = "; ".join("(" + ", ".join("–" if m is None else f"{m * 1e4:.4f}" for m in c)
+                            + ")"
+                            for c in t["M_chains"])
+            L.append(f"| {name} | " + " | ".join(cells) + f" | {per} |")
     L += ["", "Largest difference of each design variable over the seeds:", ""]
     for name, t in table.items():
         L.append(f"- {name}: {t['design_spread']}")

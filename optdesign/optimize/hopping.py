@@ -17,7 +17,10 @@ basin hopping"):
    and solves the local NLP from every perturbed design (in parallel);
 3. it stops after ``patience`` generations without an improvement of the best M by more
    than ``rtol`` (relative), or after ``generations``;
-4. with ``polish_steps``, a fine stage follows: the same generations with only small
+4. with ``chains`` K > 1 (:func:`pooled_basin_hopping`), K such coarse searches run
+   independently, each from its own start archive and seed, and their archives are pooled:
+   one search ends in one funnel, and K draw K funnels;
+5. with ``polish_steps``, a fine stage follows on the (pooled) archive: the same generations with only small
    Gaussian steps (no coordinate moves) around the ``elite`` best distinct optima, however
    close to each other, until ``polish_patience`` generations bring no improvement (or
    ``polish_generations``). The coarse stage finds the funnel; within it the landscape is
@@ -32,7 +35,7 @@ round-off differences between machines cannot swap two optima of equal M.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -64,6 +67,8 @@ class HoppingSettings:
             empty: no fine stage.
         polish_generations: Maximum number of fine generations.
         polish_patience: Fine generations without improvement before stopping.
+        chains: Independent coarse searches pooled before the fine stage
+            (:func:`pooled_basin_hopping`; the study gives each its own lifted starts).
     """
 
     elite: int = 2
@@ -79,10 +84,11 @@ class HoppingSettings:
     polish_steps: tuple[float, ...] = ()
     polish_generations: int = 12
     polish_patience: int = 4
+    chains: int = 1
 
     def __post_init__(self):
         for k in ("elite", "per_elite", "generations", "patience", "polish_generations",
-                  "polish_patience"):
+                  "polish_patience", "chains"):
             if int(getattr(self, k)) < 1:
                 raise InputError(f"hopping {k} must be >= 1, got {getattr(self, k)}")
         if not 0 <= self.coordinate_moves <= self.per_elite:
@@ -108,6 +114,8 @@ class Optimum:
             fine stage, ``("polish", generation, k)``.
         start_x: The design the local solve started from.
         payload: Whatever the local solver returned beside x and M (kept for the records).
+        chain: The coarse search (of :func:`pooled_basin_hopping`) that found it; 0 for
+            the fine stage and for a single search.
     """
 
     x: np.ndarray
@@ -115,6 +123,7 @@ class Optimum:
     origin: tuple
     start_x: np.ndarray
     payload: object = None
+    chain: int = 0
 
 
 @dataclass
@@ -128,6 +137,9 @@ class HoppingResult:
         stopped: Why the coarse stage stopped: ``"patience"`` or ``"generations"``.
         polish_generations: Fine generations run (0 without a fine stage).
         polish_stopped: Why the fine stage stopped (``""`` without one).
+        chains: For pooled searches, each chain's own coarse result (its archive, history,
+            generations, stop); empty for a single search. ``generations`` and ``stopped``
+            are then chain 0's.
     """
 
     archive: list[Optimum] = field(default_factory=list)
@@ -136,6 +148,7 @@ class HoppingResult:
     stopped: str = ""
     polish_generations: int = 0
     polish_stopped: str = ""
+    chains: list["HoppingResult"] = field(default_factory=list)
 
     def best(self, lower, upper, rtol: float = 1e-6) -> Optimum:
         """The best optimum (the first found among those of equal M to ``rtol``)."""
@@ -230,6 +243,44 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
         out.polish_generations, out.polish_stopped = _stage(
             out, solve_batch, lower, upper, s, "polish", s.polish_steps, 0, 0.0,
             s.polish_generations, s.polish_patience, lambda g: [seed, 1, g], progress)
+    return out
+
+
+def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
+                         lower: np.ndarray, upper: np.ndarray, settings: HoppingSettings,
+                         seeds: Sequence[int],
+                         progress: Callable[[int, float], None] | None = None
+                         ) -> HoppingResult:
+    """``len(chain_starts)`` independent coarse searches, pooled, then one fine stage.
+
+    Chain c runs the coarse stage of :func:`basin_hopping` from ``chain_starts[c]`` with
+    seed ``seeds[c]``; the pooled archive is chain 0's, then chain 1's, … (so that ties of
+    equal M go to the lower chain), every optimum tagged with its chain; the fine stage
+    (seed ``seeds[0]``) runs on the pooled archive. One chain gives exactly
+    :func:`basin_hopping`'s result. ``best_history`` is chain 0's, then (for several chains)
+    the pooled best, then the fine generations'.
+    """
+    if len(chain_starts) != len(seeds) or not chain_starts:
+        raise InputError(f"one seed per chain: {len(chain_starts)} chains, {len(seeds)} seeds")
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    if len(chain_starts) == 1:
+        return basin_hopping(solve_batch, chain_starts[0], lower, upper, settings, seeds[0],
+                             progress)
+    coarse = replace(settings, polish_steps=())
+    chains = [basin_hopping(solve_batch, st, lower, upper, coarse, sd, progress)
+              for st, sd in zip(chain_starts, seeds)]
+    out = HoppingResult(
+        archive=[replace(o, chain=c) for c, r in enumerate(chains) for o in r.archive],
+        best_history=list(chains[0].best_history), generations=chains[0].generations,
+        stopped=chains[0].stopped, chains=chains)
+    if not any(np.isfinite(o.M) for o in out.archive):
+        return out
+    out.best_history.append(out.best(lower, upper, settings.rtol).M)
+    if settings.polish_steps:
+        s = settings
+        out.polish_generations, out.polish_stopped = _stage(
+            out, solve_batch, lower, upper, s, "polish", s.polish_steps, 0, 0.0,
+            s.polish_generations, s.polish_patience, lambda g: [seeds[0], 1, g], progress)
     return out
 
 

@@ -216,7 +216,7 @@ def _hopping(t: Table) -> HoppingSettings:
     t.unknown_keys(set(HoppingSettings.__dataclass_fields__))
     kw = {k: t.integer(k, getattr(d, k), minimum=1)
           for k in ("elite", "per_elite", "generations", "patience", "polish_generations",
-                    "polish_patience")}
+                    "polish_patience", "chains")}
     kw["coordinate_moves"] = t.integer("coordinate_moves", d.coordinate_moves, minimum=0)
     kw.update({k: t.number(k, getattr(d, k), positive=True)
                for k in ("x_tolerance", "elite_distance", "abandon", "rtol")})
@@ -405,4 +405,11 @@ def load_study(name_or_path: str | Path) -> Study:
     )
     for r in study.robots:
         study.bounds_of(r)  # every variable of every robot must have bounds
+    need = study.hopping.chains * study.lifted.from_starts
+    if "hopping" in methods and study.hopping.chains > 1 and need > study.multistart.starts:
+        raise root.table("hopping").error(
+            "chains", f"at most multistart.starts / lifted.from_starts = "
+            f"{study.multistart.starts} / {study.lifted.from_starts} chains (each chain lifts "
+            f"the minima of its own {study.lifted.from_starts} nested starts)",
+            study.hopping.chains)
     return study

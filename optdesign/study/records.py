@@ -7,6 +7,8 @@ file format (JSON values, writer, summary layout) is :mod:`optdesign.results_for
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import asdict
 from pathlib import Path
 
@@ -192,10 +194,14 @@ def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict) -> dict:
         "best_M_before_polish": json_float(coarse.M),
         "best_history": json_list(h.best_history),
         "best_M": json_float(best.M), "best_origin": list(best.origin),
-        "solves": [{"origin": list(o.origin), "start_x": json_list(o.start_x), "x": json_list(o.x),
-                    "M_reverified": json_float(o.M), "status": o.payload["result"].status,
+        "chains": [{"best_M": json_float(min((o.M for o in c.archive), default=math.inf)),
+                    "generations_run": c.generations, "stopped": c.stopped,
+                    "best_history": json_list(c.best_history)} for c in h.chains],
+        "solves": [{"origin": list(o.origin), "chain": o.chain, "start_x": json_list(o.start_x),
+                    "x": json_list(o.x), "M_reverified": json_float(o.M),
+                    "status": o.payload["result"].status,
                     "wall_time": o.payload["result"].wall_time}
-                   for o in h.archive if o.origin[0] != "start"],
+                   for o in h.archive if o.origin[0] != "start" or o.chain > 0],
         "near_best": {"band": SHARED_OPTIMUM_BAND,
                       "designs": [{"M": o.M, "design": ev.named(o.x), "origin": list(o.origin)}
                                   for o in near]},

@@ -89,6 +89,13 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
                  f"{len(h['solves'])} | "
                  f"{_g(h['cost_process_seconds'], '{:.1f}')} | {len(near)} |")
     for name, r in records.items():
+        chains = (r.get("hopping") or {}).get("chains") or []
+        if chains:
+            L.append("")
+            L.append(f"{name}: {len(chains)} independent coarse searches (`chains`), each from "
+                     "the lifted optima of its own nested starts, pooled before the fine stage; "
+                     "best M [1e-4] per chain: " + ", ".join(_m4(c["best_M"]) for c in chains))
+    for name, r in records.items():
         h = r.get("hopping")
         near = h["near_best"]["designs"] if h else []
         if len(near) > 1:

@@ -208,14 +208,17 @@ def failed_lift(problem, x0: np.ndarray, message: str):
 
 
 def _lift_all(study: Study, ev: NestedEvaluator, runs, executor: Executor,
-              progress_enabled: bool) -> list[dict]:
-    """Lift the best feasible minima of the first ``from_starts`` nested runs; re-verify each.
+              progress_enabled: bool, chain: int = 0) -> list[dict]:
+    """Lift the best feasible minima of ``from_starts`` nested runs; re-verify each.
 
     Only the first ``from_starts`` nested starts feed the lifted method, so that its cost
-    (those runs plus the NLP solves) can be compared with the full nested MultiStart.
+    (those runs plus the NLP solves) can be compared with the full nested MultiStart; chain
+    c of the hopping (``[hopping] chains``) lifts those of runs ``c·from_starts`` to
+    ``(c+1)·from_starts − 1``.
     """
     ms = study.multistart
-    minima = merge_minima(runs[: study.lifted.from_starts], ms.function_tolerance,
+    n = study.lifted.from_starts
+    minima = merge_minima(runs[chain * n: (chain + 1) * n], ms.function_tolerance,
                           ms.x_tolerance)
     # feasible minima first; if there are too few, the least infeasible ones (the graded
     # penalty ranks them by distance to feasibility), which the NLP may still repair
@@ -224,7 +227,8 @@ def _lift_all(study: Study, ev: NestedEvaluator, runs, executor: Executor,
     chosen = (feasible + rest)[: study.lifted.starts]
     if not chosen:
         return []
-    bar = Progress(f"[{ev.spec.name}] lifted", len(chosen), enabled=progress_enabled)
+    bar = Progress(f"[{ev.spec.name}] lifted" + (f" (chain {chain})" if chain else ""),
+                   len(chosen), enabled=progress_enabled)
     out = executor.map(LiftedSolver, (study, ev.spec.name), [m.x for m in chosen],
                        progress=lambda r: bar.step(r.get("M_reverified")))
     for m, rec in zip(chosen, out):
@@ -232,14 +236,14 @@ def _lift_all(study: Study, ev: NestedEvaluator, runs, executor: Executor,
     return out
 
 
-def _hop(study: Study, ev: NestedEvaluator, robot_index: int, lifted: list[dict],
+def _hop(study: Study, ev: NestedEvaluator, robot_index: int, chain_lifted: list[list[dict]],
          executor: Executor, progress_enabled: bool):
-    """Basin hopping (:mod:`optdesign.optimize.hopping`) from the lifted optima."""
-    from optdesign.optimize.hopping import basin_hopping
+    """Basin hopping (:mod:`optdesign.optimize.hopping`) from each chain's lifted optima."""
+    from optdesign.optimize.hopping import pooled_basin_hopping
 
     hs = study.hopping
-    starts = lifted_optima(lifted)
-    most = (hs.generations + (hs.polish_generations if hs.polish_steps else 0))
+    most = (len(chain_lifted) * hs.generations
+            + (hs.polish_generations if hs.polish_steps else 0))
     bar = Progress(f"[{ev.spec.name}] hopping", most * hs.elite * hs.per_elite,
                    enabled=progress_enabled)  # shrunk to the solves run at the end
 
@@ -249,8 +253,11 @@ def _hop(study: Study, ev: NestedEvaluator, robot_index: int, lifted: list[dict]
                             progress=lambda r: bar.step(r.get("M_reverified")))
         return [(r["result"].x, r.get("M_reverified", float("inf")), r) for r in recs]
 
-    seed = study.seed + 1000 * robot_index + 7
-    result = basin_hopping(solve_batch, starts, ev.lower, ev.upper, hs, seed)
+    # chain 0 keeps the seed of the single search; the others lie 100 apart (< 1000, the
+    # distance between robots)
+    seeds = [study.seed + 1000 * robot_index + 7 + 100 * c for c in range(len(chain_lifted))]
+    result = pooled_basin_hopping(solve_batch, [lifted_optima(L) for L in chain_lifted],
+                                  ev.lower, ev.upper, hs, seeds)
     if progress_enabled and bar.done < bar.total:
         bar.total = bar.done
         bar.step_to_end()
@@ -353,13 +360,19 @@ def run_robot(study: Study, robot_name: str, *, executor: Executor | None = None
                 final_method, final = "lifted", best["evaluation"]
     if "hopping" in study.methods and lifted:
         t2 = time.perf_counter()
-        hopping = _hop(study, ev, robot_index(study, robot_name), lifted, executor,
+        chain_lifted = [lifted] + [_lift_all(study, ev, runs, executor, progress_enabled, c)
+                                   for c in range(1, study.hopping.chains)]
+        hopping = _hop(study, ev, robot_index(study, robot_name), chain_lifted, executor,
                        progress_enabled)
         wall["hopping"] = time.perf_counter() - t2
+        n_other = (study.hopping.chains - 1) * study.lifted.from_starts
         wall["hopping_cost"] = wall["lifted_cost"] + sum(
+            r.wall_time for r in runs[study.lifted.from_starts:][:n_other]) + sum(
+            r["result"].wall_time for L in chain_lifted[1:] for r in L) + sum(
             o.payload["result"].wall_time for o in hopping.archive if o.origin[0] != "start")
         best = hopping.best(ev.lower, ev.upper, study.hopping.rtol)
-        if best.origin[0] != "start" and best.M < final.M:
+        # the lifted starts of chains 1… are part of the hopping's search
+        if (best.origin[0] != "start" or best.chain > 0) and best.M < final.M:
             final_method, final = "hopping", best.payload["evaluation"]
     exchange = None
     if "exchange" in study.methods and lifted:
