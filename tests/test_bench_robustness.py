@@ -46,8 +46,8 @@ def test_chain_table_gives_the_spread_of_the_best_of_the_first_k_chains(tmp_path
     Seeds' chains (1.5, 1.3, 1.4), (1.3, 1.6, 1.3), (1.31, 1.3, 1.5): the first chains alone
     spread 1.5 / 1.3 − 1 = 15.4 %, the best of two or three 1.3 everywhere: 0.0 %.
     """
-    from argparse import Namespace
     import json
+    from argparse import Namespace
 
     from optdesign.bench.robustness import run
 

@@ -190,9 +190,12 @@ def test_one_chain_is_the_single_search():
 
 
 def test_chains_are_independent_searches_pooled_before_the_fine_stage():
-    """Rule: each chain is the coarse search from its own starts and seed; the pool holds
-    them all, tagged by chain, its best is the best of the chains, and the fine stage starts
-    from the pool (never above it)."""
+    """Rule: chains are independent coarse searches, pooled before the fine stage.
+
+    Each chain is the coarse search from its own starts and seed; the pool holds them all,
+    tagged by chain, its best is the best of the chains, and the fine stage starts from the
+    pool (never above it).
+    """
     s = HoppingSettings(generations=3, patience=3, coordinate_moves=1,
                         polish_steps=(0.005, 0.01), polish_generations=3, polish_patience=3)
     coarse = HoppingSettings(generations=3, patience=3, coordinate_moves=1)

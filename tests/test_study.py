@@ -247,9 +247,11 @@ def test_a_robot_run_alone_gets_the_seed_it_has_in_the_full_study():
 
 
 def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
-    """Rule (issue 9, ``[hopping] chains``): chain c lifts the minima of its own nested starts
-    and hops independently; the record lists every chain, its solves carry their chain, and
-    the final M is at most every chain's best (the pool's best, then the fine stage).
+    """Rule (issue 9, ``[hopping] chains``): each chain lifts its own nested starts.
+
+    Chain c lifts the minima of its own nested starts and hops independently; the record
+    lists every chain, its solves carry their chain, and the final M is at most every
+    chain's best (the pool's best, then the fine stage).
     """
     study = tiny_study(tmp_path, robots='["ur5"]', methods='["nested", "lifted", "hopping"]')
     text = re.sub(r"^starts = \d+", "starts = 4", study.read_text(), count=1, flags=re.M)

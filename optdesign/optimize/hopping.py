@@ -20,14 +20,16 @@ basin hopping"):
 4. with ``chains`` K > 1 (:func:`pooled_basin_hopping`), K such coarse searches run
    independently, each from its own start archive and seed, and their archives are pooled:
    one search ends in one funnel, and K draw K funnels;
-5. with ``polish_steps``, a fine stage follows on the (pooled) archive: the same generations with only small
-   Gaussian steps (no coordinate moves) around the ``elite`` best distinct optima, however
-   close to each other, until ``polish_patience`` generations bring no improvement (or
-   ``polish_generations``). The coarse stage finds the funnel; within it the landscape is
-   rough on the scale of millimetres (the κ̃ boundaries of many points meet there), and
-   steps of 1–10 % of the range rarely land in a better neighbouring basin.
+5. with ``polish_steps``, a fine stage follows on the (pooled) archive: the same
+   generations with only small Gaussian steps (no coordinate moves) around the ``elite``
+   best distinct optima, however close to each other, until ``polish_patience``
+   generations bring no improvement (or ``polish_generations``). The coarse stage finds
+   the funnel; within it the landscape is rough on the scale of millimetres (the κ̃
+   boundaries of many points meet there), and steps of 1–10 % of the range rarely land in
+   a better neighbouring basin.
 
-The perturbations of generation g come from ``numpy.random.default_rng([seed, g])`` and
+The perturbations of generation g come from ``numpy.random.default_rng([seed, g])`` (of
+the fine stage: ``[seed, 1, g]``) and
 the local solves are deterministic, so the result depends neither on the executor nor on
 the number of workers. Selection compares M with the relative tolerance ``rtol``, so that
 round-off differences between machines cannot swap two optima of equal M.
@@ -239,10 +241,7 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
     out.generations, out.stopped = _stage(
         out, solve_batch, lower, upper, s, "hop", s.steps, s.coordinate_moves,
         s.elite_distance, s.generations, s.patience, lambda g: [seed, g], progress)
-    if s.polish_steps:
-        out.polish_generations, out.polish_stopped = _stage(
-            out, solve_batch, lower, upper, s, "polish", s.polish_steps, 0, 0.0,
-            s.polish_generations, s.polish_patience, lambda g: [seed, 1, g], progress)
+    _fine_stage(out, solve_batch, lower, upper, s, seed, progress)
     return out
 
 
@@ -276,12 +275,17 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
     if not any(np.isfinite(o.M) for o in out.archive):
         return out
     out.best_history.append(out.best(lower, upper, settings.rtol).M)
-    if settings.polish_steps:
-        s = settings
+    _fine_stage(out, solve_batch, lower, upper, settings, seeds[0], progress)
+    return out
+
+
+def _fine_stage(out: HoppingResult, solve_batch, lower, upper, s: HoppingSettings, seed: int,
+                progress) -> None:
+    """The fine stage (module docstring, step 5) on ``out``'s archive, if ``polish_steps``."""
+    if s.polish_steps:
         out.polish_generations, out.polish_stopped = _stage(
             out, solve_batch, lower, upper, s, "polish", s.polish_steps, 0, 0.0,
-            s.polish_generations, s.polish_patience, lambda g: [seeds[0], 1, g], progress)
-    return out
+            s.polish_generations, s.polish_patience, lambda g: [seed, 1, g], progress)
 
 
 def _stage(out: HoppingResult, solve_batch, lower, upper, settings: HoppingSettings,

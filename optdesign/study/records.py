@@ -8,7 +8,6 @@ file format (JSON values, writer, summary layout) is :mod:`optdesign.results_for
 from __future__ import annotations
 
 import math
-
 from dataclasses import asdict
 from pathlib import Path
 
