@@ -47,6 +47,13 @@ def _claims(rows: dict[str, dict], records: dict[str, dict],
                    f"{e_pub['ur5p1']:.3g} < {e_pub['ur5']:.3g} < {e_pub['panda']:.3g}): "
                    f"ours UR5+1 {eps['ur5p1']:.3g}, UR5 {eps['ur5']:.3g}, Panda "
                    f"{eps['panda']:.3g} → {'reproduced' if ok else 'not reproduced'}.")
+    elif ur5 and ur5p1 and panda and len(pub) == 3:
+        undefined = [k for k in ("ur5", "ur5p1", "panda") if not rows[k]["epsilon"]]
+        out.append("- **ε smallest for UR5+1, largest for Panda**: not evaluable — ε (max/min "
+                   "μ̃ on the 48-point grid) is undefined for " + ", ".join(
+                       f"{k} ({sum(not p['feasible'] for p in records[k]['grid48'])} of 48 "
+                       "grid points without a κ-feasible IK solution)" for k in undefined)
+                   + ".")
     on = {k: r["on_bound"] for k, r in records.items()}
     if any(on.values()):
         where = "; ".join(f"{k}: {', '.join(v)}" for k, v in on.items() if v)
