@@ -11,7 +11,9 @@ For every robot of the study:
    plus its NLP solves, in process-seconds) is compared with the full nested MultiStart.
 3. ``hopping`` (issue 9): basin hopping from the lifted optima
    (:mod:`optdesign.optimize.hopping`): perturbed designs lifted in parallel, generation by
-   generation, until the best M stops improving.
+   generation, until the best M stops improving; with ``[hopping] chains`` K, K such
+   searches, chain c from the lifted minima of nested runs ``c·from_starts`` … (chain 0 is
+   the lifted method's), pooled; then the fine stage (``polish_steps``) on the pool.
 4. ``exact`` (issue 10, studies with ``[clearance]``): CMA-ES from the best design so far,
    every design judged on the exact meshes (:mod:`optdesign.optimize.exact_judge`); its
    design is final when every point passes and its M is lower.
