@@ -27,9 +27,10 @@ def tiny_study(tmp_path, name="tiny", robots='["ur5p1"]', methods='["nested"]', 
     text = text.replace("starts = 64", "starts = 3")
     text = text.replace("max_local_evaluations = 400", "max_local_evaluations = 40")
     text = text.replace("starts = 6\n", "starts = 1\n").replace("starts = 3\n", "starts = 1\n")
-    # basin hopping: one generation of two perturbations of one elite, one fine generation
+    # basin hopping: one chain, one generation of two perturbations of one elite, one fine
+    # generation
     for k, v in [("elite", 1), ("per_elite", 2), ("coordinate_moves", 1), ("generations", 1),
-                 ("polish_generations", 1), ("polish_patience", 1)]:
+                 ("polish_generations", 1), ("polish_patience", 1), ("chains", 1)]:
         text = re.sub(rf"^{k} = \d+", f"{k} = {v}", text, flags=re.M)
     p = tmp_path / f"{name}.toml"
     p.write_text(text + extra)
@@ -66,8 +67,7 @@ def test_default_study_is_the_papers_setting():
     (lambda t: t.replace("polish_steps = [0.002,", "polish_steps = [-0.002,"),
      "hopping.polish_steps"),
     (lambda t: t.replace("polish_patience = 5", "polish_patience = 0"), "hopping.polish_patience"),
-    (lambda t: t.replace("polish_patience = 5", "polish_patience = 5\nchains = 5"),
-     "hopping.chains"),
+    (lambda t: t.replace("chains = 3", "chains = 5"), "hopping.chains"),
     (lambda t: t.replace("starts = 64", 'starts = "many"'), "multistart.starts"),
     (lambda t: t.replace('robots = ["ur5", "ur5p1", "panda"]', 'robots = ["ur6"]'), "robots"),
 ])
@@ -256,7 +256,7 @@ def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
     study = tiny_study(tmp_path, robots='["ur5"]', methods='["nested", "lifted", "hopping"]')
     text = re.sub(r"^starts = \d+", "starts = 4", study.read_text(), count=1, flags=re.M)
     text = re.sub(r"^from_starts = \d+", "from_starts = 2", text, flags=re.M)
-    study.write_text(text.replace("polish_patience = 1", "polish_patience = 1\nchains = 2"))
+    study.write_text(re.sub(r"^chains = \d+", "chains = 2", text, flags=re.M))
     assert load_study(study).hopping.chains == 2
     out = tmp_path / "chains"
     r = run_cli("run", study, "--out", out, "--no-figures", "--no-collisions", "--no-progress",
