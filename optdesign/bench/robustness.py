@@ -82,6 +82,7 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
     robots = {}
     for row in summary["rows"]:
         rec = json.loads((out_dir / f"{row['robot']}.json").read_text())
+        hop = rec.get("hopping") or {}
         robots[row["robot"]] = {
             "M": rec["M"], "method": rec["method"], "design": rec["design"],
             "x": [rec["design"][v] for v in rec["variables"]],
@@ -91,13 +92,13 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
             "M_before_hopping": min([rec["nested"]["best_M"]] + [
                 s["M_reverified"] for s in rec["lifted"]["starts"]
                 if s["M_reverified"] is not None]),
-            "M_after_hopping": (rec.get("hopping") or {}).get("best_M"),
-            "M_before_polish": (rec.get("hopping") or {}).get("best_M_before_polish"),
-            "M_chains": [c["best_M"] for c in (rec.get("hopping") or {}).get("chains") or []],
-            "polish_cost": sum(s["wall_time"] for s in (rec.get("hopping") or {}).get(
-                "solves", []) if s["origin"][0] == "polish"),
+            "M_after_hopping": hop.get("best_M"),
+            "M_before_polish": hop.get("best_M_before_polish"),
+            "M_chains": [c["best_M"] for c in hop.get("chains") or []],
+            "polish_cost": sum(s["wall_time"] for s in hop.get("solves", [])
+                               if s["origin"][0] == "polish"),
             "wall_time": timings.get(row["robot"], {}),
-            "near_best": ((rec.get("hopping") or {}).get("near_best") or {}).get("designs"),
+            "near_best": (hop.get("near_best") or {}).get("designs"),
         }
     return {"seed": seed, "wall_time": wall, "command": " ".join(["optdesign"] + cmd[3:]),
             "robots": robots}

@@ -175,14 +175,17 @@ def robot_record(study: Study, out) -> dict:
 SHARED_OPTIMUM_BAND = 0.01
 
 
+def _lowest_M(optima) -> float:
+    """The lowest M of some hopping optima (inf for none)."""
+    return min((o.M for o in optima), default=math.inf)
+
+
 def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict) -> dict:
     """The basin-hopping search: settings, every optimum, the distinct designs near the best."""
     from optdesign.optimize.hopping import distinct
 
     hs = study.hopping
     best = h.best(ev.lower, ev.upper, hs.rtol)
-    coarse = distinct([o for o in h.archive if o.origin[0] != "polish"], ev.lower, ev.upper,
-                      0.0, hs.rtol)[0]
     near = [o for o in distinct(h.archive, ev.lower, ev.upper, hs.x_tolerance, hs.rtol)
             if o.M <= best.M * (1 + SHARED_OPTIMUM_BAND)]
     return {
@@ -190,10 +193,11 @@ def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict) -> dict:
                      "polish_steps": list(hs.polish_steps)},
         "generations_run": h.generations, "stopped": h.stopped,
         "polish_generations_run": h.polish_generations, "polish_stopped": h.polish_stopped,
-        "best_M_before_polish": json_float(coarse.M),
+        "best_M_before_polish": json_float(_lowest_M(o for o in h.archive
+                                                     if o.origin[0] != "polish")),
         "best_history": json_list(h.best_history),
         "best_M": json_float(best.M), "best_origin": list(best.origin),
-        "chains": [{"best_M": json_float(min((o.M for o in c.archive), default=math.inf)),
+        "chains": [{"best_M": json_float(_lowest_M(c.archive)),
                     "generations_run": c.generations, "stopped": c.stopped,
                     "best_history": json_list(c.best_history)} for c in h.chains],
         "solves": [{"origin": list(o.origin), "chain": o.chain, "start_x": json_list(o.start_x),
