@@ -28,7 +28,7 @@ from optdesign.errors import InputError
 from optdesign.ik.analytic_panda import panda_fk6, panda_ik6
 from optdesign.ik.analytic_ur5 import ur5_fk, ur5_ik, wrap_to_limits
 from optdesign.index import best_of_ties, mu_kappa_at, torque_weights
-from optdesign.robots.transforms import rigid_inverse, rot_z, trans
+from optdesign.robots.transforms import rigid_inverse, rot_z, rot_z_batch, trans
 
 
 def ur5_parameters(robot) -> dict[str, float]:
@@ -104,11 +104,7 @@ def _panda_solutions(robot, par: dict, targets, theta7) -> tuple[np.ndarray, np.
     T = check_targets(targets)
     grid = _redundancy_grid(robot, theta7)
     g = robot.geometry
-    c, s = np.cos(grid), np.sin(grid)
-    Rz = np.zeros((grid.size, 4, 4))
-    Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1] = c, -s, s, c
-    Rz[:, 2, 2] = Rz[:, 3, 3] = 1.0
-    X_inv = rigid_inverse(g.placements[6] @ Rz @ g.tip)              # (G, 4, 4)
+    X_inv = rigid_inverse(g.placements[6] @ rot_z_batch(grid) @ g.tip)  # (G, 4, 4)
     q6, valid = panda_ik6(T[:, None] @ X_inv[None], **par)          # (N, G, 8, 6)
     q7 = np.broadcast_to(grid[None, :, None, None], q6.shape[:-1] + (1,))
     q, ok = wrap_to_limits(np.concatenate([q6, q7], axis=-1), robot.lower, robot.upper)
@@ -173,6 +169,88 @@ def closed_form_table(robot, targets: np.ndarray, *, w_u: np.ndarray,
                                               torque_weights(robot.effort), w_u,
                                               robot.length_scale)
     return q, valid, mu, kappa
+
+
+def _pair_solutions(robot, kind: str, par: dict, T: np.ndarray,
+                    theta7: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 8 closed-form branches of each target ``T[m]`` with the 7th joint at ``theta7[m]``.
+
+    Returns (M, 8, 7) solutions and (M, 8) validity (within the joint limits); the
+    branches are those of :func:`closed_form_solutions` at one grid value.
+    """
+    g = robot.geometry
+    if kind == "ur5":
+        X = trans(z=-par["d6"]) @ g.placements[6] @ rot_z_batch(theta7) @ g.tip
+        q6, valid = ur5_ik(T @ rigid_inverse(X), **par)
+        q = np.concatenate([q6, np.broadcast_to(theta7[:, None, None], q6.shape[:-1] + (1,))],
+                           axis=-1)
+        return q, valid & np.all((q >= robot.lower) & (q <= robot.upper), axis=-1)
+    X = g.placements[6] @ rot_z_batch(theta7) @ g.tip
+    q6, valid = panda_ik6(T @ rigid_inverse(X), **par)
+    q7 = np.broadcast_to(theta7[:, None, None], q6.shape[:-1] + (1,))
+    q, ok = wrap_to_limits(np.concatenate([q6, q7], axis=-1), robot.lower, robot.upper)
+    q, ok = q[..., 0], ok[..., 0]
+    valid = valid & ok.all(axis=-1)
+    q[~valid] = np.nan
+    return q, valid
+
+
+def boundary_refined_best(robot, targets: np.ndarray, *, w_u: np.ndarray, kappa_max: float,
+                          grid_points: int = 721, bisections: int = 40
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """Per target, the best κ-feasible closed-form solution, κ̃ boundaries included.
+
+    For 7-joint chains the optimum of a point typically lies *on* its κ̃ boundary: μ̃
+    falls as the arm nears a singularity, and near one the other joints move fast with
+    θ7 / q7, so the feasible windows of a branch can be narrower than a grid step (in the
+    default study's UR5+1 optimum, the best μ̃ of a 91-value sweep is up to 2.4 × the
+    lifted one). So, besides every grid value, every change of feasibility of one branch
+    between adjacent grid values (both within the limits) is bisected ``bisections``
+    times onto the κ̃ boundary, and its feasible end is a candidate too. For the UR5 this
+    is the exact closed-form optimum (no redundancy).
+
+    Returns:
+        (mu (N,), q (N, n)): the best μ̃ and its configuration per target (inf / NaN where
+        no solution is κ-feasible).
+    """
+    T = np.asarray(targets, dtype=float)
+    grid = (np.linspace(robot.lower[6], robot.upper[6], int(grid_points))
+            if robot.nq == 7 else None)
+    q, valid, mu, kappa = closed_form_table(robot, T, w_u=w_u, theta7=grid)
+    N, n = q.shape[0], q.shape[-1]
+    feasible = valid & (kappa < kappa_max)
+    flat = np.where(feasible, mu, np.inf)
+    j = best_of_ties(flat)
+    best_mu, best_q = flat[np.arange(N), j], q[np.arange(N), j].copy()
+    best_q[~np.isfinite(best_mu)] = np.nan
+    if grid is None:
+        return best_mu, best_q
+    kind, par = _closed_form_kind(robot)
+    G = grid.size
+    feas, val = feasible.reshape(N, G, 8), valid.reshape(N, G, 8)
+    i, k, b = np.nonzero(val[:, :-1] & val[:, 1:] & (feas[:, :-1] != feas[:, 1:]))
+    left = feas[i, k, b]                       # the feasible end of each bracket
+    th_ok = np.where(left, grid[k], grid[k + 1])
+    th_bad = np.where(left, grid[k + 1], grid[k])
+    qg, mug = q.reshape(N, G, 8, n), mu.reshape(N, G, 8)
+    q_ok = np.where(left[:, None], qg[i, k, b], qg[i, k + 1, b])
+    mu_ok = np.where(left, mug[i, k, b], mug[i, k + 1, b])
+    rows, w_t = np.arange(len(b)), torque_weights(robot.effort)
+    for _ in range(int(bisections) if len(b) else 0):
+        mid = 0.5 * (th_ok + th_bad)
+        qm, vm = _pair_solutions(robot, kind, par, T[i], mid)
+        qm, vm = qm[rows, b], vm[rows, b]
+        mu_m, kap_m = np.full(len(b), np.inf), np.full(len(b), np.inf)
+        if vm.any():
+            mu_m[vm], kap_m[vm] = mu_kappa_at(robot.geometry, qm[vm], w_t, w_u,
+                                              robot.length_scale)
+        ok = vm & (kap_m < kappa_max)
+        th_ok, th_bad = np.where(ok, mid, th_ok), np.where(ok, th_bad, mid)
+        mu_ok, q_ok = np.where(ok, mu_m, mu_ok), np.where(ok[:, None], qm, q_ok)
+    for m in np.argsort(mu_ok, kind="stable"):  # best first: the first wins per point
+        if mu_ok[m] < best_mu[i[m]]:
+            best_mu[i[m]], best_q[i[m]] = mu_ok[m], q_ok[m]
+    return best_mu, best_q
 
 
 @dataclass(frozen=True)

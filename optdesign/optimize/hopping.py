@@ -26,7 +26,10 @@ basin hopping"):
    generations bring no improvement (or ``polish_generations``). The coarse stage finds
    the funnel; within it the landscape is rough on the scale of millimetres (the κ̃
    boundaries of many points meet there), and steps of 1–10 % of the range rarely land in
-   a better neighbouring basin.
+   a better neighbouring basin;
+6. with a ``descend`` callable (the study's closed-form descent,
+   :mod:`optdesign.optimize.descent`), the ``descend_elites`` best distinct optima of the
+   final archive are each descended from once, and the outcomes join the archive.
 
 The perturbations of generation g come from ``numpy.random.default_rng([seed, g])`` (of
 the fine stage: ``[seed, 1, g]``) and
@@ -112,8 +115,8 @@ class Optimum:
     Attributes:
         x: Design vector.
         M: Objective (inf for a failed solve).
-        origin: Where it came from: ``("start", k)``, ``("hop", generation, k)`` or, in the
-            fine stage, ``("polish", generation, k)``.
+        origin: Where it came from: ``("start", k)``, ``("hop", generation, k)``, in the
+            fine stage ``("polish", generation, k)``, of the descent ``("descent", 0, k)``.
         start_x: The design the local solve started from.
         payload: Whatever the local solver returned beside x and M (kept for the records).
         chain: The coarse search (of :func:`pooled_basin_hopping`) that found it; 0 for
@@ -217,8 +220,10 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
                                          list[tuple[np.ndarray, float, object]]],
                   starts: Sequence[Optimum], lower: np.ndarray, upper: np.ndarray,
                   settings: HoppingSettings, seed: int,
-                  progress: Callable[[int, float], None] | None = None) -> HoppingResult:
-    """Monotonic basin hopping from ``starts``, then the fine stage (module docstring).
+                  progress: Callable[[int, float], None] | None = None,
+                  descend: Callable | None = None, descend_elites: int = 0,
+                  descend_distance: float = 0.0) -> HoppingResult:
+    """Monotonic basin hopping from ``starts``, the fine stage, the descent (module doc).
 
     Args:
         solve_batch: ``solve_batch(designs, abandon_above)`` solves the local problem from
@@ -230,6 +235,10 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
         settings: Budget.
         seed: Seed of the perturbations.
         progress: Called with (generation, best M) after each generation.
+        descend: ``descend(optima)`` returns ``(x, M, payload)`` per optimum of a list,
+            in order (step 6 of the module docstring); None: no descent.
+        descend_elites: How many of the best distinct optima it descends from.
+        descend_distance: Scaled distance within which two optima count as one there.
     """
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     out = HoppingResult(archive=list(starts))
@@ -242,14 +251,16 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
         out, solve_batch, lower, upper, s, "hop", s.steps, s.coordinate_moves,
         s.elite_distance, s.generations, s.patience, lambda g: [seed, g], progress)
     _fine_stage(out, solve_batch, lower, upper, s, seed, progress)
+    _descent_stage(out, descend, descend_elites, descend_distance, lower, upper, s.rtol)
     return out
 
 
 def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
                          lower: np.ndarray, upper: np.ndarray, settings: HoppingSettings,
                          seeds: Sequence[int],
-                         progress: Callable[[int, float], None] | None = None
-                         ) -> HoppingResult:
+                         progress: Callable[[int, float], None] | None = None,
+                         descend: Callable | None = None, descend_elites: int = 0,
+                         descend_distance: float = 0.0) -> HoppingResult:
     """``len(chain_starts)`` independent coarse searches, pooled, then one fine stage.
 
     Chain c runs the coarse stage of :func:`basin_hopping` from ``chain_starts[c]`` with
@@ -257,14 +268,17 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
     equal M go to the lower chain), every optimum tagged with its chain; the fine stage
     (seed ``seeds[0]``) runs on the pooled archive. One chain gives exactly
     :func:`basin_hopping`'s result. ``best_history`` is chain 0's, then (for several chains)
-    the pooled best, then the fine generations'.
+    the pooled best, then the fine generations', then the descent's. ``descend``,
+    ``descend_elites`` and ``descend_distance`` as for :func:`basin_hopping`, on the pool.
     """
+    descent = dict(descend=descend, descend_elites=descend_elites,
+                   descend_distance=descend_distance)
     if len(chain_starts) != len(seeds) or not chain_starts:
         raise InputError(f"one seed per chain: {len(chain_starts)} chains, {len(seeds)} seeds")
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     if len(chain_starts) == 1:
         return basin_hopping(solve_batch, chain_starts[0], lower, upper, settings, seeds[0],
-                             progress)
+                             progress, **descent)
     coarse = replace(settings, polish_steps=())
     chains = [basin_hopping(solve_batch, st, lower, upper, coarse, sd, progress)
               for st, sd in zip(chain_starts, seeds)]
@@ -276,7 +290,21 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
         return out
     out.best_history.append(out.best(lower, upper, settings.rtol).M)
     _fine_stage(out, solve_batch, lower, upper, settings, seeds[0], progress)
+    _descent_stage(out, descend, descend_elites, descend_distance, lower, upper,
+                   settings.rtol)
     return out
+
+
+def _descent_stage(out: HoppingResult, descend, elites: int, x_tolerance: float, lower,
+                   upper, rtol: float) -> None:
+    """Step 6 of the module docstring on ``out``'s archive, if ``descend`` and ``elites``."""
+    if descend is None or elites < 1 or not any(np.isfinite(o.M) for o in out.archive):
+        return
+    starts = distinct(out.archive, lower, upper, x_tolerance, rtol)[:elites]
+    for k, (o, (x, M, payload)) in enumerate(zip(starts, descend(starts))):
+        out.archive.append(Optimum(np.asarray(x, float), float(M), ("descent", 0, k), o.x,
+                                   payload))
+    out.best_history.append(out.best(lower, upper, rtol).M)
 
 
 def _fine_stage(out: HoppingResult, solve_batch, lower, upper, s: HoppingSettings, seed: int,

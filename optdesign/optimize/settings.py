@@ -1,4 +1,5 @@
-"""Settings of the lifted NLP (``[lifted]``) and the exact-judge search (``[exact]``).
+"""Settings of the lifted NLP (``[lifted]``), the exact-judge search (``[exact]``) and the
+closed-form descent (``[descent]``).
 
 Free of CasADi and FCL, so that loading a study imports neither.
 """
@@ -68,3 +69,42 @@ class ExactSettings:
         if not (isinstance(self.restart_shrink, (int, float)) and self.restart_shrink >= 1):
             raise InputError("[exact] restart_shrink: expected a number ≥ 1, found "
                              f"{self.restart_shrink!r}")
+
+
+@dataclass(frozen=True)
+class DescentSettings:
+    """The ``[descent]`` table of a study (:mod:`optdesign.optimize.descent`).
+
+    Attributes:
+        elites: Best distinct optima of the hopping archive descended from (0: no descent).
+        x_tolerance: Scaled distance under which two of them are one design [-].
+        grid_points: Values of the 7th joint's sweep of the refined candidates [-].
+        bisections: Bisections of each κ̃ boundary between adjacent sweep values [-].
+        rounds: Maximum re-branching solves of the fixed point [-].
+        rtol: Relative improvement of a point's μ̃ (and of the objective) that counts [-].
+        cma_evaluations: Closed-form designs of the local CMA-ES (6-joint chains; 0: none).
+        cma_sigma: Its initial step, as a fraction of each variable's range [-].
+        cma_popsize: Its population [-].
+    """
+
+    elites: int = 0
+    x_tolerance: float = 0.02
+    grid_points: int = 721
+    bisections: int = 40
+    rounds: int = 8
+    rtol: float = 1e-4
+    cma_evaluations: int = 3000
+    cma_sigma: float = 0.03
+    cma_popsize: int = 16
+
+    def __post_init__(self):
+        for name, low in (("elites", 0), ("grid_points", 2), ("bisections", 0), ("rounds", 0),
+                          ("cma_evaluations", 0), ("cma_popsize", 2)):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < low:
+                raise InputError(f"[descent] {name}: expected an integer ≥ {low}, found {v!r}")
+        for name, hi in (("x_tolerance", 1.0), ("rtol", 0.1), ("cma_sigma", 1.0)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0 < v <= hi):
+                raise InputError(f"[descent] {name}: expected a number in (0, {hi}], found "
+                                 f"{v!r}")

@@ -23,6 +23,16 @@ def rot_z(t: float) -> np.ndarray:
     return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
 
 
+def rot_z_batch(t: np.ndarray) -> np.ndarray:
+    """``(..., 4, 4)`` rotations about z by the angles ``t`` (any shape) [rad]."""
+    t = np.asarray(t, dtype=float)
+    c, s = np.cos(t), np.sin(t)
+    R = np.zeros(t.shape + (4, 4))
+    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1] = c, -s, s, c
+    R[..., 2, 2] = R[..., 3, 3] = 1.0
+    return R
+
+
 def trans(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
     """4×4 translation by ``(x, y, z)`` [m]."""
     T = np.eye(4)

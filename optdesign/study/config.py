@@ -16,7 +16,7 @@ from optdesign.index import PENALTY, wrench_weights
 from optdesign.optimize.exchange import ExchangeSettings
 from optdesign.optimize.hopping import HoppingSettings
 from optdesign.optimize.robust import AGGREGATES
-from optdesign.optimize.settings import ExactSettings, LiftedSettings
+from optdesign.optimize.settings import DescentSettings, ExactSettings, LiftedSettings
 from optdesign.patient import load_patient
 from optdesign.robots import read_chain_spec
 
@@ -87,6 +87,7 @@ class Study:
         hopping: Basin-hopping settings (``[hopping]``, method ``hopping``).
         exchange: Branch-exchange settings (``[exchange]``, method ``exchange``, issue 9).
         exact: Exact-judge search settings (``[exact]``, method ``exact``, issue 10).
+        descent: Closed-form descent after the hopping (``[descent]``, issue 9).
         robot_files: The robot file of each entry of ``robots``: ``robots/<name>.toml``
             beside the study file when there is one (a sweep cell's overridden robot),
             else the repository's (:func:`optdesign.config.resolve_data_file`). The records
@@ -116,6 +117,7 @@ class Study:
     hopping: HoppingSettings = field(default_factory=HoppingSettings)
     exchange: ExchangeSettings = field(default_factory=ExchangeSettings)
     exact: ExactSettings = field(default_factory=ExactSettings)
+    descent: DescentSettings = field(default_factory=DescentSettings)
     robot_files: Mapping[str, Path] = field(default_factory=dict)
 
     def robot_file(self, robot_name: str) -> str | Path:
@@ -257,6 +259,20 @@ def _exchange(t: Table) -> ExchangeSettings:
     return ExchangeSettings(**kw)
 
 
+def _descent(t: Table) -> DescentSettings:
+    """The ``[descent]`` table (:class:`~optdesign.optimize.settings.DescentSettings`)."""
+    d = DescentSettings()
+    t.unknown_keys(set(DescentSettings.__dataclass_fields__))
+    kw = {k: t.integer(k, getattr(d, k), minimum=low)
+          for k, low in (("elites", 0), ("grid_points", 2), ("bisections", 0), ("rounds", 0),
+                         ("cma_evaluations", 0), ("cma_popsize", 2))}
+    for k, hi in (("x_tolerance", 1.0), ("rtol", 0.1), ("cma_sigma", 1.0)):
+        kw[k] = t.number(k, getattr(d, k), positive=True)
+        if kw[k] > hi:
+            raise t.error(k, f"a number in (0, {hi}]", kw[k])
+    return DescentSettings(**kw)
+
+
 def _robust(t: Table, patient: str, methods: list) -> RobustSettings:
     """The ``[robust]`` table (:class:`RobustSettings`); ``patient`` is the study's.
 
@@ -313,7 +329,7 @@ def load_study(name_or_path: str | Path) -> Study:
     root = Table(load_toml(path), path)
     root.unknown_keys({"name", "description", "patient", "robots", "methods", "seed", "output",
                        "bounds", "index", "ik", "multistart", "lifted", "published", "clearance",
-                       "hopping", "exchange", "exact", "robust"})
+                       "hopping", "exchange", "exact", "robust", "descent"})
     robots = root.raw("robots")
     if not isinstance(robots, list) or not robots or not all(isinstance(r, str) for r in robots):
         raise root.error("robots", "a non-empty list of robot names", repr(robots))
@@ -399,6 +415,7 @@ def load_study(name_or_path: str | Path) -> Study:
         exchange=(_exchange(root.table("exchange")) if root.has("exchange")
                   else ExchangeSettings()),
         exact=_exact(root.table("exact")) if root.has("exact") else ExactSettings(),
+        descent=_descent(root.table("descent")) if root.has("descent") else DescentSettings(),
         robot_files=robot_files,
         robust=(_robust(root.table("robust"), root.string("patient", "average"), methods)
                 if root.has("robust") else None),

@@ -180,6 +180,22 @@ def _lowest_M(optima) -> float:
     return min((o.M for o in optima), default=math.inf)
 
 
+def descent_record(study: Study, h) -> dict:
+    """The closed-form descent of the hopping: settings, and per start its M and its cost."""
+    starts = []
+    for o in h.archive:
+        if o.origin[0] != "descent" or o.payload is None or "outcome" not in o.payload:
+            continue
+        d = o.payload["outcome"]
+        starts.append({"start_x": json_list(o.start_x), "x": json_list(o.x),
+                       "start_objective": json_float(d.start_objective),
+                       "M_reverified": json_float(o.M),
+                       "cma_start": json_float(d.cma_start), "cma_best": json_float(d.cma_best),
+                       "cma_evaluations": d.cma_evaluations, "rounds": d.rounds,
+                       "solves": d.solves, "wall_time": d.wall_time})
+    return {"settings": asdict(study.descent), "starts": starts}
+
+
 def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict) -> dict:
     """The basin-hopping search: settings, every optimum, the distinct designs near the best."""
     from optdesign.optimize.hopping import distinct
@@ -193,8 +209,11 @@ def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict) -> dict:
                      "polish_steps": list(hs.polish_steps)},
         "generations_run": h.generations, "stopped": h.stopped,
         "polish_generations_run": h.polish_generations, "polish_stopped": h.polish_stopped,
-        "best_M_before_polish": json_float(_lowest_M(o for o in h.archive
-                                                     if o.origin[0] != "polish")),
+        "best_M_before_polish": json_float(_lowest_M(
+            o for o in h.archive if o.origin[0] not in ("polish", "descent"))),
+        "best_M_before_descent": json_float(_lowest_M(o for o in h.archive
+                                                      if o.origin[0] != "descent")),
+        "descent": descent_record(study, h),
         "best_history": json_list(h.best_history),
         "best_M": json_float(best.M), "best_origin": list(best.origin),
         "chains": [{"best_M": json_float(_lowest_M(c.archive)),

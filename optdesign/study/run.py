@@ -198,6 +198,40 @@ class ExchangeSolver:
         return rec
 
 
+class DescentSolver:
+    """The closed-form descent (:mod:`optdesign.optimize.descent`) from one lifted optimum.
+
+    ``solver((result, seed))`` runs :func:`~optdesign.optimize.descent.descend` from a
+    converged :class:`~optdesign.optimize.lifted.LiftedResult` and returns a record like
+    :class:`LiftedSolver`'s (``result``, ``M_reverified``, ``evaluation``) with the
+    ``outcome`` (:class:`~optdesign.optimize.descent.DescentOutcome` without its result).
+    """
+
+    def __init__(self, study: Study, robot_name: str):
+        from optdesign.optimize.lifted import LiftedProblem
+
+        self.study = study
+        self.evaluator = make_evaluator(study, robot_name)
+        self.problem = LiftedProblem(self.evaluator.problem, study.lifted)
+
+    def __call__(self, item) -> dict:
+        """The record of the descent from ``item = (lifted result, CMA-ES seed)``."""
+        from optdesign.optimize.descent import descend
+
+        start, seed = item
+        ev = self.evaluator
+        try:
+            out = descend(ev, self.problem, start, self.study.descent, seed,
+                          lift_rounds=self.study.lifted.rounds)
+        except (InputError, SolverError) as exc:  # one failed descent must not end the study
+            return {"start_x": np.asarray(start.x, float),
+                    "result": failed_lift(self.problem, start.x, str(exc))}
+        rec = {"start_x": np.asarray(start.x, float), "result": out.result,
+               "outcome": replace(out, result=None)}
+        rec.update(reverified(ev, out.result))
+        return rec
+
+
 def failed_lift(problem, x0: np.ndarray, message: str):
     """A :class:`~optdesign.optimize.lifted.LiftedResult` recording a start that raised."""
     from optdesign.optimize.lifted import LiftedResult
@@ -258,8 +292,19 @@ def _hop(study: Study, ev: NestedEvaluator, robot_index: int, chain_lifted: list
     # chain 0 keeps the seed of the single search; the others lie 100 apart (< 1000, the
     # distance between robots)
     seeds = [study.seed + 1000 * robot_index + 7 + 100 * c for c in range(len(chain_lifted))]
+
+    def descend(optima):  # finite M: converged lifted results, re-verified
+        dbar = Progress(f"[{ev.spec.name}] descent", len(optima), enabled=progress_enabled)
+        recs = executor.map(DescentSolver, (study, ev.spec.name),
+                            [(o.payload["result"], seeds[0] + 50 + k)
+                             for k, o in enumerate(optima)],
+                            progress=lambda r: dbar.step(r.get("M_reverified")))
+        return [(r["result"].x, r.get("M_reverified", float("inf")), r) for r in recs]
+
+    ds = study.descent
     result = pooled_basin_hopping(solve_batch, [lifted_optima(L) for L in chain_lifted],
-                                  ev.lower, ev.upper, hs, seeds)
+                                  ev.lower, ev.upper, hs, seeds, descend=descend,
+                                  descend_elites=ds.elites, descend_distance=ds.x_tolerance)
     if progress_enabled and bar.done < bar.total:
         bar.total = bar.done
         bar.step_to_end()

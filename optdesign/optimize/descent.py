@@ -1,0 +1,165 @@
+"""Closed-form descent: the last stage of the design search (issue 9).
+
+After basin hopping, the best optima of one seed and of another often differ only in the
+IK branch and the 7th-joint angle of a few points, not in the funnel. Two things leave a
+lifted optimum short of the bottom of its funnel:
+
+* For the UR5+1 (and the Panda) the optimum of a point lies on its κ̃ boundary, where the
+  other joints move fast with θ7, so its feasible windows are often narrower than the
+  31-value sweep that proposes branches to the lifted NLP (:data:`CANDIDATE_GRID
+  <optdesign.optimize.lifted.CANDIDATE_GRID>`): better branches go unseen. Here the
+  candidates are :func:`~optdesign.ik.certify.boundary_refined_best` (721 values, every
+  change of feasibility bisected onto κ̃), and the lifted NLP is re-solved from them until
+  no point has a better one (a fixed point of "best branch at this design" and "best
+  design for these branches").
+* For the UR5 the closed form is exact and cheap (≈ 2 ms per design), so M itself,
+  ``M_cf(x) = Σ λ_i min_b μ̃_ib(x)`` over the κ-feasible closed-form branches b (eq. 9),
+  can be searched directly: a local CMA-ES (Hansen's pycma) with steps of a few percent
+  of each range crosses the branch switches between neighbouring basins that a
+  gradient-based solve stops at. Its best design is lifted (with re-branching) like any
+  start. An infeasible point counts ``penalty · (1 + shortfall)`` there, the shortfall
+  being the smallest relative κ excess of its branches (3 without any branch).
+
+Everything here is deterministic for a given seed, so the stage keeps the search
+independent of the executor and of the number of workers.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from optdesign.errors import InputError
+from optdesign.ik.certify import boundary_refined_best, closed_form_table
+from optdesign.optimize.settings import DescentSettings
+from optdesign.robots import Robot
+
+#: Shortfall of a point without any closed-form branch within the limits (CMA objective).
+NO_BRANCH = 3.0
+
+
+def closed_form_M(problem, x: np.ndarray) -> float:
+    """``M_cf(x)`` of a 6-joint chain (module docstring); InputError for other chains."""
+    if problem.spec.nq != 6:
+        raise InputError(f"closed_form_M needs a 6-joint chain, got {problem.robot_name}")
+    p_s, design = problem.split(x)
+    _, valid, mu, kappa = closed_form_table(Robot(problem.spec, design),
+                                            problem.target_poses(p_s), w_u=problem.w_u)
+    k_max = problem.kappa_max
+    mu_best = np.where(valid & (kappa < k_max), mu, np.inf).min(axis=1)
+    excess = np.where(valid, np.maximum(kappa - k_max, 0.0) / k_max, np.inf).min(axis=1)
+    shortfall = np.where(np.isfinite(excess), excess, NO_BRANCH)
+    mu_pt = np.where(np.isfinite(mu_best), mu_best, problem.penalty * (1.0 + shortfall))
+    return float(problem.points.lam @ mu_pt)
+
+
+def local_cma(f, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+              settings: DescentSettings, seed: int) -> tuple[np.ndarray, float, int]:
+    """A local CMA-ES on ``f`` from ``x0`` in the box scaled to [0, 1]^n.
+
+    Step ``cma_sigma`` (of each range), population ``cma_popsize``, at most
+    ``cma_evaluations`` evaluations. Returns (best x, its f, evaluations); ``x0`` itself
+    when nothing better was found.
+    """
+    import cma
+
+    lo, span = np.asarray(lower, float), np.asarray(upper, float) - np.asarray(lower, float)
+    g = lambda u: f(lo + np.clip(u, 0.0, 1.0) * span)  # noqa: E731
+    u0 = np.clip((np.asarray(x0, float) - lo) / span, 0.0, 1.0)
+    f0 = g(u0)
+    es = cma.CMAEvolutionStrategy(u0, settings.cma_sigma, {
+        "bounds": [0.0, 1.0], "seed": int(seed) % (2**31 - 1) + 1, "verbose": -9,
+        "maxfevals": settings.cma_evaluations, "popsize": settings.cma_popsize,
+        "tolfun": 1e-13, "tolx": 1e-9})
+    es.optimize(g)
+    n = int(es.result.evaluations) + 1
+    if es.result.fbest is not None and es.result.fbest < f0:
+        return lo + np.clip(es.result.xbest, 0.0, 1.0) * span, float(es.result.fbest), n
+    return np.asarray(x0, float), f0, n
+
+
+@dataclass(frozen=True)
+class DescentOutcome:
+    """One closed-form descent (:func:`descend`).
+
+    Attributes:
+        result: The best converged lifted result (the start's when nothing was better).
+        start_objective: The start's lifted objective.
+        cma_start: ``M_cf`` at the start (NaN without the CMA-ES step).
+        cma_best: ``M_cf`` at the CMA-ES's best design (NaN without it).
+        cma_evaluations: Closed-form designs evaluated.
+        rounds: Re-branching solves of the fixed point.
+        solves: NLP solves in all (lifts included).
+        wall_time: Seconds.
+    """
+
+    result: object
+    start_objective: float
+    cma_start: float
+    cma_best: float
+    cma_evaluations: int
+    rounds: int
+    solves: int
+    wall_time: float
+
+
+def _fixed_point(evaluator, problem, res, settings: DescentSettings) -> tuple[object, int]:
+    """Re-solve from the refined closed-form branches until no point has a better one."""
+    pb = evaluator.problem
+    rounds = 0
+    while rounds < settings.rounds and res.success:
+        p_s, design = pb.split(res.x)
+        mu_c, q_c = boundary_refined_best(Robot(pb.spec, design), pb.target_poses(p_s),
+                                          w_u=pb.w_u, kappa_max=pb.kappa_max,
+                                          grid_points=settings.grid_points,
+                                          bisections=settings.bisections)
+        better = np.isfinite(mu_c) & (mu_c < res.mu * (1.0 - settings.rtol))
+        if not better.any():
+            break
+        rounds += 1
+        new = problem.solve(res.x, np.where(better[:, None], q_c, res.q))
+        if not (new.success and new.objective < res.objective * (1.0 - settings.rtol)):
+            break
+        res = new
+    return res, rounds
+
+
+def descend(evaluator, problem, start, settings: DescentSettings, seed: int,
+            lift_rounds: int = 8) -> DescentOutcome:
+    """The closed-form descent from a converged lifted result ``start`` (module docstring).
+
+    Args:
+        evaluator: The robot's nested evaluator.
+        problem: Its :class:`~optdesign.optimize.lifted.LiftedProblem`.
+        start: A converged :class:`~optdesign.optimize.lifted.LiftedResult`.
+        settings: The study's ``[descent]`` table.
+        seed: Seed of the CMA-ES (6-joint chains).
+        lift_rounds: Re-branching rounds of the lift from the CMA-ES's design.
+    """
+    from optdesign.optimize.lifted import lift
+
+    t0 = time.perf_counter()
+    if not start.success:
+        raise InputError("the closed-form descent starts from a converged lifted result")
+    pb = evaluator.problem
+    best, solves = start, 0
+    cma_start = cma_best = float("nan")
+    evaluations = 0
+    if pb.spec.nq == 6 and settings.cma_evaluations > 0 and pb.clearance is None:
+        x_c, cma_best, evaluations = local_cma(lambda x: closed_form_M(pb, x), start.x,
+                                               pb.lower, pb.upper, settings, seed)
+        cma_start = closed_form_M(pb, start.x)
+        if cma_best < start.objective * (1.0 - settings.rtol):
+            res = lift(evaluator, x_c, problem, rounds=lift_rounds)
+            solves += max(1, len(res.history))
+            if res.success and res.objective < best.objective:
+                best = res
+    rounds = 0
+    if pb.clearance is None:
+        best, rounds = _fixed_point(evaluator, problem, best, settings)
+        solves += rounds
+    return DescentOutcome(replace(best, wall_time=time.perf_counter() - t0),
+                          float(start.objective), cma_start, cma_best, evaluations, rounds,
+                          solves, time.perf_counter() - t0)
