@@ -219,3 +219,34 @@ def test_pooled_hopping_wants_one_seed_per_chain():
     with pytest.raises(InputError):
         pooled_basin_hopping(local_batch, [starts_from([np.zeros(2)])] * 2, LOWER, UPPER,
                              HoppingSettings(), [1])
+
+
+def test_descent_stage_descends_from_the_best_distinct_optima_once():
+    """Rule (step 6, ``descend``): the ``descend_elites`` best distinct optima, once each.
+
+    The outcomes join the archive as ``("descent", 0, k)`` with their start design, in the
+    order of the elites; without ``descend`` or with 0 elites there is no such entry.
+    """
+    s = HoppingSettings(elite=2, per_elite=4, coordinate_moves=1, generations=2, patience=2)
+    starts = starts_from([[3.2, -2.1], [1.1, 4.0], [-2.9, 2.2], [4.1, 1.0]])
+    seen = []
+
+    def descend(optima):
+        seen.append([o.x.copy() for o in optima])
+        return [(o.x * 0.5, o.M / 2, {"from": o.M}) for o in optima]
+
+    r = basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3, descend=descend,
+                      descend_elites=2, descend_distance=0.05)
+    plain = basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3)
+    elites = distinct(plain.archive, LOWER, UPPER, 0.05, s.rtol)[:2]
+    assert len(seen) == 1 and len(seen[0]) == 2
+    for x, e in zip(seen[0], elites):
+        np.testing.assert_array_equal(x, e.x)
+    added = [o for o in r.archive if o.origin[0] == "descent"]
+    assert [o.origin for o in added] == [("descent", 0, 0), ("descent", 0, 1)]
+    assert [o.M for o in added] == [e.M / 2 for e in elites]
+    assert r.best(LOWER, UPPER).M == elites[0].M / 2 == r.best_history[-1]
+    assert len(r.archive) == len(plain.archive) + 2
+    none = basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3, descend=descend,
+                         descend_elites=0)
+    assert not any(o.origin[0] == "descent" for o in none.archive) and len(seen) == 1

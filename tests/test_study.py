@@ -28,9 +28,10 @@ def tiny_study(tmp_path, name="tiny", robots='["ur5p1"]', methods='["nested"]', 
     text = text.replace("max_local_evaluations = 400", "max_local_evaluations = 40")
     text = text.replace("starts = 6\n", "starts = 1\n").replace("starts = 3\n", "starts = 1\n")
     # basin hopping: one chain, one generation of two perturbations of one elite, one fine
-    # generation
+    # generation; the descent from one optimum, a short CMA-ES, a coarse sweep
     for k, v in [("elite", 1), ("per_elite", 2), ("coordinate_moves", 1), ("generations", 1),
-                 ("polish_generations", 1), ("polish_patience", 1), ("chains", 1)]:
+                 ("polish_generations", 1), ("polish_patience", 1), ("chains", 1),
+                 ("elites", 1), ("cma_evaluations", 200), ("grid_points", 91)]:
         text = re.sub(rf"^{k} = \d+", f"{k} = {v}", text, flags=re.M)
     p = tmp_path / f"{name}.toml"
     p.write_text(text + extra)
@@ -271,3 +272,9 @@ def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
     assert starts_1 and all(s["start_x"] in own for s in starts_1)
     finite = [c["best_M"] for c in h["chains"] if c["best_M"] is not None]
     assert finite and rec["M"] <= min(finite) * (1 + 1e-12)
+    # the closed-form descent (one elite here) ran on the pool, after the fine stage
+    d = h["descent"]
+    assert d["settings"]["elites"] == 1 and len(d["starts"]) == 1
+    assert d["starts"][0]["cma_evaluations"] > 0  # the UR5: a CMA-ES on the closed form
+    assert [s["origin"][0] for s in h["solves"]][-1] == "descent"
+    assert rec["M"] <= h["best_M_before_descent"] * (1 + 1e-12)

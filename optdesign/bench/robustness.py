@@ -97,6 +97,9 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
             "M_chains": [c["best_M"] for c in hop.get("chains") or []],
             "polish_cost": sum(s["wall_time"] for s in hop.get("solves", [])
                                if s["origin"][0] == "polish"),
+            "M_before_descent": hop.get("best_M_before_descent"),
+            "descent_cost": sum(s["wall_time"] for s in hop.get("solves", [])
+                                if s["origin"][0] == "descent"),
             "wall_time": timings.get(row["robot"], {}),
             "near_best": (hop.get("near_best") or {}).get("designs"),
         }
@@ -180,6 +183,8 @@ def _tabulate(args, runs: list[dict]) -> int:
             "M_before_polish": [r["robots"][name].get("M_before_polish") for r in runs],
             "M_chains": [r["robots"][name].get("M_chains") or [] for r in runs],
             "polish_cost": [r["robots"][name].get("polish_cost", 0.0) for r in runs],
+            "M_before_descent": [r["robots"][name].get("M_before_descent") for r in runs],
+            "descent_cost": [r["robots"][name].get("descent_cost", 0.0) for r in runs],
             "wall_exchange": [r["robots"][name]["wall_time"].get("exchange", 0.0)
                               for r in runs],
             "design_spread": _design_spread([r["robots"][name]["x"] for r in runs], variables),
@@ -258,10 +263,25 @@ def _tabulate(args, runs: list[dict]) -> int:
               "|---|---|---|---|---|---|"]
         for name, t in polished:
             b = [m for m in t["M_before_polish"] if m is not None]
-            a = [m for m in t["M_after_hopping"] if m is not None]
+            a = [m for m in _after_fine_stage(t) if m is not None]
             L.append(f"| {name} | {', '.join(f'{m * 1e4:.4f}' for m in b)} | "
                      f"{max(b) / min(b) - 1:.1%} | {', '.join(f'{m * 1e4:.4f}' for m in a)} | "
                      f"{max(a) / min(a) - 1:.1%} | {np.median(t['polish_cost']):.0f} |")
+    descended = [(n, t) for n, t in table.items()
+                 if any(m is not None for m in t.get("M_before_descent") or [])
+                 and any(t.get("descent_cost") or [])]
+    if descended:
+        L += ["", "The closed-form descent after the hopping (`[descent]`), from the same runs: "
+              "best M [1e-4] per seed before it and after it, and its median cost in "
+              "process-seconds:", "",
+              "| robot | before the descent | spread | after it | spread | cost [process-s] |",
+              "|---|---|---|---|---|---|"]
+        for name, t in descended:
+            b = [m for m in t["M_before_descent"] if m is not None]
+            a = [m for m in t["M_after_hopping"] if m is not None]
+            L.append(f"| {name} | {', '.join(f'{m * 1e4:.4f}' for m in b)} | "
+                     f"{max(b) / min(b) - 1:.1%} | {', '.join(f'{m * 1e4:.4f}' for m in a)} | "
+                     f"{max(a) / min(a) - 1:.1%} | {np.median(t['descent_cost']):.0f} |")
     chained = [(n, t) for n, t in table.items()
                if t.get("M_chains") and all(len(c) > 1 for c in t["M_chains"])]
     if chained:
@@ -297,3 +317,11 @@ def _tabulate(args, runs: list[dict]) -> int:
     (out / f"{args.name}.md").write_text("\n".join(L))
     print("\n".join(L))
     return 0
+
+
+def _after_fine_stage(t: dict) -> list:
+    """Best M per seed after the fine stage: before the descent where one ran."""
+    before = t.get("M_before_descent") or []
+    if any(m is not None for m in before) and any(t.get("descent_cost") or []):
+        return before
+    return t["M_after_hopping"]

@@ -1,5 +1,6 @@
-"""Settings of the lifted NLP (``[lifted]``), the exact-judge search (``[exact]``) and the
-closed-form descent (``[descent]``).
+"""Settings of the lifted NLP, the exact-judge search and the closed-form descent.
+
+The study's ``[lifted]``, ``[exact]`` and ``[descent]`` tables.
 
 Free of CasADi and FCL, so that loading a study imports neither.
 """

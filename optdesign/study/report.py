@@ -77,11 +77,14 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
          f"`[hopping]` table). Designs {within} of the best M that lie apart (scaled "
          "distance above the merge tolerance) are listed: they share the optimum.", "",
          "With `polish_steps` a fine stage follows (small steps around the best optima "
-         "only); its columns show M before it and its generations.", "",
+         "only); its columns show M before it and its generations. With `[descent]` the "
+         "closed-form descent follows from the best distinct optima "
+         "(`optdesign.optimize.descent`); its column shows M before it.", "",
          "| robot | lifted best M [1e-4] | after hopping [1e-4] | generations (stopped) | "
          "before the fine stage [1e-4] | fine generations (stopped) | "
+         "before the descent [1e-4] | "
          f"NLP solves | cost [process-s] | distinct designs {within} |",
-         "|---|---|---|---|---|---|---|---|---|"]
+         "|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in records.items():
         h = r.get("hopping")
         if not h:
@@ -93,6 +96,7 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
                  f"{h['generations_run']} ({h['stopped']}) | "
                  f"{_m4(h.get('best_M_before_polish')) if h.get('polish_generations_run') else '–'}"
                  f" | {h.get('polish_generations_run', 0)} ({h.get('polish_stopped') or '–'}) | "
+                 f"{_m4(h.get('best_M_before_descent')) if _descended(h) else '–'} | "
                  f"{len(h['solves'])} | "
                  f"{_g(h['cost_process_seconds'], '{:.1f}')} | {len(near)} |")
     for name, r in records.items():
@@ -112,6 +116,11 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
                     f"{k}={math.degrees(v):.1f}°" if k == "beta" else f"{k}={v:.3f}"
                     for k, v in sorted(d["design"].items())) for d in near[:4]))
     return L
+
+
+def _descended(h: dict) -> bool:
+    """Whether the hopping record has a closed-form descent."""
+    return bool((h.get("descent") or {}).get("starts"))
 
 
 def _m4(M: float | None) -> str:

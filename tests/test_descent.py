@@ -1,0 +1,113 @@
+"""Closed-form descent (optdesign.optimize.descent, issue 9) and its refined branches."""
+
+import json
+
+import numpy as np
+import pytest
+
+from optdesign.config import REPO_ROOT
+from optdesign.errors import ConfigError, InputError
+from optdesign.ik.certify import boundary_refined_best, certify, closed_form_table
+from optdesign.index import mu_kappa_at, torque_weights
+from optdesign.kinematics.numeric import rotation_angle
+from optdesign.optimize.descent import closed_form_M, local_cma
+from optdesign.optimize.settings import DescentSettings
+from optdesign.robots import Robot
+from optdesign.study.config import load_study
+from optdesign.study.problem import design_problem
+
+RESULTS = REPO_ROOT / "results" / "filippeschi2021"
+
+
+def committed(robot_name):
+    study = load_study("filippeschi2021")
+    pb = design_problem(study, robot_name)
+    rec = json.loads((RESULTS / f"{robot_name}.json").read_text())
+    x = pb.vector(rec["design"])
+    p_s, design = pb.split(x)
+    return pb, rec, Robot(pb.spec, design), pb.target_poses(p_s)
+
+
+def test_refined_branches_reach_their_targets_and_are_kappa_feasible():
+    """Rule: every refined candidate is an IK solution (1e-9) within the limits, κ < κ̃."""
+    pb, _, robot, T = committed("ur5p1")
+    mu, q = boundary_refined_best(robot, T, w_u=pb.w_u, kappa_max=pb.kappa_max)
+    assert np.isfinite(mu).all()
+    F = np.array([robot.fk(qi) for qi in q])
+    assert np.abs(F[:, :3, 3] - T[:, :3, 3]).max() < 1e-9
+    assert rotation_angle(np.swapaxes(F[:, :3, :3], -1, -2) @ T[:, :3, :3]).max() < 1e-9
+    assert ((q >= robot.lower - 1e-12) & (q <= robot.upper + 1e-12)).all()
+    mu2, kappa = mu_kappa_at(robot.geometry, q, torque_weights(robot.effort), pb.w_u,
+                             robot.length_scale)
+    np.testing.assert_allclose(mu2, mu, rtol=1e-9)
+    assert (kappa < pb.kappa_max).all()
+
+
+def test_refined_branches_are_never_worse_than_the_sweep_and_find_the_kappa_boundary():
+    """Rule: the refined best is at most the sweep's best at every point.
+
+    And below it where a point's optimum lies on its κ̃ boundary between two sweep values
+    (the committed UR5+1 design has such points: the reason for the refinement).
+    """
+    pb, _, robot, T = committed("ur5p1")
+    grid = np.linspace(robot.lower[6], robot.upper[6], 721)
+    _, valid, mu_g, kappa_g = closed_form_table(robot, T, w_u=pb.w_u, theta7=grid)
+    sweep = np.where(valid & (kappa_g < pb.kappa_max), mu_g, np.inf).min(axis=1)
+    mu, _ = boundary_refined_best(robot, T, w_u=pb.w_u, kappa_max=pb.kappa_max,
+                                  grid_points=721)
+    assert (mu <= sweep).all()
+    assert (mu < sweep * (1 - 1e-3)).sum() >= 3
+
+
+def test_refined_branches_of_the_ur5_are_the_exact_closed_form_optimum():
+    """Rule: without redundancy the refinement is the certification's closed-form best."""
+    pb, _, robot, T = committed("ur5")
+    mu, q = boundary_refined_best(robot, T, w_u=pb.w_u, kappa_max=pb.kappa_max)
+    cert = certify(robot, T, np.zeros(len(T)), kappa_max=pb.kappa_max, w_u=pb.w_u)
+    np.testing.assert_array_equal(mu, cert.mu_closed_form)
+    np.testing.assert_array_equal(q, cert.q_closed_form)
+
+
+def test_closed_form_M_of_the_ur5_is_the_committed_M():
+    """Rule: M_cf is eq. 9 over the exact closed-form optimum of every point.
+
+    So at the committed UR5 design (every point certified best) it equals the committed M.
+    """
+    pb, rec, _, _ = committed("ur5")
+    assert rec["certification"]["found_best_count"] == len(rec["points"])
+    assert closed_form_M(pb, pb.vector(rec["design"])) == pytest.approx(rec["M"], rel=1e-9)
+    with pytest.raises(InputError):
+        closed_form_M(design_problem(load_study("filippeschi2021"), "ur5p1"),
+                      np.zeros(6))
+
+
+def test_local_cma_improves_a_smooth_function_and_never_returns_worse_than_its_start():
+    """Rule: the local CMA-ES returns its best design, or the start when nothing beat it."""
+    lo, hi = np.zeros(3), np.ones(3)
+    f = lambda x: float(np.sum((x - 0.3) ** 2))  # noqa: E731
+    s = DescentSettings(cma_evaluations=600, cma_sigma=0.1, cma_popsize=8)
+    x, fx, n = local_cma(f, np.full(3, 0.6), lo, hi, s, seed=1)
+    assert fx < 1e-6 and np.abs(x - 0.3).max() < 1e-3 and n <= 600 + 8 + 1
+    spike = lambda x: 0.0 if np.allclose(x, 0.6) else 1.0  # noqa: E731
+    x, fx, _ = local_cma(spike, np.full(3, 0.6), lo, hi, s, seed=1)
+    assert fx == 0.0 and np.allclose(x, 0.6)
+    a = local_cma(f, np.full(3, 0.6), lo, hi, s, seed=4)
+    b = local_cma(f, np.full(3, 0.6), lo, hi, s, seed=4)
+    np.testing.assert_array_equal(a[0], b[0])
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ("elites = 3\n", "elites = -1\n", "descent.elites"),
+    ("cma_sigma = 0.03", "cma_sigma = 2.0", "descent.cma_sigma"),
+    ("grid_points = 721", "grid_points = 1", "descent.grid_points"),
+    ("bisections = 40", "bisect = 40", "descent.bisect"),
+])
+def test_invalid_descent_table_names_file_and_key(tmp_path, old, new, key):
+    """Rule: an invalid ``[descent]`` raises ConfigError naming the file and the key."""
+    text = (REPO_ROOT / "studies" / "filippeschi2021.toml").read_text()
+    assert text.count(old) == 1
+    p = tmp_path / "bad.toml"
+    p.write_text(text.replace(old, new))
+    with pytest.raises(ConfigError) as err:
+        load_study(p)
+    assert err.value.key == key and str(p) in str(err.value)
