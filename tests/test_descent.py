@@ -97,7 +97,7 @@ def test_local_cma_improves_a_smooth_function_and_never_returns_worse_than_its_s
 
 
 @pytest.mark.parametrize("old, new, key", [
-    ("elites = 3\n", "elites = -1\n", "descent.elites"),
+    ("elites = 4\n", "elites = -1\n", "descent.elites"),
     ("cma_sigma = 0.03", "cma_sigma = 2.0", "descent.cma_sigma"),
     ("grid_points = 721", "grid_points = 1", "descent.grid_points"),
     ("bisections = 40", "bisect = 40", "descent.bisect"),
