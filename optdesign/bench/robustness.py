@@ -252,36 +252,23 @@ def _tabulate(args, runs: list[dict]) -> int:
             row += (f" {t['spread']:.1%} | "
                     f"{np.median(np.add(to_hop, t['wall_exchange'])):.0f} |")
         L.append(row)
-    polished = [(n, t) for n, t in table.items()
+    polished = [(n, [m for m in t["M_before_polish"] if m is not None],
+                 [m for m in _after_fine_stage(t) if m is not None], t["polish_cost"])
+                for n, t in table.items()
                 if any(m is not None for m in t.get("M_before_polish") or [])
                 and any(t.get("polish_cost") or [])]
-    if polished:
-        L += ["", "The fine stage of the hopping (`polish_steps`), from the same runs: best M "
-              "[1e-4] per seed before it and after it, and its median cost in process-seconds "
-              "(the sum over its NLP solves, independent of the number of workers):", "",
-              "| robot | before the fine stage | spread | after it | spread | cost [process-s] |",
-              "|---|---|---|---|---|---|"]
-        for name, t in polished:
-            b = [m for m in t["M_before_polish"] if m is not None]
-            a = [m for m in _after_fine_stage(t) if m is not None]
-            L.append(f"| {name} | {', '.join(f'{m * 1e4:.4f}' for m in b)} | "
-                     f"{max(b) / min(b) - 1:.1%} | {', '.join(f'{m * 1e4:.4f}' for m in a)} | "
-                     f"{max(a) / min(a) - 1:.1%} | {np.median(t['polish_cost']):.0f} |")
-    descended = [(n, t) for n, t in table.items()
+    L += _stage_table("The fine stage of the hopping (`polish_steps`), from the same runs: best "
+                      "M [1e-4] per seed before it and after it, and its median cost in "
+                      "process-seconds (the sum over its NLP solves, independent of the number "
+                      "of workers):", "the fine stage", polished)
+    descended = [(n, [m for m in t["M_before_descent"] if m is not None],
+                  [m for m in t["M_after_hopping"] if m is not None], t["descent_cost"])
+                 for n, t in table.items()
                  if any(m is not None for m in t.get("M_before_descent") or [])
                  and any(t.get("descent_cost") or [])]
-    if descended:
-        L += ["", "The closed-form descent after the hopping (`[descent]`), from the same runs: "
-              "best M [1e-4] per seed before it and after it, and its median cost in "
-              "process-seconds:", "",
-              "| robot | before the descent | spread | after it | spread | cost [process-s] |",
-              "|---|---|---|---|---|---|"]
-        for name, t in descended:
-            b = [m for m in t["M_before_descent"] if m is not None]
-            a = [m for m in t["M_after_hopping"] if m is not None]
-            L.append(f"| {name} | {', '.join(f'{m * 1e4:.4f}' for m in b)} | "
-                     f"{max(b) / min(b) - 1:.1%} | {', '.join(f'{m * 1e4:.4f}' for m in a)} | "
-                     f"{max(a) / min(a) - 1:.1%} | {np.median(t['descent_cost']):.0f} |")
+    L += _stage_table("The closed-form descent after the hopping (`[descent]`), from the same "
+                      "runs: best M [1e-4] per seed before it and after it, and its median "
+                      "cost in process-seconds:", "the descent", descended)
     chained = [(n, t) for n, t in table.items()
                if t.get("M_chains") and all(len(c) > 1 for c in t["M_chains"])]
     if chained:
@@ -325,3 +312,16 @@ def _after_fine_stage(t: dict) -> list:
     if any(m is not None for m in before) and any(t.get("descent_cost") or []):
         return before
     return t["M_after_hopping"]
+
+
+def _stage_table(caption: str, stage: str, rows: list) -> list[str]:
+    """Lines of a before/after table of one stage: rows of (robot, before, after, costs)."""
+    if not rows:
+        return []
+    L = ["", caption, "", f"| robot | before {stage} | spread | after it | spread | "
+         "cost [process-s] |", "|---|---|---|---|---|---|"]
+    for name, b, a, cost in rows:
+        L.append(f"| {name} | {', '.join(f'{m * 1e4:.4f}' for m in b)} | "
+                 f"{max(b) / min(b) - 1:.1%} | {', '.join(f'{m * 1e4:.4f}' for m in a)} | "
+                 f"{max(a) / min(a) - 1:.1%} | {np.median(cost):.0f} |")
+    return L

@@ -96,13 +96,11 @@ class RobotOutcome:
     exchange: list | None = None
 
 
-class LiftedSolver:
-    """One lifted solve from a start design, re-verified (built once per worker process).
+class _StageSolver:
+    """A solver of one study stage, built once per worker process.
 
-    ``solver(x0)`` runs :func:`~optdesign.optimize.lifted.lift` (with the study's rounds of
-    re-branching) and re-evaluates a converged design with the nested evaluator, with the
-    paper's six seeds (``M_paper_seeds``) and with the lifted joints added as seeds
-    (``M_reverified``, the M that ranks the design).
+    It holds the robot's nested evaluator and its lifted NLP (built once, reused by every
+    solve of the process).
     """
 
     def __init__(self, study: Study, robot_name: str):
@@ -111,6 +109,16 @@ class LiftedSolver:
         self.study = study
         self.evaluator = make_evaluator(study, robot_name)
         self.problem = LiftedProblem(self.evaluator.problem, study.lifted)
+
+
+class LiftedSolver(_StageSolver):
+    """One lifted solve from a start design, re-verified (built once per worker process).
+
+    ``solver(x0)`` runs :func:`~optdesign.optimize.lifted.lift` (with the study's rounds of
+    re-branching) and re-evaluates a converged design with the nested evaluator, with the
+    paper's six seeds (``M_paper_seeds``) and with the lifted joints added as seeds
+    (``M_reverified``, the M that ranks the design).
+    """
 
     def __call__(self, item) -> dict:
         """The record of one lifted solve from ``x0`` or ``(x0, abandon_above)``.
@@ -161,7 +169,7 @@ def lifted_optima(lifted: list[dict]) -> list:
                     r["start_x"], r) for k, r in enumerate(lifted)]
 
 
-class ExchangeSolver:
+class ExchangeSolver(_StageSolver):
     """Branch exchanges (:mod:`optdesign.optimize.exchange`) from one lifted optimum.
 
     ``solver(result)`` runs :func:`~optdesign.optimize.exchange.exchange_descent` from a
@@ -169,13 +177,6 @@ class ExchangeSolver:
     :class:`LiftedSolver`'s (``result``, ``M_reverified``, ``evaluation``) with the
     ``outcome`` (:class:`~optdesign.optimize.exchange.ExchangeOutcome` without its result).
     """
-
-    def __init__(self, study: Study, robot_name: str):
-        from optdesign.optimize.lifted import LiftedProblem
-
-        self.study = study
-        self.evaluator = make_evaluator(study, robot_name)
-        self.problem = LiftedProblem(self.evaluator.problem, study.lifted)
 
     def __call__(self, start) -> dict:
         """The record of the exchange descent from the lifted result ``start``."""
@@ -198,7 +199,7 @@ class ExchangeSolver:
         return rec
 
 
-class DescentSolver:
+class DescentSolver(_StageSolver):
     """The closed-form descent (:mod:`optdesign.optimize.descent`) from one lifted optimum.
 
     ``solver((result, seed))`` runs :func:`~optdesign.optimize.descent.descend` from a
@@ -206,13 +207,6 @@ class DescentSolver:
     :class:`LiftedSolver`'s (``result``, ``M_reverified``, ``evaluation``) with the
     ``outcome`` (:class:`~optdesign.optimize.descent.DescentOutcome` without its result).
     """
-
-    def __init__(self, study: Study, robot_name: str):
-        from optdesign.optimize.lifted import LiftedProblem
-
-        self.study = study
-        self.evaluator = make_evaluator(study, robot_name)
-        self.problem = LiftedProblem(self.evaluator.problem, study.lifted)
 
     def __call__(self, item) -> dict:
         """The record of the descent from ``item = (lifted result, CMA-ES seed)``."""
