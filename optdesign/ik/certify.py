@@ -202,11 +202,12 @@ def boundary_refined_best(robot, targets: np.ndarray, *, w_u: np.ndarray, kappa_
 
     For 7-joint chains the optimum of a point typically lies *on* its κ̃ boundary: μ̃
     falls as the arm nears a singularity, and near one the other joints move fast with
-    θ7 / q7, so the feasible windows of a branch can be narrower than a grid step (in the
-    default study's UR5+1 optimum, the best μ̃ of a 91-value sweep is up to 2.4 × the
-    lifted one). So, besides every grid value, every change of feasibility of one branch
-    between adjacent grid values (both within the limits) is bisected ``bisections``
-    times onto the κ̃ boundary, and its feasible end is a candidate too. For the UR5 this
+    θ7 / q7, so the feasible windows of a branch can be narrower than a grid step (the
+    certification in ``results/filippeschi2021/summary.md`` shows it for the UR5+1: its
+    91-value sweep sums to far more than the lifted choice). So, besides every grid value,
+    every change of feasibility of one branch between adjacent grid values (both within
+    the limits) is bisected ``bisections`` times onto the κ̃ boundary, and its feasible
+    end is a candidate too. For the UR5 this
     is the exact closed-form optimum (no redundancy).
 
     Returns:

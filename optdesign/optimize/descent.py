@@ -12,7 +12,7 @@ lifted optimum short of the bottom of its funnel:
   change of feasibility bisected onto κ̃), and the lifted NLP is re-solved from them until
   no point has a better one (a fixed point of "best branch at this design" and "best
   design for these branches").
-* For the UR5 the closed form is exact and cheap (≈ 2 ms per design), so M itself,
+* For the UR5 the closed form is exact and cheap, so M itself,
   ``M_cf(x) = Σ λ_i min_b μ̃_ib(x)`` over the κ-feasible closed-form branches b (eq. 9),
   can be searched directly: a local CMA-ES (Hansen's pycma) with steps of a few percent
   of each range crosses the branch switches between neighbouring basins that a
