@@ -10,3 +10,13 @@ ROBOTS = ["ur5", "ur5p1", "panda", "panda_axis", "pa10"]
 def rng():
     """A seeded generator (seed 20210101), so every test is repeatable."""
     return np.random.default_rng(20210101)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Run the tests marked ``long`` first.
+
+    With ``pytest -n 2`` (pytest-xdist) the long test then starts at once on one worker,
+    while the other worker takes the rest of the suite, instead of starting last and
+    leaving the other worker idle until it ends.
+    """
+    items.sort(key=lambda item: item.get_closest_marker("long") is None)

@@ -103,6 +103,7 @@ def test_sensitivity_M_never_rises_as_kappa_bound_loosens(tmp_path):
         assert all(b <= a * (1 + 1e-12) for a, b in zip(vals, vals[1:])), (name, vals)
 
 
+@pytest.mark.long
 def test_ur5_rerun_from_scratch_stores_a_self_consistent_optimum(tmp_path):
     """Rule: a fresh run's stored M is Σ λ_i μ̃_i recomputed from its stored joints (eq. 9).
 
