@@ -255,6 +255,73 @@ def boundary_refined_best(robot, targets: np.ndarray, *, w_u: np.ndarray, kappa_
 
 
 @dataclass(frozen=True)
+class WindowCandidate:
+    """One IK window of one target: a start for the lifted NLP (:func:`window_candidates`).
+
+    Attributes:
+        point: Index of the target.
+        mu: μ̃ of ``q`` [-].
+        kappa: κ of ``q`` [-].
+        q: The configuration (n,) [rad].
+        feasible: Whether ``κ < κ̃`` at ``q`` (False for a near-feasible dip).
+    """
+
+    point: int
+    mu: float
+    kappa: float
+    q: np.ndarray
+    feasible: bool
+
+
+def window_candidates(robot, targets: np.ndarray, *, w_u: np.ndarray, kappa_max: float,
+                      grid_points: int = 721, near: float = 1.3) -> list[WindowCandidate]:
+    """Every IK window of every target at this design, as a start for the lifted NLP.
+
+    A window is a run of adjacent 7th-joint sweep values over which one closed-form
+    branch is κ-feasible; its candidate is the sweep value of least μ̃ in the run. A
+    *near-feasible dip* is a sweep value where a branch within the limits has a local
+    minimum of κ along the sweep with ``κ̃ ≤ κ < near · κ̃``: no window at this design,
+    but one may open as the design moves (the optimum's windows are often that narrow:
+    :func:`boundary_refined_best`). For 6-joint chains the "sweep" is one value, so each
+    branch within the limits with ``κ < near · κ̃`` is a candidate.
+
+    Returns:
+        The candidates of all targets, in target, branch, sweep order.
+    """
+    T = np.asarray(targets, dtype=float)
+    G = int(grid_points) if robot.nq == 7 else 1
+    grid = np.linspace(robot.lower[6], robot.upper[6], G) if robot.nq == 7 else None
+    q, valid, mu, kappa = closed_form_table(robot, T, w_u=w_u, theta7=grid)
+    N, n = q.shape[0], q.shape[-1]
+    # (N, 8, G): branch-major along the sweep
+    q = q.reshape(N, G, 8, n).transpose(0, 2, 1, 3)
+    valid, mu, kappa = (a.reshape(N, G, 8).transpose(0, 2, 1) for a in (valid, mu, kappa))
+    feasible = valid & (kappa < kappa_max)
+    out: list[WindowCandidate] = []
+
+    def add(i, b, k, ok):
+        out.append(WindowCandidate(int(i), float(mu[i, b, k]), float(kappa[i, b, k]),
+                                   q[i, b, k].copy(), ok))
+
+    k_near = np.where(valid & ~feasible & (kappa < near * kappa_max), kappa, np.inf)
+    left = np.concatenate([np.full((N, 8, 1), np.inf), k_near[..., :-1]], axis=-1)
+    right = np.concatenate([k_near[..., 1:], np.full((N, 8, 1), np.inf)], axis=-1)
+    dip = np.isfinite(k_near) & (k_near <= left) & (k_near <= right)
+    if G > 1:  # a dip needs a neighbour on each side; at the ends it is the limit's
+        dip[..., 0] = dip[..., -1] = False
+    for i in range(N):
+        for b in range(8):
+            f = feasible[i, b]
+            if f.any():
+                edges = np.flatnonzero(np.diff(np.concatenate([[0], f.astype(int), [0]])))
+                for start, stop in zip(edges[::2], edges[1::2]):
+                    add(i, b, start + int(np.argmin(mu[i, b, start:stop])), True)
+            for k in np.flatnonzero(dip[i, b]):
+                add(i, b, k, False)
+    return out
+
+
+@dataclass(frozen=True)
 class Certification:
     """Per-target comparison of the multistart's choice with the closed-form optimum.
 

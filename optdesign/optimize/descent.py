@@ -32,12 +32,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from optdesign.errors import InputError
-from optdesign.ik.certify import boundary_refined_best, closed_form_table
+from optdesign.ik.certify import boundary_refined_best, closed_form_table, window_candidates
 from optdesign.optimize.settings import DescentSettings
 from optdesign.robots import Robot
 
 #: Shortfall of a point without any closed-form branch within the limits (CMA objective).
 NO_BRANCH = 3.0
+
+#: A window candidate within this many radians of a point's joints (every joint, wrapped)
+#: is the window the point already has; it is not tried as a swap [rad].
+SAME_WINDOW = 0.3
 
 
 def closed_form_M(problem, x: np.ndarray) -> float:
@@ -91,8 +95,10 @@ class DescentOutcome:
         cma_best: ``M_cf`` at the CMA-ES's best design (NaN without it).
         cma_evaluations: Closed-form designs evaluated.
         rounds: Re-branching solves of the fixed point.
-        solves: NLP solves in all (lifts included).
+        solves: NLP solves in all (lifts and window swaps included).
         wall_time: Seconds.
+        swap_solves: NLP solves of the window swaps (:func:`window_swaps`).
+        swaps: Window swaps taken.
     """
 
     result: object
@@ -103,6 +109,8 @@ class DescentOutcome:
     rounds: int
     solves: int
     wall_time: float
+    swap_solves: int = 0
+    swaps: int = 0
 
 
 def _fixed_point(evaluator, problem, res, settings: DescentSettings) -> tuple[object, int]:
@@ -124,6 +132,66 @@ def _fixed_point(evaluator, problem, res, settings: DescentSettings) -> tuple[ob
             break
         res = new
     return res, rounds
+
+
+def _swap_trials(pb, res, settings: DescentSettings) -> list[tuple[float, int, np.ndarray]]:
+    """The window swaps worth trying at ``res``: (estimated gain, point, joints), best first.
+
+    The estimated gain of moving point i to a window of μ̃ = m is ``λ_i (m − μ̃_i)`` at the
+    current design (negative is better); at most ``swap_per_point`` per point.
+    """
+    p_s, design = pb.split(res.x)
+    cands = window_candidates(Robot(pb.spec, design), pb.target_poses(p_s), w_u=pb.w_u,
+                              kappa_max=pb.kappa_max, grid_points=settings.grid_points,
+                              near=settings.swap_near)
+    lam = pb.points.lam
+    trials = []
+    for c in cands:
+        dq = np.angle(np.exp(1j * (c.q - res.q[c.point])))
+        if np.abs(dq).max() >= SAME_WINDOW:
+            trials.append((float(lam[c.point] * (c.mu - res.mu[c.point])), c.point, c.q))
+    trials.sort(key=lambda t: t[0])
+    kept, per_point = [], {}
+    for t in trials:
+        if per_point.get(t[1], 0) < settings.swap_per_point:
+            kept.append(t)
+            per_point[t[1]] = per_point.get(t[1], 0) + 1
+    return kept
+
+
+def window_swaps(evaluator, problem, res, settings: DescentSettings) -> tuple[object, int, int]:
+    """Move one point at a time to another IK window, while that lowers the lifted M.
+
+    The fixed point (:func:`_fixed_point`) only takes a point's *best* window at the
+    current design. But two optima of one funnel can differ in the windows of several
+    points, each of which is better only once the design has moved for it; and a window
+    that is closed here may open a few millimetres away. So every window of every point
+    (:func:`~optdesign.ik.certify.window_candidates`: the feasible ones and the
+    near-feasible κ dips) is a trial: the lifted NLP re-solved from the current joints
+    with that one point moved to it, design free. Trials go best estimated gain first; the
+    first that lowers the objective by ``rtol`` is taken, the windows are found again at
+    the new design, and the search goes on until a whole pass takes none or
+    ``swap_solves`` NLP solves are spent.
+
+    Returns:
+        (result, solves, swaps taken).
+    """
+    pb = evaluator.problem
+    solves = taken = 0
+    improved = True
+    while improved and solves < settings.swap_solves and res.success:
+        improved = False
+        for _, i, q_i in _swap_trials(pb, res, settings):
+            if solves >= settings.swap_solves:
+                break
+            q0 = res.q.copy()
+            q0[i] = q_i
+            new = problem.solve(res.x, q0)
+            solves += 1
+            if new.success and new.objective < res.objective * (1.0 - settings.rtol):
+                res, taken, improved = new, taken + 1, True
+                break
+    return res, solves, taken
 
 
 def descend(evaluator, problem, start, settings: DescentSettings, seed: int,
@@ -156,10 +224,15 @@ def descend(evaluator, problem, start, settings: DescentSettings, seed: int,
             solves += max(1, len(res.history))
             if res.success and res.objective < best.objective:
                 best = res
-    rounds = 0
+    rounds = swap_solves = swaps = 0
     if pb.clearance is None:
         best, rounds = _fixed_point(evaluator, problem, best, settings)
-        solves += rounds
+        if settings.swap_solves > 0:
+            best, swap_solves, swaps = window_swaps(evaluator, problem, best, settings)
+            if swaps:
+                best, more = _fixed_point(evaluator, problem, best, settings)
+                rounds += more
+        solves += rounds + swap_solves
     return DescentOutcome(replace(best, wall_time=time.perf_counter() - t0),
                           float(start.objective), cma_start, cma_best, evaluations, rounds,
-                          solves, time.perf_counter() - t0)
+                          solves, time.perf_counter() - t0, swap_solves, swaps)

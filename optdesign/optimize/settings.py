@@ -72,6 +72,15 @@ class ExactSettings:
                              f"{self.restart_shrink!r}")
 
 
+#: The ``[descent]`` integers and their least values.
+DESCENT_INTEGERS = (("elites", 0), ("grid_points", 2), ("bisections", 0), ("rounds", 0),
+                    ("cma_evaluations", 0), ("cma_popsize", 2), ("swap_solves", 0),
+                    ("swap_per_point", 1))
+#: The ``[descent]`` numbers and their open-closed ranges (lo, hi].
+DESCENT_NUMBERS = (("x_tolerance", 0.0, 1.0), ("rtol", 0.0, 0.1), ("cma_sigma", 0.0, 1.0),
+                   ("swap_near", 1.0, 10.0))
+
+
 @dataclass(frozen=True)
 class DescentSettings:
     """The ``[descent]`` table of a study (:mod:`optdesign.optimize.descent`).
@@ -86,6 +95,9 @@ class DescentSettings:
         cma_evaluations: Closed-form designs of the local CMA-ES (6-joint chains; 0: none).
         cma_sigma: Its initial step, as a fraction of each variable's range [-].
         cma_popsize: Its population [-].
+        swap_solves: NLP solves of the window swaps after the fixed point (0: none) [-].
+        swap_per_point: Window swaps tried per point and pass, best estimated gain first [-].
+        swap_near: A branch's κ dip below ``swap_near · κ̃`` is a near-feasible window [-].
     """
 
     elites: int = 0
@@ -97,15 +109,17 @@ class DescentSettings:
     cma_evaluations: int = 3000
     cma_sigma: float = 0.03
     cma_popsize: int = 16
+    swap_solves: int = 0
+    swap_per_point: int = 3
+    swap_near: float = 1.3
 
     def __post_init__(self):
-        for name, low in (("elites", 0), ("grid_points", 2), ("bisections", 0), ("rounds", 0),
-                          ("cma_evaluations", 0), ("cma_popsize", 2)):
+        for name, low in DESCENT_INTEGERS:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < low:
                 raise InputError(f"[descent] {name}: expected an integer ≥ {low}, found {v!r}")
-        for name, hi in (("x_tolerance", 1.0), ("rtol", 0.1), ("cma_sigma", 1.0)):
+        for name, lo, hi in DESCENT_NUMBERS:
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and 0 < v <= hi):
-                raise InputError(f"[descent] {name}: expected a number in (0, {hi}], found "
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and lo < v <= hi):
+                raise InputError(f"[descent] {name}: expected a number in ({lo}, {hi}], found "
                                  f"{v!r}")

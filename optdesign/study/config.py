@@ -16,7 +16,13 @@ from optdesign.index import PENALTY, wrench_weights
 from optdesign.optimize.exchange import ExchangeSettings
 from optdesign.optimize.hopping import HoppingSettings
 from optdesign.optimize.robust import AGGREGATES
-from optdesign.optimize.settings import DescentSettings, ExactSettings, LiftedSettings
+from optdesign.optimize.settings import (
+    DESCENT_INTEGERS,
+    DESCENT_NUMBERS,
+    DescentSettings,
+    ExactSettings,
+    LiftedSettings,
+)
 from optdesign.patient import load_patient
 from optdesign.robots import read_chain_spec
 
@@ -263,13 +269,11 @@ def _descent(t: Table) -> DescentSettings:
     """The ``[descent]`` table (:class:`~optdesign.optimize.settings.DescentSettings`)."""
     d = DescentSettings()
     t.unknown_keys(set(DescentSettings.__dataclass_fields__))
-    kw = {k: t.integer(k, getattr(d, k), minimum=low)
-          for k, low in (("elites", 0), ("grid_points", 2), ("bisections", 0), ("rounds", 0),
-                         ("cma_evaluations", 0), ("cma_popsize", 2))}
-    for k, hi in (("x_tolerance", 1.0), ("rtol", 0.1), ("cma_sigma", 1.0)):
+    kw = {k: t.integer(k, getattr(d, k), minimum=low) for k, low in DESCENT_INTEGERS}
+    for k, lo, hi in DESCENT_NUMBERS:
         kw[k] = t.number(k, getattr(d, k), positive=True)
-        if kw[k] > hi:
-            raise t.error(k, f"a number in (0, {hi}]", kw[k])
+        if not lo < kw[k] <= hi:
+            raise t.error(k, f"a number in ({lo}, {hi}]", kw[k])
     return DescentSettings(**kw)
 
 

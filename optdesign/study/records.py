@@ -192,7 +192,8 @@ def descent_record(study: Study, h) -> dict:
                        "M_reverified": json_float(o.M),
                        "cma_start": json_float(d.cma_start), "cma_best": json_float(d.cma_best),
                        "cma_evaluations": d.cma_evaluations, "rounds": d.rounds,
-                       "solves": d.solves, "wall_time": d.wall_time})
+                       "solves": d.solves, "swap_solves": d.swap_solves,
+                       "swaps": d.swaps, "wall_time": d.wall_time})
     return {"settings": asdict(study.descent), "starts": starts}
 
 
