@@ -7,10 +7,15 @@ import pytest
 
 from optdesign.config import REPO_ROOT
 from optdesign.errors import ConfigError, InputError
-from optdesign.ik.certify import boundary_refined_best, certify, closed_form_table
+from optdesign.ik.certify import (
+    boundary_refined_best,
+    certify,
+    closed_form_table,
+    window_candidates,
+)
 from optdesign.index import mu_kappa_at, torque_weights
 from optdesign.kinematics.numeric import rotation_angle
-from optdesign.optimize.descent import closed_form_M, local_cma
+from optdesign.optimize.descent import SAME_WINDOW, closed_form_M, local_cma, window_swaps
 from optdesign.optimize.settings import DescentSettings
 from optdesign.robots import Robot
 from optdesign.study.config import load_study
@@ -101,6 +106,9 @@ def test_local_cma_improves_a_smooth_function_and_never_returns_worse_than_its_s
     ("cma_sigma = 0.03", "cma_sigma = 2.0", "descent.cma_sigma"),
     ("grid_points = 721", "grid_points = 1", "descent.grid_points"),
     ("bisections = 40", "bisect = 40", "descent.bisect"),
+    ("swap_near = 1.3", "swap_near = 1.0", "descent.swap_near"),
+    ("swap_per_point = 3", "swap_per_point = 0", "descent.swap_per_point"),
+    ("swap_solves = 200", "swap_solves = 2.5", "descent.swap_solves"),
 ])
 def test_invalid_descent_table_names_file_and_key(tmp_path, old, new, key):
     """Rule: an invalid ``[descent]`` raises ConfigError naming the file and the key."""
@@ -111,3 +119,79 @@ def test_invalid_descent_table_names_file_and_key(tmp_path, old, new, key):
     with pytest.raises(ConfigError) as err:
         load_study(p)
     assert err.value.key == key and str(p) in str(err.value)
+
+
+def test_window_candidates_are_ik_solutions_and_cover_the_sweeps_best():
+    """Rule: every window candidate is an IK solution (1e-9) within the limits.
+
+    Feasible ones have κ < κ̃, the near-feasible dips κ̃ ≤ κ < near · κ̃; each point's best
+    feasible candidate is its sweep's best (a window's candidate is its least μ̃).
+    """
+    pb, _, robot, T = committed("ur5p1")
+    near, G = 1.3, 91
+    cands = window_candidates(robot, T, w_u=pb.w_u, kappa_max=pb.kappa_max, grid_points=G,
+                              near=near)
+    q = np.array([c.q for c in cands])
+    F = np.array([robot.fk(qi) for qi in q])
+    Tc = T[[c.point for c in cands]]
+    assert np.abs(F[:, :3, 3] - Tc[:, :3, 3]).max() < 1e-9
+    assert rotation_angle(np.swapaxes(F[:, :3, :3], -1, -2) @ Tc[:, :3, :3]).max() < 1e-9
+    assert ((q >= robot.lower - 1e-12) & (q <= robot.upper + 1e-12)).all()
+    mu, kappa = mu_kappa_at(robot.geometry, q, torque_weights(robot.effort), pb.w_u,
+                            robot.length_scale)
+    np.testing.assert_allclose(mu, [c.mu for c in cands], rtol=1e-9)
+    feas = np.array([c.feasible for c in cands])
+    assert (kappa[feas] < pb.kappa_max).all()
+    assert ((kappa[~feas] >= pb.kappa_max) & (kappa[~feas] < near * pb.kappa_max)).all()
+    assert (~feas).any()  # the committed optimum has points near their κ̃ boundary
+    grid = np.linspace(robot.lower[6], robot.upper[6], G)
+    _, valid, mu_g, kappa_g = closed_form_table(robot, T, w_u=pb.w_u, theta7=grid)
+    sweep = np.where(valid & (kappa_g < pb.kappa_max), mu_g, np.inf).min(axis=1)
+    best = np.full(len(T), np.inf)
+    for c in cands:
+        if c.feasible:
+            best[c.point] = min(best[c.point], c.mu)
+    np.testing.assert_array_equal(best, sweep)
+
+
+def test_window_candidates_of_the_ur5_are_its_branches_below_near_kappa():
+    """Rule: without redundancy a window is a branch within the limits, κ < near · κ̃."""
+    pb, _, robot, T = committed("ur5")
+    cands = window_candidates(robot, T, w_u=pb.w_u, kappa_max=pb.kappa_max, near=1.3)
+    _, valid, _, kappa = closed_form_table(robot, T, w_u=pb.w_u)
+    assert len(cands) == int((valid & (kappa < 1.3 * pb.kappa_max)).sum())
+    assert sum(c.feasible for c in cands) == int((valid & (kappa < pb.kappa_max)).sum())
+
+
+def test_window_swaps_bring_a_point_back_to_its_better_window():
+    """Rule: window swaps never raise M, and undo a point moved to a worse window.
+
+    From the committed UR5+1 optimum, each of its three most-weighted points (λ μ̃) in
+    turn is moved to its worst other feasible window and the lifted NLP re-solved (M
+    higher). Within 30 solves the swaps must lower M every time, and return to the
+    committed M (1e-4 relative) at least once: a moved point also moves the design, which
+    can close the point's old window or open a path to another optimum, so not every
+    perturbation comes back.
+    """
+    from optdesign.optimize.lifted import LiftedProblem
+
+    study = load_study("filippeschi2021")
+    pb, rec, robot, T = committed("ur5p1")
+    lp = LiftedProblem(pb, study.lifted)
+    x = pb.vector(rec["design"])
+    q_opt = np.array([p["q"] for p in rec["points"]])
+    cands = window_candidates(robot, T, w_u=pb.w_u, kappa_max=pb.kappa_max)
+    s = DescentSettings(swap_solves=30)
+    back = 0
+    for i in np.argsort(-pb.points.lam * np.array([p["mu"] for p in rec["points"]]))[:3]:
+        other = [c for c in cands if c.point == i and c.feasible
+                 and np.abs(np.angle(np.exp(1j * (c.q - q_opt[i])))).max() >= SAME_WINDOW]
+        assert other, f"point {i} has another feasible window"
+        q = q_opt.copy()
+        q[i] = max(other, key=lambda c: c.mu).q
+        start = lp.solve(x, q)
+        assert start.success and start.objective > rec["M"] * (1 + 1e-3), i
+        res, solves, taken = window_swaps(lp, start, s)
+        assert solves <= 30 and taken >= 1 and res.objective < start.objective, i
+        back += res.objective == pytest.approx(rec["M"], rel=1e-4)
+    assert back >= 1, back

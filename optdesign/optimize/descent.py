@@ -19,6 +19,12 @@ lifted optimum short of the bottom of its funnel:
   gradient-based solve stops at. Its best design is lifted (with re-branching) like any
   start. An infeasible point counts ``penalty · (1 + shortfall)`` there, the shortfall
   being the smallest relative κ excess of its branches (3 without any branch).
+* Last, for every chain, the window swaps (:func:`window_swaps`): optima of one funnel
+  also differ in the IK windows of a few points, each of which pays only once the design
+  has moved for it, so the fixed point's "best window here" does not see them. One point
+  at a time is moved to another of its windows, or to a κ dip just above κ̃ where a
+  window may open, and the lifted NLP re-solved with the design free; the first that
+  lowers M is kept.
 
 Everything here is deterministic for a given seed, so the stage keeps the search
 independent of the executor and of the number of workers.
@@ -159,7 +165,7 @@ def _swap_trials(pb, res, settings: DescentSettings) -> list[tuple[float, int, n
     return kept
 
 
-def window_swaps(evaluator, problem, res, settings: DescentSettings) -> tuple[object, int, int]:
+def window_swaps(problem, res, settings: DescentSettings) -> tuple[object, int, int]:
     """Move one point at a time to another IK window, while that lowers the lifted M.
 
     The fixed point (:func:`_fixed_point`) only takes a point's *best* window at the
@@ -173,10 +179,15 @@ def window_swaps(evaluator, problem, res, settings: DescentSettings) -> tuple[ob
     the new design, and the search goes on until a whole pass takes none or
     ``swap_solves`` NLP solves are spent.
 
+    Args:
+        problem: The robot's :class:`~optdesign.optimize.lifted.LiftedProblem`.
+        res: A converged lifted result.
+        settings: The study's ``[descent]`` table (``swap_*``, ``grid_points``, ``rtol``).
+
     Returns:
         (result, solves, swaps taken).
     """
-    pb = evaluator.problem
+    pb = problem.problem
     solves = taken = 0
     improved = True
     while improved and solves < settings.swap_solves and res.success:
@@ -228,7 +239,7 @@ def descend(evaluator, problem, start, settings: DescentSettings, seed: int,
     if pb.clearance is None:
         best, rounds = _fixed_point(evaluator, problem, best, settings)
         if settings.swap_solves > 0:
-            best, swap_solves, swaps = window_swaps(evaluator, problem, best, settings)
+            best, swap_solves, swaps = window_swaps(problem, best, settings)
             if swaps:
                 best, more = _fixed_point(evaluator, problem, best, settings)
                 rounds += more
