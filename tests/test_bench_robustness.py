@@ -56,9 +56,39 @@ def test_chain_table_gives_the_spread_of_the_best_of_the_first_k_chains(tmp_path
                        _stored_run(3, [1.31, 1.3, 1.5])], "load_average_end": [1.0, 1.0, 1.0]}
     src = tmp_path / "stored.json"
     src.write_text(json.dumps(stored))
-    args = Namespace(seeds=[1], from_json=str(src), out=str(tmp_path), name="rb", quick=False,
+    args = Namespace(seeds=[1], from_json=[str(src)], out=str(tmp_path), name="rb", quick=False,
                      robots=None, set=[], study="filippeschi2021")
     assert run(args) == 0
     md = (tmp_path / "rb.md").read_text()
     row = next(line for line in md.splitlines() if line.startswith("| ur5 | 15.4%"))
     assert row.split(" | ")[1:4] == ["15.4%", "0.0%", "0.0%"]
+
+
+def test_stored_runs_of_other_robots_merge_per_seed_and_others_are_refused():
+    """Rule: runs of one study and seeds but other robots merge seed by seed.
+
+    Each merged run holds the robots of both, its wall time is their sum; files of other
+    seeds, or sharing a robot, are refused with the file named.
+    """
+    from optdesign.bench.robustness import merge_stored
+
+    def stored(robot, seeds, wall):
+        runs = []
+        for s in seeds:
+            r = _stored_run(s, [1.3])
+            r["robots"] = {robot: r["robots"]["ur5"]}
+            r["wall_time"] = wall
+            runs.append(r)
+        return {"study": "filippeschi2021", "seeds": seeds, "overrides": [], "runs": runs,
+                "load_average_end": [wall, 1.0, 1.0]}
+
+    a, b = stored("ur5", [1, 2], 3.0), stored("ur5p1", [1, 2], 5.0)
+    m = merge_stored([("a.json", a), ("b.json", b)])
+    assert [r["seed"] for r in m["runs"]] == [1, 2]
+    assert all(list(r["robots"]) == ["ur5", "ur5p1"] and r["wall_time"] == 8.0
+               for r in m["runs"])
+    assert m["merged_from"] == ["a.json", "b.json"] and m["load_average_end"][0] == 5.0
+    with pytest.raises(ValueError, match="c.json: seeds"):
+        merge_stored([("a.json", a), ("c.json", stored("panda", [1, 3], 1.0))])
+    with pytest.raises(ValueError, match="robot ur5 is also in a.json"):
+        merge_stored([("a.json", a), ("d.json", stored("ur5", [1, 2], 1.0))])

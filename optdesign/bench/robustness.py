@@ -36,8 +36,10 @@ def add_arguments(p) -> None:
     add_robots(p, help="only these robots")
     add_workers(p, what="processes per run")
     p.add_argument("--name", default="robustness", help="output file stem")
-    p.add_argument("--from-json", help="re-tabulate the runs stored in a robustness.json "
-                                       "(no study is run)")
+    p.add_argument("--from-json", nargs="+", metavar="JSON",
+                   help="re-tabulate the runs stored in robustness JSON files (no study is "
+                        "run); several files of one study and seeds but other robots are "
+                        "merged per seed")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
                    help="override [hopping] settings of the study (a budget point of the "
                         "trade-off, e.g. generations=20 patience=6)")
@@ -129,11 +131,17 @@ def run(args) -> int:
         return 2
     runs = []
     if args.from_json:  # re-tabulate stored runs (no study is run)
-        stored = json.loads(Path(args.from_json).read_text())
+        try:
+            stored = merge_stored([(p, json.loads(Path(p).read_text()))
+                                   for p in args.from_json])
+        except ValueError as exc:
+            sys.stderr.write(f"{exc}\n")
+            return 2
         runs = stored["runs"]
         args.seeds, args.set = stored["seeds"], stored.get("overrides", [])
         args.study = stored["study"]
         args.load_at_end = stored.get("load_average_end")
+        args.merged_from = stored.get("merged_from")
         from optdesign.study.config import load_study
 
         ran = list(runs[0]["robots"])
@@ -156,6 +164,40 @@ def run(args) -> int:
                                             for k, v in r["robots"].items())
                   + f" ({r['wall_time']:.0f} s)", flush=True)
     return _tabulate(args, runs)
+
+
+def merge_stored(files: list[tuple[str, dict]]) -> dict:
+    """One stored benchmark from several of one study, seeds and overrides, other robots.
+
+    Run k of the result holds the robots of run k of every file (the same seed); its wall
+    time is their sum (the runs were made one after the other) and its command theirs,
+    joined by "; ". One file is returned as it is.
+
+    Raises:
+        ValueError: The files differ in study, seeds or overrides, or share a robot.
+    """
+    if len(files) == 1:
+        return files[0][1]
+    (p0, first), merged_robots = files[0], {}
+    for path, d in files:
+        for key in ("study", "seeds", "overrides"):
+            if d.get(key) != first.get(key):
+                raise ValueError(f"{path}: {key} is {d.get(key)!r}, but {p0} has "
+                                 f"{first.get(key)!r}; only runs of one study, seeds and "
+                                 "overrides can be merged")
+        for name in d["runs"][0]["robots"]:
+            if name in merged_robots:
+                raise ValueError(f"{path}: robot {name} is also in {merged_robots[name]}")
+            merged_robots[name] = path
+    runs = []
+    for parts in zip(*(d["runs"] for _, d in files)):
+        runs.append({"seed": parts[0]["seed"],
+                     "wall_time": sum(r["wall_time"] for r in parts),
+                     "command": "; ".join(r["command"] for r in parts),
+                     "robots": {k: v for r in parts for k, v in r["robots"].items()}})
+    loads = [d.get("load_average_end") for _, d in files if d.get("load_average_end")]
+    return {**first, "runs": runs, "merged_from": [str(p) for p, _ in files],
+            "load_average_end": max(loads, key=lambda a: a[0]) if loads else None}
 
 
 def _tabulate(args, runs: list[dict]) -> int:
@@ -198,6 +240,8 @@ def _tabulate(args, runs: list[dict]) -> int:
             "wall_time_median": float(np.median(walls)), "cpu_count": os.cpu_count(),
             "load_average_end": getattr(args, "load_at_end", None) or os.getloadavg(),
             "quick": bool(args.quick)}
+    if getattr(args, "merged_from", None):
+        data["merged_from"] = args.merged_from
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / f"{args.name}.json").write_text(json.dumps(data, indent=1) + "\n")
@@ -211,6 +255,12 @@ def _tabulate(args, runs: list[dict]) -> int:
         cmd += f" --set {' '.join(args.set)}"
     if args.name != "robustness":
         cmd += f" --name {args.name}"
+    merged = getattr(args, "merged_from", None)
+    if merged:
+        cmd = (f"optdesign bench robustness --from-json {' '.join(merged)}"
+               + (f" --name {args.name}" if args.name != "robustness" else "")
+               + "`, merging per seed the runs of separate invocations of `"
+               + cmd.split(" --robots")[0])
     L = [f"# Benchmark: reproducibility of the optimum over seeds (`{args.study}`)", "",
          f"Produced by `{cmd}`: the study (`optdesign run {args.study} --seed S "
          "--no-figures --no-collisions`"
