@@ -240,27 +240,26 @@ def _tabulate(args, runs: list[dict]) -> int:
             "wall_time_median": float(np.median(walls)), "cpu_count": os.cpu_count(),
             "load_average_end": getattr(args, "load_at_end", None) or os.getloadavg(),
             "quick": bool(args.quick)}
-    if getattr(args, "merged_from", None):
-        data["merged_from"] = args.merged_from
+    merged = getattr(args, "merged_from", None)
+    if merged:
+        data["merged_from"] = merged
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / f"{args.name}.json").write_text(json.dumps(data, indent=1) + "\n")
+    name = f" --name {args.name}" if args.name != "robustness" else ""
     cmd = "optdesign bench robustness"
     if args.study != "filippeschi2021":
         cmd += f" --study {args.study}"
     cmd += f" --seeds {' '.join(map(str, args.seeds))}"
-    if args.robots:
-        cmd += f" --robots {' '.join(args.robots)}"
-    if args.set:
-        cmd += f" --set {' '.join(args.set)}"
-    if args.name != "robustness":
-        cmd += f" --name {args.name}"
-    merged = getattr(args, "merged_from", None)
-    if merged:
-        cmd = (f"optdesign bench robustness --from-json {' '.join(merged)}"
-               + (f" --name {args.name}" if args.name != "robustness" else "")
-               + "`, merging per seed the runs of separate invocations of `"
-               + cmd.split(" --robots")[0])
+    if merged:  # the invocations ran other robots each; --set is named below
+        cmd = (f"optdesign bench robustness --from-json {' '.join(merged)}{name}`, merging "
+               f"per seed the runs of separate invocations of `{cmd}")
+    else:
+        if args.robots:
+            cmd += f" --robots {' '.join(args.robots)}"
+        if args.set:
+            cmd += f" --set {' '.join(args.set)}"
+        cmd += name
     L = [f"# Benchmark: reproducibility of the optimum over seeds (`{args.study}`)", "",
          f"Produced by `{cmd}`: the study (`optdesign run {args.study} --seed S "
          "--no-figures --no-collisions`"

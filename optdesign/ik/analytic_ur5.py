@@ -115,6 +115,11 @@ def wrap_angle(theta: np.ndarray) -> np.ndarray:
     return np.pi - np.mod(np.pi - theta, TWO_PI)
 
 
+def largest_joint_change(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest joint difference between two configurations, angles wrapped to (−π, π]."""
+    return float(np.max(np.abs(wrap_angle(np.asarray(a, float) - np.asarray(b, float)))))
+
+
 def _dh(theta: np.ndarray, d: float, a: float, ca: float, sa: float) -> np.ndarray:
     """Standard-DH link transforms ``Rz(θ) Tz(d) Tx(a) Rx(α)``, shape ``theta.shape + (4, 4)``."""
     ct, st = np.cos(theta), np.sin(theta)

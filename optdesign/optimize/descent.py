@@ -38,6 +38,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from optdesign.errors import InputError
+from optdesign.ik.analytic_ur5 import largest_joint_change
 from optdesign.ik.certify import boundary_refined_best, closed_form_table, window_candidates
 from optdesign.optimize.settings import DescentSettings
 from optdesign.robots import Robot
@@ -46,7 +47,8 @@ from optdesign.robots import Robot
 NO_BRANCH = 3.0
 
 #: A window candidate within this many radians of a point's joints (every joint, wrapped)
-#: is the window the point already has; it is not tried as a swap [rad].
+#: is the window the point already has; it is not tried as a swap [rad] (the branch
+#: exchange's default ``min_joint_change`` for "another branch").
 SAME_WINDOW = 0.3
 
 
@@ -153,8 +155,7 @@ def _swap_trials(pb, res, settings: DescentSettings) -> list[tuple[float, int, n
     lam = pb.points.lam
     trials = []
     for c in cands:
-        dq = np.angle(np.exp(1j * (c.q - res.q[c.point])))
-        if np.abs(dq).max() >= SAME_WINDOW:
+        if largest_joint_change(c.q, res.q[c.point]) >= SAME_WINDOW:
             trials.append((float(lam[c.point] * (c.mu - res.mu[c.point])), c.point, c.q))
     trials.sort(key=lambda t: t[0])
     kept, per_point = [], {}

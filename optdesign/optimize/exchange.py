@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from optdesign.errors import InputError, SolverError
+from optdesign.ik.analytic_ur5 import largest_joint_change
 
 
 @dataclass(frozen=True)
@@ -120,13 +121,6 @@ class ExchangeOutcome:
     wall_time: float
 
 
-def _angle_change(a: np.ndarray, b: np.ndarray) -> float:
-    """Largest joint difference between two configurations, angles wrapped to (−π, π]."""
-    from optdesign.ik.analytic_ur5 import wrap_angle
-
-    return float(np.max(np.abs(wrap_angle(np.asarray(a, float) - np.asarray(b, float)))))
-
-
 def exchange_candidates(evaluator, x: np.ndarray, q: np.ndarray, mu: np.ndarray,
                         settings: ExchangeSettings, grid_points: int = 31
                         ) -> list[tuple[float, int, np.ndarray]] | None:
@@ -161,7 +155,7 @@ def exchange_candidates(evaluator, x: np.ndarray, q: np.ndarray, mu: np.ndarray,
             j = slots[int(np.argmin(mu_c[i, slots]))]
             if not np.isfinite(mu_c[i, j]):
                 continue
-            if _angle_change(qc[i, j], q[i]) <= settings.min_joint_change:
+            if largest_joint_change(qc[i, j], q[i]) <= settings.min_joint_change:
                 continue  # the point's own branch
             out.append((float(mu_c[i, j] - mu[i]), i, qc[i, j].copy()))
     out.sort(key=lambda t: (t[0], t[1]))
