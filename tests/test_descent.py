@@ -15,7 +15,14 @@ from optdesign.ik.certify import (
 )
 from optdesign.index import mu_kappa_at, torque_weights
 from optdesign.kinematics.numeric import rotation_angle
-from optdesign.optimize.descent import SAME_WINDOW, closed_form_M, local_cma, window_swaps
+from optdesign.optimize.descent import (
+    SAME_WINDOW,
+    closed_form_M,
+    kick_designs,
+    kicked_descent,
+    local_cma,
+    window_swaps,
+)
 from optdesign.optimize.settings import DescentSettings
 from optdesign.robots import Robot
 from optdesign.study.config import load_study
@@ -109,6 +116,8 @@ def test_local_cma_improves_a_smooth_function_and_never_returns_worse_than_its_s
     ("swap_near = 1.3", "swap_near = 1.0", "descent.swap_near"),
     ("swap_per_point = 3", "swap_per_point = 0", "descent.swap_per_point"),
     ("swap_solves = 200", "swap_solves = 2.5", "descent.swap_solves"),
+    ("kick_passes = 3", "kick_passes = -1", "descent.kick_passes"),
+    ("kick_fraction = 0.05", "kick_fraction = 0.6", "descent.kick_fraction"),
 ])
 def test_invalid_descent_table_names_file_and_key(tmp_path, old, new, key):
     """Rule: an invalid ``[descent]`` raises ConfigError naming the file and the key."""
@@ -195,3 +204,61 @@ def test_window_swaps_bring_a_point_back_to_its_better_window():
         assert solves <= 30 and taken >= 1 and res.objective < start.objective, i
         back += res.objective == pytest.approx(rec["M"], rel=1e-4)
     assert back >= 1, back
+
+
+def test_kick_designs_move_one_variable_by_the_fraction_within_the_bounds():
+    """Rule: each kick moves exactly one variable by ± fraction of its range, clipped.
+
+    A variable on its lower bound has no "−" kick (the bound leaves it in place), one near
+    its upper bound is clipped to it; the order is variable 0 −, 0 +, 1 −, …; a fraction
+    outside (0, 0.5] is refused.
+    """
+    lo, hi = np.array([0.0, -1.0, 10.0]), np.array([1.0, 1.0, 20.0])
+    x = np.array([0.0, 0.98, 15.0])
+    kicks = kick_designs(x, lo, hi, 0.05)
+    assert [k for k, _ in kicks] == [(0, 1), (1, -1), (1, 1), (2, -1), (2, 1)]
+    for (k, sign), xk in kicks:
+        others = np.arange(3) != k
+        np.testing.assert_array_equal(xk[others], x[others])
+        assert lo[k] <= xk[k] <= hi[k]
+    np.testing.assert_allclose([xk[k] for (k, _), xk in kicks],
+                               [0.05, 0.88, 1.0, 14.5, 15.5], atol=1e-12)
+    for bad in (0.0, 0.51):
+        with pytest.raises(InputError):
+            kick_designs(x, lo, hi, bad)
+
+
+def test_a_design_kick_crosses_from_the_ur5p1s_other_funnel_to_the_committed_optimum():
+    """Rule: a kick of 5 % of one range reaches the funnel no one-point swap reaches.
+
+    Seeds 2 and 3 of ``results/bench/robustness_swaps_ur5p1.json`` ended in another funnel
+    of the UR5+1 (x_s ≈ 0.381 m against 0.353 m). From seed 2's design on its best windows
+    (the fixed point there: M ≥ 1.05 × the committed M), the kicks of ``kick_designs`` at
+    the default study's fraction include one (y_G − 5 %) whose kicked descent returns the
+    committed M (1e-4 relative); each kicked descent's result is a converged lifted solve.
+    """
+    from optdesign.optimize.descent import _fixed_point
+    from optdesign.optimize.lifted import LiftedProblem
+    from optdesign.study.run import make_evaluator
+
+    study = load_study("filippeschi2021")
+    ev = make_evaluator(study, "ur5p1")
+    pb = ev.problem
+    lp = LiftedProblem(pb, study.lifted)
+    rec = json.loads((RESULTS / "ur5p1.json").read_text())
+    bench = json.loads((REPO_ROOT / "results" / "bench" / "robustness_swaps_ur5p1.json")
+                       .read_text())
+    x2 = np.array(next(r for r in bench["runs"] if r["seed"] == 2)["robots"]["ur5p1"]["x"])
+    s = study.descent
+    p_s, design = pb.split(x2)
+    mu, q = boundary_refined_best(Robot(pb.spec, design), pb.target_poses(p_s), w_u=pb.w_u,
+                                  kappa_max=pb.kappa_max, grid_points=s.grid_points,
+                                  bisections=s.bisections)
+    assert np.isfinite(mu).all()
+    base, _ = _fixed_point(ev, lp, lp.solve(x2, q), s)
+    assert base.success and base.objective > 1.05 * rec["M"]
+    kicks = dict(kick_designs(base.x, pb.lower, pb.upper, s.kick_fraction))
+    y_G = pb.variables.index("y_G")
+    out = kicked_descent(ev, lp, base, kicks[(y_G, -1)], (y_G, -1), s)
+    assert out.result.success and out.kick == (y_G, -1)
+    assert out.result.objective == pytest.approx(rec["M"], rel=1e-4)

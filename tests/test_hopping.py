@@ -250,3 +250,41 @@ def test_descent_stage_descends_from_the_best_distinct_optima_once():
     none = basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3, descend=descend,
                          descend_elites=0)
     assert not any(o.origin[0] == "descent" for o in none.archive) and len(seen) == 1
+
+
+def test_kick_stage_kicks_the_best_again_while_a_pass_improves_it():
+    """Rule (step 7, ``kick``): each pass kicks the archive's best; stop on no improvement.
+
+    A fake kick halves M for its first two calls and then returns only worse optima: the
+    stage runs three passes (the third finds nothing better), each from the best of the
+    archive at that time, tagged ``("descent", p, k)`` with the kicked design as start;
+    ``kick_passes`` caps the passes and 0 passes (or no callable) adds nothing.
+    """
+    s = HoppingSettings(elite=2, per_elite=4, coordinate_moves=1, generations=2, patience=2)
+    starts = starts_from([[3.2, -2.1], [1.1, 4.0], [-2.9, 2.2], [4.1, 1.0]])
+    seen = []
+
+    def kick(best):
+        seen.append(best)
+        factor = 0.5 if len(seen) <= 2 else 2.0
+        return [(best.x + d, best.M * factor * (1 + 0.1 * k), None)
+                for k, d in enumerate(([0.1, 0.0], [0.0, 0.1]))]
+
+    plain = basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3)
+    r = basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3, kick=kick, kick_passes=5)
+    M0 = plain.best(LOWER, UPPER).M
+    assert len(seen) == 3
+    assert [o.M for o in seen] == pytest.approx([M0, M0 / 2, M0 / 4])
+    added = r.archive[len(plain.archive):]
+    assert [o.origin for o in added] == [("descent", p, k) for p in (1, 2, 3) for k in (0, 1)]
+    np.testing.assert_array_equal(added[2].start_x, seen[1].x)
+    assert r.best(LOWER, UPPER).M == pytest.approx(M0 / 4) == r.best_history[-1]
+    seen.clear()
+    capped = basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3, kick=kick,
+                           kick_passes=1)
+    assert len(seen) == 1 and len(capped.archive) == len(plain.archive) + 2
+    seen.clear()
+    for off in (dict(kick=kick, kick_passes=0), dict(kick=None, kick_passes=3)):
+        assert len(basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3,
+                                 **off).archive) == len(plain.archive)
+    assert not seen

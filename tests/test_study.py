@@ -32,7 +32,7 @@ def tiny_study(tmp_path, name="tiny", robots='["ur5p1"]', methods='["nested"]', 
     for k, v in [("elite", 1), ("per_elite", 2), ("coordinate_moves", 1), ("generations", 1),
                  ("polish_generations", 1), ("polish_patience", 1), ("chains", 1),
                  ("elites", 1), ("cma_evaluations", 200), ("grid_points", 91),
-                 ("swap_solves", 20)]:
+                 ("swap_solves", 20), ("kick_passes", 1)]:
         text = re.sub(rf"^{k} = \d+", f"{k} = {v}", text, flags=re.M)
     p = tmp_path / f"{name}.toml"
     p.write_text(text + extra)

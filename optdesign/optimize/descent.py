@@ -25,6 +25,14 @@ lifted optimum short of the bottom of its funnel:
   at a time is moved to another of its windows, or to a κ dip just above κ̃ where a
   window may open, and the lifted NLP re-solved with the design free; the first that
   lowers M is kept.
+* Last of all, the design kicks (:func:`kick_designs`, :func:`kicked_descent`), from the
+  best optimum of the whole descent: one variable moved by ``kick_fraction`` of its range,
+  each point put on its best window *at the kicked design*, the lifted NLP solved from
+  there and the fixed point run. Two funnels of the UR5+1 differ in the windows of about
+  eight points at once, several of which exist only near their own design, so no one-point
+  swap crosses between them; a kick of a few centimetres puts those windows in reach
+  (results/bench/robustness.md). A pass tries every kick; the best kept result starts the
+  next pass while a pass lowers M.
 
 Everything here is deterministic for a given seed, so the stage keeps the search
 independent of the executor and of the number of workers.
@@ -107,6 +115,8 @@ class DescentOutcome:
         wall_time: Seconds.
         swap_solves: NLP solves of the window swaps (:func:`window_swaps`).
         swaps: Window swaps taken.
+        kick: For a design kick (:func:`kicked_descent`), ``(variable index, ±1)``;
+            None for a descent.
     """
 
     result: object
@@ -119,6 +129,7 @@ class DescentOutcome:
     wall_time: float
     swap_solves: int = 0
     swaps: int = 0
+    kick: tuple | None = None
 
 
 def _fixed_point(evaluator, problem, res, settings: DescentSettings) -> tuple[object, int]:
@@ -248,3 +259,65 @@ def descend(evaluator, problem, start, settings: DescentSettings, seed: int,
     return DescentOutcome(replace(best, wall_time=time.perf_counter() - t0),
                           float(start.objective), cma_start, cma_best, evaluations, rounds,
                           solves, time.perf_counter() - t0, swap_solves, swaps)
+
+
+def kick_designs(x: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 fraction: float) -> list[tuple[tuple[int, int], np.ndarray]]:
+    """The design kicks from ``x``: each variable moved by ``± fraction`` of its range.
+
+    Clipped to the bounds; a kick that the bound leaves where it was is dropped. In the
+    order variable 0 −, variable 0 +, variable 1 −, …
+
+    Returns:
+        ``[((variable index, sign), kicked design), …]``.
+    """
+    x = np.asarray(x, float)
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    if not 0.0 < fraction <= 0.5:
+        raise InputError(f"kick fraction must lie in (0, 0.5], got {fraction}")
+    out = []
+    for k in range(x.size):
+        for sign in (-1, 1):
+            xk = x.copy()
+            xk[k] = np.clip(x[k] + sign * fraction * (upper[k] - lower[k]), lower[k], upper[k])
+            if abs(xk[k] - x[k]) > 1e-12:
+                out.append(((k, sign), xk))
+    return out
+
+
+def kicked_descent(evaluator, problem, start, x_kick: np.ndarray, kick: tuple,
+                   settings: DescentSettings) -> DescentOutcome:
+    """The lifted NLP from the kicked design ``x_kick`` on its best windows, then the fixed point.
+
+    Each point starts on its best κ-feasible window at ``x_kick``
+    (:func:`~optdesign.ik.certify.boundary_refined_best`), or on its joints in ``start``
+    where it has none there; the NLP is solved with the design free from ``x_kick``, and
+    the fixed point (:func:`_fixed_point`) run from its optimum. The outcome's result is
+    that optimum even when it is worse than ``start`` (the caller compares).
+
+    Args:
+        evaluator: The robot's nested evaluator.
+        problem: Its :class:`~optdesign.optimize.lifted.LiftedProblem`.
+        start: The converged lifted result that was kicked.
+        x_kick: The kicked design (:func:`kick_designs`).
+        kick: ``(variable index, ±1)``, recorded.
+        settings: The study's ``[descent]`` table.
+    """
+    t0 = time.perf_counter()
+    pb = evaluator.problem
+    if pb.clearance is not None:
+        raise InputError("the design kicks do not support the clearance constraint")
+    p_s, design = pb.split(np.asarray(x_kick, float))
+    mu_c, q_c = boundary_refined_best(Robot(pb.spec, design), pb.target_poses(p_s),
+                                      w_u=pb.w_u, kappa_max=pb.kappa_max,
+                                      grid_points=settings.grid_points,
+                                      bisections=settings.bisections)
+    q0 = np.where(np.isfinite(mu_c)[:, None], q_c, start.q)
+    res = problem.solve(np.asarray(x_kick, float), q0)
+    rounds = 0
+    if res.success:
+        res, rounds = _fixed_point(evaluator, problem, res, settings)
+    wall = time.perf_counter() - t0
+    return DescentOutcome(replace(res, wall_time=wall), float(start.objective),
+                          float("nan"), float("nan"), 0, rounds, 1 + rounds, wall,
+                          kick=tuple(int(v) for v in kick))

@@ -29,7 +29,11 @@ basin hopping"):
    a better neighbouring basin;
 6. with a ``descend`` callable (the study's closed-form descent,
    :mod:`optdesign.optimize.descent`), the ``descend_elites`` best distinct optima of the
-   final archive are each descended from once, and the outcomes join the archive.
+   final archive are each descended from once, and the outcomes join the archive;
+7. with a ``kick`` callable (the descent's design kicks,
+   :func:`optdesign.optimize.descent.kick_designs`), the best optimum of the archive is
+   kicked and every kick solved; the outcomes join the archive, and while a pass lowers
+   the best M (by ``rtol``), the new best is kicked again, at most ``kick_passes`` times.
 
 The perturbations of generation g come from ``numpy.random.default_rng([seed, g])`` (of
 the fine stage: ``[seed, 1, g]``) and
@@ -116,7 +120,8 @@ class Optimum:
         x: Design vector.
         M: Objective (inf for a failed solve).
         origin: Where it came from: ``("start", k)``, ``("hop", generation, k)``, in the
-            fine stage ``("polish", generation, k)``, of the descent ``("descent", 0, k)``.
+            fine stage ``("polish", generation, k)``, of the descent ``("descent", 0, k)``,
+            of kick pass p ``("descent", p, k)``.
         start_x: The design the local solve started from.
         payload: Whatever the local solver returned beside x and M (kept for the records).
         chain: The coarse search (of :func:`pooled_basin_hopping`) that found it; 0 for
@@ -222,7 +227,8 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
                   settings: HoppingSettings, seed: int,
                   progress: Callable[[int, float], None] | None = None,
                   descend: Callable | None = None, descend_elites: int = 0,
-                  descend_distance: float = 0.0) -> HoppingResult:
+                  descend_distance: float = 0.0, kick: Callable | None = None,
+                  kick_passes: int = 0) -> HoppingResult:
     """Monotonic basin hopping from ``starts``, the fine stage, the descent (module doc).
 
     Args:
@@ -239,6 +245,9 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
             in order (step 6 of the module docstring); None: no descent.
         descend_elites: How many of the best distinct optima it descends from.
         descend_distance: Scaled distance within which two optima count as one there.
+        kick: ``kick(optimum)`` returns ``(x, M, payload)`` per design kick from it
+            (step 7 of the module docstring); None: no kicks.
+        kick_passes: At most this many passes of kicks.
     """
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     out = HoppingResult(archive=list(starts))
@@ -252,6 +261,7 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
         s.elite_distance, s.generations, s.patience, lambda g: [seed, g], progress)
     _fine_stage(out, solve_batch, lower, upper, s, seed, progress)
     _descent_stage(out, descend, descend_elites, descend_distance, lower, upper, s.rtol)
+    _kick_stage(out, kick, kick_passes, lower, upper, s.rtol)
     return out
 
 
@@ -260,7 +270,8 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
                          seeds: Sequence[int],
                          progress: Callable[[int, float], None] | None = None,
                          descend: Callable | None = None, descend_elites: int = 0,
-                         descend_distance: float = 0.0) -> HoppingResult:
+                         descend_distance: float = 0.0, kick: Callable | None = None,
+                         kick_passes: int = 0) -> HoppingResult:
     """``len(chain_starts)`` independent coarse searches, pooled, then one fine stage.
 
     Chain c runs the coarse stage of :func:`basin_hopping` from ``chain_starts[c]`` with
@@ -269,10 +280,11 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
     (seed ``seeds[0]``) runs on the pooled archive. One chain gives exactly
     :func:`basin_hopping`'s result. ``best_history`` is chain 0's, then (for several chains)
     the pooled best, then the fine generations', then the descent's. ``descend``,
-    ``descend_elites`` and ``descend_distance`` as for :func:`basin_hopping`, on the pool.
+    ``descend_elites``, ``descend_distance``, ``kick`` and ``kick_passes`` as for
+    :func:`basin_hopping`, on the pool.
     """
     descent = dict(descend=descend, descend_elites=descend_elites,
-                   descend_distance=descend_distance)
+                   descend_distance=descend_distance, kick=kick, kick_passes=kick_passes)
     if len(chain_starts) != len(seeds) or not chain_starts:
         raise InputError(f"one seed per chain: {len(chain_starts)} chains, {len(seeds)} seeds")
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
@@ -292,6 +304,7 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
     _fine_stage(out, solve_batch, lower, upper, settings, seeds[0], progress)
     _descent_stage(out, descend, descend_elites, descend_distance, lower, upper,
                    settings.rtol)
+    _kick_stage(out, kick, kick_passes, lower, upper, settings.rtol)
     return out
 
 
@@ -305,6 +318,26 @@ def _descent_stage(out: HoppingResult, descend, elites: int, x_tolerance: float,
         out.archive.append(Optimum(np.asarray(x, float), float(M), ("descent", 0, k), o.x,
                                    payload))
     out.best_history.append(out.best(lower, upper, rtol).M)
+
+
+def _kick_stage(out: HoppingResult, kick, passes: int, lower, upper, rtol: float) -> None:
+    """Step 7 of the module docstring: kicks from the best optimum while a pass improves it.
+
+    Pass p's optima are tagged ``("descent", p, k)`` (p ≥ 1; the descent's own are pass 0),
+    so that they count as the descent's in the records.
+    """
+    if kick is None or passes < 1 or not any(np.isfinite(o.M) for o in out.archive):
+        return
+    best = out.best(lower, upper, rtol)
+    for p in range(1, passes + 1):
+        for k, (x, M, payload) in enumerate(kick(best)):
+            out.archive.append(Optimum(np.asarray(x, float), float(M), ("descent", p, k),
+                                       best.x, payload))
+        new = out.best(lower, upper, rtol)
+        out.best_history.append(new.M)
+        if not new.M < best.M * (1.0 - rtol):
+            return
+        best = new
 
 
 def _fine_stage(out: HoppingResult, solve_batch, lower, upper, s: HoppingSettings, seed: int,

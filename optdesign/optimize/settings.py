@@ -75,10 +75,10 @@ class ExactSettings:
 #: The ``[descent]`` integers and their least values.
 DESCENT_INTEGERS = (("elites", 0), ("grid_points", 2), ("bisections", 0), ("rounds", 0),
                     ("cma_evaluations", 0), ("cma_popsize", 2), ("swap_solves", 0),
-                    ("swap_per_point", 1))
+                    ("swap_per_point", 1), ("kick_passes", 0))
 #: The ``[descent]`` numbers and their open-closed ranges (lo, hi].
 DESCENT_NUMBERS = (("x_tolerance", 0.0, 1.0), ("rtol", 0.0, 0.1), ("cma_sigma", 0.0, 1.0),
-                   ("swap_near", 1.0, 10.0))
+                   ("swap_near", 1.0, 10.0), ("kick_fraction", 0.0, 0.5))
 
 
 @dataclass(frozen=True)
@@ -98,6 +98,9 @@ class DescentSettings:
         swap_solves: NLP solves of the window swaps after the fixed point (0: none) [-].
         swap_per_point: Window swaps tried per point and pass, best estimated gain first [-].
         swap_near: A branch's κ dip below ``swap_near · κ̃`` is a near-feasible window [-].
+        kick_passes: Passes of the design kicks from the best optimum after the descent
+            (:func:`~optdesign.optimize.descent.kick_designs`; 0: none) [-].
+        kick_fraction: A kick moves one variable by this fraction of its range [-].
     """
 
     elites: int = 0
@@ -112,6 +115,8 @@ class DescentSettings:
     swap_solves: int = 0
     swap_per_point: int = 3
     swap_near: float = 1.3
+    kick_passes: int = 0
+    kick_fraction: float = 0.05
 
     def __post_init__(self):
         for name, low in DESCENT_INTEGERS:

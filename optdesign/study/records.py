@@ -181,7 +181,11 @@ def _lowest_M(optima) -> float:
 
 
 def descent_record(study: Study, h) -> dict:
-    """The closed-form descent of the hopping: settings, and per start its M and its cost."""
+    """The closed-form descent of the hopping: settings, and per start its M and its cost.
+
+    The design kicks (:func:`~optdesign.optimize.descent.kicked_descent`) are starts too,
+    with their pass and kick; a descent's pass is 0.
+    """
     starts = []
     for o in h.archive:
         if o.origin[0] != "descent" or o.payload is None or "outcome" not in o.payload:
@@ -193,7 +197,10 @@ def descent_record(study: Study, h) -> dict:
                        "cma_start": json_float(d.cma_start), "cma_best": json_float(d.cma_best),
                        "cma_evaluations": d.cma_evaluations, "rounds": d.rounds,
                        "solves": d.solves, "swap_solves": d.swap_solves,
-                       "swaps": d.swaps, "wall_time": d.wall_time})
+                       "swaps": d.swaps, "wall_time": d.wall_time,
+                       # design kicks: pass ≥ 1 and (variable index, ±1); descents: 0, None
+                       "kick_pass": int(o.origin[1]),
+                       "kick": None if d.kick is None else list(d.kick)})
     return {"settings": asdict(study.descent), "starts": starts}
 
 

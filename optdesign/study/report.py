@@ -107,6 +107,10 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
                      "the lifted optima of its own nested starts, pooled before the fine stage; "
                      "best M [1e-4] per chain: " + ", ".join(_m4(c["best_M"]) for c in chains))
     for name, r in records.items():
+        line = _kick_line(name, r.get("hopping"))
+        if line:
+            L += ["", line]
+    for name, r in records.items():
         h = r.get("hopping")
         near = h["near_best"]["designs"] if h else []
         if len(near) > 1:
@@ -116,6 +120,24 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
                     f"{k}={math.degrees(v):.1f}°" if k == "beta" else f"{k}={v:.3f}"
                     for k, v in sorted(d["design"].items())) for d in near[:4]))
     return L
+
+
+def _kick_line(name: str, h: dict | None) -> str | None:
+    """A sentence on the design kicks of a robot's hopping record (None without kicks)."""
+    starts = ((h or {}).get("descent") or {}).get("starts") or []
+    kicks = [s for s in starts if s.get("kick_pass", 0) >= 1]
+    if not kicks:
+        return None
+    before = [s["M_reverified"] for s in starts if s.get("kick_pass", 0) == 0
+              and s["M_reverified"] is not None] + [h.get("best_M_before_descent") or math.inf]
+    after = min([s["M_reverified"] for s in kicks if s["M_reverified"] is not None],
+                default=None)
+    frac = h["descent"]["settings"].get("kick_fraction")
+    passes = max(s["kick_pass"] for s in kicks)
+    return (f"{name}: design kicks (one variable moved by {_g(frac, '{:g}')} of its range from "
+            f"the best optimum, `optdesign.optimize.descent.kicked_descent`): {len(kicks)} in "
+            f"{passes} pass(es); best M [1e-4] before them {_m4(min(before))}, best of the "
+            f"kicks {_m4(after)}.")
 
 
 def _descended(h: dict) -> bool:

@@ -228,6 +228,30 @@ class DescentSolver(_StageSolver):
         return rec
 
 
+class KickSolver(_StageSolver):
+    """One design kick (:func:`~optdesign.optimize.descent.kicked_descent`).
+
+    ``solver((result, x_kick, kick))`` solves from the kicked design ``x_kick`` of the
+    converged lifted ``result``; the record is like :class:`DescentSolver`'s.
+    """
+
+    def __call__(self, item) -> dict:
+        """The record of the kick ``item = (lifted result, kicked design, (variable, ±1))``."""
+        from optdesign.optimize.descent import kicked_descent
+
+        start, x_kick, kick = item
+        ev = self.evaluator
+        try:
+            out = kicked_descent(ev, self.problem, start, x_kick, kick, self.study.descent)
+        except (InputError, SolverError) as exc:  # one failed kick must not end the study
+            return {"start_x": np.asarray(x_kick, float),
+                    "result": failed_lift(self.problem, x_kick, str(exc))}
+        rec = {"start_x": np.asarray(x_kick, float), "result": out.result,
+               "outcome": replace(out, result=None)}
+        rec.update(reverified(ev, out.result))
+        return rec
+
+
 def failed_lift(problem, x0: np.ndarray, message: str):
     """A :class:`~optdesign.optimize.lifted.LiftedResult` recording a start that raised."""
     from optdesign.optimize.lifted import LiftedResult
@@ -298,9 +322,23 @@ def _hop(study: Study, ev: NestedEvaluator, robot_index: int, chain_lifted: list
         return [(r["result"].x, r.get("M_reverified", float("inf")), r) for r in recs]
 
     ds = study.descent
+
+    def kick(optimum):  # the best of the archive: a converged lifted result, re-verified
+        from optdesign.optimize.descent import kick_designs
+
+        res = optimum.payload["result"]
+        kicks = kick_designs(res.x, ev.lower, ev.upper, ds.kick_fraction)
+        kbar = Progress(f"[{ev.spec.name}] kicks", len(kicks), enabled=progress_enabled)
+        recs = executor.map(KickSolver, (study, ev.spec.name),
+                            [(res, xk, k) for k, xk in kicks],
+                            progress=lambda r: kbar.step(r.get("M_reverified")))
+        return [(r["result"].x, r.get("M_reverified", float("inf")), r) for r in recs]
+
+    kicks = ds.kick_passes > 0 and ds.elites > 0 and ev.problem.clearance is None
     result = pooled_basin_hopping(solve_batch, [lifted_optima(L) for L in chain_lifted],
                                   ev.lower, ev.upper, hs, seeds, descend=descend,
-                                  descend_elites=ds.elites, descend_distance=ds.x_tolerance)
+                                  descend_elites=ds.elites, descend_distance=ds.x_tolerance,
+                                  kick=kick if kicks else None, kick_passes=ds.kick_passes)
     if progress_enabled and bar.done < bar.total:
         bar.total = bar.done
         bar.step_to_end()
