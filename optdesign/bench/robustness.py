@@ -100,6 +100,10 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
             "polish_cost": sum(s["wall_time"] for s in hop.get("solves", [])
                                if s["origin"][0] == "polish"),
             "M_before_descent": hop.get("best_M_before_descent"),
+            # the design kicks are the descent's passes ≥ 1 (hopping.descent.starts)
+            "M_before_kicks": _before_kicks(hop),
+            "kick_cost": sum(d["wall_time"] for d in (hop.get("descent") or {}).get(
+                "starts", []) if d.get("kick_pass", 0) >= 1),
             "descent_cost": sum(s["wall_time"] for s in hop.get("solves", [])
                                 if s["origin"][0] == "descent"),
             "wall_time": timings.get(row["robot"], {}),
@@ -107,6 +111,16 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
         }
     return {"seed": seed, "wall_time": wall, "command": " ".join(["optdesign"] + cmd[3:]),
             "robots": robots}
+
+
+def _before_kicks(hop: dict) -> float | None:
+    """Best M of a hopping record before its design kicks; None when it has none."""
+    starts = (hop.get("descent") or {}).get("starts") or []
+    if not any(d.get("kick_pass", 0) >= 1 for d in starts):
+        return None
+    Ms = [d["M_reverified"] for d in starts
+          if d.get("kick_pass", 0) == 0 and d["M_reverified"] is not None]
+    return min(Ms + [hop.get("best_M_before_descent") or math.inf])
 
 
 def _design_spread(xs: list[list[float]], names: list[str]) -> str:
@@ -227,6 +241,8 @@ def _tabulate(args, runs: list[dict]) -> int:
             "polish_cost": [r["robots"][name].get("polish_cost", 0.0) for r in runs],
             "M_before_descent": [r["robots"][name].get("M_before_descent") for r in runs],
             "descent_cost": [r["robots"][name].get("descent_cost", 0.0) for r in runs],
+            "M_before_kicks": [r["robots"][name].get("M_before_kicks") for r in runs],
+            "kick_cost": [r["robots"][name].get("kick_cost", 0.0) for r in runs],
             "wall_exchange": [r["robots"][name]["wall_time"].get("exchange", 0.0)
                               for r in runs],
             "design_spread": _design_spread([r["robots"][name]["x"] for r in runs], variables),
@@ -315,9 +331,18 @@ def _tabulate(args, runs: list[dict]) -> int:
                  for n, t in table.items()
                  if any(m is not None for m in t.get("M_before_descent") or [])
                  and any(t.get("descent_cost") or [])]
-    L += _stage_table("The closed-form descent after the hopping (`[descent]`), from the same "
+    L += _stage_table("The closed-form descent after the hopping (`[descent]`, its window "
+                      "swaps and design kicks included), from the same "
                       "runs: best M [1e-4] per seed before it and after it, and its median "
                       "cost in process-seconds:", "the descent", descended)
+    kicked = [(n, [m for m in t["M_before_kicks"] if m is not None],
+               [m for m in t["M_after_hopping"] if m is not None], t["kick_cost"])
+              for n, t in table.items()
+              if any(m is not None for m in t.get("M_before_kicks") or [])]
+    L += _stage_table("The design kicks, last step of the descent (`kick_passes`, "
+                      "`kick_fraction`), from the same runs: best M [1e-4] per seed before "
+                      "them and after them, and their median cost in process-seconds (part "
+                      "of the descent's above):", "the kicks", kicked)
     chained = [(n, t) for n, t in table.items()
                if t.get("M_chains") and all(len(c) > 1 for c in t["M_chains"])]
     if chained:
