@@ -331,8 +331,9 @@ def _tabulate(args, runs: list[dict]) -> int:
                  for n, t in table.items()
                  if any(m is not None for m in t.get("M_before_descent") or [])
                  and any(t.get("descent_cost") or [])]
-    L += _stage_table("The closed-form descent after the hopping (`[descent]`, its window "
-                      "swaps and design kicks included), from the same "
+    kicks_ran = any(m is not None for t in table.values() for m in t["M_before_kicks"])
+    L += _stage_table("The closed-form descent after the hopping (`[descent]`"
+                      + (", its design kicks included" if kicks_ran else "") + "), from the same "
                       "runs: best M [1e-4] per seed before it and after it, and its median "
                       "cost in process-seconds:", "the descent", descended)
     kicked = [(n, [m for m in t["M_before_kicks"] if m is not None],
