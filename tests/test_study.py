@@ -273,9 +273,17 @@ def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
     assert starts_1 and all(s["start_x"] in own for s in starts_1)
     finite = [c["best_M"] for c in h["chains"] if c["best_M"] is not None]
     assert finite and rec["M"] <= min(finite) * (1 + 1e-12)
-    # the closed-form descent (one elite here) ran on the pool, after the fine stage
+    # the closed-form descent (one elite here) ran on the pool, after the fine stage, and
+    # then one pass of design kicks (kick_passes = 1) from the best: one per variable and
+    # sign, less those a bound leaves in place
     d = h["descent"]
-    assert d["settings"]["elites"] == 1 and len(d["starts"]) == 1
-    assert d["starts"][0]["cma_evaluations"] > 0  # the UR5: a CMA-ES on the closed form
+    descents = [s for s in d["starts"] if s["kick_pass"] == 0]
+    kicks = [s for s in d["starts"] if s["kick_pass"] >= 1]
+    assert d["settings"]["elites"] == 1 and len(descents) == 1
+    assert descents[0]["kick"] is None
+    assert descents[0]["cma_evaluations"] > 0  # the UR5: a CMA-ES on the closed form
+    n_x = len(rec["variables"])
+    assert {s["kick_pass"] for s in kicks} == {1} and 0 < len(kicks) <= 2 * n_x
+    assert len({tuple(s["kick"]) for s in kicks}) == len(kicks)
     assert [s["origin"][0] for s in h["solves"]][-1] == "descent"
     assert rec["M"] <= h["best_M_before_descent"] * (1 + 1e-12)
