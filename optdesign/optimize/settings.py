@@ -99,7 +99,8 @@ class DescentSettings:
         swap_per_point: Window swaps tried per point and pass, best estimated gain first [-].
         swap_near: A branch's κ dip below ``swap_near · κ̃`` is a near-feasible window [-].
         kick_passes: Passes of the design kicks from the best optimum after the descent
-            (:func:`~optdesign.optimize.descent.kick_designs`; 0: none) [-].
+            (:func:`~optdesign.optimize.descent.kick_designs`; 0: none; only with a
+            descent, ``elites`` ≥ 1, and without the clearance constraint) [-].
         kick_fraction: A kick moves one variable by this fraction of its range [-].
     """
 
