@@ -21,6 +21,7 @@ import numpy as np
 
 from optdesign.bench.study import timed_study_run
 from optdesign.cli.arguments import add_robots, add_workers
+from optdesign.study.records import best_M_before_kicks
 
 #: Issue 9's goal: every seed's best M within 1 % of every other seed's.
 SPREAD_GOAL = 0.01
@@ -101,7 +102,7 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
                                if s["origin"][0] == "polish"),
             "M_before_descent": hop.get("best_M_before_descent"),
             # the design kicks are the descent's passes ≥ 1 (hopping.descent.starts)
-            "M_before_kicks": _before_kicks(hop),
+            "M_before_kicks": best_M_before_kicks(hop),
             "kick_cost": sum(d["wall_time"] for d in (hop.get("descent") or {}).get(
                 "starts", []) if d.get("kick_pass", 0) >= 1),
             "descent_cost": sum(s["wall_time"] for s in hop.get("solves", [])
@@ -111,16 +112,6 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
         }
     return {"seed": seed, "wall_time": wall, "command": " ".join(["optdesign"] + cmd[3:]),
             "robots": robots}
-
-
-def _before_kicks(hop: dict) -> float | None:
-    """Best M of a hopping record before its design kicks; None when it has none."""
-    starts = (hop.get("descent") or {}).get("starts") or []
-    if not any(d.get("kick_pass", 0) >= 1 for d in starts):
-        return None
-    Ms = [d["M_reverified"] for d in starts
-          if d.get("kick_pass", 0) == 0 and d["M_reverified"] is not None]
-    return min(Ms + [hop.get("best_M_before_descent") or math.inf])
 
 
 def _design_spread(xs: list[list[float]], names: list[str]) -> str:

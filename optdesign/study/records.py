@@ -180,6 +180,19 @@ def _lowest_M(optima) -> float:
     return min((o.M for o in optima), default=math.inf)
 
 
+def best_M_before_kicks(hop: dict) -> float | None:
+    """Best M of a hopping record before its design kicks; None when it has none.
+
+    The least of the descents' M (pass 0) and the best M before the descent.
+    """
+    starts = (hop.get("descent") or {}).get("starts") or []
+    if not any(d.get("kick_pass", 0) >= 1 for d in starts):
+        return None
+    Ms = [d["M_reverified"] for d in starts
+          if d.get("kick_pass", 0) == 0 and d["M_reverified"] is not None]
+    return min(Ms + [hop.get("best_M_before_descent") or math.inf])
+
+
 def descent_record(study: Study, h) -> dict:
     """The closed-form descent of the hopping: settings, and per start its M and its cost.
 

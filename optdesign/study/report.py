@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from optdesign.study.config import Study
-from optdesign.study.records import ON_BOUND_TOLERANCE
+from optdesign.study.records import ON_BOUND_TOLERANCE, best_M_before_kicks
 
 
 def _g(v, fmt="{:.4g}"):
@@ -128,16 +128,14 @@ def _kick_line(name: str, h: dict | None) -> str | None:
     kicks = [s for s in starts if s.get("kick_pass", 0) >= 1]
     if not kicks:
         return None
-    before = [s["M_reverified"] for s in starts if s.get("kick_pass", 0) == 0
-              and s["M_reverified"] is not None] + [h.get("best_M_before_descent") or math.inf]
     after = min([s["M_reverified"] for s in kicks if s["M_reverified"] is not None],
                 default=None)
     frac = h["descent"]["settings"].get("kick_fraction")
     passes = max(s["kick_pass"] for s in kicks)
     return (f"{name}: design kicks (one variable moved by {_g(frac, '{:g}')} of its range from "
             f"the best optimum, `optdesign.optimize.descent.kicked_descent`): {len(kicks)} in "
-            f"{passes} pass(es); best M [1e-4] before them {_m4(min(before))}, best of the "
-            f"kicks {_m4(after)}.")
+            f"{passes} pass(es); best M [1e-4] before them {_m4(best_M_before_kicks(h))}, best "
+            f"of the kicks {_m4(after)}.")
 
 
 def _descended(h: dict) -> bool:

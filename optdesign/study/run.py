@@ -334,11 +334,11 @@ def _hop(study: Study, ev: NestedEvaluator, robot_index: int, chain_lifted: list
                             progress=lambda r: kbar.step(r.get("M_reverified")))
         return [(r["result"].x, r.get("M_reverified", float("inf")), r) for r in recs]
 
-    kicks = ds.kick_passes > 0 and ds.elites > 0 and ev.problem.clearance is None
+    kicks_on = ds.kick_passes > 0 and ds.elites > 0 and ev.problem.clearance is None
     result = pooled_basin_hopping(solve_batch, [lifted_optima(L) for L in chain_lifted],
                                   ev.lower, ev.upper, hs, seeds, descend=descend,
                                   descend_elites=ds.elites, descend_distance=ds.x_tolerance,
-                                  kick=kick if kicks else None, kick_passes=ds.kick_passes)
+                                  kick=kick if kicks_on else None, kick_passes=ds.kick_passes)
     if progress_enabled and bar.done < bar.total:
         bar.total = bar.done
         bar.step_to_end()
