@@ -92,3 +92,21 @@ def test_stored_runs_of_other_robots_merge_per_seed_and_others_are_refused():
         merge_stored([("a.json", a), ("c.json", stored("panda", [1, 3], 1.0))])
     with pytest.raises(ValueError, match="robot ur5 is also in a.json"):
         merge_stored([("a.json", a), ("d.json", stored("ur5", [1, 2], 1.0))])
+
+
+def test_set_with_a_table_prefix_overrides_that_table_and_bad_values_are_refused(tmp_path):
+    """Rule: --set TABLE.KEY=VALUE changes that key of [TABLE]; bare keys stay [hopping].
+
+    The overridden study is validated at once: a value its table refuses, or a table the
+    study lacks, is an error naming the key or the table.
+    """
+    path = _study_with("filippeschi2021", ["chains=1", "descent.kick_passes=1",
+                                           "polish_steps=[]"], tmp_path)
+    base, s = load_study("filippeschi2021"), load_study(path)
+    assert s.hopping.chains == 1 and s.hopping.polish_steps == ()
+    assert s.descent.kick_passes == 1
+    assert s.descent.elites == base.descent.elites and s.lifted == base.lifted
+    with pytest.raises(RuntimeError, match="kick_passes"):
+        _study_with("filippeschi2021", ["descent.kick_passes=-1"], tmp_path)
+    with pytest.raises(RuntimeError, match=r"no \[nosuch\] table"):
+        _study_with("filippeschi2021", ["nosuch.key=1"], tmp_path)

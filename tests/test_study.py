@@ -71,6 +71,10 @@ def test_default_study_is_the_papers_setting():
     (lambda t: t.replace("polish_patience = 5", "polish_patience = 0"), "hopping.polish_patience"),
     (lambda t: t.replace("chains = 3", "chains = 5"), "hopping.chains"),
     (lambda t: t.replace("starts = 64", 'starts = "many"'), "multistart.starts"),
+    (lambda t: t + "\n[hopping.ur5q]\nchains = 1\n", "hopping.ur5q"),
+    (lambda t: t + "\n[hopping.ur5]\nchains = 0\n", "hopping.ur5.chains"),
+    (lambda t: t + "\n[hopping.ur5]\nchains = 5\n", "hopping.ur5.chains"),
+    (lambda t: t + "\n[hopping.ur5]\ngenerationz = 5\n", "hopping.ur5.generationz"),
     (lambda t: t.replace('robots = ["ur5", "ur5p1", "panda"]', 'robots = ["ur6"]'), "robots"),
 ])
 def test_invalid_study_names_file_and_key(tmp_path, edit, key):
@@ -80,6 +84,26 @@ def test_invalid_study_names_file_and_key(tmp_path, edit, key):
     with pytest.raises(ConfigError) as err:
         load_study(p)
     assert err.value.key == key and str(p) in str(err.value)
+
+
+def test_a_hopping_sub_table_sets_the_budget_of_its_robot_only(tmp_path):
+    """Rule: ``[hopping.<robot>]`` keys replace ``[hopping]``'s for that robot alone.
+
+    Every key the sub-table lacks comes from ``[hopping]``; the other robots keep
+    ``[hopping]``; a study cut down to other robots still loads with the sub-table.
+    """
+    p = tmp_path / "per_robot.toml"
+    p.write_text(DEFAULT + "\n[hopping.ur5]\nchains = 1\npolish_steps = []\n")
+    study, default = load_study(p), load_study("filippeschi2021")
+    ur5, base = study.hopping_for("ur5"), default.hopping
+    assert (ur5.chains, ur5.polish_steps) == (1, ())
+    assert ur5.generations == base.generations and ur5.steps == base.steps
+    assert study.hopping == base
+    assert all(study.hopping_for(r) == default.hopping_for(r)
+               for r in study.robots if r != "ur5")
+    p.write_text(p.read_text().replace('robots = ["ur5", "ur5p1", "panda"]',
+                                       'robots = ["panda"]'))
+    assert load_study(p).hopping_for("ur5").chains == 1
 
 
 def test_invalid_study_on_the_cli_is_one_line_exit_2(tmp_path):
@@ -258,15 +282,17 @@ def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
     study = tiny_study(tmp_path, robots='["ur5"]', methods='["nested", "lifted", "hopping"]')
     text = re.sub(r"^starts = \d+", "starts = 4", study.read_text(), count=1, flags=re.M)
     text = re.sub(r"^from_starts = \d+", "from_starts = 2", text, flags=re.M)
-    study.write_text(re.sub(r"^chains = \d+", "chains = 2", text, flags=re.M))
-    assert load_study(study).hopping.chains == 2
+    # two chains for the UR5 through its own sub-table (the budget of one robot)
+    study.write_text(re.sub(r"^chains = \d+", "chains = 1", text, flags=re.M)
+                     + "\n[hopping.ur5]\nchains = 2\n")
+    assert load_study(study).hopping_for("ur5").chains == 2
     out = tmp_path / "chains"
     r = run_cli("run", study, "--out", out, "--no-figures", "--no-collisions", "--no-progress",
                 "--workers", "1")
     assert r.returncode == 0, r.stderr
     rec = json.loads((out / "ur5.json").read_text())
     h = rec["hopping"]
-    assert len(h["chains"]) == 2
+    assert len(h["chains"]) == 2 and h["settings"]["chains"] == 2
     starts_1 = [s for s in h["solves"] if s["chain"] == 1 and s["origin"][0] == "start"]
     # its starts are nested minima reached from nested starts 2 and 3 only
     own = [m["x"] for m in rec["nested"]["minima"] if set(m["runs"]) <= {2, 3}]

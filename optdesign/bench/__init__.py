@@ -6,4 +6,4 @@ timings), quoting medians and ratios.
 """
 
 BENCHMARKS = ("ik", "study", "collide", "evaluator", "robustness", "landscape", "sim",
-              "sweep", "machine")
+              "sweep", "machine", "tradeoff")

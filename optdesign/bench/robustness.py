@@ -42,34 +42,60 @@ def add_arguments(p) -> None:
                         "run); several files of one study and seeds but other robots are "
                         "merged per seed")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
-                   help="override [hopping] settings of the study (a budget point of the "
-                        "trade-off, e.g. generations=20 patience=6)")
+                   help="override settings of the study (a budget point of the trade-off): "
+                        "KEY is a [hopping] key, or TABLE.KEY for another table, e.g. "
+                        "generations=20 chains=1 descent.kick_passes=1")
 
 
 def _study_with(study: str, overrides: list[str], folder: Path) -> str:
-    """The study file with ``[hopping]`` keys replaced (written into ``folder``), or its name."""
+    """The study file with keys replaced (written into ``folder``), or its name.
+
+    Each override is ``KEY=VALUE`` for a key of ``[hopping]`` or ``TABLE.KEY=VALUE`` for a
+    key of another top-level table; a key the table lacks is added to it. The result is
+    loaded (validated) before it is returned, so a bad value fails here, naming the key.
+    """
     if not overrides:
         return study
     import re
 
     from optdesign.config import resolve_data_file
+    from optdesign.errors import OptdesignError
+    from optdesign.study.config import load_study
 
     text = resolve_data_file(study, "studies").read_text()
-    head, sep, tail = text.partition("\n[hopping]\n")
-    if not sep:
-        raise RuntimeError(f"study {study} has no [hopping] table to override")
-    body, nxt, rest = tail.partition("\n[")
     for item in overrides:
         key, eq, value = item.partition("=")
         if not eq:
             raise RuntimeError(f"--set expects KEY=VALUE, got {item!r}")
+        table, dot, key = key.rpartition(".")
+        table = table if dot else "hopping"
+        head, sep, tail = text.partition(f"\n[{table}]\n")
+        if not sep:
+            raise RuntimeError(f"study {study} has no [{table}] table to override")
+        body, nxt, rest = tail.partition("\n[")
         body, n = re.subn(rf"^{re.escape(key)} = [^\n#]*", f"{key} = {value} ", body,
                           flags=re.M)
         if n == 0:
             body += f"\n{key} = {value}\n"
+        text = head + sep + body + nxt + rest
     path = folder / "study.toml"
-    path.write_text(head + sep + body + nxt + rest)
+    path.write_text(text)
+    try:
+        load_study(str(path))
+    except OptdesignError as exc:
+        raise RuntimeError(f"--set {' '.join(overrides)}: {exc}") from None
     return str(path)
+
+
+def study_budget(study: str) -> dict:
+    """The search settings that set a run's budget: ``[hopping]`` per robot, ``[descent]``."""
+    from dataclasses import asdict
+
+    from optdesign.study.config import load_study
+
+    s = load_study(study)
+    return {"hopping": {r: asdict(s.hopping_for(r)) for r in s.robots},
+            "descent": asdict(s.descent)}
 
 
 def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
@@ -145,6 +171,7 @@ def run(args) -> int:
         runs = stored["runs"]
         args.seeds, args.set = stored["seeds"], stored.get("overrides", [])
         args.study = stored["study"]
+        args.budget = stored.get("budget")
         args.load_at_end = stored.get("load_average_end")
         args.merged_from = stored.get("merged_from")
         from optdesign.study.config import load_study
@@ -158,6 +185,7 @@ def run(args) -> int:
         except RuntimeError as exc:
             sys.stderr.write(f"{exc}\n")
             return 2
+        args.budget = study_budget(study)
         for s in args.seeds:
             try:
                 runs.append(_run_seed(args, study, s, Path(tmp) / f"seed-{s}"))
@@ -241,7 +269,8 @@ def _tabulate(args, runs: list[dict]) -> int:
             "variables": variables, "design_names": names,
         }
     walls = [r["wall_time"] for r in runs]
-    data = {"study": args.study, "overrides": args.set, "seeds": args.seeds, "runs": runs,
+    data = {"study": args.study, "overrides": args.set, "seeds": args.seeds,
+            "budget": getattr(args, "budget", None), "runs": runs,
             "table": table,
             "spread_goal": SPREAD_GOAL, "known_best_at_issue": KNOWN_BEST,
             "wall_time_median": float(np.median(walls)), "cpu_count": os.cpu_count(),

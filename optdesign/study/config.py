@@ -91,6 +91,8 @@ class Study:
         published: Table 2 values per robot (design in SI units, ``M``, ``epsilon``).
         clearance: The minimum-clearance requirement (``[clearance]``, issue 5), or None.
         hopping: Basin-hopping settings (``[hopping]``, method ``hopping``).
+        hopping_robots: Per robot with a ``[hopping.<robot>]`` sub-table, its own settings
+            (the sub-table's keys over ``[hopping]``'s); use :meth:`hopping_for`.
         exchange: Branch-exchange settings (``[exchange]``, method ``exchange``, issue 9).
         exact: Exact-judge search settings (``[exact]``, method ``exact``, issue 10).
         descent: Closed-form descent after the hopping (``[descent]``, issue 9).
@@ -121,10 +123,15 @@ class Study:
     raw: Mapping[str, object] = field(default_factory=dict)
     clearance: ClearanceSettings | None = None
     hopping: HoppingSettings = field(default_factory=HoppingSettings)
+    hopping_robots: Mapping[str, HoppingSettings] = field(default_factory=dict)
     exchange: ExchangeSettings = field(default_factory=ExchangeSettings)
     exact: ExactSettings = field(default_factory=ExactSettings)
     descent: DescentSettings = field(default_factory=DescentSettings)
     robot_files: Mapping[str, Path] = field(default_factory=dict)
+
+    def hopping_for(self, robot_name: str) -> HoppingSettings:
+        """The basin-hopping settings of one robot: its sub-table's, else ``[hopping]``'s."""
+        return self.hopping_robots.get(robot_name, self.hopping)
 
     def robot_file(self, robot_name: str) -> str | Path:
         """The robot file of one of the study's robots (``robot_files``), else the name."""
@@ -218,9 +225,35 @@ def _exact(t: Table) -> ExactSettings:
     return ExactSettings(sigma=sigma, restart_shrink=shrink, **kw)
 
 
-def _hopping(t: Table) -> HoppingSettings:
-    """The ``[hopping]`` table (:class:`~optdesign.optimize.hopping.HoppingSettings`)."""
-    d = HoppingSettings()
+def _hopping(t: Table, robots: tuple[str, ...]
+             ) -> tuple[HoppingSettings, dict[str, HoppingSettings]]:
+    """The ``[hopping]`` table and its ``[hopping.<robot>]`` sub-tables.
+
+    A sub-table named after a robot overrides keys of ``[hopping]`` for that robot only (a
+    search budget per robot); every other key comes from ``[hopping]``. The robot need not be
+    among the study's ``robots`` (a study cut down to fewer robots keeps its sub-tables), but
+    it must be a robot: one of the study's, or a robot file beside the study or in the
+    repository's ``robots/``.
+
+    Returns:
+        The settings of ``[hopping]`` and, per robot with a sub-table, its own.
+    """
+    subs = [k for k, v in t.data.items() if isinstance(v, dict)]
+    for k in subs:
+        if k in robots:
+            continue
+        try:
+            resolve_data_file(k, "robots", near=t.path.parent)
+        except ConfigError:
+            raise t.error(k, f"a [hopping] key, or a sub-table named after a robot (the "
+                          f"study's: {list(robots)})", f"a table [{t.key(k)}]") from None
+    base = _hopping_settings(Table({k: v for k, v in t.data.items() if k not in subs},
+                                   t.path, t.prefix), HoppingSettings())
+    return base, {k: _hopping_settings(t.table(k), base) for k in subs}
+
+
+def _hopping_settings(t: Table, d: HoppingSettings) -> HoppingSettings:
+    """Hopping settings from the keys of ``t``, the others from ``d``."""
     t.unknown_keys(set(HoppingSettings.__dataclass_fields__))
     kw = {k: t.integer(k, getattr(d, k), minimum=1)
           for k in ("elite", "per_elite", "generations", "patience", "polish_generations",
@@ -393,6 +426,8 @@ def load_study(name_or_path: str | Path) -> Study:
                 vals[k] = v
         published[rname] = vals
     out = Path(root.string("output", f"results/{root.string('name')}"))
+    hopping, hopping_robots = (_hopping(root.table("hopping"), tuple(robots))
+                               if root.has("hopping") else (HoppingSettings(), {}))
     study = Study(
         path=path,
         name=root.string("name"),
@@ -415,7 +450,8 @@ def load_study(name_or_path: str | Path) -> Study:
         published=published,
         raw=root.data,
         clearance=parse_clearance(root.table("clearance")) if root.has("clearance") else None,
-        hopping=_hopping(root.table("hopping")) if root.has("hopping") else HoppingSettings(),
+        hopping=hopping,
+        hopping_robots=hopping_robots,
         exchange=(_exchange(root.table("exchange")) if root.has("exchange")
                   else ExchangeSettings()),
         exact=_exact(root.table("exact")) if root.has("exact") else ExactSettings(),
@@ -426,11 +462,14 @@ def load_study(name_or_path: str | Path) -> Study:
     )
     for r in study.robots:
         study.bounds_of(r)  # every variable of every robot must have bounds
-    need = study.hopping.chains * study.lifted.from_starts
-    if "hopping" in methods and study.hopping.chains > 1 and need > study.multistart.starts:
-        raise root.table("hopping").error(
-            "chains", f"at most multistart.starts / lifted.from_starts = "
-            f"{study.multistart.starts} / {study.lifted.from_starts} chains (each chain lifts "
-            f"the minima of its own {study.lifted.from_starts} nested starts)",
-            study.hopping.chains)
+    for r in (None, *study.hopping_robots):
+        chains = (study.hopping if r is None else study.hopping_for(r)).chains
+        if ("hopping" in methods and chains > 1
+                and chains * study.lifted.from_starts > study.multistart.starts):
+            t = root.table("hopping")
+            raise (t if r is None else t.table(r)).error(
+                "chains", f"at most multistart.starts / lifted.from_starts = "
+                f"{study.multistart.starts} / {study.lifted.from_starts} chains (each chain "
+                f"lifts the minima of its own {study.lifted.from_starts} nested starts)",
+                chains)
     return study

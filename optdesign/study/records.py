@@ -101,7 +101,7 @@ def robot_record(study: Study, out) -> dict:
                        "M_paper_seeds": json_float(r.get("M_paper_seeds", float("nan")))})
     hopping = None
     if out.hopping is not None:
-        hopping = hopping_record(study, ev, out.hopping, out.wall_time)
+        hopping = hopping_record(study, ev, out.hopping, out.wall_time, out.robot)
     cert = None
     if out.certification is not None:
         c = out.certification
@@ -217,11 +217,11 @@ def descent_record(study: Study, h) -> dict:
     return {"settings": asdict(study.descent), "starts": starts}
 
 
-def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict) -> dict:
-    """The basin-hopping search: settings, every optimum, the distinct designs near the best."""
+def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict, robot: str) -> dict:
+    """The basin hopping of ``robot``: its settings, every optimum, the designs near the best."""
     from optdesign.optimize.hopping import distinct
 
-    hs = study.hopping
+    hs = study.hopping_for(robot)
     best = h.best(ev.lower, ev.upper, hs.rtol)
     near = [o for o in distinct(h.archive, ev.lower, ev.upper, hs.x_tolerance, hs.rtol)
             if o.M <= best.M * (1 + SHARED_OPTIMUM_BAND)]

@@ -292,12 +292,12 @@ def _lift_all(study: Study, ev: NestedEvaluator, runs, executor: Executor,
     return out
 
 
-def _hop(study: Study, ev: NestedEvaluator, robot_index: int, chain_lifted: list[list[dict]],
+def _hop(study: Study, ev: NestedEvaluator, robot_name: str, chain_lifted: list[list[dict]],
          executor: Executor, progress_enabled: bool):
     """Basin hopping (:mod:`optdesign.optimize.hopping`) from each chain's lifted optima."""
     from optdesign.optimize.hopping import pooled_basin_hopping
 
-    hs = study.hopping
+    hs = study.hopping_for(robot_name)
     most = (len(chain_lifted) * hs.generations
             + (hs.polish_generations if hs.polish_steps else 0))
     bar = Progress(f"[{ev.spec.name}] hopping", most * hs.elite * hs.per_elite,
@@ -311,7 +311,8 @@ def _hop(study: Study, ev: NestedEvaluator, robot_index: int, chain_lifted: list
 
     # chain 0 keeps the seed of the single search; the others lie 100 apart (< 1000, the
     # distance between robots)
-    seeds = [study.seed + 1000 * robot_index + 7 + 100 * c for c in range(len(chain_lifted))]
+    first = study.seed + 1000 * robot_index(study, robot_name) + 7
+    seeds = [first + 100 * c for c in range(len(chain_lifted))]
 
     def descend(optima):  # finite M: converged lifted results, re-verified
         dbar = Progress(f"[{ev.spec.name}] descent", len(optima), enabled=progress_enabled)
@@ -442,16 +443,15 @@ def run_robot(study: Study, robot_name: str, *, executor: Executor | None = None
     if "hopping" in study.methods and lifted:
         t2 = time.perf_counter()
         chain_lifted = [lifted] + [_lift_all(study, ev, runs, executor, progress_enabled, c)
-                                   for c in range(1, study.hopping.chains)]
-        hopping = _hop(study, ev, robot_index(study, robot_name), chain_lifted, executor,
-                       progress_enabled)
+                                   for c in range(1, study.hopping_for(robot_name).chains)]
+        hopping = _hop(study, ev, robot_name, chain_lifted, executor, progress_enabled)
         wall["hopping"] = time.perf_counter() - t2
-        n_other = (study.hopping.chains - 1) * study.lifted.from_starts
+        n_other = (study.hopping_for(robot_name).chains - 1) * study.lifted.from_starts
         wall["hopping_cost"] = wall["lifted_cost"] + sum(
             r.wall_time for r in runs[study.lifted.from_starts:][:n_other]) + sum(
             r["result"].wall_time for L in chain_lifted[1:] for r in L) + sum(
             o.payload["result"].wall_time for o in hopping.archive if o.origin[0] != "start")
-        best = hopping.best(ev.lower, ev.upper, study.hopping.rtol)
+        best = hopping.best(ev.lower, ev.upper, study.hopping_for(robot_name).rtol)
         # the lifted starts of chains 1… are part of the hopping's search
         if (best.origin[0] != "start" or best.chain > 0) and best.M < final.M:
             final_method, final = "hopping", best.payload["evaluation"]

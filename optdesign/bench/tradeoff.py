@@ -1,0 +1,195 @@
+"""``optdesign bench tradeoff``: reproducibility of the optimum against the search budget.
+
+Issue 9 asks, if the seed-independent optimum (every seed's best M within 1 % of every other
+seed's and within 1.01 × the best known) cannot be had within the 120 s target, for the
+measured trade-off — spread of M against wall time — and for the smallest budget that meets
+the 1 % spread. Each *budget point* is one ``optdesign bench robustness`` benchmark (its JSON
+file; several files of one point, the same study, seeds and overrides but other robots, are
+merged per seed as by ``bench robustness --from-json``). No study is run here: the table is
+made from the stored runs, so every number in it comes from the robustness benchmark named
+beside it.
+
+Per point: the median wall time of a run of all the robots (the runs of a merged point were
+made one after the other, so their times add), and per robot the spread ``max M / min M − 1``
+over the seeds, the worst M against the best known (the smallest over every point here and
+the values of the issue), and the median wall time of that robot's part. The cheapest point
+that meets the goal on every robot is named. Writes ``tradeoff.md``, ``tradeoff.json`` and
+``tradeoff.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from optdesign.bench.robustness import KNOWN_BEST, SPREAD_GOAL, merge_stored
+
+#: Issue 9's wall-time target of the whole default study on the 2-core machine.
+TARGET_WALL = 120.0
+
+
+def add_arguments(p) -> None:
+    """Options of ``optdesign bench tradeoff``."""
+    p.add_argument("--point", nargs="+", action="append", required=True,
+                   metavar="[LABEL=]JSON",
+                   help="one budget point: its robustness JSON files (merged per seed), the "
+                        "first optionally prefixed by a label, e.g. --point 'full=a.json' "
+                        "b.json; repeat --point for each budget point")
+    p.add_argument("--name", default="tradeoff", help="output file stem")
+
+
+def _label(stored: dict) -> str:
+    """A point's name from its overrides (``bench robustness --set``)."""
+    return ", ".join(stored.get("overrides") or []) or "the study as given"
+
+
+def load_point(items: list[str]) -> dict:
+    """One budget point from ``[LABEL=]JSON JSON …`` (module docstring).
+
+    Raises:
+        ValueError: A file is missing, is not a robustness benchmark, or the files cannot be
+            merged (other study, seeds or overrides, or a robot twice).
+    """
+    first, files = items[0], list(items)
+    label = None
+    if "=" in first and not Path(first).exists():
+        label, files[0] = first.split("=", 1)
+    parts = []
+    for f in files:
+        path = Path(f)
+        if not path.is_file():
+            raise ValueError(f"{f}: no such robustness benchmark file")
+        d = json.loads(path.read_text())
+        if not isinstance(d, dict) or "runs" not in d or "seeds" not in d:
+            raise ValueError(f"{f}: not a robustness benchmark (no 'runs' and 'seeds'); "
+                             "expected the JSON of optdesign bench robustness")
+        parts.append((f, d))
+    stored = merge_stored(parts)
+    return {"label": label or _label(stored), "files": files, "stored": stored}
+
+
+def point_row(point: dict, known: dict[str, float]) -> dict:
+    """The trade-off figures of one point against the best known M per robot."""
+    runs = point["stored"]["runs"]
+    robots = {}
+    for name in runs[0]["robots"]:
+        Ms = [r["robots"][name]["M"] for r in runs]
+        walls = [r["robots"][name]["wall_time"].get("total", np.nan) for r in runs]
+        spread, worst = max(Ms) / min(Ms) - 1.0, max(Ms) / known[name]
+        robots[name] = {"M": Ms, "spread": spread, "worst_vs_best_known": worst,
+                        "wall_median": float(np.median(walls)),
+                        "met": spread <= SPREAD_GOAL and worst <= 1.0 + SPREAD_GOAL}
+    return {"label": point["label"], "files": point["files"],
+            "seeds": point["stored"]["seeds"],
+            "overrides": point["stored"].get("overrides") or [],
+            "wall_median": float(np.median([r["wall_time"] for r in runs])),
+            "robots": robots, "met": all(r["met"] for r in robots.values())}
+
+
+def known_best(points: list[dict]) -> dict[str, float]:
+    """Smallest M per robot over every run of every point and the issue's values."""
+    best = dict(KNOWN_BEST)
+    for p in points:
+        for r in p["stored"]["runs"]:
+            for name, rob in r["robots"].items():
+                best[name] = min(best.get(name, np.inf), rob["M"])
+    return best
+
+
+def cheapest_met(rows: list[dict], robots: list[str]) -> dict | None:
+    """The point of smallest median wall time meeting the goal on all ``robots``."""
+    met = [r for r in rows if all(n in r["robots"] and r["robots"][n]["met"] for n in robots)]
+    return min(met, key=lambda r: r["wall_median"]) if met else None
+
+
+def _figure(rows: list[dict], robots: list[str], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    markers = "os^Dv"
+    for k, name in enumerate(robots):
+        xs = [r["wall_median"] for r in rows if name in r["robots"]]
+        # a spread of exactly 0 is drawn at 1e-4 % so that it shows on the log axis
+        ys = [max(r["robots"][name]["spread"] * 100, 1e-4) for r in rows if name in r["robots"]]
+        ax.plot(xs, ys, markers[k % len(markers)], label=name, ms=7, alpha=0.8)
+    for r in rows:
+        ys = [max(v["spread"] * 100, 1e-4) for v in r["robots"].values()]
+        ax.annotate(r["label"], (r["wall_median"], max(ys)), textcoords="offset points",
+                    xytext=(4, 6), fontsize=7)
+    ax.axhline(SPREAD_GOAL * 100, color="k", ls="--", lw=1, label="1 % spread goal")
+    ax.axvline(TARGET_WALL, color="grey", ls=":", lw=1, label="120 s target")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("median wall time of a run of all robots [s]")
+    ax.set_ylabel("spread of best M over the seeds [%]")
+    ax.set_title("Budget against reproducibility (issue 9)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(args) -> int:
+    """Tabulate the budget points and write tradeoff.{md,json,png}."""
+    try:
+        points = [load_point(items) for items in args.point]
+    except ValueError as exc:
+        sys.stderr.write(f"{exc}\n")
+        return 2
+    known = known_best(points)
+    rows = sorted((point_row(p, known) for p in points), key=lambda r: r["wall_median"])
+    order = list(KNOWN_BEST)  # the study's order of robots first
+    robots = sorted({n for r in rows for n in r["robots"]},
+                    key=lambda n: (order.index(n) if n in order else len(order), n))
+    best = cheapest_met(rows, robots)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = {"points": rows, "best_known": known, "spread_goal": SPREAD_GOAL,
+            "target_wall": TARGET_WALL, "cheapest_met": best["label"] if best else None}
+    (out / f"{args.name}.json").write_text(json.dumps(data, indent=1) + "\n")
+    _figure(rows, robots, out / f"{args.name}.png")
+    cmd = "optdesign bench tradeoff " + " ".join(
+        "--point " + " ".join([f"'{p['label']}={p['files'][0]}'", *p["files"][1:]])
+        for p in points)
+    if args.name != "tradeoff":
+        cmd += f" --name {args.name}"
+    L = ["# Benchmark: reproducibility of the optimum against the search budget (issue 9)", "",
+         f"Produced by `{cmd}` from the stored runs of `optdesign bench robustness` (no study "
+         "is run here). A point meets the goal when, per robot, every seed's best M lies "
+         f"within {SPREAD_GOAL:.0%} of every other seed's and within 1.01 × the best M known "
+         "(the smallest over every run here and at the time of the issue: "
+         + ", ".join(f"{k} {v * 1e4:.4f}e-4" for k, v in known.items() if k in robots)
+         + f"). Wall time: median over the seeds of one run of all robots; the target is "
+         f"{TARGET_WALL:.0f} s with an empty Numba cache (`optdesign bench study`).", "",
+         "| budget point | seeds | wall per run [s] | "
+         + " | ".join(f"{n}: spread | {n}: worst / best | {n}: wall [s]" for n in robots)
+         + " | goal |",
+         "|---|---|---|" + "---|---|---|" * len(robots) + "---|"]
+    for r in rows:
+        cells = []
+        for n in robots:
+            v = r["robots"].get(n)
+            cells.append("– | – | –" if v is None else
+                         f"{v['spread']:.2%} | {v['worst_vs_best_known']:.3f} | "
+                         f"{v['wall_median']:.0f}")
+        L.append(f"| {r['label']} | {len(r['seeds'])} | {r['wall_median']:.0f} | "
+                 + " | ".join(cells) + f" | {'met' if r['met'] else '**not met**'} |")
+    L += [""]
+    if best:
+        L.append(f"Smallest budget meeting the goal on every robot: **{best['label']}**, "
+                 f"{best['wall_median']:.0f} s per run "
+                 f"({best['wall_median'] / TARGET_WALL:.2f} × the {TARGET_WALL:.0f} s target).")
+    else:
+        L.append("No budget point meets the goal on every robot.")
+    L += ["", "Files of each point:", ""]
+    L += [f"- {r['label']}: " + ", ".join(f"`{f}`" for f in r["files"]) for r in rows]
+    L += ["", f"![spread against wall time]({args.name}.png)", ""]
+    (out / f"{args.name}.md").write_text("\n".join(L))
+    print("\n".join(L))
+    return 0

@@ -1,0 +1,69 @@
+"""The budget trade-off table (optdesign bench tradeoff) made from stored robustness runs."""
+
+import json
+from argparse import Namespace
+
+import pytest
+
+from optdesign.bench.tradeoff import run
+
+
+def _stored(Ms_per_robot: dict[str, list[float]], wall: float, overrides: list[str]) -> dict:
+    """A stored robustness benchmark: best M per robot and seed (in 1e-4), wall per run."""
+    seeds = list(range(1, len(next(iter(Ms_per_robot.values()))) + 1))
+    runs = []
+    for k, s in enumerate(seeds):
+        robots = {n: {"M": Ms[k] * 1e-4, "wall_time": {"total": wall / len(Ms_per_robot)}}
+                  for n, Ms in Ms_per_robot.items()}
+        runs.append({"seed": s, "wall_time": wall, "command": "optdesign run", "robots": robots})
+    return {"study": "filippeschi2021", "seeds": seeds, "overrides": overrides, "runs": runs}
+
+
+def _write(tmp_path, name, data):
+    path = tmp_path / name
+    path.write_text(json.dumps(data))
+    return str(path)
+
+
+def test_cheapest_point_meeting_the_spread_and_the_known_best_is_named(tmp_path):
+    """Rule: the chosen budget is the cheapest point whose every robot meets both goals.
+
+    Points (median wall): cheap 100 s — ur5 spreads 5 % (not met); middle 300 s — spread
+    0.5 % but its worst M is 1.02 × the best known, which the full point found (not met);
+    full 800 s — met. So "full" is named although "middle" has the smaller spread of its own.
+    The ur5p1 of "full" lives in a second file merged per seed.
+    """
+    cheap = _write(tmp_path, "cheap.json", _stored({"ur5": [1.30, 1.365, 1.30]}, 100.0,
+                                                   ["chains=1"]))
+    middle = _write(tmp_path, "middle.json", _stored({"ur5": [1.2900, 1.2964, 1.2900]}, 300.0,
+                                                     ["chains=2"]))
+    full_a = _write(tmp_path, "full_a.json", _stored({"ur5": [1.2650, 1.2651, 1.2650]}, 500.0,
+                                                     []))
+    full_b = _write(tmp_path, "full_b.json", _stored({"ur5p1": [0.2857, 0.2857, 0.2857]},
+                                                     300.0, []))
+    args = Namespace(point=[[cheap], [middle], [f"full={full_a}", full_b]],
+                     out=str(tmp_path), name="to", quick=False)
+    assert run(args) == 0
+    data = json.loads((tmp_path / "to.json").read_text())
+    rows = {r["label"]: r for r in data["points"]}
+    assert list(rows) == ["chains=1", "chains=2", "full"]  # sorted by wall time
+    assert rows["full"]["wall_median"] == pytest.approx(800.0)
+    assert rows["chains=2"]["robots"]["ur5"]["spread"] == pytest.approx(0.0064 / 1.29)
+    assert rows["chains=2"]["robots"]["ur5"]["worst_vs_best_known"] == pytest.approx(
+        1.2964 / 1.2650)
+    assert [r["met"] for r in rows.values()] == [False, False, True]
+    assert data["cheapest_met"] == "full"
+    md = (tmp_path / "to.md").read_text()
+    assert "Smallest budget meeting the goal on every robot: **full**, 800 s" in md
+    assert (tmp_path / "to.png").stat().st_size > 0
+
+
+def test_a_file_that_is_not_a_robustness_benchmark_is_refused_by_name(tmp_path, capsys):
+    """Rule: a missing file or one of another benchmark stops the table, naming the file."""
+    other = _write(tmp_path, "study.json", {"cold": [1.0]})
+    args = Namespace(point=[[other]], out=str(tmp_path), name="to", quick=False)
+    assert run(args) == 2
+    assert "study.json: not a robustness benchmark" in capsys.readouterr().err
+    args.point = [[str(tmp_path / "missing.json")]]
+    assert run(args) == 2
+    assert "missing.json: no such robustness benchmark file" in capsys.readouterr().err
