@@ -30,29 +30,34 @@ def test_cheapest_point_meeting_the_spread_and_the_known_best_is_named(tmp_path)
 
     Points (median wall): cheap 100 s — ur5 spreads 5 % (not met); middle 300 s — spread
     0.5 % but its worst M is 1.02 × the best known, which the full point found (not met);
-    full 800 s — met. So "full" is named although "middle" has the smaller spread of its own.
-    The ur5p1 of "full" lives in a second file merged per seed.
+    few 350 s — within both, but 3 seeds (< 5: not met); full 800 s — met. So "full" is
+    named although "middle" has the smaller spread of its own. The ur5p1 of "full" lives in
+    a second file merged per seed; the ur5p1 of "cheap" meets the goal, so per robot the
+    cheapest points are full (ur5) and cheap (ur5p1).
     """
-    cheap = _write(tmp_path, "cheap.json", _stored({"ur5": [1.30, 1.365, 1.30]}, 100.0,
+    cheap = _write(tmp_path, "cheap.json", _stored({"ur5": [1.30, 1.365, 1.30, 1.3, 1.3],
+                                                    "ur5p1": [0.2857] * 5}, 100.0,
                                                    ["chains=1"]))
-    middle = _write(tmp_path, "middle.json", _stored({"ur5": [1.2900, 1.2964, 1.2900]}, 300.0,
-                                                     ["chains=2"]))
-    full_a = _write(tmp_path, "full_a.json", _stored({"ur5": [1.2650, 1.2651, 1.2650]}, 500.0,
-                                                     []))
-    full_b = _write(tmp_path, "full_b.json", _stored({"ur5p1": [0.2857, 0.2857, 0.2857]},
-                                                     300.0, []))
-    args = Namespace(point=[[cheap], [middle], [f"full={full_a}", full_b]],
+    middle = _write(tmp_path, "middle.json", _stored({"ur5": [1.29, 1.2964, 1.29, 1.29, 1.29]},
+                                                     300.0, ["chains=2"]))
+    few = _write(tmp_path, "few.json", _stored({"ur5": [1.2650] * 3}, 350.0, ["chains=4"]))
+    full_a = _write(tmp_path, "full_a.json", _stored({"ur5": [1.2650, 1.2651, 1.2650, 1.2650,
+                                                              1.2650]}, 500.0, []))
+    full_b = _write(tmp_path, "full_b.json", _stored({"ur5p1": [0.2857] * 5}, 300.0, []))
+    args = Namespace(point=[[cheap], [middle], [few], [f"full={full_a}", full_b]],
                      out=str(tmp_path), name="to", quick=False)
     assert run(args) == 0
     data = json.loads((tmp_path / "to.json").read_text())
     rows = {r["label"]: r for r in data["points"]}
-    assert list(rows) == ["chains=1", "chains=2", "full"]  # sorted by wall time
+    assert list(rows) == ["chains=1", "chains=2", "chains=4", "full"]  # by wall time
     assert rows["full"]["wall_median"] == pytest.approx(800.0)
     assert rows["chains=2"]["robots"]["ur5"]["spread"] == pytest.approx(0.0064 / 1.29)
     assert rows["chains=2"]["robots"]["ur5"]["worst_vs_best_known"] == pytest.approx(
         1.2964 / 1.2650)
-    assert [r["met"] for r in rows.values()] == [False, False, True]
+    assert rows["chains=4"]["robots"]["ur5"]["verdict"] == "within, but < 5 seeds"
+    assert [r["met"] for r in rows.values()] == [False, False, False, True]
     assert data["cheapest_met"] == "full"
+    assert data["cheapest_met_per_robot"] == {"ur5": "full", "ur5p1": "chains=1"}
     md = (tmp_path / "to.md").read_text()
     assert "Smallest budget meeting the goal on every robot: **full**, 800 s" in md
     assert (tmp_path / "to.png").stat().st_size > 0

@@ -29,6 +29,9 @@ from optdesign.bench.robustness import KNOWN_BEST, SPREAD_GOAL, merge_stored
 
 #: Issue 9's wall-time target of the whole default study on the 2-core machine.
 TARGET_WALL = 120.0
+#: Seeds a point needs before it can meet the goal (issue 9: "at least 5 seeds"); a point
+#: of fewer seeds can still fail it.
+MIN_SEEDS = 5
 
 
 def add_arguments(p) -> None:
@@ -79,9 +82,13 @@ def point_row(point: dict, known: dict[str, float]) -> dict:
         Ms = [r["robots"][name]["M"] for r in runs]
         walls = [r["robots"][name]["wall_time"].get("total", np.nan) for r in runs]
         spread, worst = max(Ms) / min(Ms) - 1.0, max(Ms) / known[name]
+        within = spread <= SPREAD_GOAL and worst <= 1.0 + SPREAD_GOAL
         robots[name] = {"M": Ms, "spread": spread, "worst_vs_best_known": worst,
                         "wall_median": float(np.median(walls)),
-                        "met": spread <= SPREAD_GOAL and worst <= 1.0 + SPREAD_GOAL}
+                        "met": within and len(Ms) >= MIN_SEEDS,
+                        "verdict": ("met" if within and len(Ms) >= MIN_SEEDS else
+                                    f"within, but < {MIN_SEEDS} seeds" if within else
+                                    "not met")}
     return {"label": point["label"], "files": point["files"],
             "seeds": point["stored"]["seeds"],
             "overrides": point["stored"].get("overrides") or [],
@@ -103,6 +110,15 @@ def cheapest_met(rows: list[dict], robots: list[str]) -> dict | None:
     """The point of smallest median wall time meeting the goal on all ``robots``."""
     met = [r for r in rows if all(n in r["robots"] and r["robots"][n]["met"] for n in robots)]
     return min(met, key=lambda r: r["wall_median"]) if met else None
+
+
+def cheapest_met_per_robot(rows: list[dict], robots: list[str]) -> dict[str, dict | None]:
+    """Per robot, the point of smallest median wall time *of that robot* meeting the goal."""
+    out = {}
+    for n in robots:
+        met = [r for r in rows if n in r["robots"] and r["robots"][n]["met"]]
+        out[n] = min(met, key=lambda r: r["robots"][n]["wall_median"]) if met else None
+    return out
 
 
 def _figure(rows: list[dict], robots: list[str], path: Path) -> None:
@@ -148,10 +164,14 @@ def run(args) -> int:
     robots = sorted({n for r in rows for n in r["robots"]},
                     key=lambda n: (order.index(n) if n in order else len(order), n))
     best = cheapest_met(rows, robots)
+    per_robot = cheapest_met_per_robot(rows, robots)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     data = {"points": rows, "best_known": known, "spread_goal": SPREAD_GOAL,
-            "target_wall": TARGET_WALL, "cheapest_met": best["label"] if best else None}
+            "target_wall": TARGET_WALL, "min_seeds": MIN_SEEDS,
+            "cheapest_met": best["label"] if best else None,
+            "cheapest_met_per_robot": {n: r["label"] if r else None
+                                       for n, r in per_robot.items()}}
     (out / f"{args.name}.json").write_text(json.dumps(data, indent=1) + "\n")
     _figure(rows, robots, out / f"{args.name}.png")
     cmd = "optdesign bench tradeoff " + " ".join(
@@ -165,8 +185,10 @@ def run(args) -> int:
          f"within {SPREAD_GOAL:.0%} of every other seed's and within 1.01 × the best M known "
          "(the smallest over every run here and at the time of the issue: "
          + ", ".join(f"{k} {v * 1e4:.4f}e-4" for k, v in known.items() if k in robots)
-         + f"). Wall time: median over the seeds of one run of all robots; the target is "
-         f"{TARGET_WALL:.0f} s with an empty Numba cache (`optdesign bench study`).", "",
+         + f"), with at least {MIN_SEEDS} seeds. Wall time: median over the seeds of one run "
+         "of all the point's robots, and of each robot's part of it (its study time in "
+         f"`timings.json`); the target is {TARGET_WALL:.0f} s for the whole default study "
+         "with an empty Numba cache (`optdesign bench study`).", "",
          "| budget point | seeds | wall per run [s] | "
          + " | ".join(f"{n}: spread | {n}: worst / best | {n}: wall [s]" for n in robots)
          + " | goal |",
@@ -176,8 +198,8 @@ def run(args) -> int:
         for n in robots:
             v = r["robots"].get(n)
             cells.append("– | – | –" if v is None else
-                         f"{v['spread']:.2%} | {v['worst_vs_best_known']:.3f} | "
-                         f"{v['wall_median']:.0f}")
+                         f"{v['spread']:.2%}{'' if v['met'] else ' (' + v['verdict'] + ')'}"
+                         f" | {v['worst_vs_best_known']:.3f} | {v['wall_median']:.0f}")
         L.append(f"| {r['label']} | {len(r['seeds'])} | {r['wall_median']:.0f} | "
                  + " | ".join(cells) + f" | {'met' if r['met'] else '**not met**'} |")
     L += [""]
@@ -187,6 +209,14 @@ def run(args) -> int:
                  f"({best['wall_median'] / TARGET_WALL:.2f} × the {TARGET_WALL:.0f} s target).")
     else:
         L.append("No budget point meets the goal on every robot.")
+    if all(per_robot.values()):
+        total = sum(per_robot[n]["robots"][n]["wall_median"] for n in robots)
+        L += ["", "Per robot, the cheapest point meeting the goal (a budget per robot, "
+              "`[hopping.<robot>]`): "
+              + "; ".join(f"{n}: {per_robot[n]['label']} "
+                          f"({per_robot[n]['robots'][n]['wall_median']:.0f} s)" for n in robots)
+              + f". Their study times add to {total:.0f} s (a sum of medians, not a run; "
+              f"{total / TARGET_WALL:.2f} × the target)."]
     L += ["", "Files of each point:", ""]
     L += [f"- {r['label']}: " + ", ".join(f"`{f}`" for f in r["files"]) for r in rows]
     L += ["", f"![spread against wall time]({args.name}.png)", ""]
