@@ -58,8 +58,8 @@ def load_point(items: list[str]) -> dict:
     """
     first, files = items[0], list(items)
     label = None
-    if "=" in first and not Path(first).exists():
-        label, files[0] = first.split("=", 1)
+    if "=" in first and not Path(first).exists():  # the label may hold "=", the file not
+        label, _, files[0] = first.rpartition("=")
     parts = []
     for f in files:
         path = Path(f)
@@ -130,21 +130,25 @@ def _figure(rows: list[dict], robots: list[str], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     markers = "os^Dv"
     for k, name in enumerate(robots):
-        xs = [r["wall_median"] for r in rows if name in r["robots"]]
+        mine = [r for r in rows if name in r["robots"]]
+        xs = [r["robots"][name]["wall_median"] for r in mine]
         # a spread of exactly 0 is drawn at 1e-4 % so that it shows on the log axis
-        ys = [max(r["robots"][name]["spread"] * 100, 1e-4) for r in rows if name in r["robots"]]
-        ax.plot(xs, ys, markers[k % len(markers)], label=name, ms=7, alpha=0.8)
-    for r in rows:
-        ys = [max(v["spread"] * 100, 1e-4) for v in r["robots"].values()]
-        ax.annotate(r["label"], (r["wall_median"], max(ys)), textcoords="offset points",
-                    xytext=(4, 6), fontsize=7)
+        ys = [max(r["robots"][name]["spread"] * 100, 1e-4) for r in mine]
+        line, = ax.plot(xs, ys, markers[k % len(markers)], label=name, ms=7, alpha=0.8)
+        few = [(x, y) for r, x, y in zip(mine, xs, ys) if len(r["seeds"]) < MIN_SEEDS]
+        if few:  # points of too few seeds to meet the goal: hollow
+            ax.plot(*zip(*few), markers[k % len(markers)], ms=9, mfc="white",
+                    color=line.get_color())
+        for r, x, y in zip(mine, xs, ys):
+            ax.annotate(r["label"], (x, y), textcoords="offset points", xytext=(4, 4),
+                        fontsize=6)
     ax.axhline(SPREAD_GOAL * 100, color="k", ls="--", lw=1, label="1 % spread goal")
-    ax.axvline(TARGET_WALL, color="grey", ls=":", lw=1, label="120 s target")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("median wall time of a run of all robots [s]")
+    ax.set_xlabel("median study time of the robot [s]")
     ax.set_ylabel("spread of best M over the seeds [%]")
-    ax.set_title("Budget against reproducibility (issue 9)")
+    ax.set_title(f"Budget against reproducibility (issue 9; hollow: < {MIN_SEEDS} seeds)",
+                 fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
