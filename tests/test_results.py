@@ -131,3 +131,23 @@ def test_ur5_rerun_from_scratch_stores_a_self_consistent_optimum(tmp_path):
     assert rep.M_recomputed == pytest.approx(fresh["M"], rel=1e-6)
     assert fresh["seed"] == record("ur5")["seed"]
     assert fresh["M"] == pytest.approx(record("ur5")["M"], rel=0.01)
+
+
+def test_committed_summary_is_what_its_records_and_the_benchmarks_give(tmp_path):
+    """Rule: summary.md is re-made by `optdesign report` from the committed records.
+
+    Its benchmark sections (reproducibility over seeds and machines) come from
+    ``results/bench/``, so a benchmark re-run after the study must be followed by
+    `optdesign report results/filippeschi2021`; a stale summary fails here. A folder that is
+    not a study's results is refused with the missing files named.
+    """
+    import shutil
+
+    shutil.copytree(RESULTS, tmp_path / "copy")
+    r = subprocess.run([sys.executable, "-m", "optdesign", "report", str(tmp_path / "copy")],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "copy" / "summary.md").read_text() == (RESULTS / "summary.md").read_text()
+    r = subprocess.run([sys.executable, "-m", "optdesign", "report", str(tmp_path)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "no study.toml, summary.json" in r.stderr

@@ -25,6 +25,9 @@ from optdesign.study.records import best_M_before_kicks
 
 #: Issue 9's goal: every seed's best M within 1 % of every other seed's.
 SPREAD_GOAL = 0.01
+#: Seeds a benchmark needs before it can meet the goal (issue 9: "at least 5 seeds"); one of
+#: fewer seeds can still fail it.
+MIN_SEEDS = 5
 #: Best M per robot known when issue 9 was filed (any seed of the code of that day).
 KNOWN_BEST = {"ur5": 1.634e-4, "ur5p1": 0.585e-4, "panda": 5.587e-4}
 
@@ -313,9 +316,11 @@ def _tabulate(args, runs: list[dict]) -> int:
          "|---|" + "---|" * (len(args.seeds) + 4)]
     for name, t in table.items():
         ok = t["spread"] <= SPREAD_GOAL and t["worst_vs_best_known"] <= 1.0 + SPREAD_GOAL
+        verdict = ("met" if ok and len(t["M"]) >= MIN_SEEDS else
+                   f"within, but < {MIN_SEEDS} seeds" if ok else "**not met**")
         L.append(f"| {name} | " + " | ".join(f"{m * 1e4:.4f}" for m in t["M"])
                  + f" | {t['spread']:.2%} | {t['worst_vs_best_known']:.3f} | "
-                 f"{'met' if ok else '**not met**'} | {min(t['M_nested']) * 1e4:.3f}–"
+                 f"{verdict} | {min(t['M_nested']) * 1e4:.3f}–"
                  f"{max(t['M_nested']) * 1e4:.3f} |")
     exchanged = any(any(t.get("wall_exchange", [])) for t in table.values())
     L += ["", "The trade-off, from the same runs: the study without its global phase (nested "

@@ -28,6 +28,9 @@ TARGET_S = 120.0
 def add_arguments(p) -> None:
     """Options of ``optdesign bench study``."""
     p.add_argument("--study", default="filippeschi2021", help="study to time")
+    p.add_argument("--keep", metavar="DIR",
+                   help="keep the warm run's output folder as DIR (replaced if it exists): "
+                        "the study's results, as `optdesign run` writes them")
     add_workers(p)
 
 
@@ -74,6 +77,11 @@ def run(args) -> int:
                 sys.stderr.write(f"{exc}\n")
                 return 1
             runs[label] = {"wall_time": wall, "timings": timings, "M": m}
+            if label == "warm" and getattr(args, "keep", None):
+                import shutil
+
+                shutil.rmtree(args.keep, ignore_errors=True)
+                shutil.copytree(out_dir, args.keep)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cold, warm = runs["cold"], runs["warm"]

@@ -25,13 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from optdesign.bench.robustness import KNOWN_BEST, SPREAD_GOAL, merge_stored
+from optdesign.bench.robustness import KNOWN_BEST, MIN_SEEDS, SPREAD_GOAL, merge_stored
 
 #: Issue 9's wall-time target of the whole default study on the 2-core machine.
 TARGET_WALL = 120.0
-#: Seeds a point needs before it can meet the goal (issue 9: "at least 5 seeds"); a point
-#: of fewer seeds can still fail it.
-MIN_SEEDS = 5
 
 
 def add_arguments(p) -> None:

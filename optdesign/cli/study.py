@@ -226,6 +226,36 @@ def _figures(args) -> int:
     return 0
 
 
+def _report_args(p: argparse.ArgumentParser) -> None:
+    add_results_dir(p, "results folder of a study run (its study.toml, summary.json, "
+                       "timings.json and <robot>.json)")
+
+
+def _report(args) -> int:
+    """Re-write ``summary.md`` from a folder's records, with today's benchmark sections."""
+    import re
+
+    from optdesign.results_format import read_json
+    from optdesign.study.config import load_study
+    from optdesign.study.report import write_summary_md
+
+    folder = Path(args.results_dir)
+    need = ["study.toml", "summary.json", "timings.json", "summary.md"]
+    missing = [f for f in need if not (folder / f).exists()]
+    if missing:
+        raise InputError(f"{folder}: no {', '.join(missing)} (not a results folder of "
+                         "optdesign run)")
+    found = re.search(r"Produced by `([^`]*)`", (folder / "summary.md").read_text())
+    if found is None:
+        raise InputError(f"{folder}/summary.md: no 'Produced by `…`' line to keep")
+    rows = read_json(folder / "summary.json")["rows"]
+    records = {r["robot"]: read_json(folder / f"{r['robot']}.json") for r in rows}
+    write_summary_md(load_study(folder / "study.toml"), rows, records, folder,
+                     read_json(folder / "timings.json"), found.group(1))
+    print(f"wrote {folder / 'summary.md'}")
+    return 0
+
+
 COMMANDS = (
     Command("run", "run a study: MultiStart nested + lifted NLP, verified, results/ written "
             "(a study with [robust]: robust designs over patient variants, robust.md)",
@@ -244,4 +274,7 @@ COMMANDS = (
             "a robot whose design fails the exact check", _infeasibility_args, _infeasibility),
     Command("figures", "redraw a results folder's figures from its records (not re-run)",
             _figures_args, _figures),
+    Command("report", "re-write a results folder's summary.md from its records (not re-run), "
+            "with the benchmark sections of results/bench/ as they are now",
+            _report_args, _report),
 )
