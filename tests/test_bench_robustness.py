@@ -110,3 +110,34 @@ def test_set_with_a_table_prefix_overrides_that_table_and_bad_values_are_refused
         _study_with("filippeschi2021", ["descent.kick_passes=-1"], tmp_path)
     with pytest.raises(RuntimeError, match=r"no \[nosuch\] table"):
         _study_with("filippeschi2021", ["nosuch.key=1"], tmp_path)
+
+
+def test_a_robot_selection_and_per_robot_budgets_merge_into_one_benchmark(tmp_path):
+    """Rule: FILE:ROBOT keeps only that robot; files of other overrides merge per robot.
+
+    The merged overrides name each file's robots ("ur5p1: chains=1"), so a budget per robot
+    stays visible; a robot the file lacks is refused, naming the file and its robots.
+    """
+    import json
+
+    from optdesign.bench.robustness import merge_stored, read_stored
+
+    def stored(robots, overrides):
+        runs = []
+        for s in (1, 2):
+            r = _stored_run(s, [1.3])
+            r["robots"] = {name: r["robots"]["ur5"] for name in robots}
+            runs.append(r)
+        return {"study": "filippeschi2021", "seeds": [1, 2], "overrides": overrides,
+                "runs": runs}
+
+    full, cheap = tmp_path / "full.json", tmp_path / "cheap.json"
+    full.write_text(json.dumps(stored(["ur5", "ur5p1"], [])))
+    cheap.write_text(json.dumps(stored(["ur5p1", "panda"], ["chains=1"])))
+    m = merge_stored([read_stored(f"{full}:ur5"), read_stored(f"{cheap}:ur5p1,panda")])
+    assert [list(r["robots"]) for r in m["runs"]] == [["ur5", "ur5p1", "panda"]] * 2
+    assert m["overrides"] == ["ur5p1,panda: chains=1"]
+    with pytest.raises(ValueError, match="no robot ur10 \\(it has ur5, ur5p1\\)"):
+        read_stored(f"{full}:ur10")
+    with pytest.raises(ValueError, match="robot ur5p1 is also in"):
+        merge_stored([read_stored(str(full)), read_stored(str(cheap))])

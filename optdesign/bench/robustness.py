@@ -166,8 +166,7 @@ def run(args) -> int:
     runs = []
     if args.from_json:  # re-tabulate stored runs (no study is run)
         try:
-            stored = merge_stored([(p, json.loads(Path(p).read_text()))
-                                   for p in args.from_json])
+            stored = merge_stored([read_stored(p) for p in args.from_json])
         except ValueError as exc:
             sys.stderr.write(f"{exc}\n")
             return 2
@@ -202,29 +201,61 @@ def run(args) -> int:
     return _tabulate(args, runs)
 
 
+def read_stored(spec: str) -> tuple[str, dict]:
+    """A stored benchmark from ``FILE`` or ``FILE:ROBOT[,ROBOT…]`` (only those robots).
+
+    Raises:
+        ValueError: The file is missing or not a robustness benchmark, or lacks a robot named.
+    """
+    path, robots = spec, None
+    head, colon, tail = spec.rpartition(":")
+    if colon and not Path(spec).exists() and tail and "/" not in tail:
+        path, robots = head, tail.split(",")
+    if not Path(path).is_file():
+        raise ValueError(f"{path}: no such robustness benchmark file")
+    d = json.loads(Path(path).read_text())
+    if not isinstance(d, dict) or "runs" not in d or "seeds" not in d:
+        raise ValueError(f"{path}: not a robustness benchmark (no 'runs' and 'seeds'); "
+                         "expected the JSON of optdesign bench robustness")
+    if robots is None:
+        return spec, d
+    have = list(d["runs"][0]["robots"])
+    if missing := [r for r in robots if r not in have]:
+        raise ValueError(f"{path}: no robot {', '.join(missing)} (it has {', '.join(have)})")
+    runs = [{**r, "robots": {k: v for k, v in r["robots"].items() if k in robots}}
+            for r in d["runs"]]
+    return spec, {**d, "runs": runs}
+
+
 def merge_stored(files: list[tuple[str, dict]]) -> dict:
-    """One stored benchmark from several of one study, seeds and overrides, other robots.
+    """One stored benchmark from several of one study and seeds, other robots.
 
     Run k of the result holds the robots of run k of every file (the same seed); its wall
     time is their sum (the runs were made one after the other) and its command theirs,
-    joined by "; ". One file is returned as it is.
+    joined by "; ". Files of other overrides (``--set``) merge too: the result's overrides
+    are then each file's, prefixed by its robots (``"panda: chains=1"``), for a budget per
+    robot. One file is returned as it is.
 
     Raises:
-        ValueError: The files differ in study, seeds or overrides, or share a robot.
+        ValueError: The files differ in study or seeds, or share a robot.
     """
     if len(files) == 1:
         return files[0][1]
     (p0, first), merged_robots = files[0], {}
     for path, d in files:
-        for key in ("study", "seeds", "overrides"):
+        for key in ("study", "seeds"):
             if d.get(key) != first.get(key):
                 raise ValueError(f"{path}: {key} is {d.get(key)!r}, but {p0} has "
-                                 f"{first.get(key)!r}; only runs of one study, seeds and "
-                                 "overrides can be merged")
+                                 f"{first.get(key)!r}; only runs of one study and seeds "
+                                 "can be merged")
         for name in d["runs"][0]["robots"]:
             if name in merged_robots:
                 raise ValueError(f"{path}: robot {name} is also in {merged_robots[name]}")
             merged_robots[name] = path
+    overrides = first.get("overrides") or []
+    if any((d.get("overrides") or []) != overrides for _, d in files):
+        overrides = [f"{','.join(d['runs'][0]['robots'])}: {o}"
+                     for _, d in files for o in d.get("overrides") or []]
     runs = []
     for parts in zip(*(d["runs"] for _, d in files)):
         runs.append({"seed": parts[0]["seed"],
@@ -232,7 +263,8 @@ def merge_stored(files: list[tuple[str, dict]]) -> dict:
                      "command": "; ".join(r["command"] for r in parts),
                      "robots": {k: v for r in parts for k, v in r["robots"].items()}})
     loads = [d.get("load_average_end") for _, d in files if d.get("load_average_end")]
-    return {**first, "runs": runs, "merged_from": [str(p) for p, _ in files],
+    return {**first, "runs": runs, "overrides": overrides,
+            "merged_from": [str(p) for p, _ in files],
             "load_average_end": max(loads, key=lambda a: a[0]) if loads else None}
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from optdesign.bench.robustness import KNOWN_BEST, MIN_SEEDS, SPREAD_GOAL, merge_stored
+from optdesign.bench.robustness import KNOWN_BEST, MIN_SEEDS, SPREAD_GOAL, merge_stored, read_stored
 
 #: Issue 9's wall-time target of the whole default study on the 2-core machine.
 TARGET_WALL = 120.0
@@ -34,10 +34,11 @@ TARGET_WALL = 120.0
 def add_arguments(p) -> None:
     """Options of ``optdesign bench tradeoff``."""
     p.add_argument("--point", nargs="+", action="append", required=True,
-                   metavar="[LABEL=]JSON",
-                   help="one budget point: its robustness JSON files (merged per seed), the "
-                        "first optionally prefixed by a label, e.g. --point 'full=a.json' "
-                        "b.json; repeat --point for each budget point")
+                   metavar="[LABEL=]JSON[:ROBOTS]",
+                   help="one budget point: its robustness JSON files (merged per seed; "
+                        "FILE:R1,R2 takes only those robots), the first optionally prefixed "
+                        "by a label, e.g. --point 'full=a.json' b.json:ur5; repeat --point for "
+                        "each budget point")
     p.add_argument("--name", default="tradeoff", help="output file stem")
 
 
@@ -57,17 +58,7 @@ def load_point(items: list[str]) -> dict:
     label = None
     if "=" in first and not Path(first).exists():  # the label may hold "=", the file not
         label, _, files[0] = first.rpartition("=")
-    parts = []
-    for f in files:
-        path = Path(f)
-        if not path.is_file():
-            raise ValueError(f"{f}: no such robustness benchmark file")
-        d = json.loads(path.read_text())
-        if not isinstance(d, dict) or "runs" not in d or "seeds" not in d:
-            raise ValueError(f"{f}: not a robustness benchmark (no 'runs' and 'seeds'); "
-                             "expected the JSON of optdesign bench robustness")
-        parts.append((f, d))
-    stored = merge_stored(parts)
+    stored = merge_stored([read_stored(f) for f in files])
     return {"label": label or _label(stored), "files": files, "stored": stored}
 
 
