@@ -126,7 +126,9 @@ def test_a_robot_selection_and_per_robot_budgets_merge_into_one_benchmark(tmp_pa
         runs = []
         for s in (1, 2):
             r = _stored_run(s, [1.3])
-            r["robots"] = {name: r["robots"]["ur5"] for name in robots}
+            r["robots"] = {name: {**r["robots"]["ur5"], "wall_time": {"total": 2.0}}
+                           for name in robots}
+            r["wall_time"] = 2.0 * len(robots) + 1.0  # the robots' study times and start-up
             runs.append(r)
         return {"study": "filippeschi2021", "seeds": [1, 2], "overrides": overrides,
                 "runs": runs}
@@ -136,6 +138,8 @@ def test_a_robot_selection_and_per_robot_budgets_merge_into_one_benchmark(tmp_pa
     cheap.write_text(json.dumps(stored(["ur5p1", "panda"], ["chains=1"])))
     m = merge_stored([read_stored(f"{full}:ur5"), read_stored(f"{cheap}:ur5p1,panda")])
     assert [list(r["robots"]) for r in m["runs"]] == [["ur5", "ur5p1", "panda"]] * 2
+    # a selection counts its robots' study times only (2 s each), not the whole run's 5 s
+    assert [r["wall_time"] for r in m["runs"]] == [2.0 + 4.0] * 2
     assert m["overrides"] == ["ur5p1,panda: chains=1"]
     with pytest.raises(ValueError, match="no robot ur10 \\(it has ur5, ur5p1\\)"):
         read_stored(f"{full}:ur10")

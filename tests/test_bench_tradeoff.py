@@ -59,7 +59,7 @@ def test_cheapest_point_meeting_the_spread_and_the_known_best_is_named(tmp_path)
     assert data["cheapest_met"] == "full"
     assert data["cheapest_met_per_robot"] == {"ur5": "full", "ur5p1": "chains=1"}
     md = (tmp_path / "to.md").read_text()
-    assert "Smallest budget meeting the goal on every robot: **full**, 800 s" in md
+    assert "Smallest budget meeting the goal on every robot: **full**, 800 s of study" in md
     assert (tmp_path / "to.png").stat().st_size > 0
 
 

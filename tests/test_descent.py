@@ -178,7 +178,8 @@ def test_window_swaps_bring_a_point_back_to_its_better_window():
     From the committed UR5+1 optimum, each of its three most-weighted points (λ μ̃) in
     turn is moved to its worst other feasible window and the lifted NLP re-solved (M
     higher). Within 30 solves the swaps must lower M every time, and return to the
-    committed M (1e-4 relative) at least once: a moved point also moves the design, which
+    committed M (1e-4 relative) or below it at least once: a moved point also moves the
+    design, which
     can close the point's old window or open a path to another optimum, so not every
     perturbation comes back.
     """
@@ -202,7 +203,7 @@ def test_window_swaps_bring_a_point_back_to_its_better_window():
         assert start.success and start.objective > rec["M"] * (1 + 1e-3), i
         res, solves, taken = window_swaps(lp, start, s)
         assert solves <= 30 and taken >= 1 and res.objective < start.objective, i
-        back += res.objective == pytest.approx(rec["M"], rel=1e-4)
+        back += res.objective <= rec["M"] * (1 + 1e-4)  # back, or on to a better optimum
     assert back >= 1, back
 
 
@@ -228,14 +229,16 @@ def test_kick_designs_move_one_variable_by_the_fraction_within_the_bounds():
             kick_designs(x, lo, hi, bad)
 
 
-def test_a_design_kick_crosses_from_the_ur5p1s_other_funnel_to_the_committed_optimum():
+def test_a_design_kick_crosses_from_the_ur5p1s_other_funnel_to_the_best_known_optimum():
     """Rule: a kick of 5 % of one range reaches the funnel no one-point swap reaches.
 
     Seeds 2 and 3 of ``results/bench/robustness_swaps_ur5p1.json`` ended in another funnel
     of the UR5+1 (x_s ≈ 0.381 m against 0.353 m). From seed 2's design on its best windows
-    (the fixed point there: M ≥ 1.05 × the committed M), the kicks of ``kick_designs`` at
+    (the fixed point there: M ≥ 1.05 × the best known M), the kicks of ``kick_designs`` at
     the default study's fraction include one (y_G − 5 %) whose kicked descent returns the
-    committed M (1e-4 relative); each kicked descent's result is a converged lifted solve.
+    best known M (1e-4 relative: the M every seed of the full budget's runs reached,
+    ``results/bench/robustness_kicks_ur5p1.json``); each kicked descent's result is a
+    converged lifted solve.
     """
     from optdesign.optimize.descent import _fixed_point
     from optdesign.optimize.lifted import LiftedProblem
@@ -245,7 +248,9 @@ def test_a_design_kick_crosses_from_the_ur5p1s_other_funnel_to_the_committed_opt
     ev = make_evaluator(study, "ur5p1")
     pb = ev.problem
     lp = LiftedProblem(pb, study.lifted)
-    rec = json.loads((RESULTS / "ur5p1.json").read_text())
+    full = json.loads((REPO_ROOT / "results" / "bench" / "robustness_kicks_ur5p1.json")
+                      .read_text())
+    best = min(r["robots"]["ur5p1"]["M"] for r in full["runs"])
     bench = json.loads((REPO_ROOT / "results" / "bench" / "robustness_swaps_ur5p1.json")
                        .read_text())
     x2 = np.array(next(r for r in bench["runs"] if r["seed"] == 2)["robots"]["ur5p1"]["x"])
@@ -256,9 +261,9 @@ def test_a_design_kick_crosses_from_the_ur5p1s_other_funnel_to_the_committed_opt
                                   bisections=s.bisections)
     assert np.isfinite(mu).all()
     base, _ = _fixed_point(ev, lp, lp.solve(x2, q), s)
-    assert base.success and base.objective > 1.05 * rec["M"]
+    assert base.success and base.objective > 1.05 * best
     kicks = dict(kick_designs(base.x, pb.lower, pb.upper, s.kick_fraction))
     y_G = pb.variables.index("y_G")
     out = kicked_descent(ev, lp, base, kicks[(y_G, -1)], (y_G, -1), s)
     assert out.result.success and out.kick == (y_G, -1)
-    assert out.result.objective == pytest.approx(rec["M"], rel=1e-4)
+    assert out.result.objective == pytest.approx(best, rel=1e-4)

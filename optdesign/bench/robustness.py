@@ -204,6 +204,9 @@ def run(args) -> int:
 def read_stored(spec: str) -> tuple[str, dict]:
     """A stored benchmark from ``FILE`` or ``FILE:ROBOT[,ROBOT…]`` (only those robots).
 
+    With a selection, each run's wall time becomes the sum of the selected robots' study
+    times (``timings.json``: the run's own start-up is left out).
+
     Raises:
         ValueError: The file is missing or not a robustness benchmark, or lacks a robot named.
     """
@@ -222,8 +225,12 @@ def read_stored(spec: str) -> tuple[str, dict]:
     have = list(d["runs"][0]["robots"])
     if missing := [r for r in robots if r not in have]:
         raise ValueError(f"{path}: no robot {', '.join(missing)} (it has {', '.join(have)})")
-    runs = [{**r, "robots": {k: v for k, v in r["robots"].items() if k in robots}}
-            for r in d["runs"]]
+    runs = []
+    for r in d["runs"]:
+        kept = {k: v for k, v in r["robots"].items() if k in robots}
+        # the run's wall time covered every robot: keep the selected robots' study times
+        runs.append({**r, "robots": kept,
+                     "wall_time": sum(v["wall_time"].get("total", 0.0) for v in kept.values())})
     return spec, {**d, "runs": runs}
 
 

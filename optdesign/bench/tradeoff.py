@@ -9,11 +9,13 @@ merged per seed as by ``bench robustness --from-json``). No study is run here: t
 made from the stored runs, so every number in it comes from the robustness benchmark named
 beside it.
 
-Per point: the median wall time of a run of all the robots (the runs of a merged point were
-made one after the other, so their times add), and per robot the spread ``max M / min M − 1``
-over the seeds, the worst M against the best known (the smallest over every point here and
-the values of the issue), and the median wall time of that robot's part. The cheapest point
-that meets the goal on every robot is named. Writes ``tradeoff.md``, ``tradeoff.json`` and
+Per point and robot: the spread ``max M / min M − 1`` over the seeds, the worst M against
+the best known (the smallest over every point here and the values of the issue), and the
+median of the robot's study time (``timings.json``: its optimisation, without the process
+start-up); per point the median of the sum of its robots' study times, the same measure for
+whole, merged and robot-selected benchmarks (``FILE:ROBOTS``). The cheapest point that meets
+the goal on every robot is named, and per robot the cheapest point meeting it there (a
+budget per robot, ``[hopping.<robot>]``). Writes ``tradeoff.md``, ``tradeoff.json`` and
 ``tradeoff.png``.
 """
 
@@ -80,7 +82,11 @@ def point_row(point: dict, known: dict[str, float]) -> dict:
     return {"label": point["label"], "files": point["files"],
             "seeds": point["stored"]["seeds"],
             "overrides": point["stored"].get("overrides") or [],
-            "wall_median": float(np.median([r["wall_time"] for r in runs])),
+            # the sum of the robots' study times: the same measure for merged, selected
+            # and whole runs (a run's start-up is left out)
+            "wall_median": float(np.median([sum(v["wall_time"].get("total", np.nan)
+                                                for v in r["robots"].values())
+                                            for r in runs])),
             "robots": robots, "met": all(r["met"] for r in robots.values())}
 
 
@@ -177,11 +183,12 @@ def run(args) -> int:
          f"within {SPREAD_GOAL:.0%} of every other seed's and within 1.01 × the best M known "
          "(the smallest over every run here and at the time of the issue: "
          + ", ".join(f"{k} {v * 1e4:.4f}e-4" for k, v in known.items() if k in robots)
-         + f"), with at least {MIN_SEEDS} seeds. Wall time: median over the seeds of one run "
-         "of all the point's robots, and of each robot's part of it (its study time in "
-         f"`timings.json`); the target is {TARGET_WALL:.0f} s for the whole default study "
-         "with an empty Numba cache (`optdesign bench study`).", "",
-         "| budget point | seeds | wall per run [s] | "
+         + f"), with at least {MIN_SEEDS} seeds. Wall time: median over the seeds of each "
+         "robot's study time (`timings.json` of the run: its optimisation, without the "
+         "process start-up) and of their sum; the target is "
+         f"{TARGET_WALL:.0f} s for the whole default study with an empty Numba cache "
+         "(`optdesign bench study`).", "",
+         "| budget point | seeds | study time per run [s] | "
          + " | ".join(f"{n}: spread | {n}: worst / best | {n}: wall [s]" for n in robots)
          + " | goal |",
          "|---|---|---|" + "---|---|---|" * len(robots) + "---|"]
@@ -197,7 +204,7 @@ def run(args) -> int:
     L += [""]
     if best:
         L.append(f"Smallest budget meeting the goal on every robot: **{best['label']}**, "
-                 f"{best['wall_median']:.0f} s per run "
+                 f"{best['wall_median']:.0f} s of study time per run "
                  f"({best['wall_median'] / TARGET_WALL:.2f} × the {TARGET_WALL:.0f} s target).")
     else:
         L.append("No budget point meets the goal on every robot.")
