@@ -45,7 +45,7 @@ def test_cheapest_point_meeting_the_spread_and_the_known_best_is_named(tmp_path)
                                                               1.2650]}, 500.0, []))
     full_b = _write(tmp_path, "full_b.json", _stored({"ur5p1": [0.2857] * 5}, 300.0, []))
     args = Namespace(point=[[cheap], [middle], [few], [f"full={full_a}", full_b]],
-                     out=str(tmp_path), name="to", quick=False)
+                     out=str(tmp_path), name="to", quick=False, reject=[])
     assert run(args) == 0
     data = json.loads((tmp_path / "to.json").read_text())
     rows = {r["label"]: r for r in data["points"]}
@@ -61,12 +61,20 @@ def test_cheapest_point_meeting_the_spread_and_the_known_best_is_named(tmp_path)
     md = (tmp_path / "to.md").read_text()
     assert "Smallest budget meeting the goal on every robot: **full**, 800 s of study" in md
     assert (tmp_path / "to.png").stat().st_size > 0
+    # a point rejected for a reason the spread does not show is never chosen
+    args.reject = ["chains=1=optimum not converged"]
+    assert run(args) == 0
+    data = json.loads((tmp_path / "to.json").read_text())
+    assert data["cheapest_met_per_robot"] == {"ur5": "full", "ur5p1": "full"}
+    assert "**rejected**: optimum not converged" in (tmp_path / "to.md").read_text()
+    args.reject = ["no such point=x"]
+    assert run(args) == 2
 
 
 def test_a_file_that_is_not_a_robustness_benchmark_is_refused_by_name(tmp_path, capsys):
     """Rule: a missing file or one of another benchmark stops the table, naming the file."""
     other = _write(tmp_path, "study.json", {"cold": [1.0]})
-    args = Namespace(point=[[other]], out=str(tmp_path), name="to", quick=False)
+    args = Namespace(point=[[other]], out=str(tmp_path), name="to", quick=False, reject=[])
     assert run(args) == 2
     assert "study.json: not a robustness benchmark" in capsys.readouterr().err
     args.point = [[str(tmp_path / "missing.json")]]

@@ -41,6 +41,10 @@ def add_arguments(p) -> None:
                         "FILE:R1,R2 takes only those robots), the first optionally prefixed "
                         "by a label, e.g. --point 'full=a.json' b.json:ur5; repeat --point for "
                         "each budget point")
+    p.add_argument("--reject", nargs="+", default=[], metavar="LABEL=REASON",
+                   help="points found wanting for a reason the spread does not show (e.g. "
+                        "an optimum that one more solve lowers): shown with the reason, "
+                        "never chosen")
     p.add_argument("--name", default="tradeoff", help="output file stem")
 
 
@@ -158,6 +162,19 @@ def run(args) -> int:
         return 2
     known = known_best(points)
     rows = sorted((point_row(p, known) for p in points), key=lambda r: r["wall_median"])
+    # the label may hold "=" (e.g. "chains=1"), the reason not
+    rejected = {a: b for a, _, b in (x.rpartition("=") for x in args.reject) if a}
+    unknown = set(rejected) - {r["label"] for r in rows}
+    if unknown or len(rejected) != len(args.reject):
+        sys.stderr.write(f"--reject expects LABEL=REASON with the label of a point; got "
+                         f"{args.reject}\n")
+        return 2
+    for r in rows:
+        if r["label"] in rejected:
+            r["rejected"] = rejected[r["label"]]
+            r["met"] = False
+            for v in r["robots"].values():
+                v["met"], v["verdict"] = False, f"rejected: {rejected[r['label']]}"
     order = list(KNOWN_BEST)  # the study's order of robots first
     robots = sorted({n for r in rows for n in r["robots"]},
                     key=lambda n: (order.index(n) if n in order else len(order), n))
@@ -175,6 +192,8 @@ def run(args) -> int:
     cmd = "optdesign bench tradeoff " + " ".join(
         "--point " + " ".join([f"'{p['label']}={p['files'][0]}'", *p["files"][1:]])
         for p in points)
+    if args.reject:
+        cmd += " --reject " + " ".join(f"'{x}'" for x in args.reject)
     if args.name != "tradeoff":
         cmd += f" --name {args.name}"
     L = ["# Benchmark: reproducibility of the optimum against the search budget (issue 9)", "",
@@ -199,8 +218,10 @@ def run(args) -> int:
             cells.append("– | – | –" if v is None else
                          f"{v['spread']:.2%}{'' if v['met'] else ' (' + v['verdict'] + ')'}"
                          f" | {v['worst_vs_best_known']:.3f} | {v['wall_median']:.0f}")
+        goal = ("met" if r["met"] else
+                f"**rejected**: {r['rejected']}" if "rejected" in r else "**not met**")
         L.append(f"| {r['label']} | {len(r['seeds'])} | {r['wall_median']:.0f} | "
-                 + " | ".join(cells) + f" | {'met' if r['met'] else '**not met**'} |")
+                 + " | ".join(cells) + f" | {goal} |")
     L += [""]
     if best:
         L.append(f"Smallest budget meeting the goal on every robot: **{best['label']}**, "
