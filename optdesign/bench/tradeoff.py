@@ -174,7 +174,7 @@ def run(args) -> int:
             r["rejected"] = rejected[r["label"]]
             r["met"] = False
             for v in r["robots"].values():
-                v["met"], v["verdict"] = False, f"rejected: {rejected[r['label']]}"
+                v["met"], v["verdict"] = False, "rejected"
     order = list(KNOWN_BEST)  # the study's order of robots first
     robots = sorted({n for r in rows for n in r["robots"]},
                     key=lambda n: (order.index(n) if n in order else len(order), n))
