@@ -43,7 +43,7 @@ def add_arguments(p) -> None:
     p.add_argument("--from-json", nargs="+", metavar="JSON",
                    help="re-tabulate the runs stored in robustness JSON files (no study is "
                         "run); several files of one study and seeds but other robots are "
-                        "merged per seed")
+                        "merged per seed; FILE:R1,R2 takes only those robots of a file")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
                    help="override settings of the study (a budget point of the trade-off): "
                         "KEY is a [hopping] key, or TABLE.KEY for another table, e.g. "
@@ -270,7 +270,10 @@ def merge_stored(files: list[tuple[str, dict]]) -> dict:
                      "command": "; ".join(r["command"] for r in parts),
                      "robots": {k: v for r in parts for k, v in r["robots"].items()}})
     loads = [d.get("load_average_end") for _, d in files if d.get("load_average_end")]
+    budgets = [d.get("budget") for _, d in files]
     return {**first, "runs": runs, "overrides": overrides,
+            # one budget only if every file had it (else see each file's)
+            "budget": budgets[0] if all(b == budgets[0] for b in budgets) else None,
             "merged_from": [str(p) for p, _ in files],
             "load_average_end": max(loads, key=lambda a: a[0]) if loads else None}
 
