@@ -150,4 +150,4 @@ def test_committed_summary_is_what_its_records_and_the_benchmarks_give(tmp_path)
     assert (tmp_path / "copy" / "summary.md").read_text() == (RESULTS / "summary.md").read_text()
     r = subprocess.run([sys.executable, "-m", "optdesign", "report", str(tmp_path)],
                        capture_output=True, text=True, cwd=ROOT)
-    assert r.returncode == 2 and "no study.toml, summary.json" in r.stderr
+    assert r.returncode == 2 and "no study.toml, summary.json, timings.json, provenance" in r.stderr

@@ -228,30 +228,29 @@ def _figures(args) -> int:
 
 def _report_args(p: argparse.ArgumentParser) -> None:
     add_results_dir(p, "results folder of a study run (its study.toml, summary.json, "
-                       "timings.json and <robot>.json)")
+                       "timings.json, provenance.json and <robot>.json)")
 
 
 def _report(args) -> int:
-    """Re-write ``summary.md`` from a folder's records, with today's benchmark sections."""
-    import re
+    """Re-write ``summary.md`` from a folder's records, with today's benchmark sections.
 
+    The command quoted is the run's own, from ``provenance.json``.
+    """
     from optdesign.results_format import read_json
     from optdesign.study.config import load_study
     from optdesign.study.report import write_summary_md
 
     folder = Path(args.results_dir)
-    need = ["study.toml", "summary.json", "timings.json", "summary.md"]
+    need = ["study.toml", "summary.json", "timings.json", "provenance.json"]
     missing = [f for f in need if not (folder / f).exists()]
     if missing:
         raise InputError(f"{folder}: no {', '.join(missing)} (not a results folder of "
                          "optdesign run)")
-    found = re.search(r"Produced by `([^`]*)`", (folder / "summary.md").read_text())
-    if found is None:
-        raise InputError(f"{folder}/summary.md: no 'Produced by `…`' line to keep")
     rows = read_json(folder / "summary.json")["rows"]
     records = {r["robot"]: read_json(folder / f"{r['robot']}.json") for r in rows}
     write_summary_md(load_study(folder / "study.toml"), rows, records, folder,
-                     read_json(folder / "timings.json"), found.group(1))
+                     read_json(folder / "timings.json"),
+                     read_json(folder / "provenance.json")["command"])
     print(f"wrote {folder / 'summary.md'}")
     return 0
 

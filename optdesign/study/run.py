@@ -442,16 +442,17 @@ def run_robot(study: Study, robot_name: str, *, executor: Executor | None = None
                 final_method, final = "lifted", best["evaluation"]
     if "hopping" in study.methods and lifted:
         t2 = time.perf_counter()
+        hs = study.hopping_for(robot_name)
         chain_lifted = [lifted] + [_lift_all(study, ev, runs, executor, progress_enabled, c)
-                                   for c in range(1, study.hopping_for(robot_name).chains)]
+                                   for c in range(1, hs.chains)]
         hopping = _hop(study, ev, robot_name, chain_lifted, executor, progress_enabled)
         wall["hopping"] = time.perf_counter() - t2
-        n_other = (study.hopping_for(robot_name).chains - 1) * study.lifted.from_starts
+        n_other = (hs.chains - 1) * study.lifted.from_starts
         wall["hopping_cost"] = wall["lifted_cost"] + sum(
             r.wall_time for r in runs[study.lifted.from_starts:][:n_other]) + sum(
             r["result"].wall_time for L in chain_lifted[1:] for r in L) + sum(
             o.payload["result"].wall_time for o in hopping.archive if o.origin[0] != "start")
-        best = hopping.best(ev.lower, ev.upper, study.hopping_for(robot_name).rtol)
+        best = hopping.best(ev.lower, ev.upper, hs.rtol)
         # the lifted starts of chains 1… are part of the hopping's search
         if (best.origin[0] != "start" or best.chain > 0) and best.M < final.M:
             final_method, final = "hopping", best.payload["evaluation"]
