@@ -252,6 +252,51 @@ def test_descent_stage_descends_from_the_best_distinct_optima_once():
     assert not any(o.origin[0] == "descent" for o in none.archive) and len(seen) == 1
 
 
+def test_settle_stage_re_solves_the_best_until_a_solve_no_longer_lowers_it():
+    """Rule (step 8, ``settle``): re-solve the best while that lowers M, at most N times.
+
+    A fake settling solve lowers M by 1 % for its first two calls and then returns the
+    same M: three solves run (the third finds nothing better, so it stops though six are
+    allowed), each from the best of the archive at that time, tagged ``("settle", s, 0)``;
+    the last kick's best is the first settled; ``settle_solves`` caps the solves and 0 (or
+    no callable) adds nothing. Runs after the kicks, on the pooled archive too.
+    """
+    s = HoppingSettings(elite=2, per_elite=4, coordinate_moves=1, generations=2, patience=2)
+    starts = starts_from([[3.2, -2.1], [1.1, 4.0], [-2.9, 2.2], [4.1, 1.0]])
+    seen = []
+
+    def settle(best):
+        seen.append(best)
+        return best.x + 1e-3, best.M * (0.99 if len(seen) <= 2 else 1.0), None
+
+    def kick(best):
+        return [(best.x + 0.1, best.M * 0.5, None)]
+
+    kicked = basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3, kick=kick,
+                           kick_passes=1)
+    r = basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3, kick=kick, kick_passes=1,
+                      settle=settle, settle_solves=6)
+    M0 = kicked.best(LOWER, UPPER).M
+    assert len(seen) == 3 and seen[0].origin == ("descent", 1, 0)
+    assert [o.M for o in seen] == pytest.approx([M0, 0.99 * M0, 0.99 ** 2 * M0])
+    added = r.archive[len(kicked.archive):]
+    assert [o.origin for o in added] == [("settle", k, 0) for k in (1, 2, 3)]
+    np.testing.assert_array_equal(added[1].start_x, seen[1].x)
+    assert r.best(LOWER, UPPER).M == pytest.approx(0.99 ** 2 * M0) == r.best_history[-1]
+    seen.clear()
+    capped = basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3, kick=kick,
+                           kick_passes=1, settle=settle, settle_solves=1)
+    assert len(seen) == 1 and len(capped.archive) == len(kicked.archive) + 1
+    seen.clear()
+    for off in (dict(settle=settle, settle_solves=0), dict(settle=None, settle_solves=3)):
+        assert len(basin_hopping(local_batch, starts, LOWER, UPPER, s, seed=3, kick=kick,
+                                 kick_passes=1, **off).archive) == len(kicked.archive)
+    assert not seen
+    pooled = pooled_basin_hopping(local_batch, [starts, starts_from([[0.5, 0.5]])], LOWER,
+                                  UPPER, s, [3, 4], settle=settle, settle_solves=2)
+    assert [o.origin[0] for o in pooled.archive[-2:]] == ["settle", "settle"]
+
+
 def test_kick_stage_kicks_the_best_again_while_a_pass_improves_it():
     """Rule (step 7, ``kick``): each pass kicks the archive's best; stop on no improvement.
 

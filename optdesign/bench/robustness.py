@@ -136,6 +136,9 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
                 "starts", []) if d.get("kick_pass", 0) >= 1),
             "descent_cost": sum(s["wall_time"] for s in hop.get("solves", [])
                                 if s["origin"][0] == "descent"),
+            "M_before_settle": hop.get("best_M_before_settle"),
+            "settle_cost": sum(s["wall_time"] for s in hop.get("solves", [])
+                               if s["origin"][0] == "settle"),
             "wall_time": timings.get(row["robot"], {}),
             "near_best": (hop.get("near_best") or {}).get("designs"),
         }

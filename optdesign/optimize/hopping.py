@@ -33,7 +33,12 @@ basin hopping"):
 7. with a ``kick`` callable (the descent's design kicks,
    :func:`optdesign.optimize.descent.kick_designs`), the best optimum of the archive is
    kicked and every kick solved; the outcomes join the archive, and while a pass lowers
-   the best M (by ``rtol``), the new best is kicked again, at most ``kick_passes`` times.
+   the best M (by ``rtol``), the new best is kicked again, at most ``kick_passes`` times;
+8. with a ``settle`` callable, the best optimum is solved once more from its own design
+   and joints, and again from the outcome while that lowers the best M (by ``rtol``), at
+   most ``settle_solves`` times: the answer is then a fixed point of the local solve.
+   Added because an optimum can end where one more solve from it still descends (the
+   UR5+1 without the fine stage, seed 2021: 0.2870e-4, one more solve 0.2857e-4).
 
 The perturbations of generation g come from ``numpy.random.default_rng([seed, g])`` (of
 the fine stage: ``[seed, 1, g]``) and
@@ -121,7 +126,8 @@ class Optimum:
         M: Objective (inf for a failed solve).
         origin: Where it came from: ``("start", k)``, ``("hop", generation, k)``, in the
             fine stage ``("polish", generation, k)``, of the descent ``("descent", 0, k)``,
-            of kick pass p ``("descent", p, k)``.
+            of kick pass p ``("descent", p, k)``, of the s-th settling solve
+            ``("settle", s, 0)``.
         start_x: The design the local solve started from.
         payload: Whatever the local solver returned beside x and M (kept for the records).
         chain: The coarse search (of :func:`pooled_basin_hopping`) that found it; 0 for
@@ -228,7 +234,8 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
                   progress: Callable[[int, float], None] | None = None,
                   descend: Callable | None = None, descend_elites: int = 0,
                   descend_distance: float = 0.0, kick: Callable | None = None,
-                  kick_passes: int = 0) -> HoppingResult:
+                  kick_passes: int = 0, settle: Callable | None = None,
+                  settle_solves: int = 0) -> HoppingResult:
     """Monotonic basin hopping from ``starts``, the fine stage, the descent (module doc).
 
     Args:
@@ -248,6 +255,9 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
         kick: ``kick(optimum)`` returns ``(x, M, payload)`` per design kick from it
             (step 7 of the module docstring); None: no kicks.
         kick_passes: At most this many passes of kicks.
+        settle: ``settle(optimum)`` returns ``(x, M, payload)`` of the local solve from
+            the optimum's own design and joints (step 8); None: no settling.
+        settle_solves: At most this many settling solves.
     """
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     out = HoppingResult(archive=list(starts))
@@ -262,6 +272,7 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
     _fine_stage(out, solve_batch, lower, upper, s, seed, progress)
     _descent_stage(out, descend, descend_elites, descend_distance, lower, upper, s.rtol)
     _kick_stage(out, kick, kick_passes, lower, upper, s.rtol)
+    _settle_stage(out, settle, settle_solves, lower, upper, s.rtol)
     return out
 
 
@@ -271,7 +282,8 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
                          progress: Callable[[int, float], None] | None = None,
                          descend: Callable | None = None, descend_elites: int = 0,
                          descend_distance: float = 0.0, kick: Callable | None = None,
-                         kick_passes: int = 0) -> HoppingResult:
+                         kick_passes: int = 0, settle: Callable | None = None,
+                         settle_solves: int = 0) -> HoppingResult:
     """``len(chain_starts)`` independent coarse searches, pooled, then one fine stage.
 
     Chain c runs the coarse stage of :func:`basin_hopping` from ``chain_starts[c]`` with
@@ -280,11 +292,12 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
     (seed ``seeds[0]``) runs on the pooled archive. One chain gives exactly
     :func:`basin_hopping`'s result. ``best_history`` is chain 0's, then (for several chains)
     the pooled best, then the fine generations', then the descent's. ``descend``,
-    ``descend_elites``, ``descend_distance``, ``kick`` and ``kick_passes`` as for
-    :func:`basin_hopping`, on the pool.
+    ``descend_elites``, ``descend_distance``, ``kick``, ``kick_passes``, ``settle`` and
+    ``settle_solves`` as for :func:`basin_hopping`, on the pool.
     """
     descent = dict(descend=descend, descend_elites=descend_elites,
-                   descend_distance=descend_distance, kick=kick, kick_passes=kick_passes)
+                   descend_distance=descend_distance, kick=kick, kick_passes=kick_passes,
+                   settle=settle, settle_solves=settle_solves)
     if len(chain_starts) != len(seeds) or not chain_starts:
         raise InputError(f"one seed per chain: {len(chain_starts)} chains, {len(seeds)} seeds")
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
@@ -305,6 +318,7 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
     _descent_stage(out, descend, descend_elites, descend_distance, lower, upper,
                    settings.rtol)
     _kick_stage(out, kick, kick_passes, lower, upper, settings.rtol)
+    _settle_stage(out, settle, settle_solves, lower, upper, settings.rtol)
     return out
 
 
@@ -333,6 +347,22 @@ def _kick_stage(out: HoppingResult, kick, passes: int, lower, upper, rtol: float
         for k, (x, M, payload) in enumerate(kick(best)):
             out.archive.append(Optimum(np.asarray(x, float), float(M), ("descent", p, k),
                                        best.x, payload))
+        new = out.best(lower, upper, rtol)
+        out.best_history.append(new.M)
+        if not new.M < best.M * (1.0 - rtol):
+            return
+        best = new
+
+
+def _settle_stage(out: HoppingResult, settle, solves: int, lower, upper, rtol: float) -> None:
+    """Step 8 of the module docstring: re-solve the best optimum while that lowers M."""
+    if settle is None or solves < 1 or not any(np.isfinite(o.M) for o in out.archive):
+        return
+    best = out.best(lower, upper, rtol)
+    for k in range(1, solves + 1):
+        x, M, payload = settle(best)
+        out.archive.append(Optimum(np.asarray(x, float), float(M), ("settle", k, 0), best.x,
+                                   payload))
         new = out.best(lower, upper, rtol)
         out.best_history.append(new.M)
         if not new.M < best.M * (1.0 - rtol):

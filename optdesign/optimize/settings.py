@@ -75,7 +75,7 @@ class ExactSettings:
 #: The ``[descent]`` integers and their least values.
 DESCENT_INTEGERS = (("elites", 0), ("grid_points", 2), ("bisections", 0), ("rounds", 0),
                     ("cma_evaluations", 0), ("cma_popsize", 2), ("swap_solves", 0),
-                    ("swap_per_point", 1), ("kick_passes", 0))
+                    ("swap_per_point", 1), ("kick_passes", 0), ("settle_solves", 0))
 #: The ``[descent]`` numbers and their open-closed ranges (lo, hi].
 DESCENT_NUMBERS = (("x_tolerance", 0.0, 1.0), ("rtol", 0.0, 0.1), ("cma_sigma", 0.0, 1.0),
                    ("swap_near", 1.0, 10.0), ("kick_fraction", 0.0, 0.5))
@@ -102,6 +102,9 @@ class DescentSettings:
             (:func:`~optdesign.optimize.descent.kick_designs`; 0: none; only with a
             descent, ``elites`` ≥ 1, and without the clearance constraint) [-].
         kick_fraction: A kick moves one variable by this fraction of its range [-].
+        settle_solves: Last, at most this many re-solves of the lifted NLP from the best
+            optimum's own design and joints, while one lowers M (0: none; step 8 of
+            :mod:`optdesign.optimize.hopping`) [-].
     """
 
     elites: int = 0
@@ -118,6 +121,7 @@ class DescentSettings:
     swap_near: float = 1.3
     kick_passes: int = 0
     kick_fraction: float = 0.05
+    settle_solves: int = 0
 
     def __post_init__(self):
         for name, low in DESCENT_INTEGERS:

@@ -231,9 +231,12 @@ def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict, robot: str)
         "generations_run": h.generations, "stopped": h.stopped,
         "polish_generations_run": h.polish_generations, "polish_stopped": h.polish_stopped,
         "best_M_before_polish": json_float(_lowest_M(
-            o for o in h.archive if o.origin[0] not in ("polish", "descent"))),
-        "best_M_before_descent": json_float(_lowest_M(o for o in h.archive
-                                                      if o.origin[0] != "descent")),
+            o for o in h.archive if o.origin[0] not in ("polish", "descent", "settle"))),
+        "best_M_before_descent": json_float(_lowest_M(
+            o for o in h.archive if o.origin[0] not in ("descent", "settle"))),
+        "best_M_before_settle": json_float(_lowest_M(o for o in h.archive
+                                                     if o.origin[0] != "settle")),
+        "settle_solves_run": sum(o.origin[0] == "settle" for o in h.archive),
         "descent": descent_record(study, h),
         "best_history": json_list(h.best_history),
         "best_M": json_float(best.M), "best_origin": list(best.origin),

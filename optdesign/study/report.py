@@ -107,9 +107,9 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
                      "the lifted optima of its own nested starts, pooled before the fine stage; "
                      "best M [1e-4] per chain: " + ", ".join(_m4(c["best_M"]) for c in chains))
     for name, r in records.items():
-        line = _kick_line(name, r.get("hopping"))
-        if line:
-            L += ["", line]
+        for line in (_kick_line(name, r.get("hopping")), _settle_line(name, r.get("hopping"))):
+            if line:
+                L += ["", line]
     for name, r in records.items():
         h = r.get("hopping")
         near = h["near_best"]["designs"] if h else []
@@ -120,6 +120,15 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
                     f"{k}={math.degrees(v):.1f}°" if k == "beta" else f"{k}={v:.3f}"
                     for k, v in sorted(d["design"].items())) for d in near[:4]))
     return L
+
+
+def _settle_line(name: str, h: dict | None) -> str | None:
+    """A sentence on the settling solves of a robot's hopping record (None without)."""
+    if not h or not h.get("settle_solves_run"):
+        return None
+    return (f"{name}: {h['settle_solves_run']} settling solve(s) of the lifted NLP from the best "
+            f"optimum's own design and joints; best M [1e-4] before them "
+            f"{_m4(h.get('best_M_before_settle'))}, after {_m4(h.get('best_M'))}.")
 
 
 def _kick_line(name: str, h: dict | None) -> str | None:

@@ -252,6 +252,32 @@ class KickSolver(_StageSolver):
         return rec
 
 
+class SettleSolver(_StageSolver):
+    """One settling solve (step 8 of :mod:`optdesign.optimize.hopping`).
+
+    ``solver((result, evaluation))`` solves the lifted NLP from the converged lifted
+    ``result``'s design with the joints of its re-verification ``evaluation`` (the record's
+    joints; the result's own where a point has none); the record is like
+    :class:`LiftedSolver`'s.
+    """
+
+    def __call__(self, item) -> dict:
+        """The record of the solve from ``item = (lifted result, its evaluation)``."""
+        start, evaluation = item
+        ev = self.evaluator
+        q = np.where(np.isfinite(evaluation.q), evaluation.q, start.q)
+        try:
+            res = self.problem.solve(np.asarray(start.x, float),
+                                     np.clip(q, ev.joint_lower, ev.joint_upper))
+        except (InputError, SolverError) as exc:  # a failed solve must not end the study
+            return {"start_x": np.asarray(start.x, float),
+                    "result": failed_lift(self.problem, start.x, str(exc))}
+        rec = {"start_x": np.asarray(start.x, float), "result": res}
+        if res.success:
+            rec.update(reverified(ev, res))
+        return rec
+
+
 def failed_lift(problem, x0: np.ndarray, message: str):
     """A :class:`~optdesign.optimize.lifted.LiftedResult` recording a start that raised."""
     from optdesign.optimize.lifted import LiftedResult
@@ -335,11 +361,17 @@ def _hop(study: Study, ev: NestedEvaluator, robot_name: str, chain_lifted: list[
                             progress=lambda r: kbar.step(r.get("M_reverified")))
         return [(r["result"].x, r.get("M_reverified", float("inf")), r) for r in recs]
 
+    def settle(optimum):  # the best of the archive: a converged lifted result, re-verified
+        rec = executor.map(SettleSolver, (study, ev.spec.name),
+                           [(optimum.payload["result"], optimum.payload["evaluation"])])[0]
+        return rec["result"].x, rec.get("M_reverified", float("inf")), rec
+
     kicks_on = ds.kick_passes > 0 and ds.elites > 0 and ev.problem.clearance is None
     result = pooled_basin_hopping(solve_batch, [lifted_optima(L) for L in chain_lifted],
                                   ev.lower, ev.upper, hs, seeds, descend=descend,
                                   descend_elites=ds.elites, descend_distance=ds.x_tolerance,
-                                  kick=kick if kicks_on else None, kick_passes=ds.kick_passes)
+                                  kick=kick if kicks_on else None, kick_passes=ds.kick_passes,
+                                  settle=settle, settle_solves=ds.settle_solves)
     if progress_enabled and bar.done < bar.total:
         bar.total = bar.done
         bar.step_to_end()
