@@ -310,6 +310,11 @@ def _tabulate(args, runs: list[dict]) -> int:
             "descent_cost": [r["robots"][name].get("descent_cost", 0.0) for r in runs],
             "M_before_kicks": [r["robots"][name].get("M_before_kicks") for r in runs],
             "kick_cost": [r["robots"][name].get("kick_cost", 0.0) for r in runs],
+            # after the kicks: before the settling solves where they ran, else the final M
+            "M_after_kicks": [r["robots"][name].get("M_before_settle")
+                              or r["robots"][name].get("M_after_hopping") for r in runs],
+            "M_before_settle": [r["robots"][name].get("M_before_settle") for r in runs],
+            "settle_cost": [r["robots"][name].get("settle_cost", 0.0) for r in runs],
             "wall_exchange": [r["robots"][name]["wall_time"].get("exchange", 0.0)
                               for r in runs],
             "design_spread": _design_spread([r["robots"][name]["x"] for r in runs], variables),
@@ -397,7 +402,8 @@ def _tabulate(args, runs: list[dict]) -> int:
                       "process-seconds (the sum over its NLP solves, independent of the number "
                       "of workers):", "the fine stage", polished)
     descended = [(n, [m for m in t["M_before_descent"] if m is not None],
-                  [m for m in t["M_after_hopping"] if m is not None], t["descent_cost"])
+                  [m for m in t.get("M_after_kicks", t["M_after_hopping"]) if m is not None],
+                  t["descent_cost"])
                  for n, t in table.items()
                  if any(m is not None for m in t.get("M_before_descent") or [])
                  and any(t.get("descent_cost") or [])]
@@ -407,13 +413,24 @@ def _tabulate(args, runs: list[dict]) -> int:
                       "runs: best M [1e-4] per seed before it and after it, and its median "
                       "cost in process-seconds:", "the descent", descended)
     kicked = [(n, [m for m in t["M_before_kicks"] if m is not None],
-               [m for m in t["M_after_hopping"] if m is not None], t["kick_cost"])
+               [m for m in t.get("M_after_kicks", t["M_after_hopping"]) if m is not None],
+               t["kick_cost"])
               for n, t in table.items()
               if any(m is not None for m in t.get("M_before_kicks") or [])]
     L += _stage_table("The design kicks, last step of the descent (`kick_passes`, "
                       "`kick_fraction`), from the same runs: best M [1e-4] per seed before "
                       "them and after them, and their median cost in process-seconds (part "
                       "of the descent's above):", "the kicks", kicked)
+    settled = [(n, [m for m in t["M_before_settle"] if m is not None],
+                [m for m in t["M_after_hopping"] if m is not None], t["settle_cost"])
+               for n, t in table.items()
+               if any(m is not None for m in t.get("M_before_settle") or [])
+               and any(t.get("settle_cost") or [])]
+    L += _stage_table("The settling solves after the kicks (`[descent] settle_solves`: the "
+                      "best optimum re-solved from its own design and joints while that lowers "
+                      "M), from the same runs: best M [1e-4] per seed before them and after "
+                      "them, and their median cost in process-seconds:", "the settling",
+                      settled)
     chained = [(n, t) for n, t in table.items()
                if t.get("M_chains") and all(len(c) > 1 for c in t["M_chains"])]
     if chained:
