@@ -83,7 +83,8 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
          "| robot | lifted best M [1e-4] | after hopping [1e-4] | generations (stopped) | "
          "before the fine stage [1e-4] | fine generations (stopped) | "
          "before the descent [1e-4] | "
-         f"NLP solves | cost [process-s] | distinct designs {within} |",
+         f"NLP solves (the descent's inner ones included) | cost [process-s] | "
+         f"distinct designs {within} |",
          "|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in records.items():
         h = r.get("hopping")
@@ -97,7 +98,7 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
                  f"{_m4(h.get('best_M_before_polish')) if h.get('polish_generations_run') else '–'}"
                  f" | {h.get('polish_generations_run', 0)} ({h.get('polish_stopped') or '–'}) | "
                  f"{_m4(h.get('best_M_before_descent')) if _descended(h) else '–'} | "
-                 f"{len(h['solves'])} | "
+                 f"{_nlp_solves(h)} | "
                  f"{_g(h['cost_process_seconds'], '{:.1f}')} | {len(near)} |")
     for name, r in records.items():
         chains = (r.get("hopping") or {}).get("chains") or []
@@ -120,6 +121,13 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
                     f"{k}={math.degrees(v):.1f}°" if k == "beta" else f"{k}={v:.3f}"
                     for k, v in sorted(d["design"].items())) for d in near[:4]))
     return L
+
+
+def _nlp_solves(h: dict) -> int:
+    """Lifted NLP solves of a hopping record: its hops, fine stage and settling, and every
+    solve inside its descent starts and kicks (a machine-independent measure of its cost)."""
+    inner = sum(d.get("solves", 0) for d in (h.get("descent") or {}).get("starts", []))
+    return sum(s["origin"][0] != "descent" for s in h["solves"]) + inner
 
 
 def _settle_line(name: str, h: dict | None) -> str | None:
