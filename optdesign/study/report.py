@@ -124,8 +124,11 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
 
 
 def _nlp_solves(h: dict) -> int:
-    """Lifted NLP solves of a hopping record: its hops, fine stage and settling, and every
-    solve inside its descent starts and kicks (a machine-independent measure of its cost)."""
+    """Lifted NLP solves of a hopping record (a machine-independent measure of its cost).
+
+    Its hops, fine stage and settling solves, and every solve inside its descent starts
+    and design kicks.
+    """
     inner = sum(d.get("solves", 0) for d in (h.get("descent") or {}).get("starts", []))
     return sum(s["origin"][0] != "descent" for s in h["solves"]) + inner
 
