@@ -105,8 +105,9 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
         if chains:
             L.append("")
             L.append(f"{name}: {len(chains)} independent coarse searches (`chains`), each from "
-                     "the lifted optima of its own nested starts, pooled before the fine stage; "
-                     "best M [1e-4] per chain: " + ", ".join(_m4(c["best_M"]) for c in chains))
+                     "the lifted optima of its own nested starts, pooled (before the fine "
+                     "stage, where there is one); best M [1e-4] per chain: "
+                     + ", ".join(_m4(c["best_M"]) for c in chains))
     for name, r in records.items():
         for line in (_kick_line(name, r.get("hopping")), _settle_line(name, r.get("hopping"))):
             if line:
