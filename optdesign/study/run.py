@@ -13,9 +13,10 @@ For every robot of the study:
    (:mod:`optdesign.optimize.hopping`): perturbed designs lifted in parallel, generation by
    generation, until the best M stops improving; with ``[hopping] chains`` K, K such
    searches, chain c from the lifted minima of nested runs ``c·from_starts`` … (chain 0 is
-   the lifted method's), pooled; then the fine stage (``polish_steps``) on the pool, and
-   the closed-form descent (``[descent]``, :mod:`optdesign.optimize.descent`) from its best
-   distinct optima.
+   the lifted method's), pooled; then the fine stage (``polish_steps``) on the pool, the
+   closed-form descent (``[descent]``, :mod:`optdesign.optimize.descent`) from its best
+   distinct optima with its design kicks, and the settling solves (``settle_solves``) of
+   the best.
 4. ``exact`` (issue 10, studies with ``[clearance]``): CMA-ES from the best design so far,
    every design judged on the exact meshes (:mod:`optdesign.optimize.exact_judge`); its
    design is final when every point passes and its M is lower.
