@@ -3,8 +3,9 @@
 Candidates are other closed-form IK branches of the same targets, and the descent keeps
 only exchanges that lower the re-verified M.
 
-The start is the UR5 at seed 2's basin-hopping optimum of the default study
-(``results/bench/robustness.json``, M = 1.3003e-4), lifted once from there.
+The start is the UR5 at seed 2's basin-hopping optimum of the default study as an earlier
+``results/bench/robustness.json`` stored it (M = 1.3003e-4; hard-coded as ``X0``), lifted
+once from there.
 """
 
 from dataclasses import replace
