@@ -392,40 +392,24 @@ def _tabulate(args, runs: list[dict]) -> int:
             row += (f" {t['spread']:.1%} | "
                     f"{np.median(np.add(to_hop, t['wall_exchange'])):.0f} |")
         L.append(row)
-    polished = [(n, [m for m in t["M_before_polish"] if m is not None],
-                 [m for m in _after_fine_stage(t) if m is not None], t["polish_cost"])
-                for n, t in table.items()
-                if any(m is not None for m in t.get("M_before_polish") or [])
-                and any(t.get("polish_cost") or [])]
+    polished = _stage_rows(table, "M_before_polish", _after_fine_stage, "polish_cost")
     L += _stage_table("The fine stage of the hopping (`polish_steps`), from the same runs: best "
                       "M [1e-4] per seed before it and after it, and its median cost in "
                       "process-seconds (the sum over its NLP solves, independent of the number "
                       "of workers):", "the fine stage", polished)
-    descended = [(n, [m for m in t["M_before_descent"] if m is not None],
-                  [m for m in t.get("M_after_kicks", t["M_after_hopping"]) if m is not None],
-                  t["descent_cost"])
-                 for n, t in table.items()
-                 if any(m is not None for m in t.get("M_before_descent") or [])
-                 and any(t.get("descent_cost") or [])]
+    descended = _stage_rows(table, "M_before_descent", "M_after_kicks", "descent_cost")
     kicks_ran = any(m is not None for t in table.values() for m in t["M_before_kicks"])
     L += _stage_table("The closed-form descent after the hopping (`[descent]`"
                       + (", its design kicks included" if kicks_ran else "") + "), from the same "
                       "runs: best M [1e-4] per seed before it and after it, and its median "
                       "cost in process-seconds:", "the descent", descended)
-    kicked = [(n, [m for m in t["M_before_kicks"] if m is not None],
-               [m for m in t.get("M_after_kicks", t["M_after_hopping"]) if m is not None],
-               t["kick_cost"])
-              for n, t in table.items()
-              if any(m is not None for m in t.get("M_before_kicks") or [])]
+    kicked = _stage_rows(table, "M_before_kicks", "M_after_kicks", "kick_cost",
+                         costed=False)
     L += _stage_table("The design kicks, last step of the descent (`kick_passes`, "
                       "`kick_fraction`), from the same runs: best M [1e-4] per seed before "
                       "them and after them, and their median cost in process-seconds (part "
                       "of the descent's above):", "the kicks", kicked)
-    settled = [(n, [m for m in t["M_before_settle"] if m is not None],
-                [m for m in t["M_after_hopping"] if m is not None], t["settle_cost"])
-               for n, t in table.items()
-               if any(m is not None for m in t.get("M_before_settle") or [])
-               and any(t.get("settle_cost") or [])]
+    settled = _stage_rows(table, "M_before_settle", "M_after_hopping", "settle_cost")
     L += _stage_table("The settling solves after the kicks (`[descent] settle_solves`: the "
                       "best optimum re-solved from its own design and joints while that lowers "
                       "M), from the same runs: best M [1e-4] per seed before them and after "
@@ -474,6 +458,23 @@ def _after_fine_stage(t: dict) -> list:
     if any(m is not None for m in before) and any(t.get("descent_cost") or []):
         return before
     return t["M_after_hopping"]
+
+
+def _stage_rows(table: dict, before: str, after, cost: str, costed: bool = True) -> list:
+    """Rows (robot, M before, M after, costs) for :func:`_stage_table` of one stage.
+
+    A robot has a row when some run holds its M before the stage (``before``) and, if
+    ``costed``, some run spent on it. ``after`` is a key of the table (an older file without
+    it gives the final M) or a function of the robot's table.
+    """
+    rows = []
+    for name, t in table.items():
+        b = [m for m in t.get(before) or [] if m is not None]
+        if not b or (costed and not any(t.get(cost) or [])):
+            continue
+        a = after(t) if callable(after) else t.get(after, t["M_after_hopping"])
+        rows.append((name, b, [m for m in a if m is not None], t[cost]))
+    return rows
 
 
 def _stage_table(caption: str, stage: str, rows: list) -> list[str]:
