@@ -32,11 +32,17 @@ def tiny_study(tmp_path, name="tiny", robots='["ur5p1"]', methods='["nested"]', 
     for k, v in [("elite", 1), ("per_elite", 2), ("coordinate_moves", 1), ("generations", 1),
                  ("polish_generations", 1), ("polish_patience", 1), ("chains", 1),
                  ("elites", 1), ("cma_evaluations", 200), ("grid_points", 91),
-                 ("swap_solves", 20), ("kick_passes", 1)]:
+                 ("swap_solves", 20), ("kick_passes", 1), ("settle_solves", 1)]:
         text = re.sub(rf"^{k} = \d+", f"{k} = {v}", text, flags=re.M)
     p = tmp_path / f"{name}.toml"
     p.write_text(text + extra)
     return p
+
+
+def with_sub_table(text: str, robot: str, body: str) -> str:
+    """``text`` with its ``[hopping.<robot>]`` sub-table (if any) replaced by one of ``body``."""
+    text = re.sub(rf"^\[hopping\.{robot}\]\n(?:(?!\[).*\n)*", "", text, flags=re.M)
+    return text + f"\n[hopping.{robot}]\n{body}"
 
 
 def run_cli(*args, cwd=ROOT):
@@ -72,9 +78,9 @@ def test_default_study_is_the_papers_setting():
     (lambda t: t.replace("chains = 3", "chains = 5"), "hopping.chains"),
     (lambda t: t.replace("starts = 64", 'starts = "many"'), "multistart.starts"),
     (lambda t: t + "\n[hopping.ur5q]\nchains = 1\n", "hopping.ur5q"),
-    (lambda t: t + "\n[hopping.ur5]\nchains = 0\n", "hopping.ur5.chains"),
-    (lambda t: t + "\n[hopping.ur5]\nchains = 5\n", "hopping.ur5.chains"),
-    (lambda t: t + "\n[hopping.ur5]\ngenerationz = 5\n", "hopping.ur5.generationz"),
+    (lambda t: with_sub_table(t, "ur5", "chains = 0\n"), "hopping.ur5.chains"),
+    (lambda t: with_sub_table(t, "ur5", "chains = 5\n"), "hopping.ur5.chains"),
+    (lambda t: with_sub_table(t, "ur5", "generationz = 5\n"), "hopping.ur5.generationz"),
     (lambda t: t.replace('robots = ["ur5", "ur5p1", "panda"]', 'robots = ["ur6"]'), "robots"),
 ])
 def test_invalid_study_names_file_and_key(tmp_path, edit, key):
@@ -93,7 +99,7 @@ def test_a_hopping_sub_table_sets_the_budget_of_its_robot_only(tmp_path):
     ``[hopping]``; a study cut down to other robots still loads with the sub-table.
     """
     p = tmp_path / "per_robot.toml"
-    p.write_text(DEFAULT + "\n[hopping.ur5]\nchains = 1\npolish_steps = []\n")
+    p.write_text(with_sub_table(DEFAULT, "ur5", "chains = 1\npolish_steps = []\n"))
     study, default = load_study(p), load_study("filippeschi2021")
     ur5, base = study.hopping_for("ur5"), default.hopping
     assert (ur5.chains, ur5.polish_steps) == (1, ())
@@ -283,8 +289,8 @@ def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
     text = re.sub(r"^starts = \d+", "starts = 4", study.read_text(), count=1, flags=re.M)
     text = re.sub(r"^from_starts = \d+", "from_starts = 2", text, flags=re.M)
     # two chains for the UR5 through its own sub-table (the budget of one robot)
-    study.write_text(re.sub(r"^chains = \d+", "chains = 1", text, flags=re.M)
-                     + "\n[hopping.ur5]\nchains = 2\n")
+    study.write_text(with_sub_table(re.sub(r"^chains = \d+", "chains = 1", text, flags=re.M),
+                                    "ur5", "chains = 2\n"))
     assert load_study(study).hopping_for("ur5").chains == 2
     out = tmp_path / "chains"
     r = run_cli("run", study, "--out", out, "--no-figures", "--no-collisions", "--no-progress",
@@ -311,5 +317,9 @@ def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
     n_x = len(rec["variables"])
     assert {s["kick_pass"] for s in kicks} == {1} and 0 < len(kicks) <= 2 * n_x
     assert len({tuple(s["kick"]) for s in kicks}) == len(kicks)
-    assert [s["origin"][0] for s in h["solves"]][-1] == "descent"
-    assert rec["M"] <= h["best_M_before_descent"] * (1 + 1e-12)
+    # last, one settling solve (settle_solves = 1) from the best, after the kicks
+    assert [s["origin"][0] for s in h["solves"]][-2:] == ["descent", "settle"]
+    assert h["settle_solves_run"] == 1
+    # (optima within the hopping's rtol = 1e-6 of each other are a tie: the first found wins)
+    assert rec["M"] <= h["best_M_before_settle"] * (1 + 1e-6)
+    assert h["best_M_before_settle"] <= h["best_M_before_descent"] * (1 + 1e-12)
