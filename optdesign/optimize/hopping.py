@@ -340,29 +340,31 @@ def _kick_stage(out: HoppingResult, kick, passes: int, lower, upper, rtol: float
     Pass p's optima are tagged ``("descent", p, k)`` (p ≥ 1; the descent's own are pass 0),
     so that they count as the descent's in the records.
     """
-    if kick is None or passes < 1 or not any(np.isfinite(o.M) for o in out.archive):
-        return
-    best = out.best(lower, upper, rtol)
-    for p in range(1, passes + 1):
-        for k, (x, M, payload) in enumerate(kick(best)):
-            out.archive.append(Optimum(np.asarray(x, float), float(M), ("descent", p, k),
-                                       best.x, payload))
-        new = out.best(lower, upper, rtol)
-        out.best_history.append(new.M)
-        if not new.M < best.M * (1.0 - rtol):
-            return
-        best = new
+    _from_best_while_better(out, kick, passes, lambda p, k: ("descent", p, k), lower, upper,
+                            rtol)
 
 
 def _settle_stage(out: HoppingResult, settle, solves: int, lower, upper, rtol: float) -> None:
     """Step 8 of the module docstring: re-solve the best optimum while that lowers M."""
-    if settle is None or solves < 1 or not any(np.isfinite(o.M) for o in out.archive):
+    _from_best_while_better(out, None if settle is None else lambda best: [settle(best)],
+                            solves, lambda s, _: ("settle", s, 0), lower, upper, rtol)
+
+
+def _from_best_while_better(out: HoppingResult, step, passes: int, tag, lower, upper,
+                            rtol: float) -> None:
+    """Steps from the best optimum while a pass lowers M (steps 7 and 8 of the module doc).
+
+    Pass p = 1, 2, …: ``step(best)`` gives ``(x, M, payload)`` per new optimum, tagged
+    ``tag(p, k)``; repeated from the new best while a pass lowers the best M by ``rtol``,
+    at most ``passes`` times.
+    """
+    if step is None or passes < 1 or not any(np.isfinite(o.M) for o in out.archive):
         return
     best = out.best(lower, upper, rtol)
-    for k in range(1, solves + 1):
-        x, M, payload = settle(best)
-        out.archive.append(Optimum(np.asarray(x, float), float(M), ("settle", k, 0), best.x,
-                                   payload))
+    for p in range(1, passes + 1):
+        for k, (x, M, payload) in enumerate(step(best)):
+            out.archive.append(Optimum(np.asarray(x, float), float(M), tag(p, k), best.x,
+                                       payload))
         new = out.best(lower, upper, rtol)
         out.best_history.append(new.M)
         if not new.M < best.M * (1.0 - rtol):
