@@ -10,7 +10,7 @@ from typing import Mapping
 import numpy as np
 
 from optdesign.clearance.settings import ClearanceSettings, parse_clearance
-from optdesign.config import REPO_ROOT, Table, load_toml, resolve_data_file
+from optdesign.config import REPO_ROOT, Table, resolve_data_file
 from optdesign.errors import ConfigError
 from optdesign.index import PENALTY, wrench_weights
 from optdesign.optimize.exchange import ExchangeSettings
@@ -25,6 +25,7 @@ from optdesign.optimize.settings import (
 )
 from optdesign.patient import load_patient
 from optdesign.robots import read_chain_spec
+from optdesign.study.inherit import study_data
 
 __all__ = ["HoppingSettings", "IKSettings", "LiftedSettings", "MultistartSettings",
            "RobustSettings", "Study", "load_study"]
@@ -96,6 +97,8 @@ class Study:
         exchange: Branch-exchange settings (``[exchange]``, method ``exchange``, issue 9).
         exact: Exact-judge search settings (``[exact]``, method ``exact``, issue 10).
         descent: Closed-form descent after the hopping (``[descent]``, issue 9).
+        bases: The study files this one inherits from (``base = ...``), nearest first;
+            empty for a study written out in full (:mod:`optdesign.study.inherit`).
         robot_files: The robot file of each entry of ``robots``: ``robots/<name>.toml``
             beside the study file when there is one (a sweep cell's overridden robot),
             else the repository's (:func:`optdesign.config.resolve_data_file`). The records
@@ -128,6 +131,7 @@ class Study:
     exact: ExactSettings = field(default_factory=ExactSettings)
     descent: DescentSettings = field(default_factory=DescentSettings)
     robot_files: Mapping[str, Path] = field(default_factory=dict)
+    bases: tuple[Path, ...] = ()
 
     def hopping_for(self, robot_name: str) -> HoppingSettings:
         """The basin-hopping settings of one robot: its sub-table's, else ``[hopping]``'s."""
@@ -174,7 +178,7 @@ class Study:
         enter through the items (the start points), not through the study.
         """
         skip = ("path", "name", "description", "robots", "output", "published", "raw",
-                "robot_files")
+                "robot_files", "bases")
         key = {f: getattr(self, f) for f in self.__dataclass_fields__ if f not in skip}
         # a robot file beside the study (a sweep cell's override) by its text, not its path
         key["robot_files"] = {n: Path(f).read_text() for n, f in sorted(self.robot_files.items())}
@@ -363,7 +367,8 @@ def load_study(name_or_path: str | Path) -> Study:
         ConfigError: Naming the file, the key, what was expected and what was found.
     """
     path = resolve_data_file(name_or_path, "studies")
-    root = Table(load_toml(path), path)
+    data, chain = study_data(path)
+    root = Table(data, path)
     root.unknown_keys({"name", "description", "patient", "robots", "methods", "seed", "output",
                        "bounds", "index", "ik", "multistart", "lifted", "published", "clearance",
                        "hopping", "exchange", "exact", "robust", "descent"})
@@ -457,6 +462,7 @@ def load_study(name_or_path: str | Path) -> Study:
         exact=_exact(root.table("exact")) if root.has("exact") else ExactSettings(),
         descent=_descent(root.table("descent")) if root.has("descent") else DescentSettings(),
         robot_files=robot_files,
+        bases=chain[1:],
         robust=(_robust(root.table("robust"), root.string("patient", "average"), methods)
                 if root.has("robust") else None),
     )

@@ -38,6 +38,7 @@ from optdesign.errors import InputError
 from optdesign.optimize.checkpoint import CheckpointStore
 from optdesign.optimize.executor import Executor
 from optdesign.study.config import Study
+from optdesign.study.inherit import study_text
 from optdesign.study.run import check_output_dir, run_robot
 from optdesign.study.sensitivity import DEFAULT_KAPPAS, write_sensitivity
 
@@ -99,7 +100,8 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
     _clear_partial(tmp, keep_checkpoints=not fresh)
     tmp.mkdir(parents=True, exist_ok=True)
     store = CheckpointStore(tmp / CHECKPOINTS) if resume else None
-    shutil.copy(study.path, tmp / "study.toml")
+    text = study_text(study.path, study.raw, study.bases)
+    (tmp / "study.toml").write_text(text, encoding="utf-8")
     from optdesign.results_format import ROBOTS_FOLDER
     from optdesign.results_format.provenance import FILE, config_hash, provenance
 
@@ -111,7 +113,7 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
         text = Path(f).read_text()
         robots[name] = {"file": f"{ROBOTS_FOLDER}/{name}.toml", "config_sha256": config_hash(text),
                         "config": text}
-    write_json(tmp / FILE, provenance(Path(study.path).read_text(), seed=study.seed,
+    write_json(tmp / FILE, provenance(text, seed=study.seed,
                                       command=command_line,
                                       extra={"robot_files": robots} if robots else None))
     records, timings = {}, {}
@@ -221,8 +223,9 @@ def run_robust_study(study: Study, out: Path | None = None, *, executor: Executo
     tmp = out.with_name(out.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    shutil.copy(study.path, tmp / "study.toml")
-    write_json(tmp / FILE, provenance(Path(study.path).read_text(), seed=study.seed,
+    text = study_text(study.path, study.raw, study.bases)
+    (tmp / "study.toml").write_text(text, encoding="utf-8")
+    write_json(tmp / FILE, provenance(text, seed=study.seed,
                                       command=command_line))
     t0 = time.perf_counter()
     records = {}

@@ -21,6 +21,7 @@ import tomli_w
 
 from optdesign.config import REPO_ROOT, load_toml, resolve_data_file
 from optdesign.errors import ConfigError
+from optdesign.study.inherit import study_data
 
 
 def _split(key: str) -> tuple[str, list[str]]:
@@ -54,7 +55,7 @@ def _set(data, parts, value) -> None:
 
 def base_data(sweep) -> tuple[dict, dict, Path]:
     """``(study dict, patient dict, patient file)`` of the sweep's base study."""
-    study = load_toml(sweep.base)
+    study, _ = study_data(sweep.base)
     name = study.get("patient", "average")
     if not isinstance(name, str):
         raise ConfigError(sweep.base, "patient", "a patient name or path", repr(name))
