@@ -16,8 +16,8 @@ def test_the_closed_form_objective_equals_the_committed_optimum():
 
     The record is certified: every point uses the best κ-feasible closed-form branch.
     """
-    problem = design_problem(load_study("filippeschi2021"), "ur5")
-    rec = read_json(REPO_ROOT / "results" / "filippeschi2021" / "ur5.json")
+    problem = design_problem(load_study("filippeschi2021_paper"), "ur5")
+    rec = read_json(REPO_ROOT / "results" / "filippeschi2021_paper" / "ur5.json")
     x = problem.vector(rec["design"])
     assert abs(closed_form_objective(problem)(x) - rec["M"]) <= 1e-9 * rec["M"]
 

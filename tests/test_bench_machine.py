@@ -39,15 +39,15 @@ def test_report_names_every_variant_and_exits_1_when_one_does_not_reproduce(tmp_
                first_differences=["summary.json/rows[0]/M: 1 vs 2"],
                robots={"ur5": _robot(2e-4, [0.5, 0.2])},
                against=_against(ref["robots"], {"ur5": _robot(2e-4, [0.5, 0.2])}))
-    args = SimpleNamespace(out=str(tmp_path), study="filippeschi2021", seed=None, robots=None,
+    args = SimpleNamespace(out=str(tmp_path), study="filippeschi2021_paper", seed=None, robots=None,
                            quick=False)
-    assert _write(args, [ref, good], "optdesign run filippeschi2021") == 0
+    assert _write(args, [ref, good], "optdesign run filippeschi2021_paper") == 0
     # a variant that overrides the pin may differ; one in the pinned environment may not
     worse = dict(bad, variant="one thread")
-    assert _write(args, [ref, good, worse], "optdesign run filippeschi2021") == 1
+    assert _write(args, [ref, good, worse], "optdesign run filippeschi2021_paper") == 1
     assert "pinned environment that do not reproduce the reference: one thread" in (
         tmp_path / "machine.md").read_text()
-    assert _write(args, [ref, good, bad], "optdesign run filippeschi2021") == 0
+    assert _write(args, [ref, good, bad], "optdesign run filippeschi2021_paper") == 0
     md = (tmp_path / "machine.md").read_text()
     for name in ("reference", "one worker", "BLAS kernels"):
         assert f"| {name} |" in md
@@ -76,11 +76,11 @@ def test_summary_md_shows_the_machine_variants_of_its_own_study_only(tmp_path, m
     bad = {"variant": "BLAS kernels", "what": "`OPENBLAS_CORETYPE=Prescott`",
            "robots": {"ur5": _robot(2e-4, [0.1])},
            "against": _against(ref["robots"], {"ur5": _robot(2e-4, [0.1])})}
-    data = {"study": "filippeschi2021", "seed": None, "quick": False, "robots": ["ur5"],
+    data = {"study": "filippeschi2021_paper", "seed": None, "quick": False, "robots": ["ur5"],
             "runs": [ref, bad], "M_rtol": 1e-6, "x_rtol": 1e-6}
     (tmp_path / "results" / "bench").mkdir(parents=True)
     path = tmp_path / "results" / "bench" / "machine.json"
-    study = load_study("filippeschi2021")
+    study = load_study("filippeschi2021_paper")
     monkeypatch.setattr(optdesign.config, "REPO_ROOT", tmp_path)
     assert _machine_section(study) == []  # no benchmark run: no section
     path.write_text(json.dumps(data))

@@ -8,8 +8,8 @@ from optdesign.study.config import load_study
 
 def test_set_overrides_only_the_hopping_table(tmp_path):
     """Rule: --set KEY=VALUE changes that [hopping] key and nothing else of the study."""
-    path = _study_with("filippeschi2021", ["generations=20", "patience=6"], tmp_path)
-    base, s = load_study("filippeschi2021"), load_study(path)
+    path = _study_with("filippeschi2021_paper", ["generations=20", "patience=6"], tmp_path)
+    base, s = load_study("filippeschi2021_paper"), load_study(path)
     assert (s.hopping.generations, s.hopping.patience) == (20, 6)
     assert s.hopping.per_elite == base.hopping.per_elite
     assert s.multistart == base.multistart and s.lifted == base.lifted
@@ -19,7 +19,7 @@ def test_set_overrides_only_the_hopping_table(tmp_path):
 def test_set_without_equals_is_refused(tmp_path):
     """Rule: a malformed override is an error, not silently ignored."""
     with pytest.raises(RuntimeError, match="KEY=VALUE"):
-        _study_with("filippeschi2021", ["generations"], tmp_path)
+        _study_with("filippeschi2021_paper", ["generations"], tmp_path)
 
 
 def test_design_spread_reports_mm_and_degrees():
@@ -51,13 +51,13 @@ def test_chain_table_gives_the_spread_of_the_best_of_the_first_k_chains(tmp_path
 
     from optdesign.bench.robustness import run
 
-    stored = {"study": "filippeschi2021", "seeds": [1, 2, 3], "overrides": ["chains=3"],
+    stored = {"study": "filippeschi2021_paper", "seeds": [1, 2, 3], "overrides": ["chains=3"],
               "runs": [_stored_run(1, [1.5, 1.3, 1.4]), _stored_run(2, [1.3, 1.6, 1.3]),
                        _stored_run(3, [1.31, 1.3, 1.5])], "load_average_end": [1.0, 1.0, 1.0]}
     src = tmp_path / "stored.json"
     src.write_text(json.dumps(stored))
     args = Namespace(seeds=[1], from_json=[str(src)], out=str(tmp_path), name="rb", quick=False,
-                     robots=None, set=[], study="filippeschi2021")
+                     robots=None, set=[], study="filippeschi2021_paper")
     assert run(args) == 0
     md = (tmp_path / "rb.md").read_text()
     row = next(line for line in md.splitlines() if line.startswith("| ur5 | 15.4%"))
@@ -79,7 +79,7 @@ def test_stored_runs_of_other_robots_merge_per_seed_and_others_are_refused():
             r["robots"] = {robot: r["robots"]["ur5"]}
             r["wall_time"] = wall
             runs.append(r)
-        return {"study": "filippeschi2021", "seeds": seeds, "overrides": [], "runs": runs,
+        return {"study": "filippeschi2021_paper", "seeds": seeds, "overrides": [], "runs": runs,
                 "load_average_end": [wall, 1.0, 1.0]}
 
     a, b = stored("ur5", [1, 2], 3.0), stored("ur5p1", [1, 2], 5.0)
@@ -100,16 +100,16 @@ def test_set_with_a_table_prefix_overrides_that_table_and_bad_values_are_refused
     The overridden study is validated at once: a value its table refuses, or a table the
     study lacks, is an error naming the key or the table.
     """
-    path = _study_with("filippeschi2021", ["chains=1", "descent.kick_passes=1",
+    path = _study_with("filippeschi2021_paper", ["chains=1", "descent.kick_passes=1",
                                            "polish_steps=[]"], tmp_path)
-    base, s = load_study("filippeschi2021"), load_study(path)
+    base, s = load_study("filippeschi2021_paper"), load_study(path)
     assert s.hopping.chains == 1 and s.hopping.polish_steps == ()
     assert s.descent.kick_passes == 1
     assert s.descent.elites == base.descent.elites and s.lifted == base.lifted
     with pytest.raises(RuntimeError, match="kick_passes"):
-        _study_with("filippeschi2021", ["descent.kick_passes=-1"], tmp_path)
+        _study_with("filippeschi2021_paper", ["descent.kick_passes=-1"], tmp_path)
     with pytest.raises(RuntimeError, match=r"no \[nosuch\] table"):
-        _study_with("filippeschi2021", ["nosuch.key=1"], tmp_path)
+        _study_with("filippeschi2021_paper", ["nosuch.key=1"], tmp_path)
 
 
 def test_a_robot_selection_and_per_robot_budgets_merge_into_one_benchmark(tmp_path):
@@ -130,7 +130,7 @@ def test_a_robot_selection_and_per_robot_budgets_merge_into_one_benchmark(tmp_pa
                            for name in robots}
             r["wall_time"] = 2.0 * len(robots) + 1.0  # the robots' study times and start-up
             runs.append(r)
-        return {"study": "filippeschi2021", "seeds": [1, 2], "overrides": overrides,
+        return {"study": "filippeschi2021_paper", "seeds": [1, 2], "overrides": overrides,
                 "runs": runs}
 
     full, cheap = tmp_path / "full.json", tmp_path / "cheap.json"

@@ -16,7 +16,7 @@ def _stored(Ms_per_robot: dict[str, list[float]], wall: float, overrides: list[s
         robots = {n: {"M": Ms[k] * 1e-4, "wall_time": {"total": wall / len(Ms_per_robot)}}
                   for n, Ms in Ms_per_robot.items()}
         runs.append({"seed": s, "wall_time": wall, "command": "optdesign run", "robots": robots})
-    return {"study": "filippeschi2021", "seeds": seeds, "overrides": overrides, "runs": runs}
+    return {"study": "filippeschi2021_paper", "seeds": seeds, "overrides": overrides, "runs": runs}
 
 
 def _write(tmp_path, name, data):

@@ -34,20 +34,20 @@ from optdesign.study.config import load_study
 from optdesign.study.evaluator import NestedEvaluator
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT = (ROOT / "studies" / "filippeschi2021.toml").read_text()
+DEFAULT = (ROOT / "studies" / "filippeschi2021_paper.toml").read_text()
 PATIENT = load_patient("average")
 A, B = PATIENT.semi_axis_lateral, PATIENT.semi_axis_vertical
 P_S = np.array([0.5, 0.3, -0.1])
 
 
 def _stored(robot):
-    rec = json.loads((ROOT / "results" / "filippeschi2021" / f"{robot}.json").read_text())
+    rec = json.loads((ROOT / "results" / "filippeschi2021_paper" / f"{robot}.json").read_text())
     q = np.array([[np.nan if v is None else v for v in p["q"]] for p in rec["points"]])
     return rec, q
 
 
 def _study(tmp_path, clearance: str, name="clr"):
-    text = DEFAULT.replace('name = "filippeschi2021"', f'name = "{name}"')
+    text = DEFAULT.replace('name = "filippeschi2021_paper"', f'name = "{name}"')
     p = tmp_path / f"{name}.toml"
     p.write_text(text + "\n[clearance]\n" + clearance)
     return p
@@ -183,7 +183,7 @@ def test_numba_and_casadi_proxies_agree(robot):
 # -- self-collision term (issue 10) -------------------------------------------------------
 def _random_case(robot, seed, n):
     """A random design within the study bounds and n random configurations within limits."""
-    study = load_study("filippeschi2021_clearance")
+    study = load_study("filippeschi2021")
     spec = read_chain_spec(robot)
     lo, hi = study.bounds_of(robot)
     rng = np.random.default_rng(seed)
@@ -236,7 +236,7 @@ def test_self_term_rejects_overlapping_links():
     self distance on those pairs and a negative margin, so the nested filter drops it. The
     UR5 elbow folded back (q3 = −3.1 rad) puts wrist 2 into the upper arm (FCL: −76 mm).
     """
-    study = load_study("filippeschi2021_clearance")
+    study = load_study("filippeschi2021")
     spec = read_chain_spec("ur5")
     design = spec.check_design({})
     q = np.array([[0.0, -1.2, -3.1, 2.0, 1.2, 0.0]])
@@ -338,11 +338,11 @@ def test_clearance_table_is_validated(tmp_path, body, key, expected):
 def test_clearance_table_is_read(tmp_path):
     """Rule: the values of the table arrive in SI units; the default study has none."""
     s = load_study(_study(tmp_path, "min_clearance = 0.025\nobstacles = ['chest']\n"
-                                    "compare_with = 'results/filippeschi2021'\n"))
+                                    "compare_with = 'results/filippeschi2021_paper'\n"))
     assert s.clearance.min_clearance == 0.025 and s.clearance.obstacles == ("chest",)
-    assert s.clearance.compare_with == ROOT / "results" / "filippeschi2021"
-    assert load_study("filippeschi2021").clearance is None
-    assert load_study("filippeschi2021_clearance").clearance.min_clearance == 0.03
+    assert s.clearance.compare_with == ROOT / "results" / "filippeschi2021_paper"
+    assert load_study("filippeschi2021_paper").clearance is None
+    assert load_study("filippeschi2021").clearance.min_clearance == 0.03
     assert s.clearance.self_clearance == 0.005 and s.clearance.bracket_free_length == 0.0
     off = load_study(_study(tmp_path, "min_clearance = 0.03\nself_collision = false\n", "c2"))
     assert off.clearance.self_clearance is None
@@ -357,7 +357,7 @@ def test_option_absent_or_inactive_leaves_every_number_unchanged(tmp_path):
     identical: M, μ̃, q, κ.
     """
     rec, q = _stored("panda")
-    base = NestedEvaluator(load_study("filippeschi2021"), "panda")
+    base = NestedEvaluator(load_study("filippeschi2021_paper"), "panda")
     assert base.clearance is None
     inactive = NestedEvaluator(load_study(_study(tmp_path, "min_clearance = 0.0\n"
                                                            "obstacles = ['table']\n"
@@ -386,7 +386,7 @@ def test_nested_penalty_triggers_on_a_clearance_violation(tmp_path):
     x = ev.vector(rec["design"])
     seeds = q[np.isfinite(q).all(axis=1)]
     e = ev.evaluate(x, seeds)
-    base = NestedEvaluator(load_study("filippeschi2021"), "ur5").evaluate(x, seeds)
+    base = NestedEvaluator(load_study("filippeschi2021_paper"), "ur5").evaluate(x, seeds)
     assert base.all_feasible and not e.all_feasible and e.M >= study.penalty
     assert np.all(e.mu[~e.feasible] > study.penalty)   # graded: 1e8 · (1 + shortfall)
     assert np.all(e.clearance[e.feasible] >= 0)
@@ -452,13 +452,13 @@ def test_clearance_report_reads_the_records(tmp_path):
 
     from optdesign.study.clearance_report import clearance_rows
 
-    src = ROOT / "results" / "filippeschi2021_clearance"
+    src = ROOT / "results" / "filippeschi2021"
     dst = tmp_path / "res"
     shutil.copytree(src, dst)
     study, rows = clearance_rows(dst)
     for r in rows:
         rec = json.loads((dst / f"{r['robot']}.json").read_text())
-        ref = json.loads((ROOT / "results" / "filippeschi2021" / f"{r['robot']}.json")
+        ref = json.loads((ROOT / "results" / "filippeschi2021_paper" / f"{r['robot']}.json")
                          .read_text())
         assert r["feasible"] == rec["all_feasible"]
         if r["feasible"]:

@@ -14,7 +14,7 @@ from optdesign.collision.settings import CheckSettings
 from optdesign.config import REPO_ROOT
 from optdesign.kinematics.numeric import tip_poses
 
-CLEARANCE_UR5 = REPO_ROOT / "results" / "filippeschi2021_clearance" / "ur5.json"
+CLEARANCE_UR5 = REPO_ROOT / "results" / "filippeschi2021" / "ur5.json"
 
 
 def test_lift_directions_turn_from_the_pull_back_to_the_vertical():

@@ -13,7 +13,7 @@ from optdesign.cli import main
 from optdesign.config import REPO_ROOT
 
 #: The files mutated: the default study and the smoke sweep.
-STUDY = tomllib.loads((REPO_ROOT / "studies" / "filippeschi2021.toml").read_text())
+STUDY = tomllib.loads((REPO_ROOT / "studies" / "filippeschi2021_paper.toml").read_text())
 SWEEP = tomllib.loads((REPO_ROOT / "studies" / "sweeps" / "smoke.toml").read_text())
 
 VALUES = st.one_of(

@@ -18,7 +18,7 @@ from optdesign.patient import load_patient
 from optdesign.results_format import read_design_record
 from optdesign.robots import load_robot
 
-RECORD = "results/filippeschi2021_clearance/panda.json"
+RECORD = "results/filippeschi2021/panda.json"
 K_P = np.array([500, 200, 500, 40, 40, 40.0])
 K_P_NULL = np.array([100, 7, 4, 4, 5, 4, 3, 4.0])
 K_D_NULL = np.r_[26 * 10.0, 0.9 * np.sqrt(K_P_NULL[1:])]

@@ -28,11 +28,11 @@ from optdesign.robots import Robot
 from optdesign.study.config import load_study
 from optdesign.study.problem import design_problem
 
-RESULTS = REPO_ROOT / "results" / "filippeschi2021"
+RESULTS = REPO_ROOT / "results" / "filippeschi2021_paper"
 
 
 def committed(robot_name):
-    study = load_study("filippeschi2021")
+    study = load_study("filippeschi2021_paper")
     pb = design_problem(study, robot_name)
     rec = json.loads((RESULTS / f"{robot_name}.json").read_text())
     x = pb.vector(rec["design"])
@@ -89,7 +89,7 @@ def test_closed_form_M_of_the_ur5_is_the_committed_M():
     assert rec["certification"]["found_best_count"] == len(rec["points"])
     assert closed_form_M(pb, pb.vector(rec["design"])) == pytest.approx(rec["M"], rel=1e-9)
     with pytest.raises(InputError):
-        closed_form_M(design_problem(load_study("filippeschi2021"), "ur5p1"),
+        closed_form_M(design_problem(load_study("filippeschi2021_paper"), "ur5p1"),
                       np.zeros(6))
 
 
@@ -121,7 +121,7 @@ def test_local_cma_improves_a_smooth_function_and_never_returns_worse_than_its_s
 ])
 def test_invalid_descent_table_names_file_and_key(tmp_path, old, new, key):
     """Rule: an invalid ``[descent]`` raises ConfigError naming the file and the key."""
-    text = (REPO_ROOT / "studies" / "filippeschi2021.toml").read_text()
+    text = (REPO_ROOT / "studies" / "filippeschi2021_paper.toml").read_text()
     assert text.count(old) == 1
     p = tmp_path / "bad.toml"
     p.write_text(text.replace(old, new))
@@ -185,7 +185,7 @@ def test_window_swaps_bring_a_point_back_to_its_better_window():
     """
     from optdesign.optimize.lifted import LiftedProblem
 
-    study = load_study("filippeschi2021")
+    study = load_study("filippeschi2021_paper")
     pb, rec, robot, T = committed("ur5p1")
     lp = LiftedProblem(pb, study.lifted)
     x = pb.vector(rec["design"])
@@ -244,7 +244,7 @@ def test_a_design_kick_crosses_from_the_ur5p1s_other_funnel_to_the_best_known_op
     from optdesign.optimize.lifted import LiftedProblem
     from optdesign.study.run import make_evaluator
 
-    study = load_study("filippeschi2021")
+    study = load_study("filippeschi2021_paper")
     ev = make_evaluator(study, "ur5p1")
     pb = ev.problem
     lp = LiftedProblem(pb, study.lifted)

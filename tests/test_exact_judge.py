@@ -19,7 +19,7 @@ UR5P1_DESIGN = np.array([0.4922, 0.1127, -0.1172, 0.0316, -0.15, 0.2624])
 
 @pytest.fixture(scope="module")
 def ur5p1():
-    study = load_study("filippeschi2021_clearance")
+    study = load_study("filippeschi2021")
     problem = design_problem(study, "ur5p1")
     c = study.clearance
     requirement = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
@@ -80,13 +80,13 @@ def test_the_search_repeats_with_its_seed(ur5p1):
 def test_bad_exact_settings_name_the_key(tmp_path):
     """Rule: a bad [exact] value, or 'exact' without [clearance], names the file and key."""
     bad = tmp_path / "bad.toml"
-    text = load_study("filippeschi2021_clearance").path.read_text()
+    text = load_study("filippeschi2021").path.read_text()
     assert "sigma = 0.25" in text
     bad.write_text(text.replace("sigma = 0.25", "sigma = 2.0"))
     with pytest.raises(ConfigError) as err:
         load_study(bad)
     assert err.value.key == "exact.sigma" and str(bad) in str(err.value)
-    plain = load_study("filippeschi2021").path.read_text()
+    plain = load_study("filippeschi2021_paper").path.read_text()
     bad.write_text(plain.replace('methods = ["nested", "lifted", "hopping"]',
                                  'methods = ["nested", "exact"]'))
     with pytest.raises(ConfigError) as err:
@@ -123,7 +123,7 @@ def test_restarts_follow_while_a_point_fails_and_the_failure_is_checked_exhausti
     First from the unconstrained optimum, then from the best so far with a narrower step;
     the final failing points have every κ-feasible candidate checked on the meshes.
     """
-    study = load_study("filippeschi2021_clearance")
+    study = load_study("filippeschi2021")
     problem = design_problem(study, "panda")
     c = study.clearance
     req = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
@@ -171,7 +171,7 @@ def test_each_failing_point_of_a_design_that_cannot_be_built_is_drawn(tmp_path):
     from optdesign.config import REPO_ROOT
     from optdesign.study.failing_figures import failing_point_figures
 
-    folder = REPO_ROOT / "results" / "filippeschi2021_clearance"
+    folder = REPO_ROOT / "results" / "filippeschi2021"
     rec = json.loads((folder / "panda.json").read_text())
     assert rec["method"] == "exact" and not rec["exact"]["all_free"]
     failing = {p["name"] for p in rec["exact"]["best"]["points"] if not p["passed"]}

@@ -30,7 +30,7 @@ X0 = np.array([0.6569, 0.1, -0.3916, 0.0145, 0.1178, 0.0574, 2.0358])
 
 @pytest.fixture(scope="module")
 def evaluator():
-    return NestedEvaluator(load_study("filippeschi2021"), "ur5")
+    return NestedEvaluator(load_study("filippeschi2021_paper"), "ur5")
 
 
 @pytest.fixture(scope="module")
@@ -176,7 +176,7 @@ def test_the_exchange_study_is_the_default_study_plus_the_exchange():
     studies/filippeschi2021_exchange.toml differs from the default study only in its name,
     output, methods and [exchange] table.
     """
-    a, b = load_study("filippeschi2021"), load_study("filippeschi2021_exchange")
+    a, b = load_study("filippeschi2021_paper"), load_study("filippeschi2021_exchange")
     assert b.methods == a.methods + ("exchange",)
     assert b.exchange == ExchangeSettings(candidates=40)
     for f in ("bounds", "robots", "seed", "patient", "multistart", "lifted", "hopping", "ik",

@@ -15,8 +15,8 @@ from optdesign.export import export_record
 from optdesign.export.urdf import BRACKET_LINEAR_DENSITY, PROBE_MASS
 from optdesign.robots import read_chain_spec
 
-CASES = [("filippeschi2021", "ur5"), ("filippeschi2021", "ur5p1"), ("filippeschi2021", "panda"),
-         ("filippeschi2021_clearance", "ur5p1"), ("ur10_example", "ur10")]
+CASES = [("filippeschi2021_paper", "ur5"), ("filippeschi2021_paper", "ur5p1"), ("filippeschi2021_paper", "panda"),
+         ("filippeschi2021", "ur5p1"), ("ur10_example", "ur10")]
 
 
 @pytest.mark.parametrize("study,robot", CASES)
@@ -55,7 +55,7 @@ def test_exported_limits_meshes_and_masses(tmp_path):
     the collision geometry from the copied meshes; the probe and the bracket carry the
     stated mass estimates, and the model's mass is the sum of the links' masses.
     """
-    urdf, _ = export_record(REPO_ROOT / "results" / "filippeschi2021_clearance", "ur5p1",
+    urdf, _ = export_record(REPO_ROOT / "results" / "filippeschi2021", "ur5p1",
                             tmp_path)
     root = ET.parse(urdf).getroot()
     spec = read_chain_spec("ur5p1")
@@ -81,13 +81,13 @@ def test_exported_limits_meshes_and_masses(tmp_path):
 def test_export_of_a_missing_record_is_a_clear_error(tmp_path):
     """Rule: no such record → InputError naming the file; the CLI prints it, exit 2."""
     with pytest.raises(InputError, match=r"nosuch\.json"):
-        export_record(REPO_ROOT / "results" / "filippeschi2021", "nosuch", tmp_path)
-    assert main(["export", str(REPO_ROOT / "results" / "filippeschi2021"), "--robot",
+        export_record(REPO_ROOT / "results" / "filippeschi2021_paper", "nosuch", tmp_path)
+    assert main(["export", str(REPO_ROOT / "results" / "filippeschi2021_paper"), "--robot",
                  "nosuch", "--out", str(tmp_path)]) == 2
 
 
-@pytest.mark.parametrize("study,robot", [("filippeschi2021_clearance", "ur5p1"),
-                                         ("filippeschi2021", "panda"), ("ur10_example", "ur10")])
+@pytest.mark.parametrize("study,robot", [("filippeschi2021", "ur5p1"),
+                                         ("filippeschi2021_paper", "panda"), ("ur10_example", "ur10")])
 def test_mjcf_scene_puts_probe_tip_at_every_keyframe_target(tmp_path, study, robot):
     """Rule: MuJoCo's mj_kinematics of the MJCF scene puts `probe_tip` at every target.
 
@@ -119,8 +119,8 @@ def test_mjcf_scene_puts_probe_tip_at_every_keyframe_target(tmp_path, study, rob
         np.testing.assert_allclose(T, poses[key], atol=1e-9, err_msg=key)
 
 
-@pytest.mark.parametrize("study,robot", [("filippeschi2021", "panda"),
-                                         ("filippeschi2021_clearance", "ur5p1"),
+@pytest.mark.parametrize("study,robot", [("filippeschi2021_paper", "panda"),
+                                         ("filippeschi2021", "ur5p1"),
                                          ("ur10_example", "ur10")])
 def test_mjcf_dynamics_equal_pinocchio_on_the_exported_urdf(tmp_path, study, robot):
     """Rule: the MJCF plant and a Pinocchio model of the exported URDF are the same robot.

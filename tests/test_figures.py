@@ -33,7 +33,7 @@ def _feasible_design(ev: NestedEvaluator):
 
 @pytest.fixture(scope="module")
 def study():
-    return load_study("filippeschi2021")
+    return load_study("filippeschi2021_paper")
 
 
 @pytest.fixture(scope="module")

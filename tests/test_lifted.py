@@ -29,7 +29,7 @@ X0 = np.array([0.6, 0.3, -0.05, 0.0, 0.0, 0.15])
 
 @pytest.fixture(scope="module")
 def evaluator():
-    return NestedEvaluator(load_study("filippeschi2021"), "ur5p1")
+    return NestedEvaluator(load_study("filippeschi2021_paper"), "ur5p1")
 
 
 @pytest.fixture(scope="module")
@@ -126,7 +126,7 @@ def test_closed_form_candidates_are_kappa_feasible_and_no_worse_than_the_seeds()
     """
     from optdesign.optimize.lifted import closed_form_best
 
-    ev = NestedEvaluator(load_study("filippeschi2021"), "ur5")
+    ev = NestedEvaluator(load_study("filippeschi2021_paper"), "ur5")
     x = np.array([0.55, 0.35, 0.0, 0.0, -0.05, 0.12, -1.0])
     e = ev.evaluate(x)
     assert e.feasible.sum() >= 10                 # the premise: a mostly reachable design
@@ -148,7 +148,7 @@ def test_closed_form_candidates_are_kappa_feasible_and_no_worse_than_the_seeds()
     assert (mu_cf[both] <= e.mu[both] * (1 + 1e-9)).all()
     assert (mu_cf[both] < e.mu[both] * (1 - 1e-6)).any()   # and better where seeds miss
     # the Panda has one too (q7 sweep): a candidate wherever the seeds found a branch
-    ev_p = NestedEvaluator(load_study("filippeschi2021"), "panda")
+    ev_p = NestedEvaluator(load_study("filippeschi2021_paper"), "panda")
     x_p = np.array([0.4, 0.2, 0.0, 0.0, 0.0, 0.1])
     mu_p, _ = closed_form_best(ev_p, x_p)
     assert (np.isfinite(mu_p) | ~ev_p.evaluate(x_p).feasible).all()

@@ -15,7 +15,7 @@ from optdesign.study.problem import design_problem
 
 @pytest.fixture(scope="module")
 def study():
-    return load_study("filippeschi2021")
+    return load_study("filippeschi2021_paper")
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ from optdesign.study.config import load_study
 from optdesign.study.evaluator import NestedEvaluator
 
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "results" / "filippeschi2021"
+RESULTS = ROOT / "results" / "filippeschi2021_paper"
 ROBOTS = ["ur5", "ur5p1", "panda"]
 
 
@@ -21,7 +21,7 @@ def record(name):
     return json.loads((RESULTS / f"{name}.json").read_text())
 
 
-@pytest.mark.parametrize("folder", ["filippeschi2021", "filippeschi2021_clearance",
+@pytest.mark.parametrize("folder", ["filippeschi2021_paper", "filippeschi2021",
                                     "ur10_example"])
 def test_optdesign_check_passes_on_the_committed_results(folder):
     """Rule: `optdesign check` recomputes every stored optimum and finds no mismatch.
@@ -47,7 +47,7 @@ def test_check_detects_a_tampered_record(tmp_path):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_stored_optimum_is_reproduced_by_the_nested_evaluator(name):
     """Rule: nested evaluation seeded with the stored joints gives the stored M or better."""
-    study = load_study("filippeschi2021")
+    study = load_study("filippeschi2021_paper")
     ev = NestedEvaluator(study, name)
     rec = record(name)
     x = ev.vector(rec["design"])
@@ -60,7 +60,7 @@ def test_stored_optimum_is_reproduced_by_the_nested_evaluator(name):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_warm_started_rerun_lands_on_the_stored_M(name):
     """Rule: re-running the final method from the stored optimum lands on the stored M."""
-    study = load_study("filippeschi2021")
+    study = load_study("filippeschi2021_paper")
     ev = NestedEvaluator(study, name)
     rec = record(name)
     x = ev.vector(rec["design"])
@@ -116,7 +116,7 @@ def test_ur5_rerun_from_scratch_stores_a_self_consistent_optimum(tmp_path):
     committed one within 1 % (issue 9: the optimum does not depend on the run).
     """
     out = tmp_path / "ur5"
-    r = subprocess.run([sys.executable, "-m", "optdesign", "run", "filippeschi2021",
+    r = subprocess.run([sys.executable, "-m", "optdesign", "run", "filippeschi2021_paper",
                         "--robots", "ur5", "--out", str(out), "--no-figures",
                         "--no-collisions", "--no-progress"],
                        capture_output=True, text=True, cwd=ROOT)
@@ -138,7 +138,7 @@ def test_committed_summary_is_what_its_records_and_the_benchmarks_give(tmp_path)
 
     Its benchmark sections (reproducibility over seeds and machines) come from
     ``results/bench/``, so a benchmark re-run after the study must be followed by
-    `optdesign report results/filippeschi2021`; a stale summary fails here. A folder that is
+    `optdesign report results/filippeschi2021_paper`; a stale summary fails here. A folder that is
     not a study's results is refused with the missing files named.
     """
     import shutil

@@ -26,7 +26,7 @@ from optdesign.study.check import check_results
 from optdesign.study.config import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
-FOLDERS = [ROOT / "results" / "filippeschi2021", ROOT / "results" / "filippeschi2021_clearance"]
+FOLDERS = [ROOT / "results" / "filippeschi2021_paper", ROOT / "results" / "filippeschi2021"]
 #: Committed JSON files written by write_json: the records, summary.json and timings.json
 #: (collisions.json, clearance.json and infeasibility.json are written by their own
 #: commands' writers).
@@ -148,7 +148,7 @@ def test_compare_finds_a_changed_number_and_ignores_wall_clock_fields(tmp_path):
     """Rule: `optdesign compare` exits 1 on a changed result, 0 when only wall clocks differ."""
     from optdesign.config import REPO_ROOT
 
-    src = REPO_ROOT / "results" / "filippeschi2021"
+    src = REPO_ROOT / "results" / "filippeschi2021_paper"
     a, b = tmp_path / "a", tmp_path / "b"
     for d in (a, b):
         d.mkdir()

@@ -90,7 +90,7 @@ def test_the_key_sees_every_bit_of_the_input_and_the_study_settings():
     b = a.copy()
     b[1] = np.nextafter(b[1], 1.0)
     assert fingerprint((0, a)) != fingerprint((0, b)) != fingerprint((1, b))
-    s = load_study("filippeschi2021")
+    s = load_study("filippeschi2021_paper")
     moved = replace(s, path=Path("/elsewhere.toml"), output=Path("/tmp/x"), name="other")
     assert fingerprint((s, "ur5")) == fingerprint((moved, "ur5"))
     for changed in (replace(s, multistart=replace(s.multistart, fd_step=2e-5)),

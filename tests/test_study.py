@@ -15,15 +15,15 @@ from optdesign.study.config import load_study
 from optdesign.study.evaluator import NestedEvaluator
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT = (ROOT / "studies" / "filippeschi2021.toml").read_text()
+DEFAULT = (ROOT / "studies" / "filippeschi2021_paper.toml").read_text()
 
 
 def tiny_study(tmp_path, name="tiny", robots='["ur5p1"]', methods='["nested"]', extra=""):
     """The default study cut down to a few cheap starts (same model, same bounds)."""
-    text = DEFAULT.replace('name = "filippeschi2021"', f'name = "{name}"')
+    text = DEFAULT.replace('name = "filippeschi2021_paper"', f'name = "{name}"')
     text = text.replace('robots = ["ur5", "ur5p1", "panda"]', f"robots = {robots}")
     text = text.replace('methods = ["nested", "lifted", "hopping"]', f"methods = {methods}")
-    text = text.replace('output = "results/filippeschi2021"', f'output = "{tmp_path / "out"}"')
+    text = text.replace('output = "results/filippeschi2021_paper"', f'output = "{tmp_path / "out"}"')
     text = text.replace("starts = 64", "starts = 3")
     text = text.replace("max_local_evaluations = 400", "max_local_evaluations = 40")
     text = text.replace("starts = 6\n", "starts = 1\n").replace("starts = 3\n", "starts = 1\n")
@@ -52,7 +52,7 @@ def run_cli(*args, cwd=ROOT):
 
 def test_default_study_is_the_papers_setting():
     """Rule (SPEC §2, §4): bounds, W_u, 6 seeds, MATLAB tolerances as in paper 001."""
-    s = load_study("filippeschi2021")
+    s = load_study("filippeschi2021_paper")
     assert s.bounds["y_s"] == (0.10, 0.60) and s.bounds["z_s"] == (-0.40, 0.10)
     assert s.bounds["beta"] == pytest.approx((-3 * np.pi / 4, 3 * np.pi / 4))
     np.testing.assert_array_equal(s.w_u, [5, 5, 12, 0.5, 0.5, 0.02])
@@ -100,7 +100,7 @@ def test_a_hopping_sub_table_sets_the_budget_of_its_robot_only(tmp_path):
     """
     p = tmp_path / "per_robot.toml"
     p.write_text(with_sub_table(DEFAULT, "ur5", "chains = 1\npolish_steps = []\n"))
-    study, default = load_study(p), load_study("filippeschi2021")
+    study, default = load_study(p), load_study("filippeschi2021_paper")
     ur5, base = study.hopping_for("ur5"), default.hopping
     assert (ur5.chains, ur5.polish_steps) == (1, ())
     assert ur5.generations == base.generations and ur5.steps == base.steps
@@ -142,7 +142,7 @@ def test_start_points_are_seeded_and_inside_the_bounds():
 
 def test_nested_evaluator_follows_algorithm_1():
     """Rule: μ̃_i is the best κ-feasible μ̃ over the seeds, else the penalty; M = Σ λ μ̃."""
-    s = load_study("filippeschi2021")
+    s = load_study("filippeschi2021_paper")
     ev = NestedEvaluator(s, "ur5p1")
     x = np.array([0.6, 0.3, -0.05, 0.0, 0.0, 0.15])
     e = ev.evaluate(x)
@@ -158,9 +158,9 @@ def test_one_infeasible_low_weight_point_is_infeasible_although_m_is_below_the_p
     """Rule: a design is infeasible iff M ≥ penalty × min λ (one point of λ < 1 adds < 1e8)."""
     from dataclasses import replace
 
-    s = replace(load_study("filippeschi2021"), penalty_mode="flat")   # graded only adds more
+    s = replace(load_study("filippeschi2021_paper"), penalty_mode="flat")   # graded only adds more
     ev = NestedEvaluator(s, "ur5")
-    rec = json.loads((Path(__file__).parents[1] / "results" / "filippeschi2021" /
+    rec = json.loads((Path(__file__).parents[1] / "results" / "filippeschi2021_paper" /
                       "ur5.json").read_text())
     x = ev.vector(rec["design"])
     lam = ev.points.lam
@@ -255,7 +255,7 @@ def test_a_lifted_start_that_raises_is_a_recorded_failure():
     """
     from optdesign.study.run import LiftedSolver
 
-    solver = LiftedSolver(load_study("filippeschi2021"), "ur5")
+    solver = LiftedSolver(load_study("filippeschi2021_paper"), "ur5")
     ev = solver.evaluator
     rec = solver((ev.upper + 0.1, None))
     assert not rec["result"].success and rec["result"].status.startswith("error:")
@@ -272,7 +272,7 @@ def test_a_robot_run_alone_gets_the_seed_it_has_in_the_full_study():
     """
     from optdesign.study.run import robot_index
 
-    study = load_study("filippeschi2021")
+    study = load_study("filippeschi2021_paper")
     for name in study.robots:
         alone = study.with_overrides(robots=(name,))
         assert robot_index(alone, name) == robot_index(study, name) == study.robots.index(name)

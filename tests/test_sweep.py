@@ -19,7 +19,7 @@ from optdesign.sweep.spec import load_sweep
 TINY = """
 name = "tiny"
 description = "test sweep"
-base = "filippeschi2021"
+base = "filippeschi2021_paper"
 
 [fixed]
 robots = ["ur5"]
@@ -76,7 +76,7 @@ zip = [{key = "index.axial_force", values = [10.0, 14.0]},
     (("values = {values}", "values = []"), "values"),
     (("values = {values}", "range = {start = 1.0, stop = 2.0, num = 0}"), "num"),
     (('"multistart.starts" = 2', '"multistart.starts" = -3'), "starts"),
-    (('base = "filippeschi2021"', 'base = "no_such_study"'), "<name>"),
+    (('base = "filippeschi2021_paper"', 'base = "no_such_study"'), "<name>"),
 ])
 def test_bad_sweep_files_name_the_key(tmp_path, change, key):
     """Bad sweep files name the key.
@@ -189,7 +189,7 @@ def test_a_study_on_dask_equals_the_study_on_the_local_pool(tmp_path):
     """
     import json
 
-    text = (REPO_ROOT / "studies" / "filippeschi2021.toml").read_text()
+    text = (REPO_ROOT / "studies" / "filippeschi2021_paper.toml").read_text()
     text = text.replace('methods = ["nested", "lifted", "hopping"]', 'methods = ["nested"]')
     study = _write(tmp_path, text, "study.toml")
     outs = []
@@ -231,7 +231,7 @@ def test_a_robot_key_override_reaches_the_cells_robot_and_leaves_the_repository_
         assert design_problem(study, "ur5").spec.name == "ur5"
     assert repo_file.read_bytes() == before
     assert read_chain_spec("ur5").tool.contact_offset == 0.04
-    plain = load_study("filippeschi2021")  # no robots/ beside it: the repository's files
+    plain = load_study("filippeschi2021_paper")  # no robots/ beside it: the repository's files
     assert plain.local_robots() == {} and plain.robot_files["ur5"] == repo_file
 
 
@@ -325,10 +325,10 @@ def test_a_copied_robot_file_still_names_its_urdf(tmp_path):
         'file = "urdf/ur10_robot.urdf"')
     (base_dir / "robots" / "ur10.toml").write_text(robot)
     shutil.copy(REPO_ROOT / "robots" / "ur5.toml", base_dir / "robots" / "ur5b.toml")
-    study = (REPO_ROOT / "studies" / "filippeschi2021.toml").read_text().replace(
+    study = (REPO_ROOT / "studies" / "filippeschi2021_paper.toml").read_text().replace(
         'robots = ["ur5", "ur5p1", "panda"]', 'robots = ["ur10"]')
     (base_dir / "study.toml").write_text(study.split("[published]")[0])
-    text = ROBOT_KEY.replace('base = "filippeschi2021"', f'base = "{base_dir / "study.toml"}"')
+    text = ROBOT_KEY.replace('base = "filippeschi2021_paper"', f'base = "{base_dir / "study.toml"}"')
     text = text.replace('robots = ["ur5"]', 'robots = ["ur10", "ur5b"]')
     text = text.replace("ur5.tool", "ur10.tool")
     sweep = load_sweep(_write(tmp_path, text.replace("{values}", "[0.05]")))

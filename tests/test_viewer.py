@@ -14,7 +14,7 @@ viser = pytest.importorskip("viser")
 from optdesign.viewer import DesignViewer  # noqa: E402
 from optdesign.viewer.screenshot import free_port  # noqa: E402
 
-FOLDER = REPO_ROOT / "results" / "filippeschi2021_clearance"
+FOLDER = REPO_ROOT / "results" / "filippeschi2021"
 
 
 @pytest.fixture(scope="module")

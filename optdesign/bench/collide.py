@@ -1,7 +1,7 @@
 """``optdesign bench collide``: one design's 21 configurations and 210 transitions (issue 10).
 
 Workload: by default the stored UR5+1 design of the collision-aware study
-(``results/filippeschi2021_clearance/ur5p1.json``, read with the record reader of
+(``results/filippeschi2021/ur5p1.json``, read with the record reader of
 ``optdesign collide``): of the stored designs the one whose transitions need the most
 planning (RRT-Connect bridges as well as roadmap routes); ``--record PATH`` takes another
 stored record, ``--record table2`` the earlier closed-form workload (the UR5 with the
@@ -43,7 +43,7 @@ import numpy as np
 from optdesign.cli.arguments import add_lift, add_workers
 
 TARGET_S = 30.0
-DEFAULT_RECORD = "results/filippeschi2021_clearance/ur5p1.json"
+DEFAULT_RECORD = "results/filippeschi2021/ur5p1.json"
 UR5_TABLE2 = {"x_G": 0.017, "y_G": -0.019, "z_G": 0.161, "beta": math.radians(-65.9)}
 
 

@@ -30,7 +30,7 @@ INFEASIBLE_POINT = 1e-2
 
 def add_arguments(p) -> None:
     """Options of ``optdesign bench landscape``."""
-    p.add_argument("--study", default="filippeschi2021", help="study whose UR5 problem to use")
+    p.add_argument("--study", default="filippeschi2021_paper", help="study whose UR5 problem to use")
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     p.add_argument("--budgets", type=int, nargs="+", default=[5000, 20000, 60000],
                    help="objective evaluations per search")

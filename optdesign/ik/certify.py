@@ -203,7 +203,7 @@ def boundary_refined_best(robot, targets: np.ndarray, *, w_u: np.ndarray, kappa_
     For 7-joint chains the optimum of a point typically lies *on* its κ̃ boundary: μ̃
     falls as the arm nears a singularity, and near one the other joints move fast with
     θ7 / q7, so the feasible windows of a branch can be narrower than a grid step (the
-    certification in ``results/filippeschi2021/summary.md`` shows it for the UR5+1: its
+    certification in ``results/filippeschi2021_paper/summary.md`` shows it for the UR5+1: its
     91-value sweep sums to far more than the lifted choice). So, besides every grid value,
     every change of feasibility of one branch between adjacent grid values (both within
     the limits) is bisected ``bisections`` times onto the κ̃ boundary, and its feasible

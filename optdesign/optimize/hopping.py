@@ -3,7 +3,7 @@
 The lifted NLP (:mod:`optdesign.optimize.lifted`) is local in the design and in the IK
 branch of every point, and the landscape of ``M`` has many such basins (in the default
 study's UR5 run, 84 lifted solves from perturbed designs end in 68 distinct local optima,
-M = 1.58–11.6e-4; ``results/filippeschi2021/ur5.json``, ``hopping.solves``). Lifting more
+M = 1.58–11.6e-4; ``results/filippeschi2021_paper/ur5.json``, ``hopping.solves``). Lifting more
 nested minima draws from the same distribution; this module searches *around the best
 optima found so far* instead (Wales & Doye 1997, "basin hopping"; Leary 2000, "monotonic
 basin hopping"):
