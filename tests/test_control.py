@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from optdesign.control import kernels, laws
-from optdesign.control.controller import Controller, Gains
-from optdesign.control.model import ControllerModel
-from optdesign.control.plant import Plant, export_design
-from optdesign.control.references import line, self_rotation
-from optdesign.control.scenario import load_scenario
-from optdesign.control.simulate import SimulationDiverged, quaternion_wxyz, run
-from optdesign.control.skin import Chest, SkinModel, contact_force
+from optdesign.sim.torque import kernels, laws
+from optdesign.sim.torque.controller import Controller, Gains
+from optdesign.sim.torque.model import ControllerModel
+from optdesign.sim.torque.plant import Plant, export_design
+from optdesign.sim.torque.references import line, self_rotation
+from optdesign.sim.torque.scenario import load_scenario
+from optdesign.sim.torque.simulate import SimulationDiverged, quaternion_wxyz, run
+from optdesign.sim.torque.skin import Chest, SkinModel, contact_force
 from optdesign.errors import ConfigError
 from optdesign.patient import load_patient
 from optdesign.results_format import read_design_record
@@ -190,7 +190,7 @@ def test_skin_pushes_back_along_the_normal_only_when_touching(design):
 
 
 def _line_run(design, mode, x_lim=None):
-    from optdesign.control.controller import AxisServo
+    from optdesign.sim.torque.controller import AxisServo
     from optdesign.ik import solve_ik
 
     model = design["model"]
@@ -231,7 +231,7 @@ def test_contact_settles_at_12_newton(design):
     q0 = design["configs"]["E4"]
     p0, R0 = model.pose(q0)
     ref = self_rotation(p0, R0, 0.0, 3.0, 1.0, 4.0, q0, 12.0, 3.0, 1e-3)
-    from optdesign.control.controller import ForceLoop
+    from optdesign.sim.torque.controller import ForceLoop
 
     ctl = Controller("redundant", _gains(), model.lower, model.upper,
                      force=ForceLoop(k_f=0.02, max_depth=0.25))
@@ -333,7 +333,7 @@ def test_unreachable_line_is_a_clear_error(tmp_path):
     Rule (issue 13, bad input): a line whose end is outside the platform's reachable space
     is refused before simulating, naming the file and the point.
     """
-    from optdesign.control.runner import Setup
+    from optdesign.sim.torque.runner import Setup
     from optdesign.errors import InputError
 
     src = load_scenario("line_redundant").path.read_text().replace("length = 0.8",
@@ -357,7 +357,7 @@ def test_committed_control_results_follow_the_format(scenario):
     import json
 
     from optdesign.config import REPO_ROOT
-    from optdesign.control.results import read_trajectory
+    from optdesign.sim.torque.results import read_trajectory
 
     folder = REPO_ROOT / "results" / "control" / scenario
     tr = read_trajectory(folder / "trajectory.npz")

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from optdesign.cooperative import fixtures as fx
-from optdesign.cooperative.admittance import compensated_velocity, orientation_error
-from optdesign.cooperative.simulate import Inversion, Law, Operator, simulate
-from optdesign.cooperative.spline import CatmullRomSpline
+from optdesign.sim.admittance import fixtures as fx
+from optdesign.sim.admittance.admittance import compensated_velocity, orientation_error
+from optdesign.sim.admittance.simulate import Inversion, Law, Operator, simulate
+from optdesign.sim.admittance.spline import CatmullRomSpline
 from optdesign.errors import InputError
 from optdesign.robots import load_robot
 

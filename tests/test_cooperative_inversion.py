@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from optdesign.cooperative import inversion as inv
+from optdesign.sim.admittance import inversion as inv
 from optdesign.kinematics.numeric import fk_jacobian
 from optdesign.robots import load_robot
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from optdesign.config import REPO_ROOT
-from optdesign.cooperative import fixtures as fx
-from optdesign.cooperative.runner import run_scenario, setup
-from optdesign.cooperative.scenario import load_scenario
-from optdesign.cooperative.simulate import Inversion, Law, Operator, limit_hits, simulate
+from optdesign.sim.admittance import fixtures as fx
+from optdesign.sim.admittance.runner import run_scenario, setup
+from optdesign.sim.admittance.scenario import load_scenario
+from optdesign.sim.admittance.simulate import Inversion, Law, Operator, limit_hits, simulate
 from optdesign.robots import load_robot
 
 VLIM = np.radians([57.0, 57.0, 114.0, 360.0, 360.0, 360.0])

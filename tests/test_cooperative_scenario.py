@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 
 from optdesign.config import REPO_ROOT
-from optdesign.cooperative.runner import run_scenario
-from optdesign.cooperative.scenario import load_scenario
+from optdesign.sim.admittance.runner import run_scenario
+from optdesign.sim.admittance.scenario import load_scenario
 from optdesign.errors import ConfigError
 
 SHIPPED = sorted((REPO_ROOT / "studies" / "control").glob("cooperative_*.toml"))

@@ -1,6 +1,6 @@
-"""``optdesign bench sim``: the 8-DoF controller + plant loop at 1 kHz (issue 13).
+"""``optdesign bench sim``: the 8-DoF controller + plant loop of the torque family at 1 kHz.
 
-Workload: the ``examination`` scenario (``studies/control/examination.toml``): the chosen
+Workload: the ``examination`` scenario (``studies/sim/examination.toml``): the chosen
 design on its axis, the fully redundant Cartesian compliance with null-space stabilisation
 (compiled law), the integral force loop and the skin contact at every window — contact
 included — for the scenario's whole reference (≈ 58 s simulated). The process is pinned to
@@ -8,8 +8,9 @@ one core. Target: ≥ 30× faster than real time.
 
 References, in the same run on the same plant (median of the repeats, µs per 1 ms step):
 
-* *plain loop*: per step Pinocchio RNEA + the frame Jacobian + one ``mj_step`` (the issue's
-  scale: "about 31 µs, 32×"), no control law, no contact, no recording;
+* *plain loop*: per step Pinocchio RNEA + the frame Jacobian + one ``mj_step`` (the
+  scale of a bare dynamics loop: about 31 µs, 32×), no control law, no contact, no
+  recording;
 * *mj_step alone*: the physics' own cost, the limit of any controller in this loop.
 """
 
@@ -67,9 +68,9 @@ def run(args) -> int:
     """Run the benchmark; write ``sim.md`` / ``sim.json`` into ``args.out``."""
     import tempfile
 
-    from optdesign.control.runner import Setup
-    from optdesign.control.scenario import load_scenario
-    from optdesign.control.simulate import run as simulate
+    from optdesign.sim.scenario import load_scenario
+    from optdesign.sim.torque.runner import Setup
+    from optdesign.sim.torque.simulate import run as simulate
 
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {args.core})
@@ -79,7 +80,7 @@ def run(args) -> int:
         case = scenario.cases[0]
         steps = setup.reference.steps
         if args.quick:
-            from optdesign.control.references import Reference
+            from optdesign.sim.torque.references import Reference
 
             r = setup.reference
             k = min(steps, 5000)
@@ -118,7 +119,7 @@ def run(args) -> int:
     (out / "sim.json").write_text(json.dumps(result, indent=1) + "\n")
     verdict = "meets" if result["meets_target"] else "does NOT meet"
     md = [
-        "# `optdesign bench sim` — the 8-DoF controller + plant loop at 1 kHz (issue 13)", "",
+        "# `optdesign bench sim` — the 8-DoF controller + plant loop at 1 kHz", "",
         f"Produced by `optdesign bench sim{' --quick' if args.quick else ''}` on "
         f"{result['date']}, pinned to core {args.core} of {os.cpu_count()}; median of "
         f"{len(loop)} repeats. Workload: the `examination` scenario ({steps} steps of "

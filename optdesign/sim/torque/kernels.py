@@ -1,0 +1,201 @@
+"""Compiled inner-loop pieces of the controllers (the 1 kHz loop's hot spots).
+
+:func:`projected` is ``ℵ τ`` of :func:`.laws.null_projector` without forming ℵ:
+``τ − Jᵀ (J Jᵀ)⁻¹ J τ``; ``tests/test_control_laws.py`` checks it against the readable
+version.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from optdesign.sim.torque.skin import skin_kernel
+
+
+@nb.njit(cache=True)
+def projected(J, tau):  # pragma: no cover - compiled
+    """``ℵ(q) τ = τ − Jᵀ (J Jᵀ)⁻¹ J τ`` (paper 000 eq. 5).
+
+    Written out for the small sizes of the loop (J is m×n, m ≤ 6): ``J Jᵀ`` by loops and
+    solved by Cholesky (it is symmetric positive definite for a J of full row rank); BLAS
+    and LAPACK calls cost more than the arithmetic here.
+    """
+    m, n = J.shape
+    A = np.empty((m, m))
+    b = np.empty(m)
+    for r in range(m):
+        acc = 0.0
+        for k in range(n):
+            acc += J[r, k] * tau[k]
+        b[r] = acc
+        for c in range(r + 1):
+            acc = 0.0
+            for k in range(n):
+                acc += J[r, k] * J[c, k]
+            A[r, c] = acc
+    L = np.zeros((m, m))  # A = L Lᵀ
+    for r in range(m):
+        for c in range(r + 1):
+            acc = A[r, c]
+            for k in range(c):
+                acc -= L[r, k] * L[c, k]
+            L[r, c] = np.sqrt(acc) if r == c else acc / L[c, c]
+    y = np.empty(m)
+    for r in range(m):  # L z = b
+        acc = b[r]
+        for k in range(r):
+            acc -= L[r, k] * y[k]
+        y[r] = acc / L[r, r]
+    for r in range(m - 1, -1, -1):  # Lᵀ y = z
+        acc = y[r]
+        for k in range(r + 1, m):
+            acc -= L[k, r] * y[k]
+        y[r] = acc / L[r, r]
+    out = tau.copy()
+    for k in range(n):
+        acc = 0.0
+        for r in range(m):
+            acc += J[r, k] * y[r]
+        out[k] -= acc
+    return out
+
+
+@nb.njit(cache=True)
+def rotation_error(R_d, R):  # pragma: no cover - compiled
+    """Rotation vector of ``R_d Rᵀ`` in Σ_0 (:func:`.laws.rotation_error`)."""
+    E = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            E[a, b] = R_d[a, 0] * R[b, 0] + R_d[a, 1] * R[b, 1] + R_d[a, 2] * R[b, 2]
+    c = 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)
+    c = min(1.0, max(-1.0, c))
+    v = np.empty(3)
+    v[0] = 0.5 * (E[2, 1] - E[1, 2])
+    v[1] = 0.5 * (E[0, 2] - E[2, 0])
+    v[2] = 0.5 * (E[1, 0] - E[0, 1])
+    s = np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+    if s < 1e-12:
+        return v
+    return v * (np.arctan2(s, c) / s)
+
+
+@nb.njit(cache=True)
+def redundant_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K_p_null,
+                     K_d_null, depth, velocity_error):  # pragma: no cover - compiled
+    """``τ = Jᵀ F + ℵ [K_p,null (q_ref − q) − K_d,null q̇] + τ_comp`` (paper 000 eqs. 3–5).
+
+    The set-point is ``p_d + depth z_p`` (the force loop's offset along the probe axis);
+    ``velocity_error`` switches eq. 3's damping from ``−K_d ẋ`` to ``K_d (ẋ_d − ẋ)``.
+    Returns ``(τ, τ_ℵ)``.
+    """
+    m, n = J.shape
+    e = np.empty(6)
+    for i in range(3):
+        e[i] = p_d[i] + depth * R[i, 2] - p[i]
+    e[3:] = rotation_error(R_d, R)
+    F = np.empty(m)
+    for r in range(m):
+        xdot = 0.0
+        for k in range(n):
+            xdot += J[r, k] * dq[k]
+        F[r] = K_p[r] * e[r] - K_d[r] * xdot
+        if velocity_error:
+            F[r] += K_d[r] * v_d[r]
+    null = np.empty(n)
+    for k in range(n):
+        null[k] = K_p_null[k] * (q_ref[k] - q[k]) - K_d_null[k] * dq[k]
+    tau_null = projected(J, null)
+    tau = np.empty(n)
+    for k in range(n):
+        acc = 0.0
+        for r in range(m):
+            acc += J[r, k] * F[r]
+        tau[k] = acc + tau_null[k] + tau_comp[k]
+    return tau, tau_null
+
+
+def pack_step_parameters(gains: np.ndarray, velocity_error: bool, force_loop: np.ndarray,
+                         skin: np.ndarray, chest: np.ndarray, ctrl_range: np.ndarray
+                         ) -> np.ndarray:
+    """The constant inputs of :func:`redundant_step` in one array (fewer arguments to pass).
+
+    ``(K_p 6, K_d 6, K_p,null n, K_d,null n, velocity_error, force loop 4, skin 5, chest 7,
+    ctrl_range n×2)``.
+    """
+    return np.concatenate([gains, [1.0 if velocity_error else 0.0], force_loop, skin, chest,
+                           np.asarray(ctrl_range, dtype=float).ravel()])
+
+
+@nb.njit(cache=True)
+def redundant_step(J, H, q, dq, tau_comp, refs, i, par, state, site_pos, site_mat, cvel,
+                   root_com, body_com, ctrl, wrench, rec):  # pragma: no cover - compiled
+    """One 1 kHz step of the fully redundant mode, contact included, for the fast loop.
+
+    The same equations and order as the general loop (:func:`optdesign.sim.torque.simulate.
+    run`): the force loop's set-point offset (:meth:`.controller.Controller.update_depth`),
+    the torque of :func:`redundant_torque`, the skin's force (:func:`.skin.skin_kernel`) at
+    the plant's state after ``mj_step1``. ``refs[i] = (p_d 3, R_d 9, v_d 6, q_ref n, f_d)``;
+    ``par`` from :func:`pack_step_parameters`; ``state = (d, push)`` is updated. The probe's
+    velocity is MuJoCo's: ``cvel`` of its body (rotation, then the linear velocity at the
+    centre of mass ``root_com`` of its tree) moved to the site. Writes the motor torques into
+    ``ctrl`` and the skin's wrench into ``wrench`` (``xfrc_applied`` of the probe body, its
+    moment about the body's centre of mass ``body_com``), and
+    records row ``i`` of ``rec``: ``q, dq, p, R (9), τ_ℵ, τ applied (clipped), F_skin, d``.
+    """
+    n = q.shape[0]
+    r = refs[i]
+    o = 12 + 2 * n
+    velocity_error = par[o] > 0.5
+    k_f, max_depth, release, dt = par[o + 1], par[o + 2], par[o + 3], par[o + 4]
+    skin = par[o + 5:o + 10]
+    chest = par[o + 10:o + 17]
+    ctrl_range = par[o + 17:o + 17 + 2 * n]
+    f_d = r[18 + n]
+    d = state[0]
+    if f_d == f_d:
+        d = min(max_depth, max(-max_depth, d + dt * k_f * (f_d - state[1])))
+    else:
+        d -= dt * d / release
+    state[0] = d
+    R = np.empty((3, 3))
+    p = np.empty(3)
+    for a in range(3):
+        p[a] = H[a, 3]
+        for b in range(3):
+            R[a, b] = H[a, b]
+    tau, tau_null = redundant_torque(
+        J, p, R, q, dq, tau_comp, r[0:3], r[3:12].reshape(3, 3), r[12:18], r[18:18 + n],
+        par[0:6], par[6:12], par[12:12 + n], par[12 + n:12 + 2 * n], d, velocity_error)
+    vel = np.empty(6)  # (ω, v) of the site, as mj_objectVelocity gives it
+    w0, w1, w2 = cvel[0], cvel[1], cvel[2]
+    rx, ry, rz = (site_pos[0] - root_com[0], site_pos[1] - root_com[1],
+                  site_pos[2] - root_com[2])
+    vel[0], vel[1], vel[2] = w0, w1, w2
+    vel[3] = cvel[3] + w1 * rz - w2 * ry
+    vel[4] = cvel[4] + w2 * rx - w0 * rz
+    vel[5] = cvel[5] + w0 * ry - w1 * rx
+    out = np.empty(10)
+    depth = skin_kernel(skin, chest, site_pos, site_mat, vel, body_com, out) if \
+        skin[0] > 0.0 else 0.0
+    if depth > 0.0:
+        for k in range(3):
+            wrench[k] = out[k]
+            wrench[3 + k] = out[7 + k]
+        state[1] = out[6]
+    else:
+        for k in range(6):
+            wrench[k] = 0.0
+        state[1] = 0.0
+    row = rec[i]
+    row[0:n] = q
+    row[n:2 * n] = dq
+    row[2 * n:2 * n + 3] = p
+    row[2 * n + 3:2 * n + 12] = R.ravel()
+    row[2 * n + 12:3 * n + 12] = tau_null
+    for k in range(n):
+        ctrl[k] = tau[k]
+        row[3 * n + 12 + k] = min(ctrl_range[2 * k + 1], max(ctrl_range[2 * k], tau[k]))
+    for k in range(3):
+        row[4 * n + 12 + k] = out[k] if depth > 0.0 else 0.0
+    row[4 * n + 15] = d

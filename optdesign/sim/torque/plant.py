@@ -1,0 +1,157 @@
+"""The simulated robot: MuJoCo, from the scene that ``optdesign export`` writes (issue 13).
+
+:func:`export_design` writes the design's URDF (the controller's model, :mod:`.model`) and
+MJCF scene (the plant) with :mod:`optdesign.export`, the same writers as ``optdesign
+export``; :class:`Plant` loads the MJCF. Plant settings, stated where a user sees them
+(the scenario file's ``[plant]`` table):
+
+* 1 kHz step (``timestep = 0.001``), MuJoCo's ``implicitfast`` integrator by default;
+* torque- (force-) limited motors on every joint: ``ctrlrange = ±`` the data file's limit
+  (the axis: 1508 N, 3 N m through 12.5 mm/rev);
+* joint ranges are the mechanical limits (a joint that reaches one stops there);
+* no joint friction or armature (paper 000 eq. 2's τ_f is not modelled; the controller's
+  model has none either);
+* MuJoCo's collision detection is off: the only contact is the probe on the skin,
+  :mod:`.skin`, applied as the probe body's external wrench (``xfrc_applied``). Contacts
+  between links and with the table are the collision verification's business (issue 10),
+  on the exact meshes.
+
+The step is split (``mj_step1`` → skin force and motor torques → ``mj_step2``), so the skin
+force is computed from the same state the integrator starts from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from optdesign.export.mjcf import scene_mjcf
+from optdesign.export.urdf import robot_urdf
+from optdesign.sim.torque.skin import Chest, SkinModel, skin_kernel, skin_parameters
+
+INTEGRATORS = ("implicitfast", "Euler", "implicit")
+
+
+@dataclass(frozen=True)
+class DesignFiles:
+    """The exported design: controller URDF and plant MJCF."""
+
+    urdf: Path
+    mjcf: Path
+
+
+def export_design(robot, patient, p_s: np.ndarray, keyframes: dict[str, np.ndarray],
+                  out_dir: str | Path) -> DesignFiles:
+    """Write ``<robot>.urdf``, ``<robot>_scene.xml`` and ``meshes/`` into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    meshes = out / "meshes"
+    urdf = out / f"{robot.name}.urdf"
+    urdf.write_text(robot_urdf(robot, mesh_dir=meshes))
+    mjcf = out / f"{robot.name}_scene.xml"
+    mjcf.write_text(scene_mjcf(robot, patient, p_s, keyframes, meshes))
+    return DesignFiles(urdf, mjcf)
+
+
+class Plant:
+    """MuJoCo plant of the exported scene (module docstring)."""
+
+    def __init__(self, mjcf: str | Path, joint_names: list[str], chest: Chest | None,
+                 skin: SkinModel, timestep: float = 1e-3, integrator: str = "implicitfast",
+                 energy: bool = False):
+        import mujoco
+
+        self._mj = mujoco
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {list(INTEGRATORS)}, got {integrator!r}")
+        m = mujoco.MjModel.from_xml_path(str(mjcf))
+        m.opt.timestep = timestep
+        m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        if energy:
+            m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+        names = [m.joint(i).name for i in range(m.njnt)]
+        if names != list(joint_names):
+            raise ValueError(f"{mjcf}: joints {names} differ from the model's {joint_names}")
+        self.model, self.data = m, mujoco.MjData(m)
+        self.nq = m.nq
+        self.site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "probe_tip")
+        self.body = int(m.site_bodyid[self.site])
+        self.chest, self.skin = chest, skin
+        self.ctrl_low = m.actuator_ctrlrange[:, 0].copy()
+        self.ctrl_high = m.actuator_ctrlrange[:, 1].copy()
+        self._vel = np.zeros(6)
+        self._out = np.zeros(10)
+        self._site_type = mujoco.mjtObj.mjOBJ_SITE
+        self.force = np.zeros(3)
+        self.push = 0.0
+        self._touching = False
+        self.skin_on = chest is not None
+        self._xpos = self.data.site_xpos[self.site]  # views into MjData's fixed buffers
+        self._xmat = self.data.site_xmat[self.site]
+        self._com = self.data.xipos[self.body]
+        self._wrench = self.data.xfrc_applied[self.body]
+        self._skin = skin_parameters(skin)
+        self._chest = chest.packed() if chest is not None else None
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return float(self.data.time)
+
+    def reset(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
+        """Set the state (and time 0)."""
+        self._mj.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = q
+        self.data.qvel[:] = 0.0 if dq is None else dq
+        self.data.xfrc_applied[:] = 0.0
+        self.force[:] = 0.0
+        self.push, self._touching = 0.0, False
+        self._mj.mj_forward(self.model, self.data)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Measured ``(q, q̇)`` (copies)."""
+        return self.data.qpos.copy(), self.data.qvel.copy()
+
+    def energy(self) -> float:
+        """Potential plus kinetic energy [J] at the start of the last step.
+
+        Needs ``energy=True`` at construction.
+        """
+        return float(self.data.energy[0] + self.data.energy[1])
+
+    def step(self, tau: np.ndarray) -> float:
+        """One step under motor torques ``tau`` (MuJoCo clips them to ``ctrlrange``).
+
+        After it, :attr:`force` holds the skin's force on the probe in Σ_0 [N] and
+        :attr:`push` its component against the probe axis, ``−z_pᵀ F`` [N] (what a force
+        sensor at the probe reads), both at the state the step started from;
+        ``data.actuator_force`` the torques applied.
+
+        Returns:
+            The depth δ of the probe face in the skin [m] (0 when not touching).
+        """
+        mj, m, d = self._mj, self.model, self.data
+        mj.mj_step1(m, d)
+        depth = 0.0
+        if self.skin_on:
+            mj.mj_objectVelocity(m, d, self._site_type, self.site, self._vel, 0)
+            out = self._out
+            depth = skin_kernel(self._skin, self._chest, self._xpos, self._xmat, self._vel,
+                                self._com, out)
+            if depth > 0.0:
+                self.force[:] = out[:3]
+                self._wrench[:3] = out[:3]
+                self._wrench[3:] = out[7:10]
+                self.push = float(out[6])
+                self._touching = True
+            elif self._touching:
+                self._wrench[:] = 0.0
+                self.force[:] = 0.0
+                self.push = 0.0
+                self._touching = False
+        d.ctrl[:] = tau
+        mj.mj_step2(m, d)
+        return depth

@@ -1,0 +1,43 @@
+"""``report.md`` of a torque scenario: claims table, per-case numbers, figures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from optdesign.sim.results import write_text
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return str(v)
+
+
+def write_report(out: Path, metrics: dict, figures: list[str]) -> Path:
+    """Write ``out/report.md`` from ``metrics`` (as in ``metrics.json``)."""
+    sc = metrics["scenario"]
+    lines = [f"# Control scenario `{sc['name']}`", "", sc.get("title", ""), "",
+             f"Source: {sc.get('source', '')}. Design: `{sc['design']}` on `{sc['robot']}`. "
+             f"Produced by `optdesign simulate {sc['name']}`; the plant (MuJoCo) and the "
+             "controller's model (Pinocchio) are in `plant/`.", "",
+             "## Claims of the paper", "",
+             "| claim | paper | ours | verdict | why |", "|---|---|---|---|---|"]
+    for c in metrics["claims"]:
+        lines.append(f"| {c['claim']} | {_fmt(c['paper'])} | {_fmt(c['ours'])} | "
+                     f"**{c['verdict']}** | {c['why']} |")
+    lines += ["", "## Cases", ""]
+    for name, m in metrics["cases"].items():
+        short = {k: v for k, v in m.items() if k not in ("manipulability",)}
+        lines += [f"### `{name}`", "", "```json", json.dumps(short, indent=1, default=str),
+                  "```", ""]
+    every = metrics.get("stored_every_steps", 1)
+    lines += ["## Run", "", f"Simulated {metrics['simulated_s']:.1f} s per case at 1 kHz "
+              f"(metrics on every step; `trajectory.npz` keeps every {every}. step); wall "
+              + ", ".join(f"{k} {v:.1f} s" for k, v in metrics["wall_s"].items()) + ".", ""]
+    lines += ["## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
+    return write_text(out / "report.md", "\n".join(lines))

@@ -1,0 +1,195 @@
+"""Torque scenarios (``family = "torque"`` in ``studies/sim/*.toml``), validated on load.
+
+A scenario names the design it simulates (``record``: a study's record of the Panda, put on
+the axis at q₀ = 0), the plant and skin settings, the controller's gains (paper 000's as
+defaults), the reference of its ``kind`` (a table of that name) and a list of ``[[cases]]``
+that vary the controller (the first case is the scenario's main run). Keys and their meaning
+are in the shipped files; the shared keys are :mod:`optdesign.sim.scenario`'s, and
+:func:`read_scenario` raises :class:`~optdesign.errors.ConfigError` naming the file, the key,
+what was expected and what was found.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from optdesign.config import REPO_ROOT, Table
+from optdesign.sim.scenario import Case, Scenario, case_keys, read_cases
+from optdesign.sim.torque.controller import AXIS_MODES, JLA_MODES, MODES
+from optdesign.sim.torque.plant import INTEGRATORS
+from optdesign.sim.torque.skin import SkinModel
+
+DAMPINGS = ("velocity", "velocity_error")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TorqueCase(Case):
+    """One run of a torque scenario: overrides of the controller."""
+
+    mode: str
+    jla: str | None = None          # none / classical / adaptive (decoupled mode only)
+    K_jla: tuple[float, ...] | None = None
+    x_lim: float | None = None
+    damping: str | None = None
+    jla_scale: float = 1.0          # factor on the applied JLA torque (a sensitivity study)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TorqueScenario(Scenario):
+    """A validated torque scenario (module docstring); ``record`` is the Panda's record."""
+
+    timestep: float
+    integrator: str
+    skin: SkinModel
+    K_p: np.ndarray
+    K_d: np.ndarray
+    K_p_null: np.ndarray
+    K_d_null: np.ndarray
+    damping: str
+    axis: dict
+    force: dict
+    jla: dict
+    reference: dict
+    reflex_margin: float | None = None
+    record_every: int = 1
+
+
+def _positive_vector(t: Table, key: str, n: int) -> np.ndarray:
+    v = t.vector(key, n)
+    if min(v) < 0:
+        raise t.error(key, f"{n} non-negative numbers", v)
+    return np.array(v)
+
+
+def _reference(root: Table, kind: str) -> dict:
+    t = root.table(kind)
+    if kind == "line":
+        t.unknown_keys({"start", "probe_axis", "lateral_axis", "direction", "length",
+                        "t_start", "move_time", "ready"})
+        out = {k: np.array(t.vector(k, 3)) for k in ("start", "probe_axis", "lateral_axis",
+                                                       "direction")}
+        for k in ("probe_axis", "lateral_axis", "direction"):
+            if np.linalg.norm(out[k]) < 1e-9:
+                raise t.error(k, "a non-zero vector", out[k].tolist())
+        if abs(out["probe_axis"] @ out["lateral_axis"]) > 1e-6 * np.linalg.norm(
+                out["probe_axis"]) * np.linalg.norm(out["lateral_axis"]):
+            raise t.error("lateral_axis", "a vector orthogonal to probe_axis",
+                          out["lateral_axis"].tolist())
+        out["length"] = t.number("length", positive=True)
+        out["ready"] = np.array(t.vector("ready", 7))
+    elif kind == "self_rotation":
+        t.unknown_keys({"window", "beyond_limit_deg", "force", "press_time", "t_start",
+                        "move_time"})
+        out = {"window": t.string("window"), "beyond_limit": math.radians(
+            t.number("beyond_limit_deg", positive=True)), "force": t.number("force", positive=True),
+            "press_time": t.number("press_time", positive=True)}
+    else:
+        t.unknown_keys({"windows", "force", "press_time", "joint_speed", "settle_time"})
+        w = t.raw("windows")
+        if not isinstance(w, list) or len(w) < 2 or not all(isinstance(x, str) for x in w):
+            raise t.error("windows", "a list of at least two target names", repr(w))
+        out = {"windows": tuple(w), "force": t.number("force", positive=True),
+               "press_time": t.number("press_time", positive=True),
+               "joint_speed": t.number("joint_speed", positive=True),
+               "settle_time": t.number("settle_time", 1.0, positive=True)}
+        return out
+    out["t_start"] = t.number("t_start", positive=True)
+    out["move_time"] = t.number("move_time", positive=True)
+    return out
+
+
+def _case(t: Table, default_mode: str) -> TorqueCase:
+    t.unknown_keys(case_keys("mode", "jla", "K_jla", "x_lim", "damping", "jla_scale"))
+    mode = t.string("mode", default_mode, choices=MODES)
+    jla = t.string("jla", None, choices=JLA_MODES) if t.has("jla") else None
+    if jla is not None and mode != "decoupled":
+        raise t.error("jla", "joint-limit avoidance only in mode = \"decoupled\"", jla)
+    K = None
+    if jla == "classical":
+        K = tuple(_positive_vector(t, "K_jla", 7))
+    elif t.has("K_jla"):
+        raise t.error("K_jla", "K_jla only with jla = \"classical\"", t.raw("K_jla"))
+    x_lim = t.number("x_lim", positive=True) if t.has("x_lim") else None
+    damping = t.string("damping", choices=DAMPINGS) if t.has("damping") else None
+    scale = t.number("jla_scale", 1.0, positive=True)
+    if scale != 1.0 and jla is None:
+        raise t.error("jla_scale", "jla_scale only with a jla mode", scale)
+    return TorqueCase(name=t.string("name"), mode=mode, jla=jla, K_jla=K, x_lim=x_lim,
+                      damping=damping, note=t.string("note", ""), jla_scale=scale)
+
+
+def read_scenario(root: Table, shared: dict) -> TorqueScenario:
+    """The torque settings of a scenario file whose shared fields are read.
+
+    Args:
+        root: The file's root table (its top-level keys already checked).
+        shared: The shared fields (:func:`optdesign.sim.scenario.load_scenario`).
+
+    Raises:
+        ConfigError: Naming the file, the key, what was expected and what was found.
+    """
+    kind = shared["kind"]
+    record = Path(root.string("record"))
+    if not record.is_absolute():
+        record = REPO_ROOT / record
+    if not record.exists():
+        raise root.error("record", "a study's design record (e.g. results/<study>/panda.json)",
+                         f"{record} (no such file)")
+    pt = root.table("plant", {})
+    pt.unknown_keys({"timestep", "integrator", "limit_reflex_deg", "record_every"})
+    record_every = pt.integer("record_every", 1, minimum=1)
+    reflex = (math.radians(pt.number("limit_reflex_deg", positive=True))
+              if pt.has("limit_reflex_deg") else None)
+    timestep = pt.number("timestep", 1e-3, positive=True)
+    if timestep > 0.01:
+        raise pt.error("timestep", "a step of at most 0.01 s", timestep)
+    st = root.table("skin", {})
+    st.unknown_keys({"stiffness", "damping", "friction", "slip_velocity", "face_radius"})
+    d = SkinModel()
+    skin = SkinModel(*(st.number(k, getattr(d, k), positive=(k != "friction"))
+                       for k in ("stiffness", "damping", "friction", "slip_velocity",
+                                 "face_radius")))
+    if skin.friction < 0:
+        raise st.error("friction", "a non-negative number", skin.friction)
+    ct = root.table("controller")
+    ct.unknown_keys({"mode", "K_p", "K_d_factor", "K_p_null", "K_d_null_factor", "damping"})
+    K_p = _positive_vector(ct, "K_p", 6)
+    K_d = ct.number("K_d_factor", positive=True) * np.sqrt(K_p)
+    K_p_null = _positive_vector(ct, "K_p_null", 8)
+    K_d_null = _positive_vector(ct, "K_d_null_factor", 8) * np.sqrt(K_p_null)
+    mode = ct.string("mode", choices=MODES)
+    at = root.table("axis", {})
+    at.unknown_keys({"mode", "x_lim", "K_v", "K_pos"})
+    axis = {"mode": at.string("mode", "speed", choices=AXIS_MODES),
+            "x_lim": at.number("x_lim", 0.45, positive=True),
+            "K_v": at.number("K_v", 2000.0, positive=True),
+            "K_pos": at.number("K_pos", 5.0, positive=True)}
+    ft = root.table("force", {})
+    ft.unknown_keys({"k_f", "release_time", "max_depth"})
+    force = {k: ft.number(k, v, positive=True) for k, v in
+             (("k_f", 0.01), ("release_time", 0.3), ("max_depth", 0.08))}
+    jt = root.table("jla", {})
+    jt.unknown_keys({"D", "units", "margin_deg", "k_max"})
+    jla = {"D": jt.number("D", 2.0, positive=True),
+           "units": jt.string("units", "sqrt", choices=("sqrt", "linear")),
+           "margin": math.radians(jt.number("margin_deg", 30.0, positive=True)),
+           "k_max": jt.number("k_max", 20.0, positive=True)}
+    cases = read_cases(root, lambda t: _case(t, mode), (TorqueCase(name="main", mode=mode),))
+    duration = shared["duration"]
+    reference = _reference(root, kind)
+    for key in ("t_start",):
+        if key in reference and reference[key] + reference["move_time"] > duration:
+            raise root.error(f"{kind}.move_time",
+                             f"t_start + move_time within duration_s = {duration} s",
+                             reference[key] + reference["move_time"])
+    return TorqueScenario(
+        **shared, robot=root.string("robot", "panda_axis"), record=record, cases=cases,
+        timestep=timestep, integrator=pt.string("integrator", "implicitfast",
+                                                choices=INTEGRATORS),
+        skin=skin, K_p=K_p, K_d=K_d, K_p_null=K_p_null, K_d_null=K_d_null,
+        damping=ct.string("damping", "velocity", choices=DAMPINGS), axis=axis, force=force,
+        jla=jla, reference=reference, reflex_margin=reflex, record_every=record_every)
