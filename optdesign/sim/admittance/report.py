@@ -1,4 +1,4 @@
-"""Claims, tables and figures of a cooperative scenario (thesis Tables 5.1–5.3, 6.1–6.2).
+"""Claims, tables and figures of an admittance scenario (thesis Tables 5.1–5.3, 6.1–6.2).
 
 Every claim states its criterion in ``why``; the verdict is ``reproduced`` when our numbers
 meet it. The thesis' numbers come from the scenario's ``[paper]`` table. A claim resting on
@@ -171,7 +171,7 @@ def claims_for(sc, cases: dict, metrics: dict) -> list[dict]:
     if sc.duration >= 60.0 and sc.kind == "admittance":
         walls = {k: round(m["wall_time_s"], 4) for k, m in cases.items()}
         out.append(claim(
-            "A 60 s admittance run simulates in <= 1 s (issue 14)", "<= 1 s",
+            "A 60 s admittance run simulates in <= 1 s (the simulator's speed target)", "<= 1 s",
             {"simulated_s": sc.duration, "wall_s": walls}, max(walls.values()) <= 1.0,
             "wall time of the compiled loop (after JIT compilation; numba cache on disk) "
             "for every case <= 1 s"))

@@ -1,4 +1,4 @@
-"""Metrics of a scenario's runs and the verdicts on paper 000's claims (issue 13).
+"""Metrics of a scenario's runs and the verdicts on paper 000's claims.
 
 Every number and finding of paper 000's text that a scenario can check becomes a claim
 ``{"claim", "paper", "ours", "verdict", "why"}``; the criterion of each verdict is stated in

@@ -1,4 +1,4 @@
-"""The torque controllers of paper 000 for the Panda on a linear axis (issue 13).
+"""The torque controllers of paper 000 for the Panda on a linear axis.
 
 Two modes, both ``τ = Jᵀ F_task + τ_ℵ + τ_comp`` (eq. 4) with the Cartesian compliance
 ``F_task = K_p (x_d − x) − K_d ẋ`` (eq. 3) and τ_comp by Newton–Euler:

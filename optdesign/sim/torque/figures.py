@@ -1,4 +1,4 @@
-"""Figures of a control scenario, laid out like paper 000's (issue 13)."""
+"""Figures of a torque scenario, laid out like paper 000's."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The controller's robot model: Pinocchio, built from the exported URDF (issue 13).
+"""The controller's robot model: Pinocchio, built from the exported URDF.
 
 On a real robot the controller has its own model of the arm, not the physics; here it is
 Pinocchio's, read from the URDF that ``optdesign export`` writes for the design, while the

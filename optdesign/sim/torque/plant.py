@@ -1,4 +1,4 @@
-"""The simulated robot: MuJoCo, from the scene that ``optdesign export`` writes (issue 13).
+"""The simulated robot: MuJoCo, from the scene that ``optdesign export`` writes.
 
 :func:`export_design` writes the design's URDF (the controller's model, :mod:`.model`) and
 MJCF scene (the plant) with :mod:`optdesign.export`, the same writers as ``optdesign
@@ -13,7 +13,7 @@ export``; :class:`Plant` loads the MJCF. Plant settings, stated where a user see
   model has none either);
 * MuJoCo's collision detection is off: the only contact is the probe on the skin,
   :mod:`.skin`, applied as the probe body's external wrench (``xfrc_applied``). Contacts
-  between links and with the table are the collision verification's business (issue 10),
+  between links and with the table are the collision verification's business (``optdesign collide``),
   on the exact meshes.
 
 The step is split (``mj_step1`` → skin force and motor torques → ``mj_step2``), so the skin

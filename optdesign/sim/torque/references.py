@@ -1,4 +1,4 @@
-"""Reference trajectories, sampled at the control rate before a run (issue 13).
+"""Reference trajectories, sampled at the control rate before a run.
 
 A :class:`Reference` holds per control step the desired pose of the probe frame at C
 (``p_d``, ``R_d``), its twist ``v_d`` (v, ω in Σ_0), the null-space reference ``q_ref``

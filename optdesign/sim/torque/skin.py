@@ -11,7 +11,7 @@ With ``δ`` the depth of the cap in the chest, measured along the outward surfac
 
 (a linear spring-damper normal force and gel-lubricated, velocity-regularised Coulomb
 friction on the tangential velocity ``v_t`` of the contact point). The numbers and their
-sources are in :class:`SkinModel` and in the scenario files (``studies/control/*.toml``).
+sources are in :class:`SkinModel` and in the scenario files (``studies/sim/*.toml``).
 MuJoCo's own soft contact is not used for the skin because its stiffness is an acceleration
 gain scaled by the constraint's effective mass, not a stiffness in N/m that a tissue value
 can be stated in; the force is applied to the plant as the probe body's external wrench

@@ -1,27 +1,29 @@
-"""Cooperative scenario files: validation and the shipped results (issue 14)."""
+"""Admittance scenario files: validation and the shipped results."""
 
 import json
 from pathlib import Path
 
 import pytest
 
-from optdesign.config import REPO_ROOT
-from optdesign.sim.admittance.runner import run_scenario
-from optdesign.sim.admittance.scenario import load_scenario
+from optdesign.config import REPO_ROOT, load_toml
 from optdesign.errors import ConfigError
+from optdesign.sim.runner import run_scenario
+from optdesign.sim.scenario import load_scenario
 
-SHIPPED = sorted((REPO_ROOT / "studies" / "control").glob("cooperative_*.toml"))
+SHIPPED = sorted(p for p in (REPO_ROOT / "studies" / "sim").glob("*.toml")
+                 if load_toml(p).get("family") == "admittance")
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_shipped_scenarios_load(path):
-    """Rule (issue 14): every shipped scenario validates, by path and by bare name."""
+    """Rule: every shipped admittance scenario validates, by path and by bare name."""
     sc = load_scenario(path.stem)
     assert sc.path == path and sc.kind in ("admittance", "singularity") and sc.cases
+    assert load_scenario(path).family == sc.family == "admittance"
 
 
 def _write(tmp_path, text):
-    src = (REPO_ROOT / "studies/control/cooperative_translational.toml").read_text()
+    src = (REPO_ROOT / "studies/sim/cooperative_translational.toml").read_text()
     p = tmp_path / "cooperative_bad.toml"
     p.write_text(text(src))
     return p
@@ -44,10 +46,10 @@ def test_invalid_scenario_names_file_and_key(tmp_path, edit, key):
 
 
 def test_run_writes_the_results_format(tmp_path):
-    """Rule (issue 14): trajectory.npz arrays and metrics.json claims of a short run."""
+    """Rule (results format): trajectory.npz arrays and metrics.json claims of a short run."""
     import numpy as np
 
-    src = (REPO_ROOT / "studies/control/cooperative_sing_near.toml").read_text()
+    src = (REPO_ROOT / "studies/sim/cooperative_sing_near.toml").read_text()
     p = tmp_path / "cooperative_short.toml"
     p.write_text(src.replace("duration_s = 40.0", "duration_s = 2.0"))
     m = run_scenario(p, tmp_path / "out")
@@ -60,8 +62,8 @@ def test_run_writes_the_results_format(tmp_path):
 
 
 def test_shipped_results_state_the_thesis_findings():
-    """Rule (issue 14): the shipped results hold the Table 5.1 and 6.1/6.2 claims with verdicts."""
+    """Rule: the shipped results hold the Table 5.1 and 6.1/6.2 claims with verdicts."""
     for name in ("cooperative_translational", "cooperative_sing_through", "cooperative_sing_near"):
-        m = json.loads((REPO_ROOT / "results/control" / name / "metrics.json").read_text())
+        m = json.loads((REPO_ROOT / "results/sim" / name / "metrics.json").read_text())
         assert m["claims"] and all(c["verdict"] in ("reproduced", "not reproduced")
                                    for c in m["claims"])

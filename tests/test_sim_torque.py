@@ -1,22 +1,23 @@
-"""Control simulator I (issue 13): plant vs model, the laws' rules, the closed loop."""
+"""The torque family (paper 000): plant vs model, the laws' rules, the closed loop."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from optdesign.errors import ConfigError
+from optdesign.kinematics.rotations import quaternion_matrices, quaternions
+from optdesign.patient import load_patient
+from optdesign.results_format import read_design_record
+from optdesign.robots import load_robot
+from optdesign.sim.scenario import load_scenario
 from optdesign.sim.torque import kernels, laws
 from optdesign.sim.torque.controller import Controller, Gains
 from optdesign.sim.torque.model import ControllerModel
 from optdesign.sim.torque.plant import Plant, export_design
 from optdesign.sim.torque.references import line, self_rotation
-from optdesign.sim.torque.scenario import load_scenario
-from optdesign.sim.torque.simulate import SimulationDiverged, quaternion_wxyz, run
+from optdesign.sim.torque.simulate import SimulationDiverged, run
 from optdesign.sim.torque.skin import Chest, SkinModel, contact_force
-from optdesign.errors import ConfigError
-from optdesign.patient import load_patient
-from optdesign.results_format import read_design_record
-from optdesign.robots import load_robot
 
 RECORD = "results/filippeschi2021_clearance/panda.json"
 K_P = np.array([500, 200, 500, 40, 40, 40.0])
@@ -54,7 +55,7 @@ def test_plant_and_controller_model_are_the_same_robot(design, rng):
     """Plant and controller model are the same robot.
 
     Rule: with contacts off and torques applied, MuJoCo's q̈ equals Pinocchio's ABA
-    (armature included) to 1e-6 relative at random states (issue 13, Controller model).
+    (armature included) to 1e-6 relative at random states (the controller model).
     """
     import mujoco
 
@@ -156,7 +157,7 @@ def test_rotation_error_kernel_and_quaternions(rng):
     """Rotation error kernel and quaternions.
 
     Rule: the compiled rotation error equals the readable one; quaternions are unit, w ≥ 0
-    and rebuild the matrix.
+    and rebuild the matrix (Pinocchio's and ours, quaternion_matrices).
     """
     import pinocchio as pin
 
@@ -166,8 +167,9 @@ def test_rotation_error_kernel_and_quaternions(rng):
         assert np.allclose(kernels.rotation_error(Rd, R), e, atol=1e-12)
         assert np.allclose(pin.exp3(e) @ R, Rd, atol=1e-9)
     Rs = np.array([pin.exp3(rng.normal(size=3) * 2) for _ in range(50)])
-    Q = quaternion_wxyz(Rs)
+    Q = quaternions(Rs)
     assert np.allclose(np.linalg.norm(Q, axis=1), 1) and (Q[:, 0] >= 0).all()
+    assert np.allclose(quaternion_matrices(Q), Rs, atol=1e-12)
     for q, R in zip(Q, Rs, strict=True):
         assert np.allclose(pin.Quaternion(q[0], q[1], q[2], q[3]).toRotationMatrix(), R)
 
@@ -190,8 +192,8 @@ def test_skin_pushes_back_along_the_normal_only_when_touching(design):
 
 
 def _line_run(design, mode, x_lim=None):
-    from optdesign.sim.torque.controller import AxisServo
     from optdesign.ik import solve_ik
+    from optdesign.sim.torque.controller import AxisServo
 
     model = design["model"]
     arm = load_robot("panda", design["rec"].design)
@@ -224,7 +226,7 @@ def test_line_needs_the_axis(design):
 def test_contact_settles_at_12_newton(design):
     """Contact settles at 12 newton.
 
-    Rule (paper 001 §3.1, issue 13): a contact held for 2 s settles at 12 N ± 1 N along
+    Rule (paper 001 §3.1): a contact held for 2 s settles at 12 N ± 1 N along
     the probe axis (integral force loop on the impedance set-point).
     """
     model = design["model"]
@@ -276,7 +278,7 @@ def test_energy_of_an_unactuated_run_is_conserved(design):
 def test_diverging_simulation_stops_with_time_and_state(design):
     """Diverging simulation stops with time and state.
 
-    Rule (issue 13, bad input): unstable gains (negative damping, which the scenario loader
+    Rule (bad input): unstable gains (negative damping, which the scenario loader
     rejects but the API allows) stop the run with SimulationDiverged naming the time and the
     state, and no trajectory is returned.
     """
@@ -296,7 +298,7 @@ def test_scenario_files_load_and_bad_ones_name_the_key(tmp_path):
     """Scenario files load and bad ones name the key.
 
     Rule (data as data): every shipped scenario validates; a wrong key, a bad value and a
-    missing design each raise ConfigError naming the file and the key.
+    missing design record each raise ConfigError naming the file and the key.
     """
     for name in ("line_redundant", "line_decoupled", "self_rotation", "examination"):
         sc = load_scenario(name)
@@ -304,7 +306,7 @@ def test_scenario_files_load_and_bad_ones_name_the_key(tmp_path):
     src = load_scenario("line_redundant").path.read_text()
     for bad, key in ((src.replace("K_d_factor = 2.2", "K_d_factr = 2.2"), "K_d_factr"),
                      (src.replace("length = 0.8", "length = -0.8"), "line.length"),
-                     (src.replace("panda.json", "nope.json"), "design"),
+                     (src.replace("panda.json", "nope.json"), "record"),
                      (src.replace('mode = "redundant"', 'mode = "fast"'), "controller.mode")):
         p = tmp_path / "bad.toml"
         p.write_text(bad)
@@ -320,7 +322,7 @@ def test_simulate_cli_reports_bad_input_without_traceback(tmp_path, capsys):
     from optdesign.cli import main
 
     p = tmp_path / "bad.toml"
-    p.write_text('name = "x"\nkind = "line"\n')
+    p.write_text('family = "torque"\nkind = "line"\n')
     assert main(["simulate", str(p), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "error:" in err and "Traceback" not in err
@@ -330,11 +332,11 @@ def test_simulate_cli_reports_bad_input_without_traceback(tmp_path, capsys):
 def test_unreachable_line_is_a_clear_error(tmp_path):
     """Unreachable line is a clear error.
 
-    Rule (issue 13, bad input): a line whose end is outside the platform's reachable space
+    Rule (bad input): a line whose end is outside the platform's reachable space
     is refused before simulating, naming the file and the point.
     """
-    from optdesign.sim.torque.runner import Setup
     from optdesign.errors import InputError
+    from optdesign.sim.torque.runner import Setup
 
     src = load_scenario("line_redundant").path.read_text().replace("length = 0.8",
                                                                     "length = 2.5")
@@ -346,10 +348,10 @@ def test_unreachable_line_is_a_clear_error(tmp_path):
 
 @pytest.mark.parametrize("scenario", ["line_redundant", "line_decoupled", "self_rotation",
                                       "examination"])
-def test_committed_control_results_follow_the_format(scenario):
-    """Committed control results follow the format.
+def test_committed_torque_results_follow_the_format(scenario):
+    """Committed torque results follow the format.
 
-    Rule (issue 13, results format): every committed results/control/<scenario>/ has a
+    Rule (results format): every committed results/sim/<scenario>/ of the torque family has a
     trajectory.npz with t (N,), q, dq, tau (N, n), x, x_des (N, 7) with unit quaternions,
     f_contact (N, 3), joint_names, all finite; and metrics.json whose claims carry claim,
     paper, ours, verdict ∈ {reproduced, not reproduced} and why.
@@ -357,9 +359,9 @@ def test_committed_control_results_follow_the_format(scenario):
     import json
 
     from optdesign.config import REPO_ROOT
-    from optdesign.sim.torque.results import read_trajectory
+    from optdesign.sim.trajectory import read_trajectory
 
-    folder = REPO_ROOT / "results" / "control" / scenario
+    folder = REPO_ROOT / "results" / "sim" / scenario
     tr = read_trajectory(folder / "trajectory.npz")
     N, n = tr["q"].shape
     assert tr["t"].shape == (N,) and np.all(np.diff(tr["t"]) > 0)

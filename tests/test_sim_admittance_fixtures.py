@@ -1,14 +1,14 @@
-"""Rules of the virtual fixtures and the admittance law (thesis ch. 5; issue 14)."""
+"""Rules of the virtual fixtures and the admittance law (thesis ch. 5)."""
 
 import numpy as np
 import pytest
 
+from optdesign.errors import InputError
+from optdesign.robots import load_robot
 from optdesign.sim.admittance import fixtures as fx
 from optdesign.sim.admittance.admittance import compensated_velocity, orientation_error
 from optdesign.sim.admittance.simulate import Inversion, Law, Operator, simulate
 from optdesign.sim.admittance.spline import CatmullRomSpline
-from optdesign.errors import InputError
-from optdesign.robots import load_robot
 
 VLIM = np.radians([57.0, 57.0, 114.0, 360.0, 360.0, 360.0])
 

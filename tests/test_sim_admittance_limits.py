@@ -1,4 +1,4 @@
-"""Joint position limits in the cooperative simulator (issue 14): mechanical stops."""
+"""Joint position limits in the admittance simulator: mechanical stops."""
 
 import json
 import math
@@ -6,15 +6,17 @@ import math
 import numpy as np
 import pytest
 
-from optdesign.config import REPO_ROOT
-from optdesign.sim.admittance import fixtures as fx
-from optdesign.sim.admittance.runner import run_scenario, setup
-from optdesign.sim.admittance.scenario import load_scenario
-from optdesign.sim.admittance.simulate import Inversion, Law, Operator, limit_hits, simulate
+from optdesign.config import REPO_ROOT, load_toml
 from optdesign.robots import load_robot
+from optdesign.sim.admittance import fixtures as fx
+from optdesign.sim.admittance.runner import setup
+from optdesign.sim.admittance.simulate import Inversion, Law, Operator, limit_hits, simulate
+from optdesign.sim.runner import run_scenario
+from optdesign.sim.scenario import load_scenario
 
 VLIM = np.radians([57.0, 57.0, 114.0, 360.0, 360.0, 360.0])
-SHIPPED = sorted((REPO_ROOT / "studies" / "control").glob("cooperative_*.toml"))
+SHIPPED = sorted(p for p in (REPO_ROOT / "studies" / "sim").glob("*.toml")
+                 if load_toml(p).get("family") == "admittance")
 
 
 def _spin_into_w3_stop(sign):
@@ -59,7 +61,7 @@ def test_claims_resting_on_a_stopped_run_are_not_reproduced(tmp_path):
 
     Its "why" names the joint (the former rotational setup: W3 starts near 180° and stops).
     """
-    src = (REPO_ROOT / "studies/control/cooperative_rotational.toml").read_text()
+    src = (REPO_ROOT / "studies/sim/cooperative_rotational.toml").read_text()
     start = src.index("rotation = [[-0.04")
     end = src.index("axes = ", start)
     src = src[:start] + "rpy_deg = [0.0, 135.0, 0.0]\n" + src[end:]
@@ -85,7 +87,7 @@ def test_shipped_results_stay_inside_the_joint_limits(path):
     lies inside the limits; a case that hit a stop has its claims void (none of the shipped
     ones does).
     """
-    folder = REPO_ROOT / "results" / "control" / path.stem
+    folder = REPO_ROOT / "results" / "sim" / path.stem
     m = json.loads((folder / "metrics.json").read_text())
     robot = setup(load_scenario(path.stem))[0]
     for name, case in m["cases"].items():

@@ -1,10 +1,10 @@
-"""Rules of the singularity-robust inversions (thesis ch. 6; issue 14)."""
+"""Rules of the singularity-robust inversions (thesis ch. 6)."""
 
 import numpy as np
 
-from optdesign.sim.admittance import inversion as inv
 from optdesign.kinematics.numeric import fk_jacobian
 from optdesign.robots import load_robot
+from optdesign.sim.admittance import inversion as inv
 
 
 def _state(q):
