@@ -13,8 +13,8 @@ export``; :class:`Plant` loads the MJCF. Plant settings, stated where a user see
   model has none either);
 * MuJoCo's collision detection is off: the only contact is the probe on the skin,
   :mod:`.skin`, applied as the probe body's external wrench (``xfrc_applied``). Contacts
-  between links and with the table are the collision verification's business (``optdesign collide``),
-  on the exact meshes.
+  between links and with the table are the collision verification's business
+  (``optdesign collide``, on the exact meshes).
 
 The step is split (``mj_step1`` → skin force and motor torques → ``mj_step2``), so the skin
 force is computed from the same state the integrator starts from.

@@ -52,7 +52,7 @@ class Setup:
     def __init__(self, scenario: TorqueScenario, out_dir: Path):
         rec = read_design_record(scenario.record)
         if rec.robot not in ("panda", "panda_axis"):
-            raise InputError(f"{scenario.path}: design: the control scenarios are for the "
+            raise InputError(f"{scenario.path}: record: the torque scenarios are for the "
                              f"Panda on its axis; {scenario.record} is a {rec.robot!r} record")
         self.scenario, self.record = scenario, rec
         self.robot = load_robot(scenario.robot, rec.design)
