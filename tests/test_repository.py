@@ -14,9 +14,10 @@ def _readme_command(marker: str) -> str:
 
 
 def test_ci_runs_exactly_the_readme_test_command():
-    """Rule: .ci/run's last line is the README's test command, character for character."""
-    ci_last = (ROOT / ".ci" / "run").read_text().strip().splitlines()[-1]
-    assert ci_last == _readme_command("<!-- test-command -->")
+    """Rule: .ci/run's line after "# README test command:" is the README's test command."""
+    lines = (ROOT / ".ci" / "run").read_text().splitlines()
+    ci_command = lines[lines.index("# README test command:") + 1]
+    assert ci_command == _readme_command("<!-- test-command -->")
 
 
 def test_cli_bad_input_prints_one_line_and_exits_2(tmp_path):
@@ -64,7 +65,7 @@ def test_every_top_level_module_has_a_layer():
 
 
 def test_readme_layout_lists_every_top_level_module():
-    """Rule: the README's Layout table names every package and module under optdesign/."""
+    """Rule: the README's Layout section names every package and module under optdesign/."""
     text = (ROOT / "README.md").read_text().split("## Layout", 1)[1]
     pkg = ROOT / "optdesign"
     missing = [p.name for p in pkg.iterdir()

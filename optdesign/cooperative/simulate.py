@@ -171,16 +171,24 @@ class Trajectory:
     """One simulated run (arrays of :func:`simulate`).
 
     Attributes:
-        t: (N,) [s]. q, dq: (N, n) [rad, rad/s]. x, x_des: (N, 7) position [m] and unit
-        quaternion w-x-y-z of the TCP and of its nearest allowed pose on the fixture.
-        f_op: (N, 6) operator force/torque [N, N m]. e_V: (N, 6) error across U [m, rad].
-        xdot: (N, 6) commanded twist. det: (N,) det J. relation: (N,) velocity relation
-        of the adjoint methods (0 regular, 1 restricted, 2 type A, 3 type B).
+        t: (N,) [s].
+        q: (N, n) [rad].
+        dq: (N, n) [rad/s].
+        x: (N, 7) position [m] and unit quaternion w-x-y-z of the TCP.
+        x_des: (N, 7) the same of its nearest allowed pose on the fixture.
+        f_op: (N, 6) operator force/torque [N, N m].
+        e_V: (N, 6) error across U [m, rad].
+        xdot: (N, 6) commanded twist.
+        det: (N,) det J.
+        relation: (N,) velocity relation of the adjoint methods (0 regular, 1 restricted,
+            2 type A, 3 type B).
         comp_mode: (N,) compensation applied (0 none, 1 manual, 2 autonomous).
         s_hat: (N,) arc length of the closest point of a trajectory fixture [m].
         at_limit: (N,) bit mask of the joints at a position limit in ``q[k]``: bit 2i set,
-        joint i is at its lower stop; bit 2i+1, at its upper stop (see :func:`limit_hits`).
-        joint_names: joint names. wall_time: seconds spent in the kernel.
+            joint i is at its lower stop; bit 2i+1, at its upper stop (see
+            :func:`limit_hits`).
+        joint_names: joint names.
+        wall_time: seconds spent in the kernel.
     """
 
     t: np.ndarray
