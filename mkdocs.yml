@@ -68,3 +68,7 @@ nav:
       - Kinematics: api/kinematics.md
       - Robots, patient, results format: api/data.md
       - Foundations: api/base.md
+
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
