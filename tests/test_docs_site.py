@@ -43,3 +43,16 @@ def test_every_docs_page_is_in_the_nav():
     listed = set(re.findall(r":\s*([\w/.-]+\.md)\s*$", nav, flags=re.M))
     pages = {p.relative_to(ROOT / "docs").as_posix() for p in (ROOT / "docs").rglob("*.md")}
     assert pages - listed == set(), f"pages not in the nav of mkdocs.yml: {sorted(pages - listed)}"
+
+
+def test_readme_links_every_guide_page_of_the_site():
+    """Rule: the README lists the site's pages: a link to each guide page and the API overview."""
+    import re
+
+    nav = (ROOT / "mkdocs.yml").read_text().split("\nnav:", 1)[1]
+    listed = re.findall(r":\s*([\w/.-]+\.md)\s*$", nav, flags=re.M)
+    guide = [p for p in listed
+             if p != "index.md" and (not p.startswith("api/") or p == "api/index.md")]
+    readme = (ROOT / "README.md").read_text()
+    missing = [p for p in guide if f"(docs/{p})" not in readme]
+    assert not missing, f"README does not link the site pages {missing}"
