@@ -59,3 +59,10 @@ class SolverError(OptdesignError):
     def __init__(self, solver: str, status: str, detail: str = ""):
         self.solver, self.status = solver, status
         super().__init__(f"{solver} failed: {status}" + (f" ({detail})" if detail else ""))
+
+
+class OutputError(OptdesignError):
+    """An output folder may not be written: not the tool's own, protected, or being written.
+
+    Raised before anything is deleted or written (:mod:`optdesign.results_format.output`).
+    """

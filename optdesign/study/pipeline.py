@@ -18,6 +18,10 @@ another version of the code or of the data is never used. ``fresh=True`` (``--fr
 discards them first; ``resume=False`` (``--no-checkpoints``) neither reads nor writes them.
 The checkpoints go when the results folder is complete; ``<out>`` never holds any.
 
+The run claims ``<out>`` first (:func:`~optdesign.results_format.output.claim_output`): a
+folder optdesign did not write is never replaced, one it wrote only with ``force``, and a
+second run into the same folder fails at once while the first holds its lock.
+
 A robot the study reads from its own ``robots/`` folder (a sweep cell's ``robot.<name>.``
 override, :attr:`~optdesign.study.config.Study.robot_files`) is copied into
 ``<out>/robots/<name>.toml``; its record names that copy in ``robot_file`` (the readers
@@ -37,8 +41,9 @@ from typing import Callable, Sequence
 from optdesign.errors import InputError
 from optdesign.optimize.checkpoint import CheckpointStore
 from optdesign.optimize.executor import Executor
+from optdesign.results_format.output import CHECKPOINTS, claim_output, replace_folder
 from optdesign.study.config import Study
-from optdesign.study.run import check_output_dir, run_robot
+from optdesign.study.run import run_robot
 from optdesign.study.sensitivity import DEFAULT_KAPPAS, write_sensitivity
 
 
@@ -74,7 +79,8 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
         study: The study (with any overrides applied, :func:`with_overrides`).
         out: Results folder (default: the study's ``output``).
         executor: Where the local solves run. The results do not depend on it.
-        force: Overwrite a folder that already holds results.
+        force: Replace a results folder optdesign wrote (never another folder:
+            :mod:`optdesign.results_format.output`).
         figures: Draw the figures.
         collisions: Run the collision verification.
         progress: Show progress bars on stderr.
@@ -90,30 +96,47 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
     if study.robust is not None:
         return run_robust_study(study, out, executor=executor, force=force, figures=figures,
                                 progress=progress, command_line=command_line, log=log)
+    out = Path(out) if out is not None else study.output
+    tmp = partial_folder(out)
+    with claim_output(out, force=force, scratch=tmp) as claim:
+        if claim.taken_over is not None:
+            log(f"{out}: took over the lock left by process {claim.taken_over}, which ended")
+        return _write_study(study, out, tmp, executor=executor, figures=figures,
+                            collisions=collisions, progress=progress,
+                            command_line=command_line, log=log, resume=resume, fresh=fresh)
+
+
+def partial_folder(out: Path) -> Path:
+    """``<out>.partial``: where a study's results are written before they are moved to ``out``."""
+    return out.with_name(out.name + ".partial")
+
+
+def _write_study(study: Study, out: Path, tmp: Path, *, executor: Executor, figures: bool,
+                 collisions: bool, progress: bool, command_line: str,
+                 log: Callable[[str], None], resume: bool, fresh: bool) -> Path:
+    """The body of :func:`run_study`, its output folder claimed."""
+    from optdesign.results_format import ROBOTS_FOLDER
+    from optdesign.results_format.provenance import FILE, config_hash, provenance
     from optdesign.study.records import robot_record, write_json, write_summary
     from optdesign.study.report import write_summary_md
 
-    out = Path(out) if out is not None else study.output
-    check_output_dir(out, force)
-    tmp = out.with_name(out.name + ".partial")
     _clear_partial(tmp, keep_checkpoints=not fresh)
     tmp.mkdir(parents=True, exist_ok=True)
     store = CheckpointStore(tmp / CHECKPOINTS) if resume else None
-    shutil.copy(study.path, tmp / "study.toml")
-    from optdesign.results_format import ROBOTS_FOLDER
-    from optdesign.results_format.provenance import FILE, config_hash, provenance
-
     local = study.local_robots()  # the study's own robots/ files travel with its results
     robots = {}
     for name, f in local.items():
-        (tmp / ROBOTS_FOLDER).mkdir(exist_ok=True)
-        shutil.copy(f, tmp / ROBOTS_FOLDER / f"{name}.toml")
         text = Path(f).read_text()
         robots[name] = {"file": f"{ROBOTS_FOLDER}/{name}.toml", "config_sha256": config_hash(text),
                         "config": text}
+    # provenance first: a partial folder holding it is the tool's own (output.is_own)
     write_json(tmp / FILE, provenance(Path(study.path).read_text(), seed=study.seed,
                                       command=command_line,
                                       extra={"robot_files": robots} if robots else None))
+    shutil.copy(study.path, tmp / "study.toml")
+    for name, f in local.items():
+        (tmp / ROBOTS_FOLDER).mkdir(exist_ok=True)
+        shutil.copy(f, tmp / ROBOTS_FOLDER / f"{name}.toml")
     records, timings = {}, {}
     t0 = time.perf_counter()
     for name in study.robots:
@@ -155,16 +178,11 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
         write_figures(study, records, tmp)
     write_sensitivity(tmp, DEFAULT_KAPPAS, f"optdesign run {study.name} (sensitivity step)")
     shutil.rmtree(tmp / CHECKPOINTS, ignore_errors=True)
-    if out.exists():
-        shutil.rmtree(out)
-    tmp.rename(out)
+    replace_folder(tmp, out)
     log(f"wrote {out}: optimisation {timings['all']:.1f} s, with verification and figures "
         f"{time.perf_counter() - t0:.1f} s")
     return out
 
-
-#: The checkpoint folder inside ``<out>.partial`` (a dot-folder: never a record).
-CHECKPOINTS = ".checkpoints"
 
 
 def _clear_partial(tmp: Path, keep_checkpoints: bool) -> None:
@@ -213,17 +231,26 @@ def run_robust_study(study: Study, out: Path | None = None, *, executor: Executo
     """
     from optdesign.results_format import write_json
     from optdesign.results_format.provenance import FILE, provenance
+
+    out = Path(out) if out is not None else study.output
+    tmp = partial_folder(out)
+    with claim_output(out, force=force, scratch=tmp):
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        write_json(tmp / FILE, provenance(Path(study.path).read_text(), seed=study.seed,
+                                          command=command_line))
+        shutil.copy(study.path, tmp / "study.toml")
+        return _write_robust(study, out, tmp, executor=executor, figures=figures,
+                             progress=progress, command_line=command_line, log=log)
+
+
+def _write_robust(study: Study, out: Path, tmp: Path, *, executor: Executor, figures: bool,
+                  progress: bool, command_line: str, log: Callable[[str], None]) -> Path:
+    """The body of :func:`run_robust_study`, its output folder claimed."""
+    from optdesign.results_format import write_json
     from optdesign.study.robust import run_robust
     from optdesign.study.robust_report import markdown, robust_record, write_figure
 
-    out = Path(out) if out is not None else study.output
-    check_output_dir(out, force)
-    tmp = out.with_name(out.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    shutil.copy(study.path, tmp / "study.toml")
-    write_json(tmp / FILE, provenance(Path(study.path).read_text(), seed=study.seed,
-                                      command=command_line))
     t0 = time.perf_counter()
     records = {}
     for name in study.robots:
@@ -233,9 +260,7 @@ def run_robust_study(study: Study, out: Path | None = None, *, executor: Executo
     (tmp / "robust.md").write_text(markdown(study, records, command_line))
     if figures:
         write_figure(records, tmp)
-    if out.exists():
-        shutil.rmtree(out)
-    tmp.rename(out)
+    replace_folder(tmp, out)
     log(f"wrote {out}: {time.perf_counter() - t0:.1f} s")
     return out
 

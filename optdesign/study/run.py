@@ -633,11 +633,3 @@ def _closed_form_unreachable(ev: NestedEvaluator, x: np.ndarray) -> int | None:
         return None
     return int(np.sum(~valid.any(axis=1)))
 
-
-def check_output_dir(path, force: bool) -> None:
-    """Refuse to overwrite previous results unless ``force``."""
-    from pathlib import Path
-
-    p = Path(path)
-    if p.exists() and any(p.iterdir()) and not force:
-        raise OptdesignError(f"{p} already holds results; pass --force to overwrite them")
