@@ -69,13 +69,16 @@ def resolve_named_file(name_or_path: str | Path, kind: str, sub: str, what: str)
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file; syntax errors become :class:`ConfigError`."""
+    """Parse a TOML file; unreadable, non-UTF-8 or invalid TOML becomes :class:`ConfigError`."""
     path = Path(path)
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(path, "<syntax>", "valid TOML", str(exc)) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(path, "<file>", "UTF-8 text",
+                          f"byte 0x{exc.object[exc.start]:02x} at offset {exc.start}") from None
     except OSError as exc:
         raise ConfigError(path, "<file>", "a readable file", exc.strerror) from None
 

@@ -18,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import nullcontext
 from pathlib import Path
 
 from optdesign.cli.arguments import add_workers
@@ -29,8 +30,11 @@ def add_arguments(p) -> None:
     """Options of ``optdesign bench study``."""
     p.add_argument("--study", default="filippeschi2021", help="study to time")
     p.add_argument("--keep", metavar="DIR",
-                   help="keep the warm run's output folder as DIR (replaced if it exists): "
-                        "the study's results, as `optdesign run` writes them")
+                   help="keep the warm run's output folder as DIR: the study's results, as "
+                        "`optdesign run` writes them (an existing results folder is replaced "
+                        "only with --force)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the results folder already at DIR (--keep)")
     add_workers(p)
 
 
@@ -60,7 +64,20 @@ def _timed_run(cmd: list[str], out_dir: Path, numba_cache: Path) -> tuple[float,
 
 
 def run(args) -> int:
-    """Time the study (cold, then warm Numba cache) and write ``study.md`` / ``study.json``."""
+    """Time the study (cold, then warm Numba cache) and write ``study.md`` / ``study.json``.
+
+    ``--keep DIR`` is claimed before the runs (:func:`~optdesign.results_format.output.
+    claim_output`), so that a folder that may not be replaced is refused at once.
+    """
+    from optdesign.results_format.output import claim_output
+
+    keep = getattr(args, "keep", None)
+    with claim_output(keep, force=getattr(args, "force", False)) if keep else nullcontext():
+        return _run(args)
+
+
+def _run(args) -> int:
+    """The body of :func:`run` (its ``--keep`` folder claimed)."""
     runs = {}
     with tempfile.TemporaryDirectory() as tmp:
         cache = Path(tmp) / "numba-cache"
@@ -78,10 +95,9 @@ def run(args) -> int:
                 return 1
             runs[label] = {"wall_time": wall, "timings": timings, "M": m}
             if label == "warm" and getattr(args, "keep", None):
-                import shutil
+                from optdesign.results_format.output import replace_folder
 
-                shutil.rmtree(args.keep, ignore_errors=True)
-                shutil.copytree(out_dir, args.keep)
+                replace_folder(out_dir, args.keep, copy=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cold, warm = runs["cold"], runs["warm"]

@@ -44,6 +44,8 @@ def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--patient", help="patient name or file replacing the records'")
     add_robots(p, help="robot names (default: every record)")
     p.add_argument("--out", help="output folder (default: RESULTS_DIR)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the collision verification already in the output folder")
     p.add_argument("--no-plot", action="store_true", help="skip the tightest-target figures")
 
 
@@ -60,12 +62,15 @@ def _collide(args) -> int:
             ("sequence", " ".join(args.sequence) if args.sequence else None),
             ("robots", " ".join(args.robots) if args.robots else None)) if v is not None]
         + (["--no-plan"] if args.no_plan else []))
-    from optdesign.collision.results import verify_results
+    from optdesign.collision.results import OUTPUTS, verify_results
+    from optdesign.results_format.output import claim_output
 
-    verify_results(args.results_dir, lift=args.lift, plan=not args.no_plan,
-                   sequence=args.sequence, settings=settings, patient=args.patient,
-                   robots=args.robots, out_dir=args.out, plot=not args.no_plot,
-                   command_line=cmd)
+    with claim_output(args.out or args.results_dir, force=args.force, whole=False,
+                      outputs=OUTPUTS):
+        verify_results(args.results_dir, lift=args.lift, plan=not args.no_plan,
+                       sequence=args.sequence, settings=settings, patient=args.patient,
+                       robots=args.robots, out_dir=args.out, plot=not args.no_plot,
+                       command_line=cmd)
     return 0
 
 

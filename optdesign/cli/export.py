@@ -14,12 +14,17 @@ def _export_args(p: argparse.ArgumentParser) -> None:
                    help="urdf and/or mjcf (the MuJoCo scene: patient, table, motors, "
                         "keyframes); default both")
     p.add_argument("--out", metavar="DIR", help="output folder (default RESULTS_DIR/export_R)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the files of an earlier export in the output folder")
 
 
 def _export(args) -> int:
     from optdesign.export import export_record
 
-    for f in export_record(args.results_dir, args.robot, args.out, tuple(args.format)):
+    command = " ".join(["optdesign export", args.results_dir, "--robot", args.robot, "--format",
+                        *args.format] + (["--out", args.out] if args.out else []))
+    for f in export_record(args.results_dir, args.robot, args.out, tuple(args.format),
+                           force=args.force, command=command):
         print(f"wrote {f}")
     return 0
 

@@ -14,8 +14,13 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
                    "cooperative_*) or a path to one")
     p.add_argument("--out", metavar="DIR",
                    help="output folder (default results/control/<scenario>)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the results of an earlier run of the scenario in the folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+
+#: What a scenario run writes into its folder (replaced only with ``--force``).
+OUTPUTS = ("trajectory.npz", "metrics.json", "report.md", "cases", "*.png")
 
 #: Scenario kinds of control simulator II (issue 14, :mod:`optdesign.cooperative`).
 COOPERATIVE_KINDS = ("admittance", "singularity")
@@ -45,9 +50,16 @@ def _simulate(args) -> int:
         from optdesign.control.runner import run_scenario
         from optdesign.control.scenario import load_scenario
 
+    from optdesign.results_format.output import claim_output, plain_name
+
     scenario = load_scenario(args.scenario)
+    # the scenario's and its cases' names become folder names of the output
+    plain_name(scenario.name, scenario.path, "name", "scenario name")
+    for i, case in enumerate(scenario.cases):
+        plain_name(case.name, scenario.path, f"cases[{i}].name", "case name")
     out = Path(args.out) if args.out else REPO_ROOT / "results" / "control" / scenario.name
-    metrics = run_scenario(scenario, out, progress=not args.no_progress)
+    with claim_output(out, force=args.force, whole=False, outputs=OUTPUTS):
+        metrics = run_scenario(scenario, out, progress=not args.no_progress)
     for c in metrics["claims"]:
         print(f"{c['verdict']:>15}: {c['claim']}")
     print(f"wrote {out}/report.md, metrics.json, trajectory.npz and figures")

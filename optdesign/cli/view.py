@@ -37,7 +37,7 @@ def _default_robot(results_dir) -> str:
     have = [p.stem for p in paths]
     try:
         order = tomllib.loads((Path(results_dir) / "study.toml").read_text()).get("robots", [])
-    except (OSError, tomllib.TOMLDecodeError):
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         order = []
     return next((r for r in order if r in have), have[0])
 

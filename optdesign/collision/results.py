@@ -84,6 +84,11 @@ def _method_notes(settings: CheckSettings, lift: float) -> list[str]:
     ]
 
 
+#: What :func:`verify_results` writes into its output folder (``optdesign collide`` replaces
+#: them only with ``--force``).
+OUTPUTS = ("collisions.md", "collisions.json", "collision_*.png")
+
+
 def write_reports(out_dir: Path, reports: list[CollisionReport], *, command_line: str,
                   settings: CheckSettings, lift: float) -> tuple[Path, Path]:
     """Write ``collisions.md`` and ``collisions.json``.
@@ -143,7 +148,7 @@ def study_requirement(results_dir: Path) -> dict | None:
     path = Path(results_dir) / "study.toml"
     try:
         t = tomllib.loads(path.read_text()).get("clearance")
-    except (OSError, tomllib.TOMLDecodeError):
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return None
     if not isinstance(t, dict) or not isinstance(t.get("min_clearance"), (int, float)):
         return None

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from optdesign.errors import OptdesignError
+from optdesign.errors import ConfigError, OptdesignError
 from optdesign.kinematics.numeric import rotation_angle
 from optdesign.reference_models import example_robot_data_dir, urdf_path
 from optdesign.robots.transforms import rigid_inverse
@@ -111,7 +111,12 @@ def urdf_chain(robot) -> UrdfChain | None:
 @lru_cache(maxsize=None)
 def _urdf_model(relative: str):
     path = Path(relative) if Path(relative).is_absolute() else urdf_path(relative)
-    model = pin.buildModelFromUrdf(str(path))
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as exc:  # Pinocchio's parser: one line, no traceback
+        raise ConfigError(path, "<robot>", "a URDF Pinocchio reads",
+                          str(exc).strip().splitlines()[-1] if str(exc).strip() else "an error"
+                          ) from None
     return path, model
 
 

@@ -8,38 +8,71 @@ from pathlib import Path
 
 from optdesign.errors import InputError
 from optdesign.export.urdf import robot_urdf
-from optdesign.results_format import read_design_record, record_path
+from optdesign.results_format import read_design_record, record_path, write_json
+from optdesign.results_format.output import claim_output
 from optdesign.robots import load_robot
 
 
 def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path | None = None,
-                  formats: tuple[str, ...] = ("urdf",)) -> list[Path]:
+                  formats: tuple[str, ...] = ("urdf",), *, force: bool = False,
+                  command: str = "optdesign export") -> list[Path]:
     """Write the URDF and/or MJCF scene, meshes, configurations of ``RESULTS_DIR/<robot>.json``.
+
+    The output folder is claimed first (:func:`~optdesign.results_format.output.claim_output`):
+    a non-empty folder optdesign did not write is refused, and files of an earlier export
+    are replaced only with ``force``. A new export folder gets a ``provenance.json``.
 
     Args:
         results_dir: A study's results folder.
-        robot_name: The record's name (``ur5``, …).
+        robot_name: The record's name (``ur5``, …), a plain name.
         out_dir: Where to write (default ``RESULTS_DIR/export_<robot>``).
         formats: ``"urdf"`` and/or ``"mjcf"`` (:mod:`.urdf`, :mod:`.mjcf`).
+        force: Replace the files of an earlier export in ``out_dir``.
+        command: The command line, recorded in ``provenance.json``.
 
     Returns:
         The files written (models, then configurations).
 
     Raises:
         InputError: No such record, or a malformed one (naming file and key).
+        ConfigError: ``robot_name`` is not a plain name.
+        OutputError: ``out_dir`` may not be written (:mod:`optdesign.results_format.output`).
     """
     results_dir = Path(results_dir)
     path = record_path(results_dir, robot_name)
     if not path.exists():
         raise InputError(f"{path}: no record of robot {robot_name!r} in {results_dir}")
+    bad = [f for f in formats if f not in ("urdf", "mjcf")]
+    if bad or not formats:
+        raise InputError(f"export formats must be drawn from ['urdf', 'mjcf'], got {formats!r}")
     rec = read_design_record(path)
     robot = load_robot(rec.chain, rec.design)
     rec = read_design_record(path, robot.nq)
     out = Path(out_dir) if out_dir is not None else results_dir / f"export_{robot_name}"
-    out.mkdir(parents=True, exist_ok=True)
-    bad = [f for f in formats if f not in ("urdf", "mjcf")]
-    if bad or not formats:
-        raise InputError(f"export formats must be drawn from ['urdf', 'mjcf'], got {formats!r}")
+    outputs = [n for f, n in (("urdf", f"{robot_name}.urdf"), ("mjcf", f"{robot_name}_scene.xml"))
+               if f in formats] + ["configurations.json", "meshes"]
+    with claim_output(out, force=force, whole=False, outputs=outputs):
+        out.mkdir(parents=True, exist_ok=True)
+        _write_provenance(out, results_dir, path, formats, command)
+        return _write_export(out, robot, rec, robot_name, formats)
+
+
+def _write_provenance(out: Path, results_dir: Path, path: Path, formats, command: str) -> None:
+    """``out/provenance.json`` of the export, unless the folder holds another command's."""
+    from optdesign.results_format import read_json
+    from optdesign.results_format.provenance import FILE, config_hash, provenance
+
+    if (out / FILE).exists() and "export" not in read_json(out / FILE):
+        return  # exported into a study's results folder: its provenance stays
+    study = results_dir / "study.toml"
+    write_json(out / FILE, provenance(study.read_text() if study.is_file() else "", seed=None,
+                                      command=command, extra={"export": {
+                                          "record": str(path), "formats": list(formats),
+                                          "record_sha256": config_hash(path.read_text())}}))
+
+
+def _write_export(out: Path, robot, rec, robot_name: str, formats) -> list[Path]:
+    """The model files and ``configurations.json`` (:func:`export_record`)."""
     targets = {n: [float(v) for v in q] for n, q in zip(rec.names, rec.q, strict=True)
                if all(math.isfinite(v) for v in q)}
     written = []

@@ -236,8 +236,14 @@ class CheckpointStore:
         self.root = Path(root)
 
     def scope(self, name: str) -> CheckpointStore:
-        """The store of a sub-folder (e.g. one robot of a study)."""
-        return CheckpointStore(self.root / name)
+        """The store of a sub-folder (e.g. one robot of a study); ``name`` a plain name.
+
+        Raises:
+            ConfigError: ``name`` is not a plain name (the store would leave its folder).
+        """
+        from optdesign.results_format.output import plain_name
+
+        return CheckpointStore(self.root / plain_name(name, self.root, "<scope>"))
 
     @staticmethod
     def key(*parts) -> str:

@@ -45,8 +45,15 @@ class RecordError(InputError):
 
 
 def record_path(folder: str | Path, robot: str) -> Path:
-    """The record file of ``robot`` in a results folder: ``folder/<robot>.json``."""
-    return Path(folder) / f"{robot}.json"
+    """The record file of ``robot`` in a results folder: ``folder/<robot>.json``.
+
+    Raises:
+        ConfigError: ``robot`` is not a plain name (:func:`~.output.plain_name`): the record
+            would lie outside ``folder``.
+    """
+    from optdesign.results_format.output import plain_name
+
+    return Path(folder) / f"{plain_name(robot, folder, '<robot>', 'robot name')}.json"
 
 
 #: Folder of a results folder holding the robot files its study read from its own
@@ -150,7 +157,7 @@ def read_json(path: str | Path) -> dict:
     path = Path(path)
     try:
         data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise RecordError(path, "<file>", f"not readable JSON ({exc})") from None
     if not isinstance(data, dict):
         raise RecordError(path, "<file>", f"expected a JSON object, found {type(data).__name__}")

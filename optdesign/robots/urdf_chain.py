@@ -126,11 +126,36 @@ def _limits(path: Path, key: str, lim) -> tuple[float, float, float]:
     return lower, upper, effort
 
 
+def _parent_joints(path: Path, root) -> dict:
+    """``child link -> joint`` of every joint of the URDF, each link with one parent joint.
+
+    Raises:
+        ConfigError: A joint without ``<parent link=…>`` or ``<child link=…>``, or a link
+            that is the child of two joints (not a tree of links).
+    """
+    parent_joint: dict = {}
+    for i, el in enumerate(root.findall("joint")):  # not the <joint> of a <transmission>
+        key = f"joint[{el.get('name') or i}]"
+        for tag in ("parent", "child"):
+            sub = el.find(tag)
+            if sub is None or not sub.get("link"):
+                raise ConfigError(path, f"{key}.{tag}", f"a <{tag} link=\"…\"/> element",
+                                  "missing" if sub is None else "no link attribute")
+        link = el.find("child").get("link")
+        if link in parent_joint:
+            raise ConfigError(path, f"link[{link}]", "the child of one joint (a tree of links)",
+                              f"the child of joints {parent_joint[link].get('name')!r} and "
+                              f"{el.get('name')!r}")
+        parent_joint[link] = el
+    return parent_joint
+
+
 def read_urdf_chain(path: str | Path, base: str, flange: str) -> UrdfChainData:
     """The serial chain of ``path`` from link ``base`` to link ``flange`` (module docstring).
 
     Raises:
         ConfigError: The file does not parse; a link is missing; the links do not form a
+            tree (a joint without parent or child, a link with two parent joints) or a
             serial chain (a moving joint above the base, or no path); a joint of another
             type; missing or bad ``<limit>`` values — naming the file and the element.
     """
@@ -146,11 +171,7 @@ def read_urdf_chain(path: str | Path, base: str, flange: str) -> UrdfChainData:
         if name not in links:
             raise ConfigError(path, f"link[{name}]", f"the {what} among the URDF's links",
                               sorted(links))
-    parent_joint = {}
-    for el in root.iter("joint"):
-        child = el.find("child")
-        if child is not None:
-            parent_joint[child.get("link")] = el
+    parent_joint = _parent_joints(path, root)
 
     def ancestors(link):  # [link, parent, grandparent, …] up to the root
         out, seen = [link], {link}

@@ -24,6 +24,7 @@ from optdesign.optimize.settings import (
     LiftedSettings,
 )
 from optdesign.patient import load_patient
+from optdesign.results_format.output import contained_path, plain_name
 from optdesign.robots import read_chain_spec
 
 __all__ = ["HoppingSettings", "IKSettings", "LiftedSettings", "MultistartSettings",
@@ -325,6 +326,7 @@ def _robust(t: Table, patient: str, methods: list) -> RobustSettings:
         raise t.error("patients", "a non-empty list of patient names or files", repr(patients))
     resolved = []
     for p in patients:
+        contained_path(p, t.path, t.key("patients"), "patient name or file")
         try:
             resolved.append(resolve_data_file(p, "patient").resolve())
             load_patient(p)
@@ -371,7 +373,8 @@ def load_study(name_or_path: str | Path) -> Study:
     if not isinstance(robots, list) or not robots or not all(isinstance(r, str) for r in robots):
         raise root.error("robots", "a non-empty list of robot names", repr(robots))
     robot_files = {}
-    for r in robots:
+    for r in robots:  # a robot's name becomes its record's and checkpoints' file names
+        plain_name(r, path, "robots", "robot name")
         try:
             robot_files[r] = resolve_data_file(r, "robots", near=path.parent)
             read_chain_spec(robot_files[r])
@@ -425,12 +428,15 @@ def load_study(name_or_path: str | Path) -> Study:
             else:
                 vals[k] = v
         published[rname] = vals
-    out = Path(root.string("output", f"results/{root.string('name')}"))
+    name = plain_name(root.string("name"), path, "name", "study name")
+    out = Path(contained_path(root.string("output", f"results/{name}"), path, "output",
+                              "results folder"))
+    contained_path(root.string("patient", "average"), path, "patient", "patient name or file")
     hopping, hopping_robots = (_hopping(root.table("hopping"), tuple(robots))
                                if root.has("hopping") else (HoppingSettings(), {}))
     study = Study(
         path=path,
-        name=root.string("name"),
+        name=name,
         description=root.string("description", ""),
         patient=root.string("patient", "average"),
         robots=tuple(robots),

@@ -52,9 +52,11 @@ def with_overrides(study: Study, *, seed: int | None = None, starts: int | None 
     """The study with a command line's overrides: seed, starts per robot, robot subset.
 
     Raises:
-        InputError: ``starts`` < 1, or a robot that is not in the study.
+        InputError: ``seed`` < 0, ``starts`` < 1, or a robot that is not in the study.
     """
     if seed is not None:
+        if seed < 0:  # the study file's seed is >= 0 too: NumPy seeds are non-negative
+            raise InputError(f"--seed must be >= 0, got {seed}")
         study = study.with_overrides(seed=seed)
     if starts is not None:
         if starts < 1:

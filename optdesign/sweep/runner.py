@@ -19,6 +19,7 @@ from pathlib import Path
 
 from optdesign.results_format import read_json
 from optdesign.results_format.files import json_text, write_atomic
+from optdesign.results_format.output import claim_output
 from optdesign.results_format.provenance import FILE as PROVENANCE
 from optdesign.results_format.provenance import provenance
 from optdesign.sweep.spec import Cell, Sweep, load_sweep
@@ -106,12 +107,23 @@ def run_sweep(sweep: Sweep, out: Path, executor, *, progress: bool = True,
               command: str = "optdesign sweep") -> list[dict]:
     """Run (or resume) every cell of ``sweep`` into ``out``; write the table and plots.
 
+    ``out`` is claimed first (:func:`~optdesign.results_format.output.claim_output`): a
+    non-empty folder optdesign did not write is refused, and a second sweep into the same
+    folder fails while the first runs.
+
     Returns:
         The rows, in cell order.
     """
+    out = Path(out)
+    with claim_output(out, whole=False):  # its own folder resumes; another is refused
+        return _run_sweep(sweep, out, executor, progress=progress, command=command)
+
+
+def _run_sweep(sweep: Sweep, out: Path, executor, *, progress: bool, command: str
+               ) -> list[dict]:
+    """The body of :func:`run_sweep`, its output folder claimed."""
     from optdesign.sweep.table import write_table
 
-    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cells = sweep.cells()
     text = sweep.path.read_text()

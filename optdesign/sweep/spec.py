@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from optdesign.config import Table, load_toml, resolve_data_file, resolve_named_file
+from optdesign.results_format.output import contained_path, plain_name
 
 PREFIXES = ("patient.", "robot.")
 
@@ -140,7 +141,8 @@ def load_sweep(name_or_path: str | Path) -> Sweep:
     path = resolve_named_file(name_or_path, "studies", "sweeps", "sweep")
     root = Table(load_toml(path), path)
     root.unknown_keys({"name", "description", "base", "fixed", "axes", "run"})
-    base = resolve_data_file(root.string("base"), "studies")
+    base = resolve_data_file(
+        contained_path(root.string("base"), path, "base", "study name or file"), "studies")
     fixed = dict(root.table("fixed", {}).data)
     for k, v in fixed.items():
         if not _value_ok(v):
@@ -152,7 +154,8 @@ def load_sweep(name_or_path: str | Path) -> Sweep:
         raise root.error("axes", "each key swept once and not also fixed", dup)
     rt = root.table("run", {})
     rt.unknown_keys({"figures", "collisions"})
-    sweep = Sweep(path, root.string("name"), root.string("description", ""), base, fixed, axes,
+    name = plain_name(root.string("name"), path, "name", "sweep name")  # its folder's name
+    sweep = Sweep(path, name, root.string("description", ""), base, fixed, axes,
                   rt.boolean("figures", False), rt.boolean("collisions", True))
     from optdesign.sweep.overrides import check_keys
 
