@@ -124,10 +124,12 @@ class Claim:
     Attributes:
         folder: The folder.
         taken_over: The PID written in a lock file left by a process that ended, or None.
+        scratch: The scratch folder (:func:`scratch_folder`) when one was asked for.
     """
 
     folder: Path
     taken_over: int | None = None
+    scratch: Path | None = None
 
 
 def _holder(fd: int) -> int | None:
@@ -186,10 +188,15 @@ def output_lock(folder: str | Path) -> Iterator[Claim]:
         os.close(fd)
 
 
+def scratch_folder(folder: str | Path) -> Path:
+    """``<folder>.partial``: where a folder is written before it is moved to ``folder``."""
+    folder = Path(folder)
+    return folder.with_name(folder.name + ".partial")
+
+
 @contextmanager
 def claim_output(folder: str | Path, *, force: bool = False, whole: bool = True,
-                 outputs: Sequence[str] = (), scratch: str | Path | None = None
-                 ) -> Iterator[Claim]:
+                 outputs: Sequence[str] = (), scratch: bool = False) -> Iterator[Claim]:
     """Check ``folder`` (:func:`check_output`) and hold its lock (:func:`output_lock`).
 
     Args:
@@ -197,20 +204,20 @@ def claim_output(folder: str | Path, *, force: bool = False, whole: bool = True,
         force: Replace what the tool wrote there before.
         whole: The folder is replaced as a whole (else files are written into it).
         outputs: Names the command writes into the folder (``whole=False``).
-        scratch: A folder written first and moved to ``folder`` at the end
-            (``<out>.partial``): the tool's own too, or empty; the same lock covers it.
+        scratch: The folder is written into :func:`scratch_folder` first and moved to
+            ``folder`` at the end: that one must be the tool's own too, or empty; the same
+            lock covers it (:attr:`Claim.scratch`).
 
     Raises:
         OutputError: The folder may not be written, or another process is writing it.
     """
-    def check() -> None:
+    def check() -> Path | None:
         check_output(folder, force=force, whole=whole, outputs=outputs)
-        if scratch is not None:
-            check_output(scratch, force=True)
+        return check_output(scratch_folder(folder), force=True) if scratch else None
 
     check()  # before the lock file is made beside it
     with output_lock(folder) as claim:
-        check()  # the folder may have changed before the lock was taken
+        claim.scratch = check()  # the folder may have changed before the lock was taken
         yield claim
 
 

@@ -99,18 +99,12 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
         return run_robust_study(study, out, executor=executor, force=force, figures=figures,
                                 progress=progress, command_line=command_line, log=log)
     out = Path(out) if out is not None else study.output
-    tmp = partial_folder(out)
-    with claim_output(out, force=force, scratch=tmp) as claim:
+    with claim_output(out, force=force, scratch=True) as claim:
         if claim.taken_over is not None:
             log(f"{out}: took over the lock left by process {claim.taken_over}, which ended")
-        return _write_study(study, out, tmp, executor=executor, figures=figures,
+        return _write_study(study, out, claim.scratch, executor=executor, figures=figures,
                             collisions=collisions, progress=progress,
                             command_line=command_line, log=log, resume=resume, fresh=fresh)
-
-
-def partial_folder(out: Path) -> Path:
-    """``<out>.partial``: where a study's results are written before they are moved to ``out``."""
-    return out.with_name(out.name + ".partial")
 
 
 def _write_study(study: Study, out: Path, tmp: Path, *, executor: Executor, figures: bool,
@@ -235,8 +229,8 @@ def run_robust_study(study: Study, out: Path | None = None, *, executor: Executo
     from optdesign.results_format.provenance import FILE, provenance
 
     out = Path(out) if out is not None else study.output
-    tmp = partial_folder(out)
-    with claim_output(out, force=force, scratch=tmp):
+    with claim_output(out, force=force, scratch=True) as claim:
+        tmp = claim.scratch
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
         write_json(tmp / FILE, provenance(Path(study.path).read_text(), seed=study.seed,
