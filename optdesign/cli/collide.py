@@ -65,8 +65,9 @@ def _collide(args) -> int:
     from optdesign.collision.results import OUTPUTS, verify_results
     from optdesign.results_format.output import claim_output
 
+    # by default the reports go beside the records read, in a folder that may be made by hand
     with claim_output(args.out or args.results_dir, force=args.force, whole=False,
-                      outputs=OUTPUTS):
+                      outputs=OUTPUTS, beside_input=args.out is None):
         verify_results(args.results_dir, lift=args.lift, plan=not args.no_plan,
                        sequence=args.sequence, settings=settings, patient=args.patient,
                        robots=args.robots, out_dir=args.out, plot=not args.no_plot,

@@ -7,7 +7,8 @@ or writes anything:
 * the folder is not an existing file or a symbolic link, not the current folder or one of
   its ancestors, and not the home, repository or package folder or one of their ancestors;
 * an existing non-empty folder is one optdesign wrote (:func:`is_own`), else the claim
-  fails, with ``force`` too;
+  fails, with ``force`` too (a folder of records ``optdesign collide`` reads and writes its
+  reports beside may be any, while none of its reports is there);
 * without ``force``, an existing folder that is replaced as a whole (``whole=True``: a
   study's results) or any of the named ``outputs`` the command writes into it is kept and
   the claim fails;
@@ -72,7 +73,7 @@ def _protected(folder: Path, whole: bool) -> str | None:
 
 
 def check_output(folder: str | Path, *, force: bool = False, whole: bool = True,
-                 outputs: Sequence[str] = ()) -> Path:
+                 outputs: Sequence[str] = (), beside_input: bool = False) -> Path:
     """Refuse to write ``folder`` unless the rules of the module docstring allow it.
 
     Args:
@@ -81,6 +82,9 @@ def check_output(folder: str | Path, *, force: bool = False, whole: bool = True,
         whole: The folder is replaced as a whole (else files are written into it).
         outputs: Names (glob patterns) the command writes into the folder; with
             ``whole=False`` one that exists is replaced only with ``force``.
+        beside_input: The folder holds the command's input (``optdesign collide`` writes
+            its reports beside the records it reads): it need not be the tool's own while
+            none of ``outputs`` is there (``whole=False``).
 
     Returns:
         ``folder`` as a path.
@@ -98,6 +102,9 @@ def check_output(folder: str | Path, *, force: bool = False, whole: bool = True,
         raise OutputError(f"{p}: {why}, never an output folder; name a folder of its own")
     if not p.is_dir() or next(p.iterdir(), None) is None:
         return p
+    there = [name for name in outputs if next(p.glob(name), None) is not None]
+    if beside_input and not whole and not there:
+        return p
     if not is_own(p):
         raise OutputError(f"{p} holds files optdesign did not write (no {PROVENANCE}); "
                           "it is never replaced, with --force neither: name another folder")
@@ -105,7 +112,6 @@ def check_output(folder: str | Path, *, force: bool = False, whole: bool = True,
         return p
     if whole:
         raise OutputError(f"{p} already holds results; pass --force to replace them")
-    there = [name for name in outputs if next(p.glob(name), None) is not None]
     if there:
         raise OutputError(f"{p} already holds {there[0]}; pass --force to replace it")
     return p
@@ -196,7 +202,8 @@ def scratch_folder(folder: str | Path) -> Path:
 
 @contextmanager
 def claim_output(folder: str | Path, *, force: bool = False, whole: bool = True,
-                 outputs: Sequence[str] = (), scratch: bool = False) -> Iterator[Claim]:
+                 outputs: Sequence[str] = (), beside_input: bool = False,
+                 scratch: bool = False) -> Iterator[Claim]:
     """Check ``folder`` (:func:`check_output`) and hold its lock (:func:`output_lock`).
 
     Args:
@@ -204,6 +211,7 @@ def claim_output(folder: str | Path, *, force: bool = False, whole: bool = True,
         force: Replace what the tool wrote there before.
         whole: The folder is replaced as a whole (else files are written into it).
         outputs: Names the command writes into the folder (``whole=False``).
+        beside_input: The folder holds the command's input (:func:`check_output`).
         scratch: The folder is written into :func:`scratch_folder` first and moved to
             ``folder`` at the end: that one must be the tool's own too, or empty; the same
             lock covers it (:attr:`Claim.scratch`).
@@ -212,7 +220,8 @@ def claim_output(folder: str | Path, *, force: bool = False, whole: bool = True,
         OutputError: The folder may not be written, or another process is writing it.
     """
     def check() -> Path | None:
-        check_output(folder, force=force, whole=whole, outputs=outputs)
+        check_output(folder, force=force, whole=whole, outputs=outputs,
+                     beside_input=beside_input)
         return check_output(scratch_folder(folder), force=True) if scratch else None
 
     check()  # before the lock file is made beside it
