@@ -31,7 +31,8 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--starts", type=positive_int,
                    help="override the number of starts per robot")
     add_robots(p, help="only these robots of the study")
-    p.add_argument("--force", action="store_true", help="overwrite existing results")
+    p.add_argument("--force", action="store_true",
+                   help="replace the results folder optdesign wrote there (never another folder)")
     p.add_argument("--fresh", action="store_true",
                    help="discard the checkpoints of an interrupted run of this output folder "
                         "(by default the same command resumes from them)")
