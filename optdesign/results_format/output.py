@@ -61,11 +61,18 @@ def is_own(folder: str | Path) -> bool:
 
 def _protected(folder: Path, whole: bool) -> str | None:
     """Why ``folder`` (resolved) may never be written as an output folder, or None."""
-    cwd = Path.cwd().resolve()
-    if folder in cwd.parents or (whole and folder == cwd):
+    try:
+        cwd = Path.cwd().resolve()
+    except OSError:  # the current folder was removed: nothing below it to protect
+        cwd = None
+    if cwd is not None and (folder in cwd.parents or (whole and folder == cwd)):
         return "the current folder or one of its ancestors"
-    for what, p in (("the home folder", Path.home()), ("the repository folder", _REPOSITORY),
-                    ("the package folder", _PACKAGE)):
+    try:
+        home = [("the home folder", Path.home())]
+    except RuntimeError:  # no home folder known
+        home = []
+    for what, p in home + [("the repository folder", _REPOSITORY),
+                           ("the package folder", _PACKAGE)]:
         p = p.resolve()
         if folder == p or folder in p.parents:
             return f"{what} or one of its ancestors"
