@@ -10,7 +10,9 @@ One source for what ``optdesign run`` writes and what ``check``, ``collide``,
   (:func:`read_study_record`);
 * :mod:`.design_record` — the lenient reading ``optdesign collide`` does of any record
   (:func:`read_design_record`, :func:`find_records`);
-* :mod:`.summary` — ``summary.json``, ``summary.csv`` and ``timings.json``.
+* :mod:`.summary` — ``summary.json``, ``summary.csv`` and ``timings.json``;
+* :mod:`.output` — the output folders every command writes: which it may replace, one
+  writer at a time (:func:`~.output.claim_output`), and names that stay in their folder.
 
 Malformed input raises :class:`RecordError`, naming the file and the key. This package
 sits low in the layers: it imports only the standard library, NumPy and
