@@ -15,7 +15,8 @@ from optdesign.export import export_record
 from optdesign.export.urdf import BRACKET_LINEAR_DENSITY, PROBE_MASS
 from optdesign.robots import read_chain_spec
 
-CASES = [("filippeschi2021_paper", "ur5"), ("filippeschi2021_paper", "ur5p1"), ("filippeschi2021_paper", "panda"),
+CASES = [("filippeschi2021_paper", "ur5"), ("filippeschi2021_paper", "ur5p1"),
+         ("filippeschi2021_paper", "panda"),
          ("filippeschi2021", "ur5p1"), ("ur10_example", "ur10")]
 
 
@@ -87,7 +88,8 @@ def test_export_of_a_missing_record_is_a_clear_error(tmp_path):
 
 
 @pytest.mark.parametrize("study,robot", [("filippeschi2021", "ur5p1"),
-                                         ("filippeschi2021_paper", "panda"), ("ur10_example", "ur10")])
+                                         ("filippeschi2021_paper", "panda"),
+                                         ("ur10_example", "ur10")])
 def test_mjcf_scene_puts_probe_tip_at_every_keyframe_target(tmp_path, study, robot):
     """Rule: MuJoCo's mj_kinematics of the MJCF scene puts `probe_tip` at every target.
 

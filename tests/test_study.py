@@ -23,7 +23,8 @@ def tiny_study(tmp_path, name="tiny", robots='["ur5p1"]', methods='["nested"]', 
     text = DEFAULT.replace('name = "filippeschi2021_paper"', f'name = "{name}"')
     text = text.replace('robots = ["ur5", "ur5p1", "panda"]', f"robots = {robots}")
     text = text.replace('methods = ["nested", "lifted", "hopping"]', f"methods = {methods}")
-    text = text.replace('output = "results/filippeschi2021_paper"', f'output = "{tmp_path / "out"}"')
+    text = text.replace('output = "results/filippeschi2021_paper"',
+                        f'output = "{tmp_path / "out"}"')
     text = text.replace("starts = 64", "starts = 3")
     text = text.replace("max_local_evaluations = 400", "max_local_evaluations = 40")
     text = text.replace("starts = 6\n", "starts = 1\n").replace("starts = 3\n", "starts = 1\n")

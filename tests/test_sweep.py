@@ -328,7 +328,8 @@ def test_a_copied_robot_file_still_names_its_urdf(tmp_path):
     study = (REPO_ROOT / "studies" / "filippeschi2021_paper.toml").read_text().replace(
         'robots = ["ur5", "ur5p1", "panda"]', 'robots = ["ur10"]')
     (base_dir / "study.toml").write_text(study.split("[published]")[0])
-    text = ROBOT_KEY.replace('base = "filippeschi2021_paper"', f'base = "{base_dir / "study.toml"}"')
+    text = ROBOT_KEY.replace('base = "filippeschi2021_paper"',
+                             f'base = "{base_dir / "study.toml"}"')
     text = text.replace('robots = ["ur5"]', 'robots = ["ur10", "ur5b"]')
     text = text.replace("ur5.tool", "ur10.tool")
     sweep = load_sweep(_write(tmp_path, text.replace("{values}", "[0.05]")))
