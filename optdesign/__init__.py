@@ -11,7 +11,7 @@ Public API (see README):
 
 import os as _os
 
-#: The floating-point environment the package pins before NumPy loads (issue 9: the same
+#: The floating-point environment the package pins before NumPy loads (the same
 #: command gives the same answer on every machine). NumPy's and SciPy's OpenBLAS pick their
 #: kernels by CPU (Haswell/Zen, SkylakeX, …) and split work over as many threads as the
 #: machine has; kernels and split change the round-off, and the search amplifies round-off

@@ -1,11 +1,11 @@
-"""Force manipulability index (paper 001 §3.5; SPEC §4).
+"""Force manipulability index (paper 001 §3.5).
 
 * Local index μ̃ (eqs. 7–8): the minimum over wrenches ``w`` (in the probe frame) of the
   generalised Rayleigh quotient ``μ(w) = wᵀ J W_t Jᵀ w / wᵀ W_u w``, i.e. the smallest
   generalised eigenvalue of ``(J W_t Jᵀ, W_u)``.
 * Global index ``M = Σ λ_i μ̃_i`` (eq. 9); uniformity ``ε = max μ̃ / min μ̃`` (eq. 16).
 * ``W_t = diag(1/τ_max,i)`` (not squared); ``W_u`` weights the probe-frame wrench
-  ``(f_x, f_y, f_z, m_x, m_y, m_z)`` by ``(5, 5, 12, 0.5, 0.5, 0.02)`` (SPEC §4: the paper's
+  ``(f_x, f_y, f_z, m_x, m_y, m_z)`` by ``(5, 5, 12, 0.5, 0.5, 0.02)`` (paper 001 §3.1: the
   list 12, 5, 5, 0.5, 0.5, 0.02 is axial force, lateral forces, lateral moments, axial moment).
 * κ: condition number of ``J_s = diag(I/L, I) J`` with the characteristic length ``L``.
 """
@@ -97,7 +97,10 @@ def rayleigh_quotient(J_p: np.ndarray, w_t: np.ndarray, w_u: np.ndarray, w: np.n
 
 
 def condition_number(J: np.ndarray, length_scale: float) -> np.ndarray:
-    """κ of ``diag(I/L, I) J`` (SPEC §4); frame-independent, depends on the point C."""
+    """κ of ``diag(I/L, I) J``; frame-independent, depends on the point C.
+
+    Paper 001 §3.6 leaves the units of κ open: L makes the linear rows dimensionless.
+    """
     J = np.asarray(J, dtype=float)
     Js = np.concatenate([J[..., :3, :] / length_scale, J[..., 3:, :]], axis=-2)
     sv = np.linalg.svd(Js, compute_uv=False)
@@ -121,7 +124,7 @@ def best_of_ties(mu: np.ndarray, rtol: float = TIE_RTOL) -> np.ndarray:
     Equivalent IK solutions of one pose (a joint shifted by 2π, a wrist flip under which μ̃
     is symmetric) have μ̃ equal up to round-off, so a plain ``argmin`` picks between them by
     the last bits — which change with the machine's kernels and library versions, and with
-    them the stored configuration and its collision verdict (issue 9). Here every candidate
+    them the stored configuration and its collision verdict. Here every candidate
     within ``rtol`` of the row's minimum is a tie, and the first of them (the lowest seed or
     branch index) is chosen. Rows without a finite entry give 0.
     """

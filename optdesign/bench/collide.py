@@ -1,4 +1,4 @@
-"""``optdesign bench collide``: one design's 21 configurations and 210 transitions (issue 10).
+"""``optdesign bench collide``: one design's 21 configurations and 210 transitions.
 
 Workload: by default the stored UR5+1 design of the collision-aware study
 (``results/filippeschi2021_clearance/ur5p1.json``, read with the record reader of
@@ -6,7 +6,7 @@ Workload: by default the stored UR5+1 design of the collision-aware study
 planning (RRT-Connect bridges as well as roadmap routes); ``--record PATH`` takes another
 stored record, ``--record table2`` the earlier closed-form workload (the UR5 with the
 Table 2 end-effector of paper 001, x_G, y_G, z_G, β = 0.017, −0.019, 0.161 m, −65.9°; p_s the
-first point of an 11³ grid inside the bounds of SPEC §2, centre outwards, at which the
+first point of an 11³ grid inside the bounds of paper 001 §4 (eq. 13), centre outwards, at which the
 closed-form IK reaches all 21 targets; per target the branch with the largest μ̃ among
 those with κ < κ̃). :func:`verify_design` then checks the 21 configurations, their lifts
 (h = 5 cm), the 210 straight moves between the lifted configurations, plans the moves in
@@ -82,7 +82,7 @@ def workload(patient):
     J = robot.spec.joints
     dh = (J[0].d, J[1].a, J[2].a, J[3].d, J[4].d, J[5].d)
     T_flange_C = probe_transform(robot.spec, robot.design) @ trans(z=robot.spec.tool.contact_offset)
-    lo, hi = np.array([0.35, 0.10, -0.40]), np.array([0.90, 0.60, 0.10])  # SPEC §2 bounds
+    lo, hi = np.array([0.35, 0.10, -0.40]), np.array([0.90, 0.60, 0.10])  # paper 001 §4, eq. 13
     grid = np.array(list(itertools.product(*(np.linspace(a, b, 11) for a, b in zip(lo, hi)))))
     grid = grid[np.argsort(np.linalg.norm((grid - (lo + hi) / 2) / (hi - lo), axis=1),
                            kind="stable")]

@@ -9,7 +9,7 @@ Measured side by side in one run:
   NumPy (what a direct port of the paper's MATLAB loop over ``ikine`` looks like).
 
 Both evaluate the same designs (seeded, within the study bounds) and must agree on which
-points are feasible; the report gives medians and the ratio. Target (issue 4): ≤ 2 ms
+points are feasible; the report gives medians and the ratio. Target: ≤ 2 ms
 median for the UR5.
 """
 

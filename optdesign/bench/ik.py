@@ -1,4 +1,4 @@
-"""``optdesign bench ik``: batched DLS IK vs roboticstoolbox-python's C++ ``ik_LM`` (issue 3).
+"""``optdesign bench ik``: batched DLS IK vs roboticstoolbox-python's C++ ``ik_LM``.
 
 Both engines solve the same N random reachable targets (FK of uniform in-limit configurations)
 for the pose of the same frame, the probe frame at C, with the same seed budget: S + R
@@ -31,9 +31,9 @@ from optdesign.kinematics.numeric import rotation_angle
 
 TOL_POS = 1e-9  # [m], success threshold of the verification and of our engine
 TOL_ROT = 1e-9  # [rad]
-THROUGHPUT_RATIO_TARGET = 10.0  # issue 9 (issue 3: 3×)
+THROUGHPUT_RATIO_TARGET = 10.0  # batched throughput over the C++ ik_LM the engine must beat
 THROUGHPUT_TARGET = 100_000.0  # [solves/s], batched engine on the 2-core machine
-SUCCESS_TARGET = 0.999  # issue 9: verified success of ours on reachable targets
+SUCCESS_TARGET = 0.999  # verified success of ours on reachable targets: a lost point costs 1e8 in M
 
 
 def add_arguments(p) -> None:
@@ -318,7 +318,7 @@ def write_report(out: Path, result: dict) -> None:
         for u in rec.get("unsolved_overlap", []):
             L.append(f"| {rec['robot']} | {u['engine']} | {u['unsolved_by_both']} | "
                      f"{u['unsolved_only_by_ours']} | {u['unsolved_only_by_this']} |")
-    L += ["", "## Targets (issues 3 and 9)", ""]
+    L += ["", "## Targets", ""]
     for rec in result["robots"]:
         L += [f"- {rec['robot']}: {t}" for t in _targets_met(rec)]
     L += ["", "## Settings", "",

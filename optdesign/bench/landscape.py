@@ -1,4 +1,4 @@
-"""``optdesign bench landscape``: is the UR5's optimum found by a larger global search? (issue 9)
+"""``optdesign bench landscape``: is the UR5's optimum found by a larger global search?
 
 For the UR5 the inner problem of Algorithm 1 has a closed form: at a design, every target's
 κ-feasible closed-form IK branches (:func:`optdesign.ik.certify.closed_form_solutions`)
@@ -118,7 +118,7 @@ def _report(d: dict, out: Path) -> str:
     seeds = d["seeds"]
     cmd = (f"optdesign bench landscape --seeds {' '.join(map(str, seeds))} --budgets "
            f"{' '.join(map(str, d['budgets']))}" + (" --quick" if d["quick"] else ""))
-    L = ["# Benchmark: a larger global search of the UR5's exact objective (issue 9)", "",
+    L = ["# Benchmark: a larger global search of the UR5's exact objective", "",
          f"Produced by `{cmd}` (study `{d['study']}`). The objective is M*(x) = Σ λ_i min_b "
          "μ̃_ib(x) with every target's κ-feasible closed-form IK branch (exact for the UR5, "
          "no IK seed involved); the search is CMA-ES with restarts (random starts in the "

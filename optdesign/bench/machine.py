@@ -1,7 +1,7 @@
-"""``optdesign bench machine``: does the study's answer depend on the machine? (issue 9)
+"""``optdesign bench machine``: does the study's answer depend on the machine?
 
-Issue 9 asks that the same command on two machines give M within 1e-6 relative and the same
-design, or that a difference be explained by a measured cause (CPU kernels, thread
+The seed-robust search asks that the same command on two machines give M within 1e-6 relative
+and the same design, or that a difference be explained by a measured cause (CPU kernels, thread
 scheduling). With one machine at hand, this benchmark runs the same study command once per
 *variant* of the things that differ between machines and compares every result with the
 reference run, field by field (:func:`optdesign.results_format.compare.compare_folders`):
@@ -43,7 +43,7 @@ from optdesign.bench.study import timed_study_run
 from optdesign.cli.arguments import add_robots, add_workers
 from optdesign.results_format.compare import compare_folders
 
-#: Issue 9: the same command on two machines gives M within this relative difference.
+#: The same command on two machines gives M within this relative difference (machine independence).
 M_RTOL = 1e-6
 #: ... and the same design: every variable within this fraction of its range.
 X_RTOL = 1e-6
@@ -177,7 +177,7 @@ def _write(args, runs: list[dict], command: str, load=None) -> int:
     opts += [f"--seed {args.seed}"] if args.seed is not None else []
     opts += [f"--robots {' '.join(args.robots)}"] if args.robots else []
     opts += ["--quick"] if args.quick else []
-    lines = ["# Benchmark: does the answer depend on the machine? (issue 9)", "",
+    lines = ["# Benchmark: does the answer depend on the machine?", "",
              f"Produced by `optdesign bench machine{' ' + ' '.join(opts) if opts else ''}`: "
              f"the study command (reference: `{command}`, each variant with its own DIR) once "
              "per variant of what differs between machines, "

@@ -2,8 +2,8 @@
 
 Runs ``optdesign run STUDY --seed S`` (no figures, no collision step) for several seeds, in
 subprocesses one after the other, and tabulates per robot the best M of every seed, its
-spread ``max M / min M − 1`` against the 1 % goal of issue 9, the best M against the best
-known one (the smallest over all seeds here and the ``--known`` values), the nested
+spread ``max M / min M − 1`` against the 1 % goal of the seed-robust search, the best M
+against the best known one (the smallest over all seeds here and the ``--known`` values), the nested
 MultiStart's best M beside it, how far the designs lie apart, and the wall time per run.
 Writes ``robustness.md`` and ``robustness.json``.
 """
@@ -23,12 +23,13 @@ from optdesign.bench.study import timed_study_run
 from optdesign.cli.arguments import add_robots, add_workers
 from optdesign.study.records import best_M_before_kicks
 
-#: Issue 9's goal: every seed's best M within 1 % of every other seed's.
+#: The seed-robust search's goal: every seed's best M within 1 % of every other seed's.
 SPREAD_GOAL = 0.01
-#: Seeds a benchmark needs before it can meet the goal (issue 9: "at least 5 seeds"); one of
+#: Seeds a benchmark needs before it can meet the goal ("at least 5 seeds"); one of
 #: fewer seeds can still fail it.
 MIN_SEEDS = 5
-#: Best M per robot known when issue 9 was filed (any seed of the code of that day).
+#: A reference best M per robot from runs outside the benchmark (any seed), so that a few
+#: seeds agreeing on a poor optimum still fail the "1.01 × the best known" test.
 KNOWN_BEST = {"ur5": 1.634e-4, "ur5p1": 0.585e-4, "panda": 5.587e-4}
 
 
@@ -325,7 +326,7 @@ def _tabulate(args, runs: list[dict]) -> int:
     data = {"study": args.study, "overrides": args.set, "seeds": args.seeds,
             "budget": getattr(args, "budget", None), "runs": runs,
             "table": table,
-            "spread_goal": SPREAD_GOAL, "known_best_at_issue": KNOWN_BEST,
+            "spread_goal": SPREAD_GOAL, "known_best_reference": KNOWN_BEST,
             "wall_time_median": float(np.median(walls)), "cpu_count": os.cpu_count(),
             "load_average_end": getattr(args, "load_at_end", None) or os.getloadavg(),
             "quick": bool(args.quick)}
@@ -355,10 +356,10 @@ def _tabulate(args, runs: list[dict]) -> int:
          + (f", its [hopping] with {', '.join(args.set)}" if args.set else "") +
          ") once per seed, one run after the other "
          f"({os.cpu_count()} CPUs, shared machine; load average at the end "
-         f"{data['load_average_end'][0]:.2f}). Goal (issue 9): per robot, every seed's best M "
+         f"{data['load_average_end'][0]:.2f}). Goal: per robot, every seed's best M "
          "within "
          f"{SPREAD_GOAL:.0%} of every other seed's, and no worse than 1.01 × the best M "
-         "known (the smallest here or at the time of the issue: "
+         "known (the smallest here or of the reference runs: "
          + ", ".join(f"{k} {v * 1e4:.3f}e-4" for k, v in KNOWN_BEST.items()) + ").", "",
          "Best M [1e-4] per seed:", "",
          "| robot | " + " | ".join(f"seed {s}" for s in args.seeds)
@@ -374,7 +375,7 @@ def _tabulate(args, runs: list[dict]) -> int:
                  f"{max(t['M_nested']) * 1e4:.3f} |")
     exchanged = any(any(t.get("wall_exchange", [])) for t in table.values())
     L += ["", "The trade-off, from the same runs: the study without its global phase (nested "
-          "MultiStart + lifted NLP, the method before issue 9), after basin hopping"
+          "MultiStart + lifted NLP, without basin hopping), after basin hopping"
           + (", and the full study (branch exchanges added)" if exchanged else
              " (the full study)")
           + ". Spread of M over the seeds and median wall time up to that phase:", "",

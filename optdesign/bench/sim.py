@@ -1,4 +1,4 @@
-"""``optdesign bench sim``: the 8-DoF controller + plant loop at 1 kHz (issue 13).
+"""``optdesign bench sim``: the 8-DoF controller + plant loop at 1 kHz.
 
 Workload: the ``examination`` scenario (``studies/control/examination.toml``): the chosen
 design on its axis, the fully redundant Cartesian compliance with null-space stabilisation
@@ -118,7 +118,7 @@ def run(args) -> int:
     (out / "sim.json").write_text(json.dumps(result, indent=1) + "\n")
     verdict = "meets" if result["meets_target"] else "does NOT meet"
     md = [
-        "# `optdesign bench sim` — the 8-DoF controller + plant loop at 1 kHz (issue 13)", "",
+        "# `optdesign bench sim` — the 8-DoF controller + plant loop at 1 kHz", "",
         f"Produced by `optdesign bench sim{' --quick' if args.quick else ''}` on "
         f"{result['date']}, pinned to core {args.core} of {os.cpu_count()}; median of "
         f"{len(loop)} repeats. Workload: the `examination` scenario ({steps} steps of "

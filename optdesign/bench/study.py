@@ -2,7 +2,8 @@
 
 Runs ``optdesign run studies/filippeschi2021.toml`` (all robots, the study's starts, both
 methods, collision verification and figures) into a temporary folder, in a subprocess, and
-reports the wall time per phase against the 120 s target of issue 4, as a ratio.
+reports the wall time per phase against the 120 s target of the default study, as a ratio
+(a study a user reruns after each change must finish in minutes).
 
 A fresh machine has no Numba cache, so the study is run twice in the same benchmark: first
 *cold* (``NUMBA_CACHE_DIR`` pointing at an empty folder, so every kernel is compiled in the

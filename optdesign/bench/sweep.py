@@ -1,4 +1,4 @@
-"""``optdesign bench sweep``: speed-up of 2 workers over 1 on a sweep (issue 15).
+"""``optdesign bench sweep``: speed-up of 2 workers over 1 on a sweep.
 
 Workload: a 6-cell sweep of the default study (κ̃ of the UR5 at 40, 45, …, 65; the UR5
 alone, the nested MultiStart from 32 starts, no collision check or figures — every cell a
@@ -88,7 +88,7 @@ def run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.json").write_text(json.dumps(result, indent=1) + "\n")
-    md = ["# `optdesign bench sweep` — 2 workers over 1 (issue 15)", "",
+    md = ["# `optdesign bench sweep` — 2 workers over 1", "",
           f"Produced by `optdesign bench sweep{' --quick' if args.quick else ''}` on "
           f"{result['date']} ({os.cpu_count()} cores, load average before "
           f"{result['machine']['load_avg'][0]:.2f}); {cells} cells, each a study of the UR5 "

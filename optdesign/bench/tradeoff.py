@@ -1,8 +1,8 @@
 """``optdesign bench tradeoff``: reproducibility of the optimum against the search budget.
 
-Issue 9 asks, if the seed-independent optimum (every seed's best M within 1 % of every other
-seed's and within 1.01 × the best known) cannot be had within the 120 s target, for the
-measured trade-off — spread of M against wall time — and for the smallest budget that meets
+The seed-robust search asks, if the seed-independent optimum (every seed's best M within 1 % of
+every other seed's and within 1.01 × the best known) cannot be had within the 120 s target, for
+the measured trade-off — spread of M against wall time — and for the smallest budget that meets
 the 1 % spread. Each *budget point* is one ``optdesign bench robustness`` benchmark (its JSON
 file; several files of one point, the same study, seeds and overrides but other robots, are
 merged per seed as by ``bench robustness --from-json``). No study is run here: the table is
@@ -29,7 +29,8 @@ import numpy as np
 
 from optdesign.bench.robustness import KNOWN_BEST, MIN_SEEDS, SPREAD_GOAL, merge_stored, read_stored
 
-#: Issue 9's wall-time target of the whole default study on the 2-core machine.
+#: Wall-time target of the whole default study on the 2-core machine (a study a user reruns
+#: after each change).
 TARGET_WALL = 120.0
 
 
@@ -145,7 +146,7 @@ def _figure(rows: list[dict], robots: list[str], path: Path) -> None:
     ax.set_yscale("log")
     ax.set_xlabel("median study time of the robot [s]")
     ax.set_ylabel("spread of best M over the seeds [%]")
-    ax.set_title(f"Budget against reproducibility (issue 9; hollow: < {MIN_SEEDS} seeds)",
+    ax.set_title(f"Budget against reproducibility (hollow: < {MIN_SEEDS} seeds)",
                  fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -196,11 +197,11 @@ def run(args) -> int:
         cmd += " --reject " + " ".join(f"'{x}'" for x in args.reject)
     if args.name != "tradeoff":
         cmd += f" --name {args.name}"
-    L = ["# Benchmark: reproducibility of the optimum against the search budget (issue 9)", "",
+    L = ["# Benchmark: reproducibility of the optimum against the search budget", "",
          f"Produced by `{cmd}` from the stored runs of `optdesign bench robustness` (no study "
          "is run here). A point meets the goal when, per robot, every seed's best M lies "
          f"within {SPREAD_GOAL:.0%} of every other seed's and within 1.01 × the best M known "
-         "(the smallest over every run here and at the time of the issue: "
+         "(the smallest over every run here and of the reference runs: "
          + ", ".join(f"{k} {v * 1e4:.4f}e-4" for k, v in known.items() if k in robots)
          + f"), with at least {MIN_SEEDS} seeds. Wall time: median over the seeds of each "
          "robot's study time (`timings.json` of the run: its optimisation, without the "

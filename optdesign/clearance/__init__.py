@@ -1,4 +1,4 @@
-"""Collision-aware optimum (issue 5): a smooth minimum-clearance proxy for both methods.
+"""Collision-aware optimum: a smooth minimum-clearance proxy for both methods.
 
 The report of a collision-aware study (``clearance.md``) is
 :mod:`optdesign.study.clearance_report`.

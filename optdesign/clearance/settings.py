@@ -1,4 +1,4 @@
-"""The study's ``[clearance]`` table: a minimum-clearance requirement (issue 5).
+"""The study's ``[clearance]`` table: a minimum-clearance requirement.
 
 Absent table = no requirement, and every result of the study is what it was without the
 option. Lengths in metres.

@@ -1,4 +1,4 @@
-"""Sphere cover of a robot and the clearances of batches of configurations (issue 5).
+"""Sphere cover of a robot and the clearances of batches of configurations.
 
 The proxy of a robot's collision model (:mod:`optdesign.collision.geometry`) is a set of
 spheres that **contain** it, so that a sphere's clearance is a lower bound of the part's:
@@ -28,7 +28,7 @@ Clearance of a sphere = signed distance of its centre (:mod:`.distance`) minus i
 Conservative for the table plane and, outside the chest, for the cylinder (infinite along
 y_S).
 
-Self-collision (issue 10): :func:`build_self_model` covers every body, the bracket and the
+Self-collision: :func:`build_self_model` covers every body, the bracket and the
 probe included, with a coarser cover of the same construction (``self_slab_thickness``),
 and lists the sphere pairs of the checked body pairs; the self distance of a configuration
 is ``min ‖c_i − c_j‖ − r_i − r_j`` over them, a lower bound of the FCL distance of those

@@ -1,4 +1,4 @@
-"""The clearance proxy in CasADi, for the lifted NLP (issue 5).
+"""The clearance proxy in CasADi, for the lifted NLP.
 
 Per point i and sphere j of the cover (:mod:`.spheres`) the NLP gets one variable
 ``t_ij`` (the root of Eberly's function, :mod:`.distance` eq. D1) and the constraints
@@ -12,7 +12,7 @@ design, p_s included), c_j the required clearance and m the NLP margin. (D1) has
 root on ``t > −b²``, so t is the distance parameter of the nearest point and (D2) is the
 exact signed distance: the same numbers as the nested evaluator's proxy.
 
-Self-collision (issue 10, :class:`~optdesign.clearance.spheres.SelfModel`): per point and
+Self-collision (:class:`~optdesign.clearance.spheres.SelfModel`): per point and
 checked body pair k one smooth constraint on the soft minimum of its sphere–sphere distances
 ``d_ij = ‖c_i − c_j‖ − r_i − r_j``,
 

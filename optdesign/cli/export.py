@@ -1,4 +1,4 @@
-"""Export commands: ``export`` (issue 12: the chosen design as a URDF and an MJCF scene)."""
+"""Export commands: ``export`` (the chosen design as a URDF and an MJCF scene)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Simulation commands: ``simulate`` (issue 13: control modes of the chosen design)."""
+"""Simulation commands: ``simulate`` (control modes of the chosen design)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-#: Scenario kinds of control simulator II (issue 14, :mod:`optdesign.cooperative`).
+#: Scenario kinds of control simulator II (:mod:`optdesign.cooperative`).
 COOPERATIVE_KINDS = ("admittance", "singularity")
 
 

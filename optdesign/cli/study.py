@@ -210,7 +210,7 @@ def _figures(args) -> int:
     folder = Path(args.results_dir)
     if not (folder / "study.toml").exists():
         raise InputError(f"{folder}: no study.toml (not a results folder of optdesign run)")
-    if (folder / "robust.json").exists():  # a robust study's folder (issue 15)
+    if (folder / "robust.json").exists():  # a robust study's folder
         from optdesign.study.robust_report import write_figure
 
         for path in write_figure(read_json(folder / "robust.json")["robots"], folder):

@@ -1,4 +1,4 @@
-"""Sweep commands: ``sweep`` (issue 15: parameter sweeps of full studies)."""
+"""Sweep commands: ``sweep`` (parameter sweeps of full studies)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Viewer command: ``view`` (issue 12: the stored optimum in the browser, viser)."""
+"""Viewer command: ``view`` (the stored optimum in the browser, viser)."""
 
 from __future__ import annotations
 

@@ -9,12 +9,12 @@ derived with Pinocchio from the URDF (``T_0,link^URDF`` expressed in the URDF fr
 coincides with our base: ``base`` for the UR5, ``panda_link0`` for the Panda). ``X_k`` must
 not depend on q; :func:`offset_spread` measures how far it moves over random
 configurations (tests/test_collision.py asserts < 1 mm for the UR5, whose DH lengths are the
-paper's rounded values (SPEC §1), and < 1e-9 for the Panda). Frame ``k`` is an index into
+paper's rounded values (paper 001 Table 1), and < 1e-9 for the Panda). Frame ``k`` is an index into
 :meth:`Robot.joint_poses` (0 = base, ``k`` = after joint ``k − 1``).
 
 Chains: ``ur5`` and ``ur5p1`` (its first six links are the UR5's: rows 1–5 are shared,
 so the joint frames 0…6 coincide) use ``ur5_robot.urdf``; ``panda`` and ``panda_axis``
-(the Panda translated along world Y by the axis, SPEC §1) use ``panda.urdf``; the hand and
+(the Panda translated along world Y by the axis, paper 000 §2.2) use ``panda.urdf``; the hand and
 fingers are not used (the end-effector is ours). A chain read from a URDF
 (``convention = "urdf"``, :mod:`optdesign.robots.urdf_chain`) maps onto its own file: its
 base link is the reference, each link with a collision mesh rides on the frame of the moving

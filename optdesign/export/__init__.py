@@ -1,4 +1,4 @@
-"""The chosen design as an artefact (issue 12): URDF of a stored optimum and its configurations.
+"""The chosen design as an artefact: URDF of a stored optimum and its configurations.
 
 :func:`export_record` writes, for one ``<robot>.json`` of a results folder, the robot's URDF
 with the design's end-effector (:mod:`.urdf`), its meshes, and ``configurations.json``

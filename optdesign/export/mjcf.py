@@ -1,4 +1,4 @@
-"""MJCF scene of a stored optimum (issue 12): robot, patient, motors, target keyframes.
+"""MJCF scene of a stored optimum: robot, patient, motors, target keyframes.
 
 The robot is that of the URDF export, placed with the patient; torque-limited motors; a
 keyframe per target configuration.

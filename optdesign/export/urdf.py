@@ -1,4 +1,4 @@
-"""URDF of a chain under a design: the kinematics the study optimised, with meshes (issue 12).
+"""URDF of a chain under a design: the kinematics the study optimised, with meshes.
 
 The joints are our DH chain (``robots/*.toml``) exactly: joint ``k`` sits at the placement
 ``P_k`` (:mod:`optdesign.robots.geometry`) in the frame of link ``k`` and turns (or slides)

@@ -5,7 +5,7 @@ Emika Panda — a Geometrical Solver for 7-DOF Manipulators with Unconventional 
 ICCCR 2021: fixing the redundancy parameter q7 fixes the pose of frame 6, and the remaining
 six joints follow in closed form. Written here from the derivation below (own code).
 
-Kinematic model: Craig's *modified* DH table of ``robots/panda.toml`` (SPEC §1),
+Kinematic model: Craig's *modified* DH table of ``robots/panda.toml`` (paper 001 Table 1),
 ``A_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(q_i) Tz(d_i)`` with zero joint offsets::
 
     i   a_{i-1}  α_{i-1}  d_i

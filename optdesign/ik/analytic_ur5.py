@@ -1,6 +1,6 @@
 """Closed-form inverse kinematics of the UR5 (all eight branches), vectorised with NumPy.
 
-Kinematic model: the *standard* Denavit–Hartenberg table of paper 001 Table 1 (SPEC §1),
+Kinematic model: the *standard* Denavit–Hartenberg table of paper 001 Table 1,
 ``A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)`` with zero joint offsets::
 
     i   a_i   α_i    d_i

@@ -1,4 +1,4 @@
-"""Closed-form descent: the last stage of the design search (issue 9).
+"""Closed-form descent: the last stage of the design search.
 
 After basin hopping, the best optima of one seed and of another often differ only in the
 IK branch and the 7th-joint angle of a few points, not in the funnel. Two things leave a

@@ -1,4 +1,4 @@
-"""Designs judged by the exact collision check (issue 10): closed-form branches, FCL best-first.
+"""Designs judged by the exact collision check: closed-form branches, FCL best-first.
 
 The sphere proxy of the clearance requirement (:mod:`optdesign.clearance.spheres`) contains
 the FCL collision model, so it is conservative: it rejects configurations that the exact check

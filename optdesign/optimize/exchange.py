@@ -1,4 +1,4 @@
-"""Branch exchange: a local search over the IK branch of every point (issue 9).
+"""Branch exchange: a local search over the IK branch of every point.
 
 The lifted NLP (:mod:`optdesign.optimize.lifted`) is local in the design *and* in the IK
 branch of every point; its re-branching rounds (:func:`~optdesign.optimize.lifted.rebranch`)

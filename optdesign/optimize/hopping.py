@@ -1,4 +1,4 @@
-"""Basin hopping over local NLP solves: the global phase of the design search (issue 9).
+"""Basin hopping over local NLP solves: the global phase of the design search.
 
 The lifted NLP (:mod:`optdesign.optimize.lifted`) is local in the design and in the IK
 branch of every point, and the landscape of ``M`` has many such basins (in the default

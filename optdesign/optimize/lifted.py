@@ -1,4 +1,4 @@
-"""Lifted design NLP (issue 4): design, joints and wrenches of every point in one IPOPT solve.
+"""Lifted design NLP: design, joints and wrenches of every point in one IPOPT solve.
 
 The nested method (paper 001, Algorithm 1) hides the IK of every point inside the
 objective, so the branch of every point is chosen by the IK seeds. Here the joint
@@ -32,7 +32,7 @@ J_p,i is the probe-frame Jacobian wherever the orientation constraint holds),
   relative margin (default 1e-5) so that the nested evaluator's strict test ``κ < κ̃``
   still accepts a point on which the bound is active.
 
-Clearance requirement (issue 5, the study's ``[clearance]`` table): every point also gets
+Clearance requirement (the study's ``[clearance]`` table): every point also gets
 the proxy's roots ``t_ij`` and the constraints of
 :class:`~optdesign.clearance.symbolic.SymbolicClearance` (sphere cover vs chest and table
 at q_i, ≥ the required clearance plus ``nlp_margin``); the t variables come after all

@@ -1,4 +1,4 @@
-"""Robust objective over patient variants (issue 15): mean or worst case of M_k(x).
+"""Robust objective over patient variants: mean or worst case of M_k(x).
 
 One design x = (p_s, end-effector design) serves K patients; patient k has its own target
 points, weights λ and frame Σ_S, hence its own global index (paper 001, eq. 9)

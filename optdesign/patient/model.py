@@ -262,7 +262,7 @@ def _grid(
 
 
 def load_patient(name_or_path: str | Path = "average") -> Patient:
-    """Load and validate a patient file (paper 001 §3.1, SPEC §3).
+    """Load and validate a patient file (paper 001 §3.1).
 
     Args:
         name_or_path: A name under ``patient/`` (``"average"``) or a path to a TOML file.

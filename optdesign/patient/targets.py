@@ -201,7 +201,7 @@ def optimisation_targets(patient: Patient, p_s: np.ndarray) -> TargetSet:
 
 
 def grid_targets(patient: Patient, p_s: np.ndarray) -> TargetSet:
-    """Build the 48 grid targets G1 … G48 (SPEC §3; used for ε, eq. 16, and Figure 5).
+    """Build the 48 grid targets G1 … G48 (paper 001 §5: used for ε, eq. 16, and Figure 5).
 
     Args:
         patient: The patient model.

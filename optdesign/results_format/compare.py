@@ -1,9 +1,9 @@
 """Field-by-field comparison of two results folders, wall-clock fields left out.
 
-Issue 11's rule "the default study's results are bit-identical before and after" is checked
-with it: every ``*.json`` file of either folder, every key, every number compared exactly
-(NaN equal to NaN), except what measures time rather than the study: the whole of
-``timings.json`` and every key in :data:`WALL_CLOCK_KEYS`.
+The rule "a change that only restructures the code leaves the default study's results
+bit-identical" is checked with it: every ``*.json`` file of either folder, every key, every
+number compared exactly (NaN equal to NaN), except what measures time rather than the
+study: the whole of ``timings.json`` and every key in :data:`WALL_CLOCK_KEYS`.
 """
 
 from __future__ import annotations

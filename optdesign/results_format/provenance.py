@@ -1,4 +1,4 @@
-"""Provenance of a results folder: ``provenance.json`` (issue 15).
+"""Provenance of a results folder: ``provenance.json``.
 
 What produced the folder: the merged configuration (its text and SHA-256), the package and
 dependency versions, the machine (CPU model, cores, OS, Python), the seed and the command

@@ -90,12 +90,12 @@ class Robot:
 
     @property
     def kappa_max(self) -> float:
-        """Acceptability threshold κ̃ of the scaled condition number (SPEC §4)."""
+        """Acceptability threshold κ̃ of the scaled condition number (paper 001 §3.6)."""
         return self.spec.kappa_max
 
     @property
     def length_scale(self) -> float:
-        """Characteristic length L [m] dividing the linear rows of J for κ (SPEC §4)."""
+        """Characteristic length L [m] dividing the linear rows of J for κ (paper 001 §3.6)."""
         return self.spec.length_scale
 
     def with_design(self, **design: float) -> Robot:

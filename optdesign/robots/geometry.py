@@ -5,7 +5,7 @@ translation along (prismatic) the local z axis, so that
 
     ``T_0C(q) = P_0 J(q_0) P_1 J(q_1) … P_{n-1} J(q_{n-1}) P_tip``
 
-where ``P_i = post_{i-1} · pre_i`` and, per convention (SPEC §1),
+where ``P_i = post_{i-1} · pre_i`` and, per convention (paper 001 Table 1),
 standard ``pre_i = Rz(θ_i^off)``, ``post_i = Tz(d_i) Tx(a_i) Rx(α_i)``;
 modified ``pre_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i^off)``, ``post_i = Tz(d_i)``;
 urdf: ``pre_i``, ``post_i`` as read from the URDF (:mod:`optdesign.robots.urdf_chain`).

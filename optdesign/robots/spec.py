@@ -1,6 +1,6 @@
 """Chain definition read from a robot TOML file (``robots/*.toml``).
 
-A chain is a list of Denavit–Hartenberg rows in one of two conventions (SPEC §1):
+A chain is a list of Denavit–Hartenberg rows in one of two conventions (paper 001 Table 1):
 
 * ``standard``: ``A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)``;
 * ``modified`` (Craig): ``A_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i) Tz(d_i)``, where row ``i``

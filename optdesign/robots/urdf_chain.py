@@ -1,4 +1,4 @@
-"""A serial chain read from a URDF between a named base link and flange link (issue 12).
+"""A serial chain read from a URDF between a named base link and flange link.
 
 The joints between ``base_link`` and ``flange_link`` give the chain; fixed joints are folded
 into the constant transforms. A URDF joint moves its child by ``O_k · R(a_k, q)`` (revolute)

@@ -1,4 +1,4 @@
-"""``clearance.md`` / ``clearance.json``: what the clearance requirement costs (issue 5).
+"""``clearance.md`` / ``clearance.json``: what the clearance requirement costs.
 
 Per robot of a collision-aware study's results folder: its optimum M (penalties included,
 so an infeasible robot shows as such) beside the unconstrained optimum read from the
@@ -296,7 +296,7 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
         f"{study.lifted.from_starts} nested starts, ≤ {study.lifted.rounds} rounds, "
         f"≤ {study.lifted.max_iter} IPOPT iterations and ≤ {cs.nlp_max_wall_time:g} s per "
         "solve (`study.toml` says why)."
-        + (f" Exact method (issue 10): CMA-ES over the design from the best of those, "
+        + (f" Exact method: CMA-ES over the design from the best of those, "
            f"{study.exact.evaluations} designs judged; at each, every target's closed-form "
            f"IK candidates with κ < κ̃ (for 7-joint chains on a {study.exact.grid_points}-value"
            f" θ7 / q7 grid) are checked on the FCL meshes best-first (those the proxy passes "

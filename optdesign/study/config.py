@@ -62,7 +62,7 @@ class MultistartSettings:
 
 @dataclass(frozen=True)
 class RobustSettings:
-    """Robust design over patient variants (the study's ``[robust]`` table, issue 15).
+    """Robust design over patient variants (the study's ``[robust]`` table).
 
     Attributes:
         patients: Patient names or files (``patient/<name>.toml``, e.g.
@@ -86,21 +86,21 @@ class Study:
 
     Attributes:
         bounds: Named design bounds ``(lower, upper)`` in [m] and [rad].
-        w_u: (6,) probe-frame wrench weights (SPEC §4).
+        w_u: (6,) probe-frame wrench weights (paper 001 §3.1).
         kappa_max: Per-robot overrides of κ̃.
         published: Table 2 values per robot (design in SI units, ``M``, ``epsilon``).
-        clearance: The minimum-clearance requirement (``[clearance]``, issue 5), or None.
+        clearance: The minimum-clearance requirement (``[clearance]``), or None.
         hopping: Basin-hopping settings (``[hopping]``, method ``hopping``).
         hopping_robots: Per robot with a ``[hopping.<robot>]`` sub-table, its own settings
             (the sub-table's keys over ``[hopping]``'s); use :meth:`hopping_for`.
-        exchange: Branch-exchange settings (``[exchange]``, method ``exchange``, issue 9).
-        exact: Exact-judge search settings (``[exact]``, method ``exact``, issue 10).
-        descent: Closed-form descent after the hopping (``[descent]``, issue 9).
+        exchange: Branch-exchange settings (``[exchange]``, method ``exchange``).
+        exact: Exact-judge search settings (``[exact]``, method ``exact``).
+        descent: Closed-form descent after the hopping (``[descent]``).
         robot_files: The robot file of each entry of ``robots``: ``robots/<name>.toml``
             beside the study file when there is one (a sweep cell's overridden robot),
             else the repository's (:func:`optdesign.config.resolve_data_file`). The records
             keep the entry's name.
-        robust: Robust design over patient variants (``[robust]``, issue 15), or None.
+        robust: Robust design over patient variants (``[robust]``), or None.
     """
 
     path: Path

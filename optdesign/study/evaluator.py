@@ -12,7 +12,7 @@ point i is from feasibility (:meth:`~optdesign.problem.DesignProblem.graded_shor
 that a local solver started in an infeasible region has a slope to follow instead of a
 plateau. Feasible designs get the same M in both modes.
 
-Clearance requirement (issue 5, the study's ``[clearance]`` table, absent by default):
+Clearance requirement (the study's ``[clearance]`` table, absent by default):
 after the κ filter, a solution is kept only if its sphere proxy
 (:class:`~optdesign.clearance.spheres.ClearanceProxy`) clears the chest and the table by
 the required distance; the graded penalty then adds ``deficit / L`` (the worst shortfall

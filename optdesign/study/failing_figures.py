@@ -1,4 +1,4 @@
-"""Figures of the points a design that cannot be built fails (issue 10's evidence).
+"""Figures of the points that a design failing the collision-free requirement fails.
 
 For a robot of a collision-aware study whose exact-judge search found no design passing every
 point, the stored design is judged again with every κ-feasible closed-form candidate checked

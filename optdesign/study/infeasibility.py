@@ -1,11 +1,11 @@
-"""Evidence that a robot has no design within the bounds that meets the exact check (issue 10).
+"""Evidence that a robot has no design within the bounds that meets the exact check.
 
-Issue 10 asks, where no collision-free design exists for a robot within the bounds, for the
-evidence: the best design found, what collides, and by how much. The collision-aware study's
-exact search (:mod:`optdesign.optimize.exact_judge`) is local (CMA-ES from the study's
-optima); this module adds four measurements around and beyond it, each with the study's own
-exact judge (FCL on the example-robot-data meshes, every κ-feasible closed-form candidate,
-the study's clearance requirement):
+The collision-free requirement asks, where no collision-free design exists for a robot within
+the bounds, for the evidence: the best design found, what collides, and by how much. The
+collision-aware study's exact search (:mod:`optdesign.optimize.exact_judge`) is local (CMA-ES
+from the study's optima); this module adds four measurements around and beyond it, each with
+the study's own exact judge (FCL on the example-robot-data meshes, every κ-feasible closed-form
+candidate, the study's clearance requirement):
 
 1. **Global scan** (:func:`global_scan`): designs of a scrambled Sobol sequence over the whole
    box, each judged point by point until a point fails (the point that failed most often so
@@ -323,7 +323,7 @@ def _slice_figure(r: dict, path: Path) -> None:
 
 
 def _report(data: dict) -> str:
-    L = ["# Is there a design that meets the exact check? (issue 10)", "",
+    L = ["# Is there a design that meets the exact check?", "",
          "Where the collision-aware study finds no design whose every target passes the exact "
          "check, the measurements below look for one beyond its local search and measure how "
          "far the best design is from passing (`optdesign/study/infeasibility.py`). Sampling "

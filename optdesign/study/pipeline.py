@@ -201,7 +201,7 @@ def run_robust_study(study: Study, out: Path | None = None, *, executor: Executo
                      force: bool = False, figures: bool = True, progress: bool = True,
                      command_line: str = "optdesign run",
                      log: Callable[[str], None] = print) -> Path:
-    """A study with ``[robust]`` (issue 15): ``robust.json``, ``robust.md`` and the figures.
+    """A study with ``[robust]``: ``robust.json``, ``robust.md`` and the figures.
 
     For every robot: the average-patient and robust designs and their cross table
     (:func:`~optdesign.study.robust.run_robust`, :mod:`~optdesign.study.robust_report`).

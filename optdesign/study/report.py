@@ -170,7 +170,7 @@ def _m4(M: float | None) -> str:
 
 
 def _exchange_section(records: dict[str, dict]) -> list[str]:
-    """Branch exchanges (issue 9): M before and after, per start."""
+    """Branch exchanges: M before and after, per start."""
     if not any(r.get("exchange") for r in records.values()):
         return []
     L = ["", "## Branch exchanges from the best optima", "",
@@ -191,7 +191,7 @@ def _exchange_section(records: dict[str, dict]) -> list[str]:
 
 
 def _exact_section(records: dict[str, dict]) -> list[str]:
-    """The exact-judge search (issue 10): designs judged on the FCL meshes."""
+    """The exact-judge search: designs judged on the FCL meshes."""
     if not any(r.get("exact") for r in records.values()):
         return []
     L = ["", "## Exact judge: the design search checked on the FCL meshes", "",
@@ -416,7 +416,7 @@ def _basins(nested: dict) -> str:
 
 def _published_section(study: Study, records: dict[str, dict]) -> list[str]:
     """Table 2's optima evaluated in our model, for the robots that have published values."""
-    L = ["", "## The published optima evaluated in our model (SPEC §5)", "",
+    L = ["", "## The published optima evaluated in our model (paper 001 Table 2)", "",
          "Table 2's y_s and z_s lie outside the bounds the paper states (y_s ≥ "
          f"{study.bounds['y_s'][0]:.2f}, z_s ≤ {study.bounds['z_s'][1]:.2f}). We evaluate the "
          "published designs as printed and under two sign readings of p_s.", "",
@@ -436,7 +436,7 @@ def _published_section(study: Study, records: dict[str, dict]) -> list[str]:
                      f"{M} | {_g(v['epsilon_21'], '{:.3g}')} |")
     L += ["", "Where the closed form exists it confirms the nested evaluator: the target poses "
           "it cannot reach have no IK branch at all at the published design in our model. "
-          "The paper gives no patient coordinates (SPEC §3); ours (`patient/average.toml`) put "
+          "Paper 001 §3.1 gives no patient coordinates; ours (`patient/average.toml`) put "
           "the P grid over x_S ∈ [−0.12, 0.15] m, and the unreachable poses are mostly at its "
           "lateral edge — so the published optima do not transfer to our patient, and M values "
           "are comparable only in order of magnitude."]

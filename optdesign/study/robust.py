@@ -1,4 +1,4 @@
-"""Robust design of one robot over patient variants (issue 15; the study's ``[robust]``).
+"""Robust design of one robot over patient variants (the study's ``[robust]``).
 
 For design x the objective of patient k is the study's global index M_k(x) (paper 001,
 eq. 9), evaluated by the nested evaluator (Algorithm 1) of the study with ``patient = k``;

@@ -1,4 +1,4 @@
-"""The results of a robust study (issue 15): ``robust.json``, ``robust.md``, ``robust_M.png``.
+"""The results of a robust study: ``robust.json``, ``robust.md``, ``robust_M.png``.
 
 Per robot, from a :class:`~optdesign.study.robust.RobustOutcome`:
 

@@ -9,7 +9,7 @@ For every robot of the study:
    (with the paper's six seeds, and with the lifted joints added as seeds). The lifted
    method starts only from the first ``from_starts`` nested runs, so its cost (those runs
    plus its NLP solves, in process-seconds) is compared with the full nested MultiStart.
-3. ``hopping`` (issue 9): basin hopping from the lifted optima
+3. ``hopping``: basin hopping from the lifted optima
    (:mod:`optdesign.optimize.hopping`): perturbed designs lifted in parallel, generation by
    generation, until the best M stops improving; with ``[hopping] chains`` K, K such
    searches, chain c from the lifted minima of nested runs ``c·from_starts`` … (chain 0 is
@@ -17,7 +17,7 @@ For every robot of the study:
    closed-form descent (``[descent]``, :mod:`optdesign.optimize.descent`) from its best
    distinct optima with its design kicks, and the settling solves (``settle_solves``) of
    the best.
-4. ``exact`` (issue 10, studies with ``[clearance]``): CMA-ES from the best design so far,
+4. ``exact`` (studies with ``[clearance]``): CMA-ES from the best design so far,
    every design judged on the exact meshes (:mod:`optdesign.optimize.exact_judge`); its
    design is final when every point passes and its M is lower.
 5. The final design (best re-verified M) is evaluated on the 48-point grid (ε) and certified
@@ -592,7 +592,8 @@ def certify_design(ev: NestedEvaluator, evaluation: Evaluation):
     return ev.certify(evaluation.x, evaluation.mu)
 
 
-#: Readings of Table 2's p_s considered (SPEC §5): as printed, and sign flips.
+#: Readings of Table 2's p_s considered (it lies outside the bounds of paper 001 §4): as
+#: printed, and sign flips.
 CONVENTIONS = {
     "as printed": np.array([1.0, 1.0, 1.0]),
     "y_s, z_s negated": np.array([1.0, -1.0, -1.0]),

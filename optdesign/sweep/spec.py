@@ -1,4 +1,4 @@
-"""Sweep files: ``studies/sweeps/*.toml`` — a base study and overrides per cell (issue 15).
+"""Sweep files: ``studies/sweeps/*.toml`` — a base study and overrides per cell.
 
 A sweep names its base study (``base = "filippeschi2021"``) and gives
 

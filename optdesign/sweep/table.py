@@ -71,7 +71,7 @@ def markdown_text(sweep, rows: list[dict]) -> str:
            f"Base study `{Path(sweep.base).name}`; {len(rows)} cells; produced by "
            f"`optdesign sweep {sweep.name}`. M in the study's units (not scaled); the "
            "optimum of each cell carries the seed dependence measured in "
-           "`results/bench/robustness.md` (issue 9).", "",
+           "`results/bench/robustness.md`.", "",
            "| " + " | ".join(shown) + " |", "|" + "---|" * len(shown)]
     for line in lines:
         out.append("| " + " | ".join(_fmt(line.get(c)) for c in shown) + " |")

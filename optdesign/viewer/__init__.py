@@ -1,4 +1,4 @@
-"""A 3D viewer of a stored optimum in the browser (issue 12; viser): :class:`DesignViewer`."""
+"""A 3D viewer of a stored optimum in the browser (viser): :class:`DesignViewer`."""
 
 from optdesign.viewer.app import DesignViewer
 

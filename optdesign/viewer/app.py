@@ -1,4 +1,4 @@
-"""The design viewer (issue 12): the patient, the table and the robot of a stored optimum.
+"""The design viewer: the patient, the table and the robot of a stored optimum.
 
 A viser server shows, in the robot base frame Σ_0, the chest (the collision check's convex
 polyhedron at p_s), the table, and the robot with its example-robot-data meshes, bracket and

@@ -1,4 +1,4 @@
-"""A screenshot of the design viewer by headless Chromium (issue 12).
+"""A screenshot of the design viewer by headless Chromium.
 
 Serves the viewer on a free localhost port, puts the robot at a target, and lets Chromium
 with software WebGL (swiftshader) render the page into a PNG.

@@ -1,4 +1,4 @@
-"""Joint paths of the verified transitions, rebuilt for display (issue 12).
+"""Joint paths of the verified transitions, rebuilt for display.
 
 ``optdesign collide`` stores per transition how the arm moves between two lifted
 configurations (``kind`` straight or planned, and the planned ``waypoints``), and per target
