@@ -1,4 +1,4 @@
-"""``optdesign bench landscape`` (issue 9): the UR5's exact objective by the closed form."""
+"""``optdesign bench landscape``: the UR5's exact objective by the closed form."""
 
 import json
 

@@ -1,4 +1,4 @@
-"""``optdesign bench machine`` (issue 9, machine independence): verdicts and report.
+"""``optdesign bench machine`` (machine independence): verdicts and report.
 
 The runs themselves take minutes (``optdesign bench machine --quick`` is the smoke run); here
 the comparison of a variant with the reference and the report are checked on stored records.

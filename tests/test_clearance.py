@@ -1,4 +1,4 @@
-"""Collision-aware optimum (issue 5): the clearance proxy, its option and both methods."""
+"""Collision-aware optimum: the clearance proxy, its option and both methods."""
 
 import json
 from dataclasses import replace
@@ -180,7 +180,7 @@ def test_numba_and_casadi_proxies_agree(robot):
         np.testing.assert_allclose(lower[:2 * S], px.required.repeat(2) + sym.margin)
 
 
-# -- self-collision term (issue 10) -------------------------------------------------------
+# -- self-collision term -------------------------------------------------------
 def _random_case(robot, seed, n):
     """A random design within the study bounds and n random configurations within limits."""
     study = load_study("filippeschi2021_clearance")

@@ -1,4 +1,4 @@
-"""Collision verification (issue 5): geometry, FCL distances, checks, paths, inputs, CLI."""
+"""Collision verification: geometry, FCL distances, checks, paths, inputs, CLI."""
 
 import json
 import math
@@ -118,7 +118,7 @@ def test_excluded_structural_pairs_touch_in_every_configuration(patient, rng):
 def test_urdf_link_frame_to_dh_frame_transform_is_constant(name, tol, rng):
     """Rule: X_k = (T_0k^DH)⁻¹ T_0,link^URDF does not depend on q.
 
-    UR5 within 1 mm (the paper's rounded DH lengths, SPEC §1), Panda to 1e-9; orientation
+    UR5 within 1 mm (the paper's rounded DH lengths, paper 001 Table 1), Panda to 1e-9; orientation
     to 1e-9 rad for both.
     """
     robot = load_robot(name)

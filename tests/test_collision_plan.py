@@ -1,4 +1,4 @@
-"""Collision verification (issue 10): exact check vs proxy, planned transitions, bad input."""
+"""Collision verification: exact check vs proxy, planned transitions, bad input."""
 
 import json
 import math

@@ -1,4 +1,4 @@
-"""Property-based tests of the data files (issue 15): any mutation gives a clear error."""
+"""Property-based tests of the data files: any mutation gives a clear error."""
 
 from __future__ import annotations
 
@@ -74,7 +74,7 @@ def test_mutated_study_files_give_only_the_package_error(tmp_path, capsys, path,
                                                          value):
     """Mutated study files give only the package error.
 
-    Rule (issue 15): any value replaced, key deleted or unknown key added in the base study
+    Rule: any value replaced, key deleted or unknown key added in the base study
     gives either a valid sweep or the package's one-line validation error (exit code 2),
     never a traceback.
     """
@@ -88,7 +88,7 @@ def test_mutated_sweep_files_give_only_the_package_error(tmp_path, capsys, path,
                                                          value):
     """Mutated sweep files give only the package error.
 
-    Rule (issue 15): the same for the sweep file itself.
+    Rule: the same for the sweep file itself.
     """
     _dry_run(tmp_path, _mutated(SWEEP, path, action, value), None, capsys)
 

@@ -1,6 +1,7 @@
-"""Closed-form descent (optdesign.optimize.descent, issue 9) and its refined branches."""
+"""Closed-form descent (optdesign.optimize.descent) and its refined branches."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -232,13 +233,14 @@ def test_kick_designs_move_one_variable_by_the_fraction_within_the_bounds():
 def test_a_design_kick_crosses_from_the_ur5p1s_other_funnel_to_the_best_known_optimum():
     """Rule: a kick of 5 % of one range reaches the funnel no one-point swap reaches.
 
-    Seeds 2 and 3 of ``results/bench/robustness_swaps_ur5p1.json`` ended in another funnel
-    of the UR5+1 (x_s ≈ 0.381 m against 0.353 m). From seed 2's design on its best windows
-    (the fixed point there: M ≥ 1.05 × the best known M), the kicks of ``kick_designs`` at
-    the default study's fraction include one (y_G − 5 %) whose kicked descent returns the
-    best known M (1e-4 relative: the M every seed of the full budget's runs reached,
-    ``results/bench/robustness_kicks_ur5p1.json``); each kicked descent's result is a
-    converged lifted solve.
+    With window swaps but no design kicks, seeds 2 and 3 of the robustness benchmark ended
+    in another funnel of the UR5+1 (x_s ≈ 0.381 m against 0.353 m; the fixture
+    ``tests/fixtures/ur5p1_funnels.json`` keeps seed 2's design). From that design on its best
+    windows (the fixed point there: M ≥ 1.05 × the best known M), the kicks of
+    ``kick_designs`` at the default study's fraction include one (y_G − 5 %) whose kicked
+    descent returns the best known M (1e-4 relative: the M every seed reached with the
+    kicks, the fixture's ``best_M``); each kicked descent's result is a converged lifted
+    solve.
     """
     from optdesign.optimize.descent import _fixed_point
     from optdesign.optimize.lifted import LiftedProblem
@@ -248,12 +250,10 @@ def test_a_design_kick_crosses_from_the_ur5p1s_other_funnel_to_the_best_known_op
     ev = make_evaluator(study, "ur5p1")
     pb = ev.problem
     lp = LiftedProblem(pb, study.lifted)
-    full = json.loads((REPO_ROOT / "results" / "bench" / "robustness_kicks_ur5p1.json")
-                      .read_text())
-    best = min(r["robots"]["ur5p1"]["M"] for r in full["runs"])
-    bench = json.loads((REPO_ROOT / "results" / "bench" / "robustness_swaps_ur5p1.json")
-                       .read_text())
-    x2 = np.array(next(r for r in bench["runs"] if r["seed"] == 2)["robots"]["ur5p1"]["x"])
+    funnels = json.loads((Path(__file__).parent / "fixtures" / "ur5p1_funnels.json").read_text())
+    assert funnels["variables"] == list(pb.variables), "precondition: the fixture's variables"
+    best = funnels["best_M"]
+    x2 = np.array(funnels["other_funnel"]["x"])
     s = study.descent
     p_s, design = pb.split(x2)
     mu, q = boundary_refined_best(Robot(pb.spec, design), pb.target_poses(p_s), w_u=pb.w_u,

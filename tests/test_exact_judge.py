@@ -1,4 +1,4 @@
-"""The exact-judge design search (``optdesign.optimize.exact_judge``, issue 10)."""
+"""The exact-judge design search (``optdesign.optimize.exact_judge``)."""
 
 import numpy as np
 import pytest
@@ -113,7 +113,7 @@ def test_with_a_lift_height_every_passed_point_can_be_lifted_off_the_skin(ur5p1)
 
 
 #: A Panda design of the collision-aware study at which P9 has no passing configuration:
-#: every κ-feasible closed-form candidate folds the forearm into the base (issue 10).
+#: every κ-feasible closed-form candidate folds the forearm into the base.
 PANDA_DESIGN = np.array([0.35002, 0.1447, 0.09204, -0.01667, 0.0037, 0.11168])
 
 

@@ -1,11 +1,11 @@
-"""Branch exchange (issue 9): other IK branches of the same targets, kept only if M drops.
+"""Branch exchange: other IK branches of the same targets, kept only if M drops.
 
 Candidates are other closed-form IK branches of the same targets, and the descent keeps
 only exchanges that lower the re-verified M.
 
-The start is the UR5 at seed 2's basin-hopping optimum of the default study as an earlier
-``results/bench/robustness.json`` stored it (M = 1.3003e-4; hard-coded as ``X0``), lifted
-once from there.
+The start is a UR5 design near a basin-hopping optimum of the default study (M = 1.3003e-4,
+hard-coded as ``X0``: one seed's optimum of ``optdesign bench robustness``), lifted once
+from there.
 """
 
 from dataclasses import replace
@@ -26,6 +26,28 @@ from optdesign.study.evaluator import NestedEvaluator
 from optdesign.study.run import reverified
 
 X0 = np.array([0.6569, 0.1, -0.3916, 0.0145, 0.1178, 0.0574, 2.0358])
+
+#: The ``[exchange]`` table added to the default study to make an exchange study.
+EXCHANGE_TABLE = """
+[exchange]
+elites = 2
+elite_distance = 0.1
+candidates = 40
+kappa_relax = 1.5
+min_joint_change = 0.3   # rad
+max_exchanges = 40
+rebranch_within = 1.0
+rtol = 1e-6
+"""
+
+
+def exchange_study_text() -> str:
+    """The default study with the method ``exchange`` and :data:`EXCHANGE_TABLE`."""
+    text = load_study("filippeschi2021").path.read_text()
+    methods = 'methods = ["nested", "lifted", "hopping"]'
+    assert methods in text, "precondition: the default study's methods line"
+    return (text.replace(methods, 'methods = ["nested", "lifted", "hopping", "exchange"]')
+            + EXCHANGE_TABLE)
 
 
 @pytest.fixture(scope="module")
@@ -151,7 +173,7 @@ def test_bad_settings_raise_input_error(kw):
 @pytest.mark.parametrize("edit, key", [
     (lambda t: t.replace("candidates = 40", "candidates = 0"), "exchange.candidates"),
     (lambda t: t.replace("kappa_relax = 1.5", "kappa_relax = 0.5"), "exchange.kappa_relax"),
-    (lambda t: t.replace("rtol = 1e-6\n\n[published]", "rtol = 1e-6\nbudget = 3\n\n[published]"),
+    (lambda t: t.replace("rebranch_within = 1.0\n", "rebranch_within = 1.0\nbudget = 3\n"),
      "exchange.budget"),
     (lambda t: t.replace('methods = ["nested", "lifted", "hopping", "exchange"]',
                          'methods = ["nested", "exchange"]'), "methods"),
@@ -161,7 +183,7 @@ def test_invalid_exchange_table_names_file_and_key(tmp_path, edit, key):
 
     So does the method 'exchange' without 'lifted'.
     """
-    text = load_study("filippeschi2021_exchange").path.read_text()
+    text = exchange_study_text()
     p = tmp_path / "bad.toml"
     p.write_text(edit(text))
     assert p.read_text() != text, "precondition: the edit applies"
@@ -170,16 +192,18 @@ def test_invalid_exchange_table_names_file_and_key(tmp_path, edit, key):
     assert err.value.key == key and str(p) in str(err.value)
 
 
-def test_the_exchange_study_is_the_default_study_plus_the_exchange():
-    """Rule: the exchange study is the default study plus the exchange.
+def test_an_exchange_table_changes_only_the_methods_and_the_exchange(tmp_path):
+    """Rule: the default study plus an [exchange] table is the default study plus the exchange.
 
-    studies/filippeschi2021_exchange.toml differs from the default study only in its name,
-    output, methods and [exchange] table.
+    Adding the method and the table sets the exchange's settings and leaves every other
+    setting of the study as it was.
     """
-    a, b = load_study("filippeschi2021"), load_study("filippeschi2021_exchange")
+    p = tmp_path / "exchange.toml"
+    p.write_text(exchange_study_text())
+    a, b = load_study("filippeschi2021"), load_study(p)
     assert b.methods == a.methods + ("exchange",)
     assert b.exchange == ExchangeSettings(candidates=40)
     for f in ("bounds", "robots", "seed", "patient", "multistart", "lifted", "hopping", "ik",
-              "penalty", "penalty_mode"):
+              "penalty", "penalty_mode", "descent"):
         assert getattr(a, f) == getattr(b, f), f
     np.testing.assert_array_equal(a.w_u, b.w_u)

@@ -1,4 +1,4 @@
-"""URDF export of a stored optimum (``optdesign export``, issue 12, URDF part)."""
+"""URDF export of a stored optimum (``optdesign export``, URDF part)."""
 
 import json
 import math

@@ -1,4 +1,4 @@
-"""Basin hopping (optdesign.optimize.hopping): rules of the global phase of issue 9."""
+"""Basin hopping (optdesign.optimize.hopping): the global phase of the seed-robust search."""
 
 import numpy as np
 import pytest

@@ -187,7 +187,7 @@ def test_compiled_rigidity_check_agrees_with_the_reference(rng):
 
 @pytest.mark.parametrize("damping", ["chan_lawrence", "nakamura", "wampler"])
 def test_every_damping_schedule_converges_on_reachable_targets(damping, rng):
-    """Rule: the three schedules of the issue all solve most reachable UR5 targets."""
+    """Rule: the three damping schedules all solve most reachable UR5 targets."""
     robot = load_robot("ur5")
     _, T = reachable_targets(robot, rng, 100)
     res = solve_ik(robot, T, seeds=6, damping=damping, max_iter=300)

@@ -1,4 +1,4 @@
-"""Force index μ̃ (paper 001 eqs. 7–8, SPEC §4): Rayleigh-quotient minimum and its scaling."""
+"""Force index μ̃ (paper 001 eqs. 7–8): Rayleigh-quotient minimum and its scaling."""
 
 import numpy as np
 import pytest
@@ -61,8 +61,8 @@ def test_scaling_wu_by_c_scales_mu_by_one_over_c(rng):
         )
 
 
-def test_wu_weights_follow_spec_probe_frame_order():
-    """Rule (SPEC §4): axial force 12 N on z_p, lateral forces 5 N, moments 0.5 and 0.02 Nm."""
+def test_wu_weights_follow_the_probe_frame_order():
+    """Rule (paper 001 §3.1): axial force 12 N on z_p, lateral 5 N, moments 0.5 and 0.02 Nm."""
     np.testing.assert_array_equal(wrench_weights(), [5, 5, 12, 0.5, 0.5, 0.02])
     np.testing.assert_array_equal(W_U_PROBE, wrench_weights())
 
@@ -137,7 +137,7 @@ def test_compiled_mu_kappa_matches_the_reference_definitions(name, rng):
 
 
 def test_ties_between_equal_mu_go_to_the_first_candidate():
-    """Rule (issue 9): μ̃ equal up to round-off are a tie, decided by candidate order.
+    """Rule: μ̃ equal up to round-off are a tie, decided by candidate order.
 
     The order is the seed or branch index, so the chosen configuration does not follow the
     last bits of μ̃.
@@ -157,7 +157,7 @@ def test_ties_between_equal_mu_go_to_the_first_candidate():
 
 
 def test_ranking_keeps_tied_candidates_in_their_order():
-    """Rule (issue 9): a ranking by μ̃ orders ties (within 1e-9) by index, not by round-off."""
+    """Rule: a ranking by μ̃ orders ties (within 1e-9) by index, not by round-off."""
     mu = np.array([3.0, 1.0 + 2e-15, 2.0, 1.0, 5.0, 2.0 - 1e-14])
     assert order_with_ties(mu).tolist() == [1, 3, 2, 5, 0, 4]
     assert order_with_ties(np.array([])).tolist() == []

@@ -1,4 +1,4 @@
-"""Evidence of infeasibility (issue 10): scan, failure classes, penetration depth, CLI errors."""
+"""Evidence of infeasibility: scan, failure classes, penetration depth, CLI errors."""
 
 from types import SimpleNamespace
 

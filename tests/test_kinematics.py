@@ -14,7 +14,7 @@ from optdesign.robots.geometry import probe_transform
 
 
 def random_design(robot, rng):
-    """A design drawn inside the paper's bounds (SPEC §2)."""
+    """A design drawn inside the paper's bounds (paper 001 §4, eqs. 13–15)."""
     d = {}
     for k in robot.design:
         if k in ("x_G", "y_G"):
@@ -169,7 +169,7 @@ def test_jacobian_matches_finite_differences_of_fk(name, rng):
 
 
 def test_ur5_matches_example_robot_data_urdf_within_1mm(rng):
-    """Rule (SPEC §1): Table 1 standard DH ≈ ur5_robot.urdf `base`→`tool0` within 1 mm."""
+    """Rule (paper 001 Table 1): standard DH ≈ ur5_robot.urdf `base`→`tool0` within 1 mm."""
     model = pin.buildModelFromUrdf(str(urdf_path("ur_description/urdf/ur5_robot.urdf")))
     data = model.createData()
     robot = load_robot("ur5")
@@ -187,7 +187,7 @@ def test_ur5_matches_example_robot_data_urdf_within_1mm(rng):
 
 
 def test_panda_matches_example_robot_data_urdf_to_1e9(rng):
-    """Rule (SPEC §1): Table 1 modified DH = panda.urdf `panda_link8` to 1e-9."""
+    """Rule (paper 001 Table 1): modified DH = panda.urdf `panda_link8` to 1e-9."""
     model = pin.buildModelFromUrdf(str(urdf_path("panda_description/urdf/panda.urdf")))
     data = model.createData()
     robot = load_robot("panda")
@@ -200,7 +200,7 @@ def test_panda_matches_example_robot_data_urdf_to_1e9(rng):
 
 
 def test_panda_axis_is_panda_translated_along_world_y(rng):
-    """Rule (SPEC §1): the linear axis moves the Panda base along world Y, nothing else."""
+    """Rule (paper 000 §2.2): the linear axis moves the Panda base along world Y, nothing else."""
     panda, axis = load_robot("panda"), load_robot("panda_axis")
     for q in panda.random_configurations(20, rng):
         s = rng.uniform(-0.45, 0.45)
@@ -243,7 +243,7 @@ def test_pa10_dh_table_reproduces_featherstone_kinematics(rng):
 
 
 def test_ur5p1_reduces_to_ur5_geometry_when_theta7_is_zero(rng):
-    """Rule (SPEC §1): row 6** is row 6 with α=-π/2 and d6 = z_G.
+    """Rule (paper 001 Table 1): row 6** is row 6 with α=-π/2 and d6 = z_G.
 
     With θ7 = 0 and T_p = Rx(π/2), UR5+1 equals a UR5 with d6 = z_G and the tool offset
     (x_G, y_G, 0) seen through Rx(-π/2).

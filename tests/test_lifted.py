@@ -1,4 +1,4 @@
-"""Lifted design NLP (issue 4): optimality and feasibility checked by independent re-evaluation.
+"""Lifted design NLP: optimality and feasibility checked by independent re-evaluation.
 
 The start design is UR5+1 at x = (0.6, 0.3, −0.05, 0, 0, 0.15), where the nested evaluator
 finds a κ-feasible solution for every one of the 21 points (checked below), so the nested

@@ -69,7 +69,7 @@ def test_top_line_passes_through_S_and_normal_is_outward_unit(patient):
 
 
 def test_heart_is_inside_the_chest_at_the_stated_depth(patient):
-    """H lies strictly inside the elliptic cylinder, 7 cm below the skin (SPEC §3)."""
+    """H lies strictly inside the elliptic cylinder, 7 cm below the skin (Hwang 2017)."""
     h = patient.heart
     assert patient.contains(h)
     assert h[2] == pytest.approx(patient.surface_z(h[0]) - 0.07, abs=1e-15)

@@ -26,7 +26,7 @@ def record(name):
 def test_optdesign_check_passes_on_the_committed_results(folder):
     """Rule: `optdesign check` recomputes every stored optimum and finds no mismatch.
 
-    For each committed study folder, the URDF-robot example (issue 12) included.
+    For each committed study folder, the URDF-robot example included.
     """
     path = ROOT / "results" / folder
     r = subprocess.run([sys.executable, "-m", "optdesign", "check", str(path)],
@@ -113,7 +113,7 @@ def test_ur5_rerun_from_scratch_stores_a_self_consistent_optimum(tmp_path):
     Pinocchio FK and Jacobians, μ̃ by NumPy's eigensolver, κ against κ̃): every stored pose,
     μ̃, M and ε must agree (poses to 1e-7, the rest to 1e-6 relative), and the stored M must
     equal Σ λ_i μ̃_i of the stored λ and μ̃ to 1e-12. The optimum found must also be the
-    committed one within 1 % (issue 9: the optimum does not depend on the run).
+    committed one within 1 % (the optimum does not depend on the run).
     """
     out = tmp_path / "ur5"
     r = subprocess.run([sys.executable, "-m", "optdesign", "run", "filippeschi2021",

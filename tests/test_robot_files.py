@@ -68,7 +68,7 @@ def test_unknown_design_variable_is_rejected():
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_every_bundled_robot_loads_with_its_declared_dof(name):
-    """Rule: the five bundled chains load; DoF as in SPEC §1."""
+    """Rule: the five bundled chains load; DoF as in paper 001 Table 1 and paper 000 §2.2."""
     nq = {"ur5": 6, "ur5p1": 7, "panda": 7, "panda_axis": 8, "pa10": 6}[name]
     r = load_robot(name)
     assert r.nq == nq and (r.lower < r.upper).all() and (r.effort > 0).all()

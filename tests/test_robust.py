@@ -1,4 +1,4 @@
-"""Robust design over patient variants (issue 15): objective, search guarantee, config errors."""
+"""Robust design over patient variants: objective, search guarantee, config errors."""
 
 import tomllib
 from dataclasses import replace
@@ -39,7 +39,7 @@ def _write(tmp_path, edit) -> Path:
 
 
 def test_aggregates_are_the_mean_and_the_max_of_the_per_patient_M():
-    """Rule (issue 15): f_mean(x) = mean_k M_k(x) and f_worst(x) = max_k M_k(x).
+    """Rule: f_mean(x) = mean_k M_k(x) and f_worst(x) = max_k M_k(x).
 
     At the same x; M_k is the study's M (eq. 9) with patient k.
     """
@@ -134,7 +134,7 @@ def test_shipped_study_and_patient_variants_load():
     """Rule: robust_ur5.toml validates and every listed variant loads.
 
     Each differs from the average patient in the chest semi-axes or the heart; a heart
-    variant lies within the SPEC §3 ranges.
+    variant lies within the anatomical ranges of patient/average.toml.
     """
     study = load_study(STUDY)
     assert isinstance(study.robust, RobustSettings) and study.robust.patients[0] == "average"
@@ -145,7 +145,7 @@ def test_shipped_study_and_patient_variants_load():
                                                                 avg.semi_axis_vertical)
         heart = not np.allclose(p.heart, avg.heart)
         assert chest or heart, name
-        if not chest:  # heart variants: at an end of one SPEC §3 range, within all of them
+        if not chest:  # heart variants: at an end of one anatomical range, within all
             assert -0.17 - 1e-12 <= p.heart[1] <= -0.10 + 1e-12
             assert 0.04 - 1e-12 <= p.heart[0] <= 0.06 + 1e-12
             assert 0.06 - 1e-12 <= p.heart_depth <= 0.08 + 1e-12

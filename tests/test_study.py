@@ -51,7 +51,7 @@ def run_cli(*args, cwd=ROOT):
 
 
 def test_default_study_is_the_papers_setting():
-    """Rule (SPEC §2, §4): bounds, W_u, 6 seeds, MATLAB tolerances as in paper 001."""
+    """Rule (paper 001 §3.1, §4): bounds, W_u, 6 seeds, MATLAB tolerances as in paper 001."""
     s = load_study("filippeschi2021")
     assert s.bounds["y_s"] == (0.10, 0.60) and s.bounds["z_s"] == (-0.40, 0.10)
     assert s.bounds["beta"] == pytest.approx((-3 * np.pi / 4, 3 * np.pi / 4))
@@ -198,7 +198,7 @@ def test_same_seed_same_summary_other_seed_differs_and_workers_agree(tmp_path):
 
 
 def test_basin_hopping_result_does_not_depend_on_the_worker_count(tmp_path):
-    """Rule (issue 9): lifted NLP and basin hopping give the same records on 1 or 2 workers.
+    """Rule: lifted NLP and basin hopping give the same records on 1 or 2 workers.
 
     The perturbations come from the seed, each solve is deterministic, and results are
     gathered in proposal order.
@@ -251,7 +251,7 @@ def test_a_lifted_start_that_raises_is_a_recorded_failure():
     """Rule: a start the NLP refuses (here outside the bounds) is recorded, not raised.
 
     Basin hopping runs many lifted solves; one bad start must not end the study and lose its
-    results (issue 9's crash on a design 1e-16 beyond a bound).
+    results (a design 1e-16 beyond a bound once ended a whole study).
     """
     from optdesign.study.run import LiftedSolver
 
@@ -279,7 +279,7 @@ def test_a_robot_run_alone_gets_the_seed_it_has_in_the_full_study():
 
 
 def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
-    """Rule (issue 9, ``[hopping] chains``): each chain lifts its own nested starts.
+    """Rule (``[hopping] chains``): each chain lifts its own nested starts.
 
     Chain c lifts the minima of its own nested starts and hops independently; the record
     lists every chain, its solves carry their chain, and the final M is at most every

@@ -1,4 +1,4 @@
-"""Sweeps (issue 15): sweep files, resume after SIGKILL, Dask = local pool, bad input."""
+"""Sweeps: sweep files, resume after SIGKILL, Dask = local pool, bad input."""
 
 from __future__ import annotations
 
@@ -81,7 +81,7 @@ zip = [{key = "index.axial_force", values = [10.0, 14.0]},
 def test_bad_sweep_files_name_the_key(tmp_path, change, key):
     """Bad sweep files name the key.
 
-    Rule (issue 15, bad input): an override of an unknown key, an empty list or range, a
+    Rule (bad input): an override of an unknown key, an empty list or range, a
     bad value or base: ConfigError naming the file and the key, before any cell runs.
     """
     text = TINY.replace(*change).replace("{values}", "[40.0, 60.0]")
@@ -110,7 +110,7 @@ def _run(args, **kw):
 def test_sweep_killed_midway_resumes_to_the_same_table(tmp_path):
     """Sweep killed midway resumes to the same table.
 
-    Rule (issue 15, resume): a sweep SIGKILLed after its first cell finished, started again,
+    Rule (resume): a sweep SIGKILLed after its first cell finished, started again,
     gives the same table as an uninterrupted run and keeps the finished cell (not re-run).
     """
     sweep = _write(tmp_path, TINY.replace("{values}", "[40.0, 50.0, 60.0]"))
@@ -137,7 +137,7 @@ def test_sweep_killed_midway_resumes_to_the_same_table(tmp_path):
 def test_dask_local_cluster_gives_the_same_table_as_the_local_pool(tmp_path):
     """Dask LocalCluster gives the same table as the local pool.
 
-    Rule (issue 15, execution): the table does not depend on the executor or the workers.
+    Rule (execution): the table does not depend on the executor or the workers.
     """
     sweep = _write(tmp_path, TINY.replace("{values}", "[40.0, 60.0]"))
     local = _run(["sweep", str(sweep), "--out", str(tmp_path / "local"), "--workers", "2",
@@ -153,7 +153,7 @@ def test_dask_local_cluster_gives_the_same_table_as_the_local_pool(tmp_path):
 def test_a_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
     """A failing cell is recorded and the sweep goes on.
 
-    Rule (issue 15, bad input): a cell whose study fails is recorded with its error; the
+    Rule (bad input): a cell whose study fails is recorded with its error; the
     other cells still run and the table has both.
     """
     from optdesign.optimize.executor import InProcessExecutor
@@ -184,7 +184,7 @@ def test_a_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch)
 def test_a_study_on_dask_equals_the_study_on_the_local_pool(tmp_path):
     """A study on Dask equals the study on the local pool.
 
-    Rule (issue 15, one executor interface): the multistart starts of `optdesign run` on a
+    Rule (one executor interface): the multistart starts of `optdesign run` on a
     Dask LocalCluster give the same records as on the local process pool.
     """
     import json

@@ -1,4 +1,4 @@
-"""A robot read from a URDF (issue 12): kinematics, collision meshes, bad input."""
+"""A robot read from a URDF: kinematics, collision meshes, bad input."""
 
 import subprocess
 import sys

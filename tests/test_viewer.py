@@ -1,4 +1,4 @@
-"""The design viewer (``optdesign view``, issue 12): a viser server driven through its API."""
+"""The design viewer (``optdesign view``): a viser server driven through its API."""
 
 import shutil
 import urllib.request
