@@ -11,17 +11,17 @@ Public API (see README):
 
 import os as _os
 
-#: The floating-point environment the package pins before NumPy loads (the same
-#: command gives the same answer on every machine). NumPy's and SciPy's OpenBLAS pick their
-#: kernels by CPU (Haswell/Zen, SkylakeX, …) and split work over as many threads as the
-#: machine has; kernels and split change the round-off, and the search amplifies round-off
-#: into another basin (``results/bench/machine_unpinned.md``: this CPU's own kernels
-#: against others move the UR5's optimum by 0.8 %). ``Nehalem`` kernels run on every CPU
-#: NumPy's wheels support (their baseline is x86-64-v2) and one BLAS thread removes the
-#: split; CasADi's own OpenBLAS (IPOPT's MUMPS) is built for one CPU type anyway. A value
-#: already set in the environment is kept (``optdesign bench machine`` sets others), and the
-#: pin has no effect when NumPy was imported before this package; ``provenance.json``
-#: records the kernels actually in use.
+#: The floating-point environment the package pins before NumPy loads (the same command
+#: gives the same answer on every machine). NumPy's and SciPy's OpenBLAS pick their kernels
+#: by CPU (Haswell/Zen, SkylakeX, …) and split work over as many threads as the machine has;
+#: kernels and split change the round-off, and the search amplifies round-off into another
+#: basin (``results/bench/machine.md``, variant ``BLAS kernels``: this CPU's own kernels
+#: instead of the pinned ones move the UR5 to a neighbouring optimum, ΔM/M 1e-3).
+#: ``Nehalem`` kernels run on every CPU NumPy's wheels support (their baseline is x86-64-v2)
+#: and one BLAS thread removes the split; CasADi's own OpenBLAS (IPOPT's MUMPS) is built for
+#: one CPU type anyway. A value already set in the environment is kept (``optdesign bench
+#: machine`` sets others), and the pin has no effect when NumPy was imported before this
+#: package; ``provenance.json`` records the kernels actually in use.
 PINNED_ENVIRONMENT = {"OPENBLAS_CORETYPE": "Nehalem", "OPENBLAS_NUM_THREADS": "1"}
 for _key, _value in PINNED_ENVIRONMENT.items():
     _os.environ.setdefault(_key, _value)

@@ -80,3 +80,32 @@ def test_a_file_that_is_not_a_robustness_benchmark_is_refused_by_name(tmp_path, 
     args.point = [[str(tmp_path / "missing.json")]]
     assert run(args) == 2
     assert "missing.json: no such robustness benchmark file" in capsys.readouterr().err
+
+
+def test_from_json_remakes_the_table_from_the_stored_points_alone(tmp_path, capsys):
+    """Rule: ``--from-json`` re-makes tradeoff.md and .json from tradeoff.json alone.
+
+    The robustness files the table was first made from are deleted before; the re-made
+    files equal the first ones byte for byte, the rejected point included. Neither or both
+    of --point and --from-json is refused.
+    """
+    a = _write(tmp_path, "a.json", _stored({"ur5": [1.2650] * 5}, 500.0, []))
+    b = _write(tmp_path, "b.json", _stored({"ur5": [1.30, 1.365, 1.3, 1.3, 1.3]}, 100.0,
+                                           ["chains=1"]))
+    first, again = tmp_path / "first", tmp_path / "again"
+    args = Namespace(point=[[f"full={a}"], [b]], from_json=None, out=str(first), name="to",
+                     quick=False, reject=["chains=1=not converged"])
+    assert run(args) == 0
+    (tmp_path / "a.json").unlink()
+    (tmp_path / "b.json").unlink()
+    args = Namespace(point=None, from_json=str(first / "to.json"), out=str(again), name="to",
+                     quick=False, reject=[])
+    assert run(args) == 0
+    for f in ("to.md", "to.json"):
+        assert (again / f).read_text() == (first / f).read_text(), f
+    assert "**rejected**: not converged" in (again / "to.md").read_text()
+    args.point = [[str(first / "to.json")]]
+    assert run(args) == 2
+    args.point, args.from_json = None, None
+    assert run(args) == 2
+    assert "either --point" in capsys.readouterr().err

@@ -149,3 +149,38 @@ def test_mjcf_dynamics_equal_pinocchio_on_the_exported_urdf(tmp_path, study, rob
         assert state.nefc == 0  # no contact or limit constraint acts
         a = pin.aba(model, data, q, v, tau)
         assert np.linalg.norm(state.qacc - a) <= 1e-10 * np.linalg.norm(a)
+
+
+def test_default_exports_of_a_study_share_one_copy_of_the_meshes(tmp_path):
+    """Rule: the default exports of a results folder reference one shared ``meshes/``.
+
+    Exporting the UR5 and the UR5+1 (the same link meshes) into their default folders writes
+    each mesh once, in ``RESULTS_DIR/meshes``, and both URDFs and MJCF scenes name it
+    ``../meshes``; Pinocchio and MuJoCo load them from there. An export into a folder of its
+    own copies the meshes into it, so that the folder stands alone.
+    """
+    import shutil
+
+    import mujoco
+
+    folder = tmp_path / "results"
+    folder.mkdir()
+    for f in ("ur5.json", "ur5p1.json"):
+        shutil.copy(REPO_ROOT / "results" / "filippeschi2021" / f, folder / f)
+    for robot in ("ur5", "ur5p1"):
+        urdf, mjcf, _ = export_record(folder, robot, formats=("urdf", "mjcf"))
+        assert urdf.parent == folder / f"export_{robot}"
+        assert not (urdf.parent / "meshes").exists()
+        files = [m.get("filename") for m in ET.parse(urdf).getroot().iter("mesh")]
+        assert files and all(f.startswith("../meshes/") for f in files)
+        model = pin.buildModelFromUrdf(str(urdf))
+        geom = pin.buildGeomFromUrdf(model, str(urdf), pin.COLLISION, [str(urdf.parent)])
+        assert geom.ngeoms == len(set(files)) + 2  # link meshes, bracket and probe cylinders
+        assert mujoco.MjModel.from_xml_path(str(mjcf)).nmesh >= len(set(files))
+    assert sorted(p.name for p in (folder / "meshes").iterdir()) == sorted(
+        {f.rsplit("/", 1)[1] for f in files})
+    own = tmp_path / "own"
+    urdf, _ = export_record(folder, "ur5", own)
+    assert all(m.get("filename").startswith("meshes/")
+               for m in ET.parse(urdf).getroot().iter("mesh"))
+    assert (own / "meshes").is_dir()

@@ -267,7 +267,8 @@ def test_a_robot_override_cell_records_load_the_cells_robot(tmp_path):
     Rule: the cell's results hold the overridden robot file (``robots/ur5.toml``), the
     record keeps the name ``ur5`` and names that file in ``robot_file``, the provenance
     holds its text, and the readers of the record (``collide``, ``check``) load it: the
-    stored optimum re-checks with the cell's ‖GC‖, not the repository's.
+    stored optimum re-checks with the cell's ‖GC‖, not the repository's. The finished cell
+    keeps only its row, records, summary and provenance and the robot file its record names.
     """
     import json
 
@@ -295,6 +296,13 @@ def test_a_robot_override_cell_records_load_the_cells_robot(tmp_path):
     chain = read_design_record(results / "ur5.json").chain
     assert load_robot(chain).spec.tool.contact_offset == 0.07
     assert check_record(results / "ur5.json").ok
+    # a finished cell keeps its row, records, summary and provenance, and the robot file its
+    # record names; the study's figures, reports and the copies of its inputs are gone
+    kept = sorted(p.relative_to(results.parent).as_posix()
+                  for p in results.parent.rglob("*") if p.is_file())
+    assert kept == ["results/provenance.json", "results/robots/ur5.toml", "results/summary.csv",
+                    "results/summary.json", "results/summary.md", "results/ur5.json",
+                    "row.json"]
     rec.pop("robot_file")  # the repository's ‖GC‖ = 0.04 does not reach the stored poses
     (results / "ur5.json").write_text(json.dumps(rec))
     assert not check_record(results / "ur5.json").ok

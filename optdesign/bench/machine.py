@@ -21,9 +21,6 @@ reference run, field by field (:func:`optdesign.results_format.compare.compare_f
   OpenBLAS starts on a 2-core machine unpinned.
 
 The last two show what the pin protects against; they are expected to differ.
-``results/bench/machine_unpinned.md`` is the same benchmark before the pin (commit ba887d3),
-where its ``BLAS kernels`` variant was ``OPENBLAS_CORETYPE=Prescott`` against this CPU's own
-kernels and ``one thread`` also set ``OPENBLAS_NUM_THREADS=1``.
 
 Each variant is one subprocess, one after the other. A variant *reproduces* the reference
 when M agrees within 1e-6 relative and the design within 1e-6 of each variable's range; it is

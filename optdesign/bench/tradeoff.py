@@ -16,7 +16,9 @@ start-up); per point the median of the sum of its robots' study times, the same 
 whole, merged and robot-selected benchmarks (``FILE:ROBOTS``). The cheapest point that meets
 the goal on every robot is named, and per robot the cheapest point meeting it there (a
 budget per robot, ``[hopping.<robot>]``). Writes ``tradeoff.md``, ``tradeoff.json`` and
-``tradeoff.png``.
+``tradeoff.png``. ``tradeoff.json`` keeps each point's runs (best M and study time per seed
+and robot), so ``--from-json`` re-makes the table and the figure from it alone, without the
+robustness files it was first made from.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ TARGET_WALL = 120.0
 
 def add_arguments(p) -> None:
     """Options of ``optdesign bench tradeoff``."""
-    p.add_argument("--point", nargs="+", action="append", required=True,
+    p.add_argument("--point", nargs="+", action="append",
                    metavar="[LABEL=]JSON[:ROBOTS]",
                    help="one budget point: its robustness JSON files (merged per seed; "
                         "FILE:R1,R2 takes only those robots), the first optionally prefixed "
@@ -46,6 +48,8 @@ def add_arguments(p) -> None:
                    help="points found wanting for a reason the spread does not show (e.g. "
                         "an optimum that one more solve lowers): shown with the reason, "
                         "never chosen")
+    p.add_argument("--from-json", metavar="PATH",
+                   help="re-tabulate the points stored in a tradeoff.json (instead of --point)")
     p.add_argument("--name", default="tradeoff", help="output file stem")
 
 
@@ -67,6 +71,31 @@ def load_point(items: list[str]) -> dict:
         label, _, files[0] = first.rpartition("=")
     stored = merge_stored([read_stored(f) for f in files])
     return {"label": label or _label(stored), "files": files, "stored": stored}
+
+
+def stored_points(path: str) -> tuple[list[dict], list[str], str | None]:
+    """The points, ``--reject`` items and command of a stored ``tradeoff.json``.
+
+    Raises:
+        ValueError: The file is missing or holds no runs per point.
+    """
+    try:
+        data = json.loads(Path(path).read_text())
+        points = [{"label": r["label"], "files": r["files"],
+                   "stored": {"runs": r["runs"], "seeds": r["seeds"],
+                              "overrides": r["overrides"]}} for r in data["points"]]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: not a tradeoff.json with the runs of each point "
+                         f"({type(exc).__name__}: {exc})") from None
+    reject = [f"{r['label']}={r['rejected']}" for r in data["points"] if "rejected" in r]
+    return points, reject, data.get("command")
+
+
+def _runs_kept(runs: list[dict]) -> list[dict]:
+    """What the table needs of a point's runs: per seed and robot, best M and study time."""
+    return [{"seed": r["seed"],
+             "robots": {n: {"M": v["M"], "wall_time": {"total": v["wall_time"].get("total")}}
+                        for n, v in r["robots"].items()}} for r in runs]
 
 
 def point_row(point: dict, known: dict[str, float]) -> dict:
@@ -92,7 +121,8 @@ def point_row(point: dict, known: dict[str, float]) -> dict:
             "wall_median": float(np.median([sum(v["wall_time"].get("total", np.nan)
                                                 for v in r["robots"].values())
                                             for r in runs])),
-            "robots": robots, "met": all(r["met"] for r in robots.values())}
+            "robots": robots, "met": all(r["met"] for r in robots.values()),
+            "runs": _runs_kept(runs)}
 
 
 def known_best(points: list[dict]) -> dict[str, float]:
@@ -118,6 +148,18 @@ def cheapest_met_per_robot(rows: list[dict], robots: list[str]) -> dict[str, dic
         met = [r for r in rows if n in r["robots"] and r["robots"][n]["met"]]
         out[n] = min(met, key=lambda r: r["robots"][n]["wall_median"]) if met else None
     return out
+
+
+def _command(points: list[dict], args) -> str:
+    """The ``--point`` command line that makes the table from robustness files."""
+    cmd = "optdesign bench tradeoff " + " ".join(
+        "--point " + " ".join([f"'{p['label']}={p['files'][0]}'", *p["files"][1:]])
+        for p in points)
+    if args.reject:
+        cmd += " --reject " + " ".join(f"'{x}'" for x in args.reject)
+    if args.name != "tradeoff":
+        cmd += f" --name {args.name}"
+    return cmd
 
 
 def _figure(rows: list[dict], robots: list[str], path: Path) -> None:
@@ -156,8 +198,15 @@ def _figure(rows: list[dict], robots: list[str], path: Path) -> None:
 
 def run(args) -> int:
     """Tabulate the budget points and write tradeoff.{md,json,png}."""
+    command = None
+    if bool(args.point) == bool(getattr(args, "from_json", None)):
+        sys.stderr.write("give either --point (one or more) or --from-json\n")
+        return 2
     try:
-        points = [load_point(items) for items in args.point]
+        if args.point:
+            points = [load_point(items) for items in args.point]
+        else:
+            points, args.reject, command = stored_points(args.from_json)
     except ValueError as exc:
         sys.stderr.write(f"{exc}\n")
         return 2
@@ -188,15 +237,10 @@ def run(args) -> int:
             "cheapest_met": best["label"] if best else None,
             "cheapest_met_per_robot": {n: r["label"] if r else None
                                        for n, r in per_robot.items()}}
-    (out / f"{args.name}.json").write_text(json.dumps(data, indent=1) + "\n")
     _figure(rows, robots, out / f"{args.name}.png")
-    cmd = "optdesign bench tradeoff " + " ".join(
-        "--point " + " ".join([f"'{p['label']}={p['files'][0]}'", *p["files"][1:]])
-        for p in points)
-    if args.reject:
-        cmd += " --reject " + " ".join(f"'{x}'" for x in args.reject)
-    if args.name != "tradeoff":
-        cmd += f" --name {args.name}"
+    cmd = command or _command(points, args)
+    data["command"] = cmd
+    (out / f"{args.name}.json").write_text(json.dumps(data, indent=1) + "\n")
     L = ["# Benchmark: reproducibility of the optimum against the search budget", "",
          f"Produced by `{cmd}` from the stored runs of `optdesign bench robustness` (no study "
          "is run here). A point meets the goal when, per robot, every seed's best M lies "
@@ -238,8 +282,12 @@ def run(args) -> int:
                           f"({per_robot[n]['robots'][n]['wall_median']:.0f} s)" for n in robots)
               + f". Their study times add to {total:.0f} s (a sum of medians, not a run; "
               f"{total / TARGET_WALL:.2f} × the target)."]
-    L += ["", "Files of each point:", ""]
-    L += [f"- {r['label']}: " + ", ".join(f"`{f}`" for f in r["files"]) for r in rows]
+    L += ["", f"Runs of each point (`optdesign bench robustness`, stored per seed in "
+          f"`{args.name}.json`; `--from-json` re-makes this table from it):", ""]
+    L += [f"- {r['label']}: seeds {' '.join(map(str, r['seeds']))}; "
+          + (f"overrides {', '.join(f'`{o}`' for o in r['overrides'])}" if r["overrides"]
+             else "no overrides")
+          for r in rows]
     L += ["", f"![spread against wall time]({args.name}.png)", ""]
     (out / f"{args.name}.md").write_text("\n".join(L))
     print("\n".join(L))

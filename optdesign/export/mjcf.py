@@ -27,7 +27,7 @@ _COMPILER = ('<mujoco><compiler fusestatic="false" discardvisual="true" strippat
 
 
 def scene_mjcf(robot, patient, p_s: np.ndarray, keyframes: dict[str, np.ndarray],
-               mesh_dir: str | Path) -> str:
+               mesh_dir: str | Path, mesh_ref: str = "meshes") -> str:
     """The MJCF text of the scene (module docstring).
 
     Args:
@@ -35,8 +35,8 @@ def scene_mjcf(robot, patient, p_s: np.ndarray, keyframes: dict[str, np.ndarray]
         patient: The patient model.
         p_s: Origin of Σ_S in Σ_0 [m].
         keyframes: ``name -> (nq,)`` configurations.
-        mesh_dir: Folder holding the mesh files (written by the URDF export); the MJCF
-            names it ``meshes`` relative to itself.
+        mesh_dir: Folder the mesh files are copied to.
+        mesh_ref: How the MJCF names that folder, relative to the MJCF file.
     """
     import mujoco
 
@@ -72,7 +72,7 @@ def scene_mjcf(robot, patient, p_s: np.ndarray, keyframes: dict[str, np.ndarray]
         k = spec.add_key()
         k.name, k.qpos = name, [float(v) for v in q]
     model = spec.compile()
-    xml = spec.to_xml().replace(f'meshdir="{mesh_dir}', 'meshdir="meshes')
+    xml = spec.to_xml().replace(f'meshdir="{mesh_dir}', f'meshdir="{mesh_ref}')
     return _full_precision(xml, model)
 
 

@@ -1,15 +1,25 @@
-"""Export of one stored optimum: ``<robot>.urdf``, ``meshes/``, ``configurations.json``."""
+"""Export of one stored optimum: ``<robot>.urdf``, its meshes, ``configurations.json``.
+
+The default export of a results folder, ``RESULTS_DIR/export_<robot>/``, references the meshes
+in ``RESULTS_DIR/meshes/``, one copy shared by the exports of every robot of the study (the UR5
+and the UR5+1 have the same links); an export into a folder of one's own (``out_dir``) copies
+them into ``OUT/meshes/``, so that the folder stands alone.
+"""
 
 from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 from optdesign.errors import InputError
 from optdesign.export.urdf import robot_urdf
 from optdesign.results_format import read_design_record, record_path
 from optdesign.robots import load_robot
+
+#: Folder of the mesh files, in the results folder (default export) or in the out folder.
+MESHES = "meshes"
 
 
 def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path | None = None,
@@ -19,7 +29,8 @@ def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path 
     Args:
         results_dir: A study's results folder.
         robot_name: The record's name (``ur5``, …).
-        out_dir: Where to write (default ``RESULTS_DIR/export_<robot>``).
+        out_dir: Where to write (default ``RESULTS_DIR/export_<robot>``, with the meshes in
+            ``RESULTS_DIR/meshes``; else the meshes in ``OUT/meshes``).
         formats: ``"urdf"`` and/or ``"mjcf"`` (:mod:`.urdf`, :mod:`.mjcf`).
 
     Returns:
@@ -37,6 +48,8 @@ def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path 
     rec = read_design_record(path, robot.nq)
     out = Path(out_dir) if out_dir is not None else results_dir / f"export_{robot_name}"
     out.mkdir(parents=True, exist_ok=True)
+    meshes = results_dir / MESHES if out_dir is None else out / MESHES
+    mesh_ref = os.path.relpath(meshes, out).replace(os.sep, "/")
     bad = [f for f in formats if f not in ("urdf", "mjcf")]
     if bad or not formats:
         raise InputError(f"export formats must be drawn from ['urdf', 'mjcf'], got {formats!r}")
@@ -45,7 +58,7 @@ def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path 
     written = []
     if "urdf" in formats:
         urdf = out / f"{robot_name}.urdf"
-        urdf.write_text(robot_urdf(robot, mesh_dir=out / "meshes"))
+        urdf.write_text(robot_urdf(robot, mesh_dir=meshes, mesh_prefix=f"{mesh_ref}/"))
         written.append(urdf)
     if "mjcf" in formats:
         from optdesign.export.mjcf import scene_mjcf
@@ -53,7 +66,7 @@ def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path 
 
         mjcf = out / f"{robot_name}_scene.xml"
         mjcf.write_text(scene_mjcf(robot, load_patient(rec.patient), rec.p_s, targets,
-                                   out / "meshes"))
+                                   meshes, mesh_ref=mesh_ref))
         written.append(mjcf)
     configs = out / "configurations.json"
     configs.write_text(json.dumps({

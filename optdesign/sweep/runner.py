@@ -7,9 +7,11 @@ to a temporary name, then renamed). A sweep started again skips the cells whose 
 so an interrupted sweep (Ctrl-C, SIGKILL, a lost Dask worker) resumes where it stopped and
 gives the same table (a cell interrupted mid-way resumes from its study's checkpointed
 starts, :mod:`optdesign.study.pipeline`); a cell whose study fails is recorded with its
-error and the others go on. The cells are items of an
-:class:`~optdesign.optimize.executor.Executor` — the local process pool or Dask — so the
-table does not depend on where they ran.
+error and the others go on. A finished cell keeps only its records and summary
+(:func:`prune_cell`): the study's figures, collision reports, checkpoints and the copies of
+its inputs are dropped, as the sweep's table and the records carry what a cell found. The
+cells are items of an :class:`~optdesign.optimize.executor.Executor` — the local process
+pool or Dask — so the table does not depend on where they ran.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from optdesign.config import REPO_ROOT
 from optdesign.results_format import read_json
 from optdesign.results_format.files import json_text, write_atomic
 from optdesign.results_format.provenance import FILE as PROVENANCE
@@ -26,6 +29,44 @@ from optdesign.sweep.spec import Cell, Sweep, load_sweep
 
 def _atomic_json(path: Path, data) -> None:
     write_atomic(path, lambda tmp: tmp.write_text(json_text(data)))
+
+
+#: Files of a finished cell's results folder that are kept besides its records.
+KEPT_RESULTS = ("summary.md", "summary.json", "summary.csv", PROVENANCE)
+
+
+def kept_files(folder: Path, robots: list[str]) -> set[Path]:
+    """The files a finished cell keeps (:func:`prune_cell`).
+
+    Its ``row.json``; in ``results/`` the records ``<robot>.json``, the summary and the
+    provenance; and the files the records name (a robot file of a ``robot.<name>.<key>``
+    override, the patient file of a ``patient.*`` override), so that ``optdesign check``
+    still recomputes every stored optimum.
+    """
+    from optdesign.results_format.files import record_robot
+
+    results = folder / "results"
+    keep = {folder / "row.json", *(results / f for f in KEPT_RESULTS)}
+    for name in robots:
+        path = results / f"{name}.json"
+        rec = read_json(path)
+        keep.add(path)
+        if "robot_file" in rec:
+            keep.add(Path(record_robot(path, rec)))
+        patient = rec.get("patient", {}).get("file")
+        if patient:  # stored relative to the repository when it lies inside it
+            keep.add(Path(patient) if Path(patient).is_absolute() else REPO_ROOT / patient)
+    return {p.resolve() for p in keep}
+
+
+def prune_cell(folder: Path, robots: list[str]) -> None:
+    """Delete every file of a finished cell but :func:`kept_files`, then its empty folders."""
+    keep = kept_files(folder, robots)
+    for path in sorted(folder.rglob("*"), reverse=True):  # files before their folders
+        if path.is_file() and path.resolve() not in keep:
+            path.unlink()
+        elif path.is_dir() and not any(path.iterdir()):
+            path.rmdir()
 
 
 def cell_row(cell: Cell, results: Path) -> dict:
@@ -99,6 +140,8 @@ class CellRunner:
                    "error": f"{type(exc).__name__}: {exc}"}
         row["wall_s"] = time.perf_counter() - t0
         _atomic_json(row_file, row)
+        if row["error"] is None:
+            prune_cell(folder, list(row["robots"]))
         return row
 
 
