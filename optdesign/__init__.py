@@ -32,7 +32,19 @@ from optdesign.index import force_index  # noqa: E402
 from optdesign.patient import grid_targets, load_patient, optimisation_targets  # noqa: E402
 from optdesign.robots import Robot, load_robot  # noqa: E402
 
-__version__ = "0.1.0"
+
+def __getattr__(name: str):
+    """``__version__``: the package version, from git where the source is a checkout.
+
+    Computed when first read, as :func:`optdesign.results_format.source.package_version`
+    runs git.
+    """
+    if name == "__version__":
+        from optdesign.results_format.source import package_version
+
+        return package_version()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ConfigError",

@@ -11,8 +11,9 @@ SIGKILL leaves either a whole checkpoint or none.
 ``stage`` is the worker object's name (``LocalSolver``, ``LiftedSolver``, ``make_judge``, …)
 and ``key`` is a SHA-256 over
 
-* :func:`source_fingerprint`: the package's source, the robot and patient data files and
-  the numerical libraries' versions (changed code never reuses an old result);
+* :func:`~optdesign.results_format.source.source_fingerprint`: the package's source, the
+  robot and patient data files and the numerical libraries' versions (changed code never
+  reuses an old result);
 * :func:`fingerprint` of the worker object's factory and its arguments (the study settings
   that reach the worker; an object can narrow its part with a ``__checkpoint_key__()``
   method, as :class:`~optdesign.study.config.Study` does);
@@ -36,7 +37,6 @@ import importlib
 import json
 import shutil
 from collections import Counter
-from functools import lru_cache
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
@@ -44,10 +44,7 @@ import numpy as np
 
 from optdesign.optimize.executor import Executor, Factory
 from optdesign.results_format.files import write_atomic
-from optdesign.results_format.provenance import blas_in_use
-
-#: Packages whose versions enter every key (they compute the stored results).
-_LIBRARIES = ("numpy", "scipy", "numba", "casadi", "pinocchio", "cma", "python-fcl")
+from optdesign.results_format.source import source_fingerprint
 
 #: Modules whose dataclasses :func:`decode` may rebuild.
 _DECODABLE = "optdesign."
@@ -191,37 +188,6 @@ def fingerprint(obj) -> str:
     """
     text = json.dumps(_canonical(obj), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
-
-
-@lru_cache(maxsize=1)
-def source_fingerprint() -> str:
-    """SHA-256 of the code and data that compute a stored result.
-
-    The package's ``*.py``, the ``robots/`` and ``patient/`` files, the versions of the
-    numerical libraries (:data:`_LIBRARIES`) and the BLAS kernels and threads in use
-    (:func:`~optdesign.results_format.provenance.blas_in_use`).
-    """
-    from importlib.metadata import PackageNotFoundError, version
-
-    from optdesign.config import REPO_ROOT
-
-    h = hashlib.sha256()
-    package = Path(__file__).resolve().parents[1]
-    files = [(p.relative_to(package.parent), p) for p in sorted(package.rglob("*.py"))]
-    for kind in ("robots", "patient"):
-        files += [(p.relative_to(REPO_ROOT), p)
-                  for p in sorted((REPO_ROOT / kind).rglob("*")) if p.is_file()]
-    for name, p in files:
-        h.update(str(name).encode())
-        h.update(hashlib.sha256(p.read_bytes()).digest())
-    for lib in _LIBRARIES:
-        try:
-            h.update(f"{lib}={version(lib)}".encode())
-        except PackageNotFoundError:
-            h.update(f"{lib}=absent".encode())
-    # the BLAS kernels and threads in use change the round-off, and so the results
-    h.update(json.dumps(blas_in_use(), sort_keys=True).encode())
-    return h.hexdigest()
 
 
 # ----------------------------------------------------------------------------- store

@@ -3,7 +3,9 @@
 The rule "a change that only restructures the code leaves the default study's results
 bit-identical" is checked with it: every ``*.json`` file of either folder, every key, every
 number compared exactly (NaN equal to NaN), except what measures time rather than the
-study: the whole of ``timings.json`` and every key in :data:`WALL_CLOCK_KEYS`.
+study (the whole of ``timings.json`` and every key in :data:`WALL_CLOCK_KEYS`) and what names
+the code that made it (:data:`CODE_KEYS`, ``provenance.json``): a restructured code has
+another version and commit by definition.
 """
 
 from __future__ import annotations
@@ -16,7 +18,10 @@ from pathlib import Path
 WALL_CLOCK_KEYS = ("wall_time", "cost_process_seconds", "elapsed", "check_time", "plan_time",
                    "elapsed_s", "check_time_s", "plan_time_s")  # the last: collisions.json
 
-#: Files that hold wall-clock measurements only.
+#: Keys naming the code that made a result (its version from git), not the result.
+CODE_KEYS = ("version",)
+
+#: Files that hold wall-clock measurements and the code's identity only.
 WALL_CLOCK_FILES = ("timings.json", "provenance.json")
 
 
@@ -25,7 +30,7 @@ def _walk(a, b, path: str, out: list[str]) -> int:
     if isinstance(a, dict) and isinstance(b, dict):
         n = 0
         for k in sorted(set(a) | set(b)):
-            if k in WALL_CLOCK_KEYS:
+            if k in WALL_CLOCK_KEYS or k in CODE_KEYS:
                 continue
             if k not in a or k not in b:
                 out.append(f"{path}/{k}: only in {'the second' if k not in a else 'the first'}")

@@ -1,8 +1,10 @@
 """Provenance of a results folder: ``provenance.json``.
 
-What produced the folder: the merged configuration (its text and SHA-256), the package and
-dependency versions, the machine (CPU model, cores, OS, Python), the seed and the command
-line. ``optdesign compare`` leaves the file out (it differs between machines by design).
+What produced the folder: the merged configuration (its text and SHA-256), the code (the
+package version from git, the commit, whether the tree was clean, and the source fingerprint
+of :mod:`optdesign.results_format.source`), the dependency versions, the machine (CPU model,
+cores, OS, Python), the seed and the command line. ``optdesign compare`` leaves the file out
+(it differs between machines by design).
 """
 
 from __future__ import annotations
@@ -81,12 +83,15 @@ def provenance(config_text: str, *, seed: int | None, command: str, extra: dict 
         command: The command line that produced the folder.
         extra: More entries (e.g. the sweep cell's parameters).
     """
+    from optdesign.results_format.source import git_state, package_version, source_fingerprint
+
     return {
         "command": command,
         "seed": seed,
         "config_sha256": config_hash(config_text),
         "config": config_text,
-        "package": {"optdesign": _version("optdesign")},
+        "package": {"optdesign": package_version(), **git_state(),
+                    "source_fingerprint": source_fingerprint()},
         "dependencies": {d: _version(d) for d in DEPENDENCIES},
         "python": sys.version.split()[0],
         "machine": {"cpu": cpu_model(), "cores": os.cpu_count(), "os": platform.platform(),
