@@ -14,9 +14,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: A numbered session or issue ("sessions 15", "Issue 9:", "(issue 10)", "issue #4"), or
-#: the external specification by its all-capitals name. Spelled in pieces so that this
-#: file does not match itself.
+#: A numbered session or issue (the word, optionally plural, then a number, optionally
+#: after "#"), or the external specification by its all-capitals name. Spelled in pieces so
+#: that this file does not match itself.
 HISTORY_WORD = re.compile(
     r"(?i:\b(?:" + "sess" + r"ion|" + "iss" + r"ue)s?[\s_-]*#?\d)"
     + r"|\b" + "S" + r"PEC\b")

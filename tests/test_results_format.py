@@ -10,39 +10,17 @@ import pytest
 from optdesign.cli import main
 from optdesign.results_format import (
     NON_RECORD_STEMS,
-    SUMMARY_FIELDS,
     RecordError,
     find_records,
-    json_text,
     read_design_record,
-    read_json,
     read_study_record,
-    read_summary,
     record_candidates,
-    summary_rows,
     write_json,
 )
 from optdesign.study.check import check_results
-from optdesign.study.config import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDERS = [ROOT / "results" / "filippeschi2021", ROOT / "results" / "filippeschi2021_clearance"]
-#: Committed JSON files written by write_json: the records, summary.json and timings.json
-#: (collisions.json, clearance.json and infeasibility.json are written by their own
-#: commands' writers).
-WRITTEN = [p for d in FOLDERS for p in sorted(d.glob("*.json"))
-           if p.stem not in ("collisions", "clearance", "provenance", "infeasibility")]
-
-
-@pytest.mark.parametrize("path", WRITTEN, ids=lambda p: f"{p.parent.name}/{p.name}")
-def test_reading_and_rewriting_a_committed_file_gives_the_same_bytes(path, tmp_path):
-    """Rule: write_json(read_json(f)) gives back every committed record and summary, bytewise."""
-    assert len(WRITTEN) == 2 * 5  # 3 records, summary.json, timings.json per folder
-    data = read_json(path)
-    out = tmp_path / path.name
-    write_json(out, data)
-    assert out.read_bytes() == path.read_bytes()
-    assert json_text(data).encode() == path.read_bytes()
 
 
 def test_writer_layout_is_sorted_keys_indent_one_shortest_floats(tmp_path):
@@ -56,19 +34,6 @@ def test_writer_layout_is_sorted_keys_indent_one_shortest_floats(tmp_path):
                      "c": Path("patient/average.toml")})
     assert out.read_text() == ('{\n "a": [\n  2,\n  null,\n  [\n   0.5,\n   1e-17\n  ]\n ],\n'
                                ' "b": 0.1,\n "c": "patient/average.toml"\n}\n')
-
-
-def test_summary_is_a_function_of_the_records_and_the_published_table():
-    """Rule: summary.json's rows are summary_rows(records, study [published]), byte for byte."""
-    for folder in FOLDERS:
-        study = load_study(folder / "study.toml")
-        stored = read_summary(folder)
-        records = {r["robot"]: read_study_record(folder / f"{r['robot']}.json")
-                   for r in stored["rows"]}
-        rows = summary_rows(records, study.published)
-        assert [list(r) for r in rows] == [list(SUMMARY_FIELDS)] * len(rows)
-        assert json_text({"rows": rows, "seed": study.seed, "study": study.name}) == \
-            (folder / "summary.json").read_text()
 
 
 def _results_folder(tmp_path: Path) -> Path:
@@ -161,3 +126,12 @@ def test_compare_finds_a_changed_number_and_ignores_wall_clock_fields(tmp_path):
     rec["M"] = rec["M"] * (1 + 1e-15)
     (b / "ur5.json").write_text(json.dumps(rec))
     assert main(["compare", str(a), str(b)]) == 1
+
+
+def test_check_detects_a_tampered_record(tmp_path):
+    """Rule: a changed μ̃ or M in a record makes the check fail (it can fail)."""
+    rec = json.loads((FOLDERS[0] / "ur5p1.json").read_text())
+    rec["M"] *= 1.001
+    (tmp_path / "ur5p1.json").write_text(json.dumps(rec))
+    (rep,) = check_results(tmp_path)
+    assert not rep.ok and any("M recomputed" in p for p in rep.problems)

@@ -37,7 +37,7 @@ def add_arguments(p) -> None:
     """Options of ``optdesign bench robustness``."""
     p.add_argument("--study", default="filippeschi2021", help="study to run")
     p.add_argument("--seeds", nargs="+", type=int, default=[2021, 1, 2, 3, 4],
-                   help="seeds to run (at least 5 for the issue's table)")
+                   help="seeds to run (at least 5 to meet the goal)")
     add_robots(p, help="only these robots")
     add_workers(p, what="processes per run")
     p.add_argument("--name", default="robustness", help="output file stem")

@@ -8,8 +8,9 @@ one core. Target: ≥ 30× faster than real time.
 
 References, in the same run on the same plant (median of the repeats, µs per 1 ms step):
 
-* *plain loop*: per step Pinocchio RNEA + the frame Jacobian + one ``mj_step`` (the issue's
-  scale: "about 31 µs, 32×"), no control law, no contact, no recording;
+* *plain loop*: per step Pinocchio RNEA + the frame Jacobian + one ``mj_step`` (the scale
+  a 1 kHz loop is judged against: about 31 µs, 32× real time), no control law, no contact,
+  no recording;
 * *mj_step alone*: the physics' own cost, the limit of any controller in this loop.
 """
 

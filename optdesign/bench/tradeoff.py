@@ -10,7 +10,7 @@ made from the stored runs, so every number in it comes from the robustness bench
 beside it.
 
 Per point and robot: the spread ``max M / min M − 1`` over the seeds, the worst M against
-the best known (the smallest over every point here and the values of the issue), and the
+the best known (the smallest over every point here and the reference values), and the
 median of the robot's study time (``timings.json``: its optimisation, without the process
 start-up); per point the median of the sum of its robots' study times, the same measure for
 whole, merged and robot-selected benchmarks (``FILE:ROBOTS``). The cheapest point that meets
@@ -126,7 +126,7 @@ def point_row(point: dict, known: dict[str, float]) -> dict:
 
 
 def known_best(points: list[dict]) -> dict[str, float]:
-    """Smallest M per robot over every run of every point and the issue's values."""
+    """Smallest M per robot over every run of every point and the reference values."""
     best = dict(KNOWN_BEST)
     for p in points:
         for r in p["stored"]["runs"]:

@@ -203,7 +203,7 @@ class CollisionReport:
 
     @property
     def collision_free(self) -> bool:
-        """Targets and transitions free: the issue's requirement (probe exempt at targets)."""
+        """Targets and transitions free: the collision-free requirement (probe exempt there)."""
         return self.configurations_free and self.transitions_free
 
     @property

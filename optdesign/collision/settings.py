@@ -24,7 +24,8 @@ class CheckSettings:
 
     Attributes:
         joint_step: Largest joint step between two checked samples of any path [rad]
-            (the issue asks for ≤ 1°).
+            (≤ 1°, so that no link passes through an obstacle thinner than its own
+            motion between two samples: about 1 cm at a 0.6 m reach).
         cart_step: Largest step of the probe point C between two poses of a Cartesian
             (lifted) path before it is tracked by IK [m].
         rot_step: Largest rotation step between two poses of a Cartesian path [rad].

@@ -457,8 +457,8 @@ def write_clearance_report(folder: str | Path, command_line: str) -> str:
         "but is in the self-collision term. Self: the smallest sphere–sphere distance of "
         "the checked body pairs, a lower bound of their FCL distance.",
         "- FCL: the study's collision verification of the final design (`collisions.md`). "
-        "The free count is the issue's item 1 at the 21 targets (probe exempt); "
-        "transitions are item 2 (the collision verification's own report).",
+        "The free count is the collision-free requirement at the 21 targets (probe exempt); "
+        "the transitions are its other half (the collision verification's own report).",
         "",
     ]
     text = "\n".join(lines)

@@ -1,4 +1,12 @@
-"""The committed results of the default study: independently re-checked, and reproduced."""
+"""The reproduced optima: the committed results re-checked, re-made and reproduced.
+
+The tests users rely on to trust ``results/``: every stored optimum is recomputed
+independently (``optdesign check``), reproduced by the evaluators and a warm-started re-run,
+found again by a run from scratch, and every committed summary and record is what its
+writers make from the records. They check the committed results, not the code alone, so a
+results folder re-made by a study must still pass them; run them alone with
+``pytest -m reproduced``.
+"""
 
 import json
 import subprocess
@@ -8,13 +16,30 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from optdesign.results_format import (
+    SUMMARY_FIELDS,
+    json_text,
+    read_json,
+    read_study_record,
+    read_summary,
+    summary_rows,
+    write_json,
+)
 from optdesign.study.check import check_results
 from optdesign.study.config import load_study
 from optdesign.study.evaluator import NestedEvaluator
 
+pytestmark = pytest.mark.reproduced
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results" / "filippeschi2021"
 ROBOTS = ["ur5", "ur5p1", "panda"]
+FOLDERS = [RESULTS, ROOT / "results" / "filippeschi2021_clearance"]
+#: Committed JSON files written by write_json: the records, summary.json and timings.json
+#: (collisions.json, clearance.json and infeasibility.json are written by their own
+#: commands' writers).
+WRITTEN = [p for d in FOLDERS for p in sorted(d.glob("*.json"))
+           if p.stem not in ("collisions", "clearance", "provenance", "infeasibility")]
 
 
 def record(name):
@@ -33,15 +58,6 @@ def test_optdesign_check_passes_on_the_committed_results(folder):
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
     assert all(rep.ok for rep in check_results(path))
-
-
-def test_check_detects_a_tampered_record(tmp_path):
-    """Rule: a changed μ̃ or M in a record makes the check fail (it can fail)."""
-    rec = record("ur5p1")
-    rec["M"] *= 1.001
-    (tmp_path / "ur5p1.json").write_text(json.dumps(rec))
-    (rep,) = check_results(tmp_path)
-    assert not rep.ok and any("M recomputed" in p for p in rep.problems)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -151,3 +167,74 @@ def test_committed_summary_is_what_its_records_and_the_benchmarks_give(tmp_path)
     r = subprocess.run([sys.executable, "-m", "optdesign", "report", str(tmp_path)],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and "no study.toml, summary.json, timings.json, provenance" in r.stderr
+
+
+@pytest.mark.parametrize("path", WRITTEN, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_reading_and_rewriting_a_committed_file_gives_the_same_bytes(path, tmp_path):
+    """Rule: write_json(read_json(f)) gives back every committed record and summary, bytewise."""
+    assert len(WRITTEN) == 2 * 5  # 3 records, summary.json, timings.json per folder
+    data = read_json(path)
+    out = tmp_path / path.name
+    write_json(out, data)
+    assert out.read_bytes() == path.read_bytes()
+    assert json_text(data).encode() == path.read_bytes()
+
+
+def test_summary_is_a_function_of_the_records_and_the_published_table():
+    """Rule: summary.json's rows are summary_rows(records, study [published]), byte for byte."""
+    for folder in FOLDERS:
+        study = load_study(folder / "study.toml")
+        stored = read_summary(folder)
+        records = {r["robot"]: read_study_record(folder / f"{r['robot']}.json")
+                   for r in stored["rows"]}
+        rows = summary_rows(records, study.published)
+        assert [list(r) for r in rows] == [list(SUMMARY_FIELDS)] * len(rows)
+        assert json_text({"rows": rows, "seed": study.seed, "study": study.name}) == \
+            (folder / "summary.json").read_text()
+
+
+def test_clearance_report_reads_the_records(tmp_path):
+    """Rule: clearance.md's cost is (M_c − M_u)/M_u of the two records; infeasible: none.
+
+    Run on a copy of the committed collision-aware results; the stored arm configurations
+    meet the requirement wherever the robot is feasible — by the proxy for the nested and
+    lifted methods, by the exact check for the method ``exact`` (every point passed there;
+    the conservative proxy may fail it); every point that misses it has evidence (its
+    closest IK run misses the proxy requirement, and its FCL check).
+    """
+    import shutil
+
+    from optdesign.study.clearance_report import clearance_rows
+
+    src = ROOT / "results" / "filippeschi2021_clearance"
+    dst = tmp_path / "res"
+    shutil.copytree(src, dst)
+    study, rows = clearance_rows(dst)
+    for r in rows:
+        rec = json.loads((dst / f"{r['robot']}.json").read_text())
+        ref = json.loads((ROOT / "results" / "filippeschi2021" / f"{r['robot']}.json")
+                         .read_text())
+        assert r["feasible"] == rec["all_feasible"]
+        if r["feasible"]:
+            assert r["cost_percent"] == pytest.approx(100 * (rec["M"] - ref["M"]) / ref["M"])
+            if rec["method"] == "exact":
+                assert rec["exact"]["all_free"]
+                assert all(p["passed"] for p in rec["exact"]["best"]["points"])
+            else:
+                assert r["proxy"]["margin"] >= 0
+                assert r["proxy"]["arm_chest"] >= study.clearance.min_clearance - 1e-9
+        else:
+            assert r["cost_percent"] is None
+        # the listed infeasible points are the record's, each with a graded shortfall ≥ 0
+        assert [q["name"] for q in r["infeasible_points"]] == [
+            p["name"] for p in rec["points"] if not p["feasible"]]
+        assert all(q["shortfall"] >= 0 for q in r["infeasible_points"])
+        # and each has its evidence: the closest IK run's FCL check, or "no seed reached it"
+        ev = r["infeasible_evidence"]
+        assert [e["name"] for e in ev] == [q["name"] for q in r["infeasible_points"]]
+        for e in ev:
+            if e["converged"]:
+                assert e["env_margin"] < 0 or (e["self_distance"] is not None
+                                               and e["self_distance"]
+                                               < study.clearance.self_clearance)
+                assert e["fcl"]["category"] in ("patient", "table", "self")
