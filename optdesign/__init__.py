@@ -11,17 +11,17 @@ Public API (see README):
 
 import os as _os
 
-#: The floating-point environment the package pins before NumPy loads (issue 9: the same
-#: command gives the same answer on every machine). NumPy's and SciPy's OpenBLAS pick their
-#: kernels by CPU (Haswell/Zen, SkylakeX, …) and split work over as many threads as the
-#: machine has; kernels and split change the round-off, and the search amplifies round-off
-#: into another basin (``results/bench/machine_unpinned.md``: this CPU's own kernels
-#: against others move the UR5's optimum by 0.8 %). ``Nehalem`` kernels run on every CPU
-#: NumPy's wheels support (their baseline is x86-64-v2) and one BLAS thread removes the
-#: split; CasADi's own OpenBLAS (IPOPT's MUMPS) is built for one CPU type anyway. A value
-#: already set in the environment is kept (``optdesign bench machine`` sets others), and the
-#: pin has no effect when NumPy was imported before this package; ``provenance.json``
-#: records the kernels actually in use.
+#: The floating-point environment the package pins before NumPy loads (the same command
+#: gives the same answer on every machine). NumPy's and SciPy's OpenBLAS pick their kernels
+#: by CPU (Haswell/Zen, SkylakeX, …) and split work over as many threads as the machine has;
+#: kernels and split change the round-off, and the search amplifies round-off into another
+#: basin (``results/bench/machine.md``, variant ``BLAS kernels``: this CPU's own kernels
+#: instead of the pinned ones move the UR5 to a neighbouring optimum, ΔM/M 1e-3).
+#: ``Nehalem`` kernels run on every CPU NumPy's wheels support (their baseline is x86-64-v2)
+#: and one BLAS thread removes the split; CasADi's own OpenBLAS (IPOPT's MUMPS) is built for
+#: one CPU type anyway. A value already set in the environment is kept (``optdesign bench
+#: machine`` sets others), and the pin has no effect when NumPy was imported before this
+#: package; ``provenance.json`` records the kernels actually in use.
 PINNED_ENVIRONMENT = {"OPENBLAS_CORETYPE": "Nehalem", "OPENBLAS_NUM_THREADS": "1"}
 for _key, _value in PINNED_ENVIRONMENT.items():
     _os.environ.setdefault(_key, _value)
@@ -32,7 +32,19 @@ from optdesign.index import force_index  # noqa: E402
 from optdesign.patient import grid_targets, load_patient, optimisation_targets  # noqa: E402
 from optdesign.robots import Robot, load_robot  # noqa: E402
 
-__version__ = "0.1.0"
+
+def __getattr__(name: str):
+    """``__version__``: the package version, from git where the source is a checkout.
+
+    Computed when first read, as :func:`optdesign.results_format.source.package_version`
+    runs git.
+    """
+    if name == "__version__":
+        from optdesign.results_format.source import package_version
+
+        return package_version()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ConfigError",

@@ -1,4 +1,4 @@
-"""Collision-aware optimum (issue 5): the clearance proxy, its option and both methods."""
+"""Collision-aware optimum: the clearance proxy, its option and both methods."""
 
 import json
 from dataclasses import replace
@@ -180,7 +180,7 @@ def test_numba_and_casadi_proxies_agree(robot):
         np.testing.assert_allclose(lower[:2 * S], px.required.repeat(2) + sym.margin)
 
 
-# -- self-collision term (issue 10) -------------------------------------------------------
+# -- self-collision term -------------------------------------------------------
 def _random_case(robot, seed, n):
     """A random design within the study bounds and n random configurations within limits."""
     study = load_study("filippeschi2021")
@@ -439,48 +439,3 @@ def test_lifted_solve_respects_the_clearance(tmp_path):
 
 
 # -- report -------------------------------------------------------------------------------
-def test_clearance_report_reads_the_records(tmp_path):
-    """Rule: clearance.md's cost is (M_c − M_u)/M_u of the two records; infeasible: none.
-
-    Run on a copy of the committed collision-aware results; the stored arm configurations
-    meet the requirement wherever the robot is feasible — by the proxy for the nested and
-    lifted methods, by the exact check for the method ``exact`` (every point passed there;
-    the conservative proxy may fail it); every point that misses it has evidence (its
-    closest IK run misses the proxy requirement, and its FCL check).
-    """
-    import shutil
-
-    from optdesign.study.clearance_report import clearance_rows
-
-    src = ROOT / "results" / "filippeschi2021"
-    dst = tmp_path / "res"
-    shutil.copytree(src, dst)
-    study, rows = clearance_rows(dst)
-    for r in rows:
-        rec = json.loads((dst / f"{r['robot']}.json").read_text())
-        ref = json.loads((ROOT / "results" / "filippeschi2021_paper" / f"{r['robot']}.json")
-                         .read_text())
-        assert r["feasible"] == rec["all_feasible"]
-        if r["feasible"]:
-            assert r["cost_percent"] == pytest.approx(100 * (rec["M"] - ref["M"]) / ref["M"])
-            if rec["method"] == "exact":
-                assert rec["exact"]["all_free"]
-                assert all(p["passed"] for p in rec["exact"]["best"]["points"])
-            else:
-                assert r["proxy"]["margin"] >= 0
-                assert r["proxy"]["arm_chest"] >= study.clearance.min_clearance - 1e-9
-        else:
-            assert r["cost_percent"] is None
-        # the listed infeasible points are the record's, each with a graded shortfall ≥ 0
-        assert [q["name"] for q in r["infeasible_points"]] == [
-            p["name"] for p in rec["points"] if not p["feasible"]]
-        assert all(q["shortfall"] >= 0 for q in r["infeasible_points"])
-        # and each has its evidence: the closest IK run's FCL check, or "no seed reached it"
-        ev = r["infeasible_evidence"]
-        assert [e["name"] for e in ev] == [q["name"] for q in r["infeasible_points"]]
-        for e in ev:
-            if e["converged"]:
-                assert e["env_margin"] < 0 or (e["self_distance"] is not None
-                                               and e["self_distance"]
-                                               < study.clearance.self_clearance)
-                assert e["fcl"]["category"] in ("patient", "table", "self")

@@ -1,9 +1,16 @@
-"""Export of one stored optimum: ``<robot>.urdf``, ``meshes/``, ``configurations.json``."""
+"""Export of one stored optimum: ``<robot>.urdf``, its meshes, ``configurations.json``.
+
+The default export of a results folder, ``RESULTS_DIR/export_<robot>/``, references the meshes
+in ``RESULTS_DIR/meshes/``, one copy shared by the exports of every robot of the study (the UR5
+and the UR5+1 have the same links); an export into a folder of one's own (``out_dir``) copies
+them into ``OUT/meshes/``, so that the folder stands alone.
+"""
 
 from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 from optdesign.errors import InputError
@@ -11,6 +18,9 @@ from optdesign.export.urdf import robot_urdf
 from optdesign.results_format import read_design_record, record_path, write_json
 from optdesign.results_format.output import claim_output
 from optdesign.robots import load_robot
+
+#: Folder of the mesh files, in the results folder (default export) or in the out folder.
+MESHES = "meshes"
 
 
 def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path | None = None,
@@ -24,8 +34,9 @@ def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path 
 
     Args:
         results_dir: A study's results folder.
-        robot_name: The record's name (``ur5``, …), a plain name.
-        out_dir: Where to write (default ``RESULTS_DIR/export_<robot>``).
+        robot_name: The record's name (``ur5``, …).
+        out_dir: Where to write (default ``RESULTS_DIR/export_<robot>``, with the meshes in
+            ``RESULTS_DIR/meshes``; else the meshes in ``OUT/meshes``).
         formats: ``"urdf"`` and/or ``"mjcf"`` (:mod:`.urdf`, :mod:`.mjcf`).
         force: Replace the files of an earlier export in ``out_dir``.
         command: The command line, recorded in ``provenance.json``.
@@ -54,7 +65,9 @@ def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path 
     with claim_output(out, force=force, whole=False, outputs=outputs):
         out.mkdir(parents=True, exist_ok=True)
         _write_provenance(out, results_dir, path, formats, command)
-        return _write_export(out, robot, rec, robot_name, formats)
+        # a study's default exports share one copy of the meshes, RESULTS_DIR/meshes
+        meshes = results_dir / MESHES if out_dir is None else out / MESHES
+        return _write_export(out, robot, rec, robot_name, formats, meshes)
 
 
 def _write_provenance(out: Path, results_dir: Path, path: Path, formats, command: str) -> None:
@@ -71,14 +84,16 @@ def _write_provenance(out: Path, results_dir: Path, path: Path, formats, command
                                           "record_sha256": config_hash(path.read_text())}}))
 
 
-def _write_export(out: Path, robot, rec, robot_name: str, formats) -> list[Path]:
-    """The model files and ``configurations.json`` (:func:`export_record`)."""
+def _write_export(out: Path, robot, rec, robot_name: str, formats, meshes: Path
+                  ) -> list[Path]:
+    """The model files and ``configurations.json`` (:func:`export_record`), meshes in ``meshes``."""
+    mesh_ref = os.path.relpath(meshes, out).replace(os.sep, "/")
     targets = {n: [float(v) for v in q] for n, q in zip(rec.names, rec.q, strict=True)
                if all(math.isfinite(v) for v in q)}
     written = []
     if "urdf" in formats:
         urdf = out / f"{robot_name}.urdf"
-        urdf.write_text(robot_urdf(robot, mesh_dir=out / "meshes"))
+        urdf.write_text(robot_urdf(robot, mesh_dir=meshes, mesh_prefix=f"{mesh_ref}/"))
         written.append(urdf)
     if "mjcf" in formats:
         from optdesign.export.mjcf import scene_mjcf
@@ -86,7 +101,7 @@ def _write_export(out: Path, robot, rec, robot_name: str, formats) -> list[Path]
 
         mjcf = out / f"{robot_name}_scene.xml"
         mjcf.write_text(scene_mjcf(robot, load_patient(rec.patient), rec.p_s, targets,
-                                   out / "meshes"))
+                                   meshes, mesh_ref=mesh_ref))
         written.append(mjcf)
     configs = out / "configurations.json"
     configs.write_text(json.dumps({
