@@ -172,17 +172,65 @@ class Study:
         name, description, robot list, output folder, published values and raw text, which
         the worker objects (evaluators, solvers, judges) do not read. The robot's seeds
         enter through the items (the start points), not through the study.
+
+        The files the study reads enter by their contents, not their paths
+        (:func:`input_files_key`): each robot file and the URDF it names, the patient file
+        and the ``[robust]`` patients' files; so the same path holding other values (a
+        sweep cell's patient or robot written again after a ``[fixed]`` change) never
+        reuses a checkpoint, and a moved folder still does.
         """
         skip = ("path", "name", "description", "robots", "output", "published", "raw",
-                "robot_files")
+                "robot_files", "patient", "robust")
         key = {f: getattr(self, f) for f in self.__dataclass_fields__ if f not in skip}
-        # a robot file beside the study (a sweep cell's override) by its text, not its path
-        key["robot_files"] = {n: Path(f).read_text() for n, f in sorted(self.robot_files.items())}
+        key.update(input_files_key(self))
         return key
 
     def with_overrides(self, **kw) -> Study:
         """A copy with some fields replaced (e.g. ``seed``, ``output``)."""
         return replace(self, **kw)
+
+
+def _file_bytes(path: str | Path) -> str:
+    """SHA-256 of a file's bytes (``"unreadable"`` when it cannot be read)."""
+    import hashlib
+
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return "unreadable"
+
+
+def _patient_key(name: str) -> dict:
+    """The contents of a patient file named in a study (its name when it does not resolve)."""
+    try:
+        return {"patient_file": _file_bytes(resolve_data_file(name, "patient"))}
+    except (ConfigError, OSError, ValueError):
+        return {"patient_name": name}
+
+
+def input_files_key(study: Study) -> dict:
+    """The contents of every file a study reads besides its own: robots, URDFs, patients.
+
+    Returns:
+        ``{"robot_files": {name: {"toml": sha, "urdf": sha}}, "patient": {...}, "robust":
+        (settings, [patient contents])}``: SHA-256 digests of the files' bytes, so that
+        equal contents give equal keys wherever the files lie.
+    """
+    robots = {}
+    for n, f in sorted(study.robot_files.items()):
+        entry = {"toml": _file_bytes(f)}
+        try:
+            urdf = read_chain_spec(f).urdf
+        except ConfigError:
+            urdf = None
+        if urdf is not None:
+            entry["urdf"] = _file_bytes(urdf.path)
+        robots[n] = entry
+    robust = None
+    if study.robust is not None:
+        robust = {"settings": replace(study.robust, patients=()),
+                  "patients": [_patient_key(p) for p in study.robust.patients]}
+    return {"robot_files": robots, "patient": _patient_key(study.patient), "robust": robust}
 
 
 def _pair(t: Table, key: str) -> tuple[float, float]:

@@ -169,7 +169,14 @@ def cell_files(sweep, cell, folder: Path) -> Path:
     come from the repository's ``robots/``. Returns the path of ``study.toml``.
     """
     study, patient, patient_file = base_data(sweep)
-    study, patient = copy.deepcopy(study), copy.deepcopy(patient)
+    study = copy.deepcopy(study)
+    if "patient" in cell.overrides:  # the cell's own patient file, not the base study's
+        name = cell.overrides["patient"]
+        if not isinstance(name, str):
+            raise ConfigError(sweep.path, "patient", "a patient name or path", repr(name))
+        patient_file = resolve_data_file(name, "patient")
+        patient = load_toml(patient_file)
+    patient = copy.deepcopy(patient)
     touched_patient = False
     for key, value in cell.overrides.items():
         where, parts = _split(key)

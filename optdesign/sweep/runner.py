@@ -3,12 +3,15 @@
 Each cell runs the study pipeline (:func:`optdesign.study.pipeline.run_study`) in one worker
 (its own solves in that process, Numba on one thread), into ``OUT/cells/<cell id>/results``,
 and stores its table row in ``OUT/cells/<cell id>/row.json`` the moment it finishes (written
-to a temporary name, then renamed). A sweep started again skips the cells whose row exists,
-so an interrupted sweep (Ctrl-C, SIGKILL, a lost Dask worker) resumes where it stopped and
-gives the same table (a cell interrupted mid-way resumes from its study's checkpointed
-starts, :mod:`optdesign.study.pipeline`); a cell whose study fails is recorded with its
-error and the others go on. The cells are items of an
-:class:`~optdesign.optimize.executor.Executor` — the local process pool or Dask — so the
+to a temporary name, then renamed), with the cell's key (:func:`cell_key`: the whole merged
+study, the contents of its robot, URDF and patient files, the sweep's ``[run]`` settings and
+the code fingerprint). A sweep started again skips the cells whose row holds the key the
+cell has now, and computes again every cell whose inputs changed (a ``[fixed]`` setting, an
+axis value, a robot or patient file, the code), so an interrupted sweep (Ctrl-C, SIGKILL,
+a lost Dask worker) resumes where it stopped and gives the same table (a cell interrupted
+mid-way resumes from its study's checkpointed starts, :mod:`optdesign.study.pipeline`); a
+cell whose study fails is recorded with its error and the others go on. The cells are items
+of an :class:`~optdesign.optimize.executor.Executor` — the local process pool or Dask — so the
 table does not depend on where they ran.
 """
 
@@ -18,7 +21,7 @@ import time
 from pathlib import Path
 
 from optdesign.results_format import read_json
-from optdesign.results_format.files import json_text, write_atomic
+from optdesign.results_format.files import RecordError, json_text, write_atomic
 from optdesign.results_format.provenance import FILE as PROVENANCE
 from optdesign.results_format.provenance import provenance
 from optdesign.sweep.spec import Cell, Sweep, load_sweep
@@ -26,6 +29,47 @@ from optdesign.sweep.spec import Cell, Sweep, load_sweep
 
 def _atomic_json(path: Path, data) -> None:
     write_atomic(path, lambda tmp: tmp.write_text(json_text(data)))
+
+
+#: Keys of a cell's merged ``study.toml`` that name where the cell is, not what it computes
+#: (the patient file enters by its contents, :func:`~optdesign.study.config.input_files_key`).
+_LOCATION_KEYS = ("name", "output", "patient")
+
+
+def cell_key(sweep: Sweep, study) -> str:
+    """The key of a cell whose merged study is ``study`` (loaded from the cell's files).
+
+    A SHA-256 over the code fingerprint, the study's settings with the contents of the files
+    it reads (its checkpoint key), the merged study file's other entries and the sweep's
+    ``[run]`` settings; equal wherever the cell's files are written.
+    """
+    from optdesign.optimize.checkpoint import CheckpointStore
+
+    raw = {k: v for k, v in study.raw.items() if k not in _LOCATION_KEYS}
+    return CheckpointStore.key("sweep-cell", study, raw, sweep.figures, sweep.collisions)
+
+
+def cell_keys(sweep: Sweep) -> list[str]:
+    """The key of every cell (:func:`cell_key`), from its files written to a scratch folder."""
+    import tempfile
+
+    from optdesign.study.config import load_study
+    from optdesign.sweep.overrides import cell_files
+
+    with tempfile.TemporaryDirectory() as tmp:
+        return [cell_key(sweep, load_study(cell_files(sweep, c, Path(tmp) / c.id)))
+                for c in sweep.cells()]
+
+
+def stored_row(row_file: Path, key: str) -> dict | None:
+    """The row stored in ``row_file`` when it was computed from inputs of key ``key``."""
+    if not row_file.is_file():
+        return None
+    try:
+        row = read_json(row_file)
+    except RecordError:  # a torn or foreign file: the cell is computed again
+        return None
+    return row if isinstance(row, dict) and row.get("key") == key else None
 
 
 def cell_row(cell: Cell, results: Path) -> dict:
@@ -83,12 +127,15 @@ class CellRunner:
         cell = self.cells[index]
         folder = self.out / "cells" / cell.id
         row_file = folder / "row.json"
-        if row_file.exists():
-            return read_json(row_file)
         t0 = time.perf_counter()
+        key = None
         try:
             path = cell_files(self.sweep, cell, folder)
             study = load_study(path)
+            key = cell_key(self.sweep, study)
+            row = stored_row(row_file, key)
+            if row is not None:
+                return row
             run_study(study, folder / "results", executor=InProcessExecutor(), force=True,
                       figures=self.sweep.figures, collisions=self.sweep.collisions,
                       progress=False, command_line=f"{self.command} (cell {cell.id})",
@@ -98,6 +145,7 @@ class CellRunner:
             row = {"cell": cell.id, "index": cell.index, "params": cell.params, "robots": {},
                    "error": f"{type(exc).__name__}: {exc}"}
         row["wall_s"] = time.perf_counter() - t0
+        row["key"] = key
         _atomic_json(row_file, row)
         return row
 
@@ -119,10 +167,14 @@ def run_sweep(sweep: Sweep, out: Path, executor, *, progress: bool = True,
         "base_study": str(sweep.base), "cells": len(cells),
         "executor": type(executor).__name__, "workers": executor.workers}))
     (out / "sweep.toml").write_text(text)
-    done = [c.index for c in cells if (out / "cells" / c.id / "row.json").exists()]
-    todo = [c.index for c in cells if c.index not in done]
-    bar = _bar(progress, sweep.name, len(cells), len(done))
-    rows = {i: read_json(out / "cells" / cells[i].id / "row.json") for i in done}
+    keys = cell_keys(sweep)
+    rows = {}
+    for c, key in zip(cells, keys, strict=True):
+        row = stored_row(out / "cells" / c.id / "row.json", key)
+        if row is not None:
+            rows[c.index] = row
+    todo = [c.index for c in cells if c.index not in rows]
+    bar = _bar(progress, sweep.name, len(cells), len(rows))
     if todo:
         got = executor.map(CellRunner, (str(sweep.path), str(out), command), todo,
                            progress=(lambda _r: bar.update(1)) if bar else None)
