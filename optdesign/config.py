@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 from optdesign.errors import ConfigError
 
@@ -172,3 +172,51 @@ class Table:
         extra = sorted(set(self.data) - allowed)
         if extra:
             raise self.error(extra[0], f"one of the keys {sorted(allowed)}", "an unknown key")
+
+
+#: A closed range ``(lowest, highest)`` of a number in a data file.
+Range = tuple[float, float]
+
+
+def _limit_targets(data: Any, parts: list[str], prefix: str):
+    """``(dotted key, value)`` of every entry a limit key names (a part may be a pattern)."""
+    from fnmatch import fnmatchcase
+
+    if not parts:
+        yield prefix, data
+        return
+    head, rest = parts[0], parts[1:]
+    if isinstance(data, list):
+        for i, x in enumerate(data):  # an array of tables: each entry
+            yield from _limit_targets(x, parts, f"{prefix}[{i}]")
+        return
+    if not isinstance(data, dict):
+        return
+    for k, v in data.items():
+        if fnmatchcase(str(k), head) and (not rest or isinstance(v, (dict, list))):
+            yield from _limit_targets(v, rest, f"{prefix}.{k}" if prefix else k)
+
+
+def check_limits(path: str | Path, data: Mapping[str, Any], limits: Mapping[str, Range]) -> None:
+    """Every number a limit key names lies in its range (a data file's sizes, :class:`Range`).
+
+    ``limits`` maps dotted keys to their closed ranges. A part of a key may be a pattern
+    (``hopping.*.generations``: every robot's sub-table; ``bounds.*_deg``); an entry takes the
+    range of the first key that names it, in the table's order. An array of tables is
+    entered entry by entry, and a list value has each of its numbers checked. Entries that
+    are absent or not numbers are left to the typed accessors of the loader.
+
+    Raises:
+        ConfigError: A number outside its range (names the file, the key and the range).
+    """
+    seen: set[str] = set()
+    for key, (lo, hi) in limits.items():
+        for dotted, v in _limit_targets(data, key.split("."), ""):
+            if dotted in seen:
+                continue
+            seen.add(dotted)
+            for x in (v if isinstance(v, list) else [v]):
+                if isinstance(x, bool) or not isinstance(x, (int, float)):
+                    continue
+                if not (lo <= x <= hi):  # NaN fails too
+                    raise ConfigError(path, dotted, f"a number in [{lo:g}, {hi:g}]", repr(v)[:80])

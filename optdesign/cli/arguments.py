@@ -12,10 +12,24 @@ A command is a :class:`Command`: its name, help line, ``add_arguments(parser)`` 
 from __future__ import annotations
 
 import argparse
+import math
 from dataclasses import dataclass
 from typing import Callable
 
 from optdesign.collision.settings import DEFAULT_LIFT
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (exit status 2).
+
+    ``optdesign <command>: error: <what> (see optdesign <command> --help)``, without the
+    usage block argparse prints by default; the sub-command parsers are of this class too.
+    """
+
+    def error(self, message: str):
+        """Print the one-line error and exit with status 2."""
+        one = message.replace("\n", " ")
+        self.exit(2, f"{self.prog}: error: {one} (see {self.prog} --help)\n")
 
 
 @dataclass(frozen=True)
@@ -39,22 +53,57 @@ def positive_int(text: str) -> int:
     return value
 
 
+#: The most processes a command starts on this machine or asks of a cluster.
+MAX_WORKERS = 256
+
+
+def int_in(lo: int, hi: int) -> Callable[[str], int]:
+    """An ``argparse`` type: an integer in ``[lo, hi]``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"expected an integer in [{lo}, {hi}], got {value}")
+        return value
+
+    parse.__name__ = f"integer in [{lo}, {hi}]"
+    return parse
+
+
+def float_in(lo: float, hi: float) -> Callable[[str], float]:
+    """An ``argparse`` type: a number in ``[lo, hi]`` (NaN refused)."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"expected a number in [{lo:g}, {hi:g}], got "
+                                             f"{value}")
+        return value
+
+    parse.__name__ = f"number in [{lo:g}, {hi:g}]"
+    return parse
+
+
 def positive_float(text: str) -> float:
     """``text`` as a number > 0 (an ``argparse`` type)."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {value}")
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {value}")
     return value
 
 
 def add_workers(p: argparse.ArgumentParser, *, default: int = 2,
                 what: str = "processes for the local solves") -> None:
-    """``--workers N``: how many processes (a positive integer)."""
-    p.add_argument("--workers", type=positive_int, default=default, metavar="N",
-                   help=f"{what} (default {default})")
+    """``--workers N``: how many processes (an integer in [1, :data:`MAX_WORKERS`])."""
+    p.add_argument("--workers", type=int_in(1, MAX_WORKERS), default=default, metavar="N",
+                   help=f"{what} (default {default}, at most {MAX_WORKERS})")
 
 
 def add_robots(p: argparse.ArgumentParser, *, help: str, default=None) -> None:

@@ -6,7 +6,7 @@ import argparse
 import importlib
 
 from optdesign.bench import BENCHMARKS
-from optdesign.cli.arguments import Command
+from optdesign.cli.arguments import Command, OneLineParser
 from optdesign.errors import OptdesignError
 
 
@@ -28,7 +28,7 @@ def _args(p: argparse.ArgumentParser) -> None:
 
 def _bench(args) -> int:
     mod = _module(args.name)
-    sub = argparse.ArgumentParser(prog=f"optdesign bench {args.name}")
+    sub = OneLineParser(prog=f"optdesign bench {args.name}")
     # the common options are accepted after the name too (``bench ik --quick``)
     sub.add_argument("--quick", action="store_true", default=argparse.SUPPRESS)
     sub.add_argument("--out", default=argparse.SUPPRESS)

@@ -9,7 +9,15 @@ import argparse
 import math
 from dataclasses import replace
 
-from optdesign.cli.arguments import Command, add_lift, add_results_dir, add_robots, add_workers
+from optdesign.cli.arguments import (
+    Command,
+    add_lift,
+    add_results_dir,
+    add_robots,
+    add_workers,
+    float_in,
+    int_in,
+)
 from optdesign.collision.settings import DEFAULT_LIFT, LINK_SHAPES, CheckSettings
 
 
@@ -19,24 +27,25 @@ def _args(p: argparse.ArgumentParser) -> None:
     add_lift(p)
     p.add_argument("--no-plan", action="store_true",
                    help="do not plan: moves whose straight path is in contact fail")
-    p.add_argument("--plan-time", type=float, default=d.plan_time,
+    p.add_argument("--plan-time", type=float_in(1e-3, 3600.0), default=d.plan_time,
                    help=f"wall-time cap of one planning query [s] (default {d.plan_time})")
-    p.add_argument("--plan-checks", type=int, default=d.plan_checks,
+    p.add_argument("--plan-checks", type=int_in(1, 10**8), default=d.plan_checks,
                    help=f"motion checks allowed per planning query (default {d.plan_checks})")
-    p.add_argument("--plan-budget", type=float, default=d.plan_budget,
+    p.add_argument("--plan-budget", type=float_in(0.0, 86_400.0), default=d.plan_budget,
                    help=f"planning time per robot after which no query starts [s] "
                         f"(default {d.plan_budget})")
-    p.add_argument("--plan-seed", type=int, default=d.plan_seed,
+    p.add_argument("--plan-seed", type=int_in(0, 2**31 - 1), default=d.plan_seed,
                    help=f"OMPL seed of the first query (default {d.plan_seed})")
     p.add_argument("--sequence", nargs="+", metavar="POINT",
                    help="point names of an examination sequence: check consecutive "
                         "transitions only (default: every pair)")
-    p.add_argument("--contact-length", type=float, default=d.contact_length,
+    p.add_argument("--contact-length", type=float_in(0.0, 1.0), default=d.contact_length,
                    help=f"probe contact zone not checked against the chest [m] "
                         f"(default {d.contact_length})")
-    p.add_argument("--probe-radius", type=float, default=d.probe_radius,
+    p.add_argument("--probe-radius", type=float_in(0.0, 1.0), default=d.probe_radius,
                    help=f"probe body radius [m] (default {d.probe_radius})")
-    p.add_argument("--joint-step-deg", type=float, default=math.degrees(d.joint_step),
+    p.add_argument("--joint-step-deg", type=float_in(1e-3, 90.0),
+                   default=math.degrees(d.joint_step),
                    help="largest joint step between path samples [deg] (default 1)")
     p.add_argument("--link-shapes", choices=LINK_SHAPES, default=d.link_shapes,
                    help="convex slab covers confirmed on the meshes, or BVH meshes only")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from optdesign.cli.arguments import Command
+from optdesign.cli.arguments import Command, int_in
 
 
 # --- optdesign robots ------------------------------------------------------------------
@@ -47,8 +47,9 @@ def _robots(args) -> int:
 # --- optdesign kappa -------------------------------------------------------------------
 def _kappa_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("names", nargs="*", help="robot names or TOML paths (default: all)")
-    p.add_argument("--samples", type=int, default=2000, help="random configurations")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--samples", type=int_in(1, 1_000_000), default=2000,
+                   help="random configurations (at most 10⁶)")
+    p.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
 
 
 def _kappa(args) -> int:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 from pathlib import Path
 
 from optdesign.cli.arguments import Command
@@ -15,6 +17,8 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="DIR",
                    help="output folder (default results/control/<scenario>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--dry-run", action="store_true",
+                   help="validate the scenario and print its size only")
 
 
 #: Scenario kinds of control simulator II (issue 14, :mod:`optdesign.cooperative`).
@@ -35,6 +39,19 @@ def _kind(name: str) -> str | None:
         return None
 
 
+def _steps(scenario) -> tuple[int, int]:
+    """``(simulated steps of all cases, the notice threshold)`` of a scenario of either kind."""
+    if hasattr(scenario, "timestep"):  # simulator I: plant steps
+        from optdesign.control.scenario import NOTICE_STEPS
+
+        per_case = scenario.duration / scenario.timestep
+    else:  # simulator II: control steps
+        from optdesign.cooperative.scenario import NOTICE_STEPS
+
+        per_case = scenario.duration * scenario.rate
+    return int(math.ceil(per_case)) * len(scenario.cases), NOTICE_STEPS
+
+
 def _simulate(args) -> int:
     from optdesign.config import REPO_ROOT
 
@@ -46,6 +63,14 @@ def _simulate(args) -> int:
         from optdesign.control.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
+    steps, notice = _steps(scenario)
+    if args.dry_run:
+        n = len(scenario.cases)
+        print(f"{scenario.name}: {n} case{'s' if n != 1 else ''}, {steps:,} simulated steps in all")
+        return 0
+    if steps > notice:
+        print(f"note: {scenario.name} is a large run: {steps:,} simulated steps (more than "
+              f"{notice:,})", file=sys.stderr)
     out = Path(args.out) if args.out else REPO_ROOT / "results" / "control" / scenario.name
     metrics = run_scenario(scenario, out, progress=not args.no_progress)
     for c in metrics["claims"]:

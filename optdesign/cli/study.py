@@ -12,6 +12,8 @@ from optdesign.cli.arguments import (
     add_results_dir,
     add_robots,
     add_workers,
+    float_in,
+    int_in,
     positive_int,
 )
 from optdesign.errors import InputError
@@ -27,7 +29,7 @@ def _run_args(p: argparse.ArgumentParser) -> None:
                    help="run the local solves on a Dask cluster: a scheduler address "
                         "(tcp://host:8786) or 'local' for a LocalCluster of --workers "
                         "processes (the results do not depend on it)")
-    p.add_argument("--seed", type=int, help="override the study's random seed")
+    p.add_argument("--seed", type=int_in(0, 2**32 - 1), help="override the study's random seed")
     p.add_argument("--starts", type=positive_int,
                    help="override the number of starts per robot")
     add_robots(p, help="only these robots of the study")
@@ -49,6 +51,7 @@ def _run(args) -> int:
 
     study = with_overrides(load_study(args.study), seed=args.seed, starts=args.starts,
                            robots=args.robots)
+    size_notice(study)
     cmd = "optdesign run " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["run"] else "optdesign run"
     with make_executor(args.workers, args.scheduler) as executor:
         run_study(study, Path(args.out) if args.out else None, executor=executor,
@@ -56,6 +59,16 @@ def _run(args) -> int:
                   collisions=not args.no_collisions, progress=not args.no_progress,
                   command_line=cmd, resume=not args.no_checkpoints, fresh=args.fresh)
     return 0
+
+
+def size_notice(study, cells: int = 1) -> None:
+    """One line on stderr before a run expected to need more than NOTICE_SOLVES solves."""
+    from optdesign.study.config import NOTICE_SOLVES, expected_solves
+
+    n = cells * expected_solves(study)
+    if n > NOTICE_SOLVES:
+        print(f"note: {study.name} is a large run: about {n:,} NLP solves expected (more than "
+              f"{NOTICE_SOLVES:,}); Ctrl-C stops it, the same command resumes", file=sys.stderr)
 
 
 def _compare_args(p: argparse.ArgumentParser) -> None:
@@ -139,7 +152,7 @@ def _check(args) -> int:
 
 def _sensitivity_args(p: argparse.ArgumentParser) -> None:
     add_results_dir(p, "results folder of a study run")
-    p.add_argument("--kappa", nargs="+", type=float, default=list(DEFAULT_KAPPAS),
+    p.add_argument("--kappa", nargs="+", type=float_in(1.0, 1e8), default=list(DEFAULT_KAPPAS),
                    help="κ̃ values to evaluate")
 
 
@@ -169,14 +182,16 @@ def _infeasibility_args(p: argparse.ArgumentParser) -> None:
 
     add_results_dir(p, "results folder of a collision-aware study (a [clearance] table)")
     p.add_argument("--robot", required=True, help="robot whose record to investigate")
-    p.add_argument("--samples", type=int, default=2048,
+    p.add_argument("--samples", type=int_in(1, 1_000_000), default=2048,
                    help="Sobol designs of the global scan (default 2048)")
     p.add_argument("--slice", nargs=2, default=list(SLICE_DEFAULT), metavar=("A", "B"),
                    help="two design variables of the slice (default x_s z_s)")
-    p.add_argument("--n", type=int, default=15, help="slice grid values per variable")
-    p.add_argument("--grid-points", type=int, default=721,
+    p.add_argument("--n", type=int_in(2, 1_000), default=15,
+                   help="slice grid values per variable")
+    p.add_argument("--grid-points", type=int_in(2, 100_000), default=721,
                    help="values of the redundant joint for the failing points (default 721)")
-    p.add_argument("--seed", type=int, default=0, help="scrambling seed of the scan")
+    p.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0,
+                   help="scrambling seed of the scan")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 

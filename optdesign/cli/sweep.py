@@ -6,13 +6,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from optdesign.cli.arguments import Command
+from optdesign.cli.arguments import MAX_WORKERS, Command, int_in
 
 
 def _sweep_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("sweep", help="a sweep of studies/sweeps/ (smoke, …) or a path to one")
     p.add_argument("--out", metavar="DIR", help="results folder (default results/sweeps/<name>)")
-    p.add_argument("--workers", type=int, default=1,
+    p.add_argument("--workers", type=int_in(1, MAX_WORKERS), default=1,
                    help="cells at the same time on this machine (default 1)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the cells on a Dask cluster: a scheduler address "
@@ -34,6 +34,14 @@ def _sweep(args) -> int:
             print(c.id, c.params)
         print(f"{len(cells)} cells of base study {sweep.base.name}")
         return 0
+    from optdesign.study.config import NOTICE_SOLVES
+    from optdesign.sweep.runner import expected_solves
+
+    n = expected_solves(sweep)
+    if n > NOTICE_SOLVES:
+        print(f"note: sweep {sweep.name} is a large run: {len(cells)} cells, about {n:,} NLP "
+              f"solves expected (more than {NOTICE_SOLVES:,}); Ctrl-C stops it, the same "
+              "command resumes", file=sys.stderr)
     out = Path(args.out) if args.out else REPO_ROOT / "results" / "sweeps" / sweep.name
     command = "optdesign " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["sweep"] else \
         f"optdesign sweep {args.sweep}"

@@ -16,12 +16,27 @@ from pathlib import Path
 
 import numpy as np
 
-from optdesign.config import REPO_ROOT, Table, load_toml, resolve_named_file
+from optdesign.config import REPO_ROOT, Table, check_limits, load_toml, resolve_named_file
 from optdesign.control.controller import AXIS_MODES, JLA_MODES, MODES
 from optdesign.control.plant import INTEGRATORS
 from optdesign.control.skin import SkinModel
 
 KINDS = ("line", "self_rotation", "examination")
+
+#: The range of every duration, rate and size of a scenario file [s, -]. The shipped
+#: scenarios simulate 16–65 s at 1 ms; an hour at 10 μs (:data:`MAX_STEPS`) is the most a
+#: file may ask for, so that no accepted scenario fills the memory with its trajectory or
+#: runs for days. Leg and press times lie within the duration (checked on load).
+LIMITS = {"duration": (1e-3, 3_600.0), "plant.timestep": (1e-5, 0.01),
+          "plant.record_every": (1, 1_000_000), "*.t_start": (0.0, 3_600.0),
+          "*.move_time": (1e-3, 3_600.0), "*.press_time": (1e-3, 3_600.0),
+          "*.settle_time": (1e-3, 3_600.0), "examination.joint_speed": (1e-2, 100.0),
+          "*.length": (1e-6, 10.0), "*.force": (1e-6, 1e4),
+          "force.release_time": (1e-6, 3_600.0)}
+#: The most simulated steps (duration / timestep) of one case of a scenario.
+MAX_STEPS = 20_000_000
+#: More steps than this (all cases together) and ``optdesign simulate`` says so first.
+NOTICE_STEPS = 2_000_000
 DAMPINGS = ("velocity", "velocity_error")
 
 
@@ -139,6 +154,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     """
     path = resolve_named_file(name_or_path, "studies", "control", "scenario")
     root = Table(load_toml(path), path)
+    check_limits(path, root.data, LIMITS)
     root.unknown_keys({"name", "title", "source", "kind", "robot", "design", "duration",
                        "plant", "skin", "controller", "axis", "force", "jla", "cases",
                        *KINDS})
@@ -194,6 +210,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if len(set(names)) != len(names):
         raise root.error("cases", "unique case names", names)
     duration = root.number("duration", positive=True)
+    if duration / timestep > MAX_STEPS:
+        raise root.error("duration", f"at most {MAX_STEPS:,} steps of plant.timestep = "
+                         f"{timestep:g} s (duration / timestep)", duration)
     reference = _reference(root, kind)
     for key in ("t_start",):
         if key in reference and reference[key] + reference["move_time"] > duration:

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from optdesign.config import REPO_ROOT, Table, data_dir, load_toml
+from optdesign.config import REPO_ROOT, Table, check_limits, data_dir, load_toml
 from optdesign.cooperative import fixtures as fx
 from optdesign.cooperative.admittance import COMPENSATIONS
 from optdesign.cooperative.inversion import INVERSIONS
@@ -38,6 +38,20 @@ CLASSES = ("target", "axis", "rotation", "plane", "two_axes", "cylinder", "cone"
 CURVES = ("sinus", "circle", "knots")
 TCPS = ("flange", "probe", "offset")
 TABLES = ("5.1", "5.2", "5.3", "5.9.1", "6.1", "6.2", "6.5.2", "echo_spin", "echo_cone")
+
+#: The range of every duration, rate and size of a cooperative scenario file. The shipped
+#: scenarios run 30–60 s at 200 Hz; at most an hour at 10 kHz (:data:`MAX_STEPS`), so that
+#: no accepted file fills the memory with its trajectory or runs for days. The fixture's
+#: counts (``segments``, ``periods``) and lengths [mm] are bounded for the same reason.
+LIMITS = {"duration_s": (1e-3, 3_600.0), "rate_hz": (1.0, 10_000.0),
+          "robot.inner_lag_s": (1e-4, 10.0), "fixture.segments": (0, 100_000),
+          "fixture.periods": (1e-3, 10_000.0), "fixture.*_mm": (-10_000.0, 10_000.0),
+          "operator.period_s": (1e-3, 3_600.0), "operator.hold_s": (0.0, 3_600.0),
+          "operator.noise_tau_s": (1e-4, 3_600.0), "operator.seed": (0, 2**32 - 1)}
+#: The most control steps (duration × rate) of one case of a scenario.
+MAX_STEPS = 20_000_000
+#: More steps than this (all cases together) and ``optdesign simulate`` says so first.
+NOTICE_STEPS = 2_000_000
 
 _TOP = {"kind", "title", "source", "duration_s", "rate_hz", "frame_yaw_deg", "robot",
         "fixture", "law", "inversion", "operator", "paper", "cases", "notes"}
@@ -274,6 +288,10 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
     """
     path = _resolve(path_or_name)
     root = Table(load_toml(path), path)
+    check_limits(path, root.data, LIMITS)
+    if root.number("duration_s", positive=True) * root.number("rate_hz", 200.0) > MAX_STEPS:
+        raise root.error("duration_s", f"at most {MAX_STEPS:,} control steps "
+                         "(duration_s × rate_hz)", root.raw("duration_s"))
     root.unknown_keys(_TOP)
     kind = root.string("kind", choices=KINDS)
     rob = root.table("robot")

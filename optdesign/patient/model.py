@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from optdesign.config import Table, load_toml, resolve_data_file
+from optdesign.config import Table, check_limits, load_toml, resolve_data_file
 from optdesign.errors import InputError
 
 WINDOW_IDS = ("E1", "E2", "E3", "E4", "E5")
@@ -218,6 +218,12 @@ class Patient:
 
 
 # --------------------------------------------------------------------------- loading
+#: The range of every number of a patient file: the grids' counts, the windows' clock
+#: positions [h], and every length [m] within 5 m of S (a chest, a table, a heart beyond
+#: that is not a patient's).
+LIMITS = {"*.n_lateral": (2, 100), "*.n_longitudinal": (2, 100), "windows.clock": (0.0, 12.0),
+          "*.*": (-5.0, 5.0)}
+
 
 
 def _range(t: Table, key: str) -> tuple[float, float]:
@@ -278,6 +284,7 @@ def load_patient(name_or_path: str | Path = "average") -> Patient:
     """
     path = resolve_data_file(name_or_path, "patient")
     root = Table(load_toml(path), path)
+    check_limits(path, root.data, LIMITS)
     root.unknown_keys(_TOP_KEYS)
     name = root.string("name")
     description = root.string("description", "")

@@ -150,8 +150,9 @@ def read_json(path: str | Path) -> dict:
     path = Path(path)
     try:
         data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise RecordError(path, "<file>", f"not readable JSON ({exc})") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise RecordError(path, "<file>", f"not readable JSON ({type(exc).__name__}: "
+                          f"{exc})"[:300]) from None
     if not isinstance(data, dict):
         raise RecordError(path, "<file>", f"expected a JSON object, found {type(data).__name__}")
     return data

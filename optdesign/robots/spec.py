@@ -21,10 +21,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
-from optdesign.config import Table, load_toml, resolve_data_file
+from optdesign.config import Table, check_limits, load_toml, resolve_data_file
 from optdesign.errors import ConfigError, InputError, OptdesignError
 
 CONVENTIONS = ("standard", "modified", "urdf")
+
+#: The range of every number of a robot file (SI: m, kg, N or N m; ``*_deg``: degrees). A
+#: link, a tool offset or a design default beyond 10 m, an effort beyond 10⁶, a joint range
+#: beyond two turns is not a robot of this problem; the index's κ̃ and length scale are
+#: bounded away from over- and underflow.
+LIMITS = {"design.*": (-10.0, 10.0), "joints.a": (-10.0, 10.0), "joints.d": (-10.0, 10.0),
+          "joints.*_deg": (-720.0, 720.0), "joints.limits": (-10.0, 10.0),
+          "joints.effort": (1e-6, 1e6), "tool.*_deg": (-720.0, 720.0),
+          "tool.contact_offset": (0.0, 1.0), "tool.*": (-10.0, 10.0),
+          "index.length_scale": (1e-3, 10.0), "index.kappa_max": (1.0, 1e8),
+          "dynamics.carriage_mass": (1e-6, 1e4), "dynamics.carriage_size": (1e-6, 10.0),
+          "dynamics.axis_speed_limit": (1e-6, 100.0), "dynamics.armature": (0.0, 1e3)}
 
 #: Prefix of a ``[urdf] file`` inside the installed example-robot-data package.
 EXAMPLE_ROBOT_DATA = "example-robot-data:"
@@ -207,6 +219,7 @@ def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
     """
     path = resolve_data_file(name_or_path, "robots")
     root = Table(load_toml(path), path)
+    check_limits(path, root.data, LIMITS)
     root.unknown_keys(
         {"name", "title", "convention", "source", "design", "tool", "index", "joints", "dynamics",
          "urdf"}

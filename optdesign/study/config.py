@@ -1,4 +1,10 @@
-"""Study settings read from ``studies/*.toml`` (robots, patient, bounds, weights, solvers)."""
+"""Study settings read from ``studies/*.toml`` (robots, patient, bounds, weights, solvers).
+
+Every size a study file sets (starts, iterations, evaluations, grid sizes, bounds, weights)
+has a stated range, :data:`LIMITS`, checked on load: no accepted file runs for days or
+exhausts memory unasked. A study whose expected size is large (:func:`expected_solves`
+above :data:`NOTICE_SOLVES`) is still accepted; ``optdesign run`` says so before it starts.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +16,7 @@ from typing import Mapping
 import numpy as np
 
 from optdesign.clearance.settings import ClearanceSettings, parse_clearance
-from optdesign.config import REPO_ROOT, Table, load_toml, resolve_data_file
+from optdesign.config import REPO_ROOT, Table, check_limits, load_toml, resolve_data_file
 from optdesign.errors import ConfigError
 from optdesign.index import PENALTY, wrench_weights
 from optdesign.optimize.exchange import ExchangeSettings
@@ -28,6 +34,50 @@ from optdesign.robots import read_chain_spec
 
 __all__ = ["HoppingSettings", "IKSettings", "LiftedSettings", "MultistartSettings",
            "RobustSettings", "Study", "load_study"]
+
+#: The range of every size and number of a study file (:func:`optdesign.config.check_limits`).
+#: The upper ends lie far above the shipped studies' values (64 starts, 400 evaluations, 721
+#: grid values) and below what would run for weeks or fill the memory: ~10⁴ starts of ~10⁵
+#: evaluations, a grid of 10⁵ values per point. Bounds are in m and rad (``*_deg``: degrees):
+#: a placement or a tool beyond 10 m is not a tele-echography cell. Forces, moments and κ̃
+#: are positive weights of the index, bounded away from over- and underflow.
+LIMITS: dict[str, tuple[float, float]] = {
+    "seed": (0, 2**32 - 1),
+    "bounds.*_deg": (-720.0, 720.0), "bounds.*": (-10.0, 10.0),
+    "index.axial_force": (1e-6, 1e6), "index.lateral_force": (1e-6, 1e6),
+    "index.lateral_moment": (1e-6, 1e6), "index.axial_moment": (1e-6, 1e6),
+    "index.penalty": (1e-12, 1e12), "index.kappa_max.*": (1.0, 1e8),
+    "ik.seeds": (1, 256), "ik.max_iter": (1, 10_000), "ik.seed": (0, 2**32 - 1),
+    "ik.tol_pos": (1e-15, 1e-2), "ik.tol_rot": (1e-15, 1e-2),
+    "multistart.starts": (1, 10_000), "multistart.max_local_iterations": (1, 100_000),
+    "multistart.max_local_evaluations": (1, 100_000),
+    "multistart.function_tolerance": (1e-16, 1.0), "multistart.x_tolerance": (1e-12, 1.0),
+    "multistart.fd_step": (1e-12, 0.1),
+    "lifted.starts": (1, 1_000), "lifted.max_iter": (1, 100_000), "lifted.tol": (1e-14, 1.0),
+    "lifted.rounds": (1, 100), "lifted.from_starts": (1, 10_000),
+    **{f"hopping{sub}.{k}": (0 if k == "coordinate_moves" else 1, hi) for sub in ("", ".*")
+       for k, hi in (("elite", 100), ("per_elite", 1_000), ("generations", 10_000),
+                     ("patience", 10_000), ("polish_generations", 10_000),
+                     ("polish_patience", 10_000), ("chains", 1_000),
+                     ("coordinate_moves", 1_000))},
+    "exchange.elites": (1, 100), "exchange.candidates": (1, 10_000),
+    "exchange.max_exchanges": (1, 10_000),
+    "exact.grid_points": (2, 100_000), "exact.checks": (1, 1_000),
+    "exact.evaluations": (1, 1_000_000), "exact.population": (2, 10_000),
+    "exact.restarts": (0, 100), "exact.restart_evaluations": (1, 1_000_000),
+    "exact.restart_shrink": (1.0, 1e3),
+    "descent.elites": (0, 100), "descent.grid_points": (2, 100_000),
+    "descent.bisections": (0, 200), "descent.rounds": (0, 1_000),
+    "descent.cma_evaluations": (0, 1_000_000), "descent.cma_popsize": (2, 10_000),
+    "descent.swap_solves": (0, 100_000), "descent.swap_per_point": (1, 1_000),
+    "descent.kick_passes": (0, 1_000), "descent.settle_solves": (0, 100_000),
+    "robust.polish_iterations": (1, 10_000),
+    "clearance.nlp_max_wall_time": (1e-3, 3_600.0),
+}
+
+#: A study expected to need more NLP solves than this (:func:`expected_solves`) is announced
+#: by ``optdesign run`` before it starts (the default study needs ~3·10³: hours on 2 cores).
+NOTICE_SOLVES = 20_000
 
 METHODS = ("nested", "lifted", "hopping", "exchange", "exact")
 LOCAL_SOLVERS = ("L-BFGS-B", "Powell", "Nelder-Mead")
@@ -233,6 +283,34 @@ def input_files_key(study: Study) -> dict:
     return {"robot_files": robots, "patient": _patient_key(study.patient), "robust": robust}
 
 
+def expected_solves(study: Study) -> int:
+    """An upper estimate of the NLP solves (and exact judgements) a study runs.
+
+    Per robot: the nested MultiStart's local solves (``multistart.starts``); with
+    ``lifted``, ``lifted.starts × lifted.rounds`` IPOPT solves; with ``hopping``, per chain
+    ``elite × per_elite`` solves per generation of the coarse and the fine stage; with
+    ``exchange``, ``elites × max_exchanges``; with ``exact``, its evaluations and those of
+    its restarts; with ``[robust]``, the starts once per patient. Compared with
+    :data:`NOTICE_SOLVES` by ``optdesign run``.
+    """
+    total = 0
+    for r in study.robots:
+        n = study.multistart.starts
+        if "lifted" in study.methods:
+            n += study.lifted.starts * study.lifted.rounds
+        if "hopping" in study.methods:
+            h = study.hopping_for(r)
+            n += h.chains * h.elite * h.per_elite * (h.generations + h.polish_generations)
+        if "exchange" in study.methods:
+            n += study.exchange.elites * study.exchange.max_exchanges
+        if "exact" in study.methods:
+            n += study.exact.evaluations + study.exact.restarts * study.exact.restart_evaluations
+        if study.robust is not None:
+            n *= len(study.robust.patients)
+        total += n
+    return total
+
+
 def _pair(t: Table, key: str) -> tuple[float, float]:
     lo, hi = t.vector(key, 2)
     if not lo < hi:
@@ -412,6 +490,7 @@ def load_study(name_or_path: str | Path) -> Study:
     """
     path = resolve_data_file(name_or_path, "studies")
     root = Table(load_toml(path), path)
+    check_limits(path, root.data, LIMITS)
     root.unknown_keys({"name", "description", "patient", "robots", "methods", "seed", "output",
                        "bounds", "index", "ik", "multistart", "lifted", "published", "clearance",
                        "hopping", "exchange", "exact", "robust", "descent"})

@@ -47,13 +47,17 @@ def with_overrides(study: Study, *, seed: int | None = None, starts: int | None 
     """The study with a command line's overrides: seed, starts per robot, robot subset.
 
     Raises:
-        InputError: ``starts`` < 1, or a robot that is not in the study.
+        InputError: ``starts`` outside the study files' range, or a robot that is not in
+            the study.
     """
     if seed is not None:
         study = study.with_overrides(seed=seed)
     if starts is not None:
-        if starts < 1:
-            raise InputError(f"--starts must be >= 1, got {starts}")
+        from optdesign.study.config import LIMITS
+
+        lo, hi = LIMITS["multistart.starts"]
+        if not lo <= starts <= hi:
+            raise InputError(f"--starts must be in [{lo}, {hi}], got {starts}")
         study = study.with_overrides(multistart=replace(study.multistart, starts=starts))
     if robots:
         unknown = [r for r in robots if r not in study.robots]

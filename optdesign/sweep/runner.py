@@ -61,6 +61,19 @@ def cell_keys(sweep: Sweep) -> list[str]:
                 for c in sweep.cells()]
 
 
+def expected_solves(sweep: Sweep) -> int:
+    """The NLP solves the sweep's cells are expected to need in all (each cell's study's)."""
+    import tempfile
+
+    from optdesign.study.config import expected_solves as study_solves
+    from optdesign.study.config import load_study
+    from optdesign.sweep.overrides import cell_files
+
+    with tempfile.TemporaryDirectory() as tmp:
+        return sum(study_solves(load_study(cell_files(sweep, c, Path(tmp) / c.id)))
+                   for c in sweep.cells())
+
+
 def stored_row(row_file: Path, key: str) -> dict | None:
     """The row stored in ``row_file`` when it was computed from inputs of key ``key``."""
     if not row_file.is_file():

@@ -30,6 +30,11 @@ from optdesign.config import Table, load_toml, resolve_data_file, resolve_named_
 
 PREFIXES = ("patient.", "robot.")
 
+#: The sizes of a sweep file: ``range.num`` values of one axis and the cells in all (each
+#: cell a full study; the shipped sweeps have 2 to 9). Each cell's own sizes are the study
+#: file's (:data:`optdesign.study.config.LIMITS`), checked when the cells are validated.
+LIMITS = {"range_num": (1, 1_000), "cells": (1, 10_000)}
+
 
 @dataclass(frozen=True)
 class Axis:
@@ -123,6 +128,8 @@ def _one(t: Table) -> tuple[str, list]:
     r.unknown_keys({"start", "stop", "num"})
     start, stop = r.number("start"), r.number("stop")
     num = r.integer("num", minimum=1)
+    if num > LIMITS["range_num"][1]:
+        raise r.error("num", f"an integer in {list(LIMITS['range_num'])}", num)
     if num == 1 and start != stop:
         raise r.error("num", "num >= 2 for a range with start != stop", num)
     vals = [start + (stop - start) * i / (num - 1) if num > 1 else start for i in range(num)]
@@ -150,6 +157,10 @@ def load_sweep(name_or_path: str | Path) -> Sweep:
     dup = sorted({k for k in keys if keys.count(k) > 1} | (set(keys) & set(fixed)))
     if dup:
         raise root.error("axes", "each key swept once and not also fixed", dup)
+    cells = math.prod(len(a.steps) for a in axes)
+    if cells > LIMITS["cells"][1]:
+        raise root.error("axes", f"at most {LIMITS['cells'][1]} cells (the product of the "
+                         "axes' lengths)", cells)
     rt = root.table("run", {})
     rt.unknown_keys({"figures", "collisions"})
     sweep = Sweep(path, root.string("name"), root.string("description", ""), base, fixed, axes,
