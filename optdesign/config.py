@@ -76,6 +76,11 @@ def load_toml(path: str | Path) -> dict[str, Any]:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(path, "<syntax>", "valid TOML", str(exc)) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(path, "<file>", "a UTF-8 text file", f"byte {exc.start}: "
+                          f"{exc.reason}") from None
+    except RecursionError:
+        raise ConfigError(path, "<syntax>", "valid TOML", "nested too deeply") from None
     except OSError as exc:
         raise ConfigError(path, "<file>", "a readable file", exc.strerror) from None
 

@@ -74,8 +74,8 @@ def test_readme_layout_lists_every_top_level_module():
 
 
 def test_workers_must_be_a_positive_integer():
-    """Rule: `--workers 0` is refused by the parser (exit 2) with what was expected and found."""
+    """Rule: `--workers 0` is refused by the parser (exit 2) with the range and what was found."""
     r = subprocess.run([sys.executable, "-m", "optdesign", "run", "filippeschi2021",
                         "--workers", "0"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2
-    assert "--workers: expected a positive integer, got 0" in r.stderr
+    assert "--workers: expected an integer in [1, 256], got 0" in r.stderr

@@ -200,3 +200,57 @@ def test_a_record_without_grid_or_verification_is_shown_with_straight_moves(tmp_
         np.testing.assert_allclose(path.Q[-1], v.configurations["P3"], atol=1e-12)
     finally:
         server.stop()
+
+
+def _view(argv):
+    """``(exit status, stderr, seconds)`` of ``optdesign view …`` run in this process."""
+    import contextlib
+    import io
+    import time
+
+    from optdesign.cli import main
+
+    err = io.StringIO()
+    t0 = time.perf_counter()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main(["view", str(FOLDER), *argv])
+        except SystemExit as exc:
+            code = exc.code
+    return code, err.getvalue(), time.perf_counter() - t0
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--port", "70000"], "expected a port in [1, 65535], got 70000"),
+    (["--port", "0"], "expected a port in [1, 65535], got 0"),
+    (["--host", "192.0.2.1"], "not an address of this machine"),  # TEST-NET-1: no one's
+    (["--host", "no-such-host.invalid"], "not a host name or address"),
+])
+def test_view_refuses_a_port_or_host_it_cannot_serve_on_at_once(argv, says):
+    """View refuses a port or host it cannot serve on, at once.
+
+    Rule: `view` with a port outside 1–65535 or a host that is not this machine's exits 2
+    with one line, at once (no hang, nothing printed about serving).
+    """
+    code, err, seconds = _view(argv)
+    assert code == 2 and says in err and len(err.splitlines()) == 1
+    assert seconds < 30
+
+
+def test_view_refuses_a_port_another_program_serves(monkeypatch):
+    """View refuses a port another program serves.
+
+    Rule: `view --port P` with P in use on the host exits 2 before it serves (it does not
+    print the address of another program's page).
+    """
+    import socket
+
+    built = []
+    monkeypatch.setattr(viser, "ViserServer", lambda *a, **k: built.append(a) or 1 / 0)
+    with socket.socket() as other:
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        port = other.getsockname()[1]
+        code, err, _ = _view(["--port", str(port)])
+    assert code == 2 and f"--port {port}: in use" in err and len(err.splitlines()) == 1
+    assert built == []  # refused before any server was built

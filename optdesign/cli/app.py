@@ -54,8 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line, its control characters written as escapes.
+
+    A value quoted in a message may hold a line break, a form feed, a record separator.
+    """
     text = str(exc) or type(exc).__name__
-    return text.replace("\r", "\\r").replace("\n", "\\n")  # a value may hold one
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from optdesign.cli.arguments import (
@@ -213,6 +214,41 @@ def _infeasibility(args) -> int:
     return 0
 
 
+@contextmanager
+def _record_layout(folder: Path):
+    """Turn a record the validators passed but a writer cannot use into a one-line error.
+
+    The readers check the keys every command uses (:func:`~optdesign.results_format.
+    read_study_record`, :func:`~optdesign.results_format.read_summary`); the report and the
+    figures read more of a record (each method's starts, timings). A file edited by hand or
+    written by another program can lack those: the command then names the folder and what
+    was missing (``--debug`` shows where) instead of a traceback.
+    """
+    from optdesign.errors import OptdesignError
+
+    try:
+        yield
+    except OptdesignError:
+        raise
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
+        raise InputError(f"{folder}: a file does not have the layout optdesign run writes "
+                         f"({type(exc).__name__}: {exc})"[:300]) from exc
+
+
+def _study_records(folder: Path, robots) -> dict:
+    """The checked records of ``robots`` in ``folder`` (:func:`read_study_record`)."""
+    from optdesign.results_format import read_study_record, record_path
+    from optdesign.results_format.files import RecordError
+
+    out = {}
+    for name in robots:
+        if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
+            raise RecordError(folder / "summary.json", "rows.robot",
+                              f"expected a robot name, found {name!r}"[:200])
+        out[name] = read_study_record(record_path(folder, name))
+    return out
+
+
 def _figures_args(p: argparse.ArgumentParser) -> None:
     add_results_dir(p, "results folder of a study run (its study.toml and <robot>.json)")
 
@@ -228,15 +264,19 @@ def _figures(args) -> int:
     if (folder / "robust.json").exists():  # a robust study's folder (issue 15)
         from optdesign.study.robust_report import write_figure
 
-        for path in write_figure(read_json(folder / "robust.json")["robots"], folder):
+        with _record_layout(folder):
+            written = write_figure(read_json(folder / "robust.json")["robots"], folder)
+        for path in written:
             print(f"wrote {path}")
         return 0
     study = load_study(folder / "study.toml")
     paths, _ = find_records(folder)
-    records = {p.stem: read_json(p) for p in paths if p.stem in study.robots}
+    records = _study_records(folder, [p.stem for p in paths if p.stem in study.robots])
     if not records:
         raise InputError(f"{folder}: no record of the study's robots {list(study.robots)}")
-    for path in write_figures(study, records, folder):
+    with _record_layout(folder):
+        written = write_figures(study, records, folder)
+    for path in written:
         print(f"wrote {path}")
     return 0
 
@@ -251,7 +291,7 @@ def _report(args) -> int:
 
     The command quoted is the run's own, from ``provenance.json``.
     """
-    from optdesign.results_format import read_json
+    from optdesign.results_format import RecordError, read_json, read_summary
     from optdesign.study.config import load_study
     from optdesign.study.report import write_summary_md
 
@@ -261,11 +301,16 @@ def _report(args) -> int:
     if missing:
         raise InputError(f"{folder}: no {', '.join(missing)} (not a results folder of "
                          "optdesign run)")
-    rows = read_json(folder / "summary.json")["rows"]
-    records = {r["robot"]: read_json(folder / f"{r['robot']}.json") for r in rows}
-    write_summary_md(load_study(folder / "study.toml"), rows, records, folder,
-                     read_json(folder / "timings.json"),
-                     read_json(folder / "provenance.json")["command"])
+    rows = read_summary(folder)["rows"]
+    records = _study_records(folder, [r["robot"] for r in rows])
+    timings = read_json(folder / "timings.json")
+    command = read_json(folder / "provenance.json").get("command")
+    if not isinstance(command, str):
+        raise RecordError(folder / "provenance.json", "command",
+                          f"expected the command line (a string), found {command!r}"[:200])
+    study = load_study(folder / "study.toml")
+    with _record_layout(folder):
+        write_summary_md(study, rows, records, folder, timings, command)
     print(f"wrote {folder / 'summary.md'}")
     return 0
 

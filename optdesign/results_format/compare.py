@@ -8,9 +8,10 @@ with it: every ``*.json`` file of either folder, every key, every number compare
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
+
+from optdesign.results_format.files import RecordError, read_json
 
 #: Keys whose values are wall-clock measurements (they differ from run to run).
 WALL_CLOCK_KEYS = ("wall_time", "cost_process_seconds", "elapsed", "check_time", "plan_time",
@@ -47,6 +48,9 @@ def _walk(a, b, path: str, out: list[str]) -> int:
 def compare_folders(first: str | Path, second: str | Path) -> tuple[list[str], int, int]:
     """Differences between two results folders (module docstring).
 
+    Raises:
+        RecordError: A JSON file of either folder that is not a readable JSON object.
+
     Returns:
         ``(differences, files, fields)``: one line per difference (empty when identical),
         the JSON files and the fields compared.
@@ -63,5 +67,9 @@ def compare_folders(first: str | Path, second: str | Path) -> tuple[list[str], i
             out.append(f"{name}: only in {first if fa.exists() else second}")
             continue
         files += 1
-        fields += _walk(json.loads(fa.read_text()), json.loads(fb.read_text()), name, out)
+        a, b = read_json(fa), read_json(fb)
+        try:
+            fields += _walk(a, b, name, out)
+        except RecursionError:
+            raise RecordError(fa, "<file>", "nested too deeply to compare") from None
     return out, files, fields

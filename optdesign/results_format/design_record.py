@@ -178,7 +178,7 @@ def find_records(results_dir: str | Path) -> tuple[list[Path], list[Path]]:
     for p in record_candidates(results_dir):
         try:
             rec = json.loads(p.read_text())
-        except (OSError, json.JSONDecodeError):
+        except (OSError, ValueError, RecursionError):  # not UTF-8, not JSON, nested too deep
             skipped.append(p)
             continue
         ok = isinstance(rec, dict) and "robot" in rec and "points" in rec
