@@ -20,7 +20,7 @@ import sys
 import traceback
 
 from optdesign.cli import bench, collide, export, models, simulate, study, sweep, view
-from optdesign.cli.arguments import Command, OneLineParser
+from optdesign.cli.arguments import Command, OneLineParser, one_line
 from optdesign.errors import OptdesignError
 
 #: Exceptions that are the input's fault, not the package's: the package's own errors and
@@ -54,12 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _one_line(exc: BaseException) -> str:
-    """The message of ``exc`` on one line, its control characters written as escapes.
-
-    A value quoted in a message may hold a line break, a form feed, a record separator.
-    """
-    text = str(exc) or type(exc).__name__
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    """The message of ``exc`` on one line (:func:`~optdesign.cli.arguments.one_line`)."""
+    return one_line(str(exc) or type(exc).__name__)
 
 
 def main(argv: list[str] | None = None) -> int:

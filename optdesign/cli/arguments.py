@@ -19,6 +19,14 @@ from typing import Callable
 from optdesign.collision.settings import DEFAULT_LIFT
 
 
+def one_line(text: str) -> str:
+    """``text`` on one line, its control characters written as escapes.
+
+    A value quoted in a message may hold a line break, a form feed, a record separator.
+    """
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 class OneLineParser(argparse.ArgumentParser):
     """An argument parser whose errors are one line on stderr (exit status 2).
 
@@ -28,8 +36,7 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str):
         """Print the one-line error and exit with status 2."""
-        one = message.replace("\n", " ")
-        self.exit(2, f"{self.prog}: error: {one} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
 @dataclass(frozen=True)
