@@ -408,6 +408,9 @@ def test_mutated_arguments_give_exit_0_or_one_line_and_2(tmp_path, results, busy
             ["sweep", a, "--dry-run"], ["sweep", "smoke", "--dry-run", "--workers", a],
             ["simulate", a, "--dry-run"], ["run", str(tmp_path / a), "--starts", b],
             ["bench", a], [a], [a, b], ["check", r, a],
+            ["export", r, "--robot", a, "--out", str(tmp_path / "export")],
+            ["clearance", a], ["infeasibility", str(tmp_path / a), "--robot", b],
+            ["collide", str(tmp_path / "none"), "--plan-time", a, "--joint-step-deg", b],
         ]
 
     n = len(commands("", ""))

@@ -15,7 +15,9 @@ and ``key`` is a SHA-256 over
   the numerical libraries' versions (changed code never reuses an old result);
 * :func:`fingerprint` of the worker object's factory and its arguments (the study settings
   that reach the worker; an object can narrow its part with a ``__checkpoint_key__()``
-  method, as :class:`~optdesign.study.config.Study` does);
+  method, as :class:`~optdesign.study.config.Study` does, which also holds the contents of
+  the robot, URDF and patient files the study reads wherever they lie, so that a file
+  rewritten in place with other values is never taken for the old one);
 * :func:`fingerprint` of the item itself (start index and start point bytes, a perturbed
   design and its abandon threshold, …).
 
