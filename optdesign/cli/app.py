@@ -77,6 +77,6 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback on --debug
         if args.debug:
             traceback.print_exc()
-        print(f"{where}: internal error: {type(exc).__name__}: {_one_line(exc)} (a bug of "
-              "optdesign; re-run with --debug for the traceback)"[:2000], file=sys.stderr)
+        print(f"{where}: internal error: {type(exc).__name__}: {_one_line(exc)[:1000]} (a bug "
+              "of optdesign; re-run with --debug for the traceback)", file=sys.stderr)
         return INTERNAL

@@ -62,11 +62,11 @@ def _run(args) -> int:
     return 0
 
 
-def size_notice(study, cells: int = 1) -> None:
+def size_notice(study) -> None:
     """One line on stderr before a run expected to need more than NOTICE_SOLVES solves."""
     from optdesign.study.config import NOTICE_SOLVES, expected_solves
 
-    n = cells * expected_solves(study)
+    n = expected_solves(study)
     if n > NOTICE_SOLVES:
         print(f"note: {study.name} is a large run: about {n:,} NLP solves expected (more than "
               f"{NOTICE_SOLVES:,}); Ctrl-C stops it, the same command resumes", file=sys.stderr)

@@ -263,7 +263,7 @@ def input_files_key(study: Study) -> dict:
 
     Returns:
         ``{"robot_files": {name: {"toml": sha, "urdf": sha}}, "patient": {...}, "robust":
-        (settings, [patient contents])}``: SHA-256 digests of the files' bytes, so that
+        {"settings": …, "patients": [...]}}``: SHA-256 digests of the files' bytes, so that
         equal contents give equal keys wherever the files lie.
     """
     robots = {}
