@@ -220,3 +220,25 @@ def test_a_file_that_cannot_be_read_is_an_input_error(tmp_path):
     p.write_bytes(b"\xff\xfe name = 1")
     code, _, err = call(["robots", str(p)])
     assert code == 2 and "UTF-8" in err and len(err.splitlines()) == 1
+
+
+def test_a_large_sweep_is_announced_in_one_line_before_it_starts(tmp_path, monkeypatch):
+    """A large sweep is announced in one line before it starts.
+
+    Rule: `sweep` whose cells together are expected to need more than NOTICE_SOLVES solves
+    prints one notice line (with the cell count) before the first cell; the smoke sweep is
+    not announced.
+    """
+    from optdesign.sweep import runner
+
+    ran = []
+    monkeypatch.setattr(runner, "run_sweep", lambda *a, **k: ran.append(1) or [])
+    code, _, err = call(["sweep", "smoke", "--out", str(tmp_path / "small")])
+    assert code == 0 and ran and err == ""
+    p = tmp_path / "big.toml"
+    text = _edit(SWEEP, r'^"multistart.starts" = .*', '"multistart.starts" = 10000')
+    p.write_text(_edit(text, r"^robots = .*", 'robots = ["ur5", "ur5p1"]'))  # 4·10⁴ solves
+    code, _, err = call(["sweep", str(p), "--out", str(tmp_path / "big")])
+    assert code == 0 and len(ran) == 2
+    assert len(err.splitlines()) == 1 and err.startswith("note: sweep smoke")
+    assert "2 cells" in err
