@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from optdesign.cli.arguments import (
@@ -12,6 +13,8 @@ from optdesign.cli.arguments import (
     add_results_dir,
     add_robots,
     add_workers,
+    float_in,
+    int_in,
     positive_int,
 )
 from optdesign.errors import InputError
@@ -27,7 +30,7 @@ def _run_args(p: argparse.ArgumentParser) -> None:
                    help="run the local solves on a Dask cluster: a scheduler address "
                         "(tcp://host:8786) or 'local' for a LocalCluster of --workers "
                         "processes (the results do not depend on it)")
-    p.add_argument("--seed", type=int, help="override the study's random seed")
+    p.add_argument("--seed", type=int_in(0, 2**32 - 1), help="override the study's random seed")
     p.add_argument("--starts", type=positive_int,
                    help="override the number of starts per robot")
     add_robots(p, help="only these robots of the study")
@@ -50,6 +53,7 @@ def _run(args) -> int:
 
     study = with_overrides(load_study(args.study), seed=args.seed, starts=args.starts,
                            robots=args.robots)
+    size_notice(study)
     cmd = "optdesign run " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["run"] else "optdesign run"
     with make_executor(args.workers, args.scheduler) as executor:
         run_study(study, Path(args.out) if args.out else None, executor=executor,
@@ -57,6 +61,16 @@ def _run(args) -> int:
                   collisions=not args.no_collisions, progress=not args.no_progress,
                   command_line=cmd, resume=not args.no_checkpoints, fresh=args.fresh)
     return 0
+
+
+def size_notice(study) -> None:
+    """One line on stderr before a run expected to need more than NOTICE_SOLVES solves."""
+    from optdesign.study.config import NOTICE_SOLVES, expected_solves
+
+    n = expected_solves(study)
+    if n > NOTICE_SOLVES:
+        print(f"note: {study.name} is a large run: about {n:,} NLP solves expected (more than "
+              f"{NOTICE_SOLVES:,}); Ctrl-C stops it, the same command resumes", file=sys.stderr)
 
 
 def _compare_args(p: argparse.ArgumentParser) -> None:
@@ -140,7 +154,7 @@ def _check(args) -> int:
 
 def _sensitivity_args(p: argparse.ArgumentParser) -> None:
     add_results_dir(p, "results folder of a study run")
-    p.add_argument("--kappa", nargs="+", type=float, default=list(DEFAULT_KAPPAS),
+    p.add_argument("--kappa", nargs="+", type=float_in(1.0, 1e8), default=list(DEFAULT_KAPPAS),
                    help="κ̃ values to evaluate")
 
 
@@ -170,14 +184,16 @@ def _infeasibility_args(p: argparse.ArgumentParser) -> None:
 
     add_results_dir(p, "results folder of a collision-aware study (a [clearance] table)")
     p.add_argument("--robot", required=True, help="robot whose record to investigate")
-    p.add_argument("--samples", type=int, default=2048,
+    p.add_argument("--samples", type=int_in(1, 1_000_000), default=2048,
                    help="Sobol designs of the global scan (default 2048)")
     p.add_argument("--slice", nargs=2, default=list(SLICE_DEFAULT), metavar=("A", "B"),
                    help="two design variables of the slice (default x_s z_s)")
-    p.add_argument("--n", type=int, default=15, help="slice grid values per variable")
-    p.add_argument("--grid-points", type=int, default=721,
+    p.add_argument("--n", type=int_in(2, 1_000), default=15,
+                   help="slice grid values per variable")
+    p.add_argument("--grid-points", type=int_in(2, 100_000), default=721,
                    help="values of the redundant joint for the failing points (default 721)")
-    p.add_argument("--seed", type=int, default=0, help="scrambling seed of the scan")
+    p.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0,
+                   help="scrambling seed of the scan")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -199,6 +215,41 @@ def _infeasibility(args) -> int:
     return 0
 
 
+@contextmanager
+def _record_layout(folder: Path):
+    """Turn a record the validators passed but a writer cannot use into a one-line error.
+
+    The readers check the keys every command uses (:func:`~optdesign.results_format.
+    read_study_record`, :func:`~optdesign.results_format.read_summary`); the report and the
+    figures read more of a record (each method's starts, timings). A file edited by hand or
+    written by another program can lack those: the command then names the folder and what
+    was missing (``--debug`` shows where) instead of a traceback.
+    """
+    from optdesign.errors import OptdesignError
+
+    try:
+        yield
+    except OptdesignError:
+        raise
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
+        raise InputError(f"{folder}: a file does not have the layout optdesign run writes "
+                         f"({type(exc).__name__}: {exc})"[:300]) from exc
+
+
+def _study_records(folder: Path, robots) -> dict:
+    """The checked records of ``robots`` in ``folder`` (:func:`read_study_record`)."""
+    from optdesign.results_format import read_study_record, record_path
+    from optdesign.results_format.files import RecordError
+
+    out = {}
+    for name in robots:
+        if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
+            raise RecordError(folder / "summary.json", "rows.robot",
+                              f"expected a robot name, found {name!r}"[:200])
+        out[name] = read_study_record(record_path(folder, name))
+    return out
+
+
 def _figures_args(p: argparse.ArgumentParser) -> None:
     add_results_dir(p, "results folder of a study run (its study.toml and <robot>.json)")
 
@@ -214,15 +265,19 @@ def _figures(args) -> int:
     if (folder / "robust.json").exists():  # a robust study's folder
         from optdesign.study.robust_report import write_figure
 
-        for path in write_figure(read_json(folder / "robust.json")["robots"], folder):
+        with _record_layout(folder):
+            written = write_figure(read_json(folder / "robust.json")["robots"], folder)
+        for path in written:
             print(f"wrote {path}")
         return 0
     study = load_study(folder / "study.toml")
     paths, _ = find_records(folder)
-    records = {p.stem: read_json(p) for p in paths if p.stem in study.robots}
+    records = _study_records(folder, [p.stem for p in paths if p.stem in study.robots])
     if not records:
         raise InputError(f"{folder}: no record of the study's robots {list(study.robots)}")
-    for path in write_figures(study, records, folder):
+    with _record_layout(folder):
+        written = write_figures(study, records, folder)
+    for path in written:
         print(f"wrote {path}")
     return 0
 
@@ -237,7 +292,7 @@ def _report(args) -> int:
 
     The command quoted is the run's own, from ``provenance.json``.
     """
-    from optdesign.results_format import read_json
+    from optdesign.results_format import RecordError, read_json, read_summary
     from optdesign.study.config import load_study
     from optdesign.study.report import write_summary_md
 
@@ -247,11 +302,16 @@ def _report(args) -> int:
     if missing:
         raise InputError(f"{folder}: no {', '.join(missing)} (not a results folder of "
                          "optdesign run)")
-    rows = read_json(folder / "summary.json")["rows"]
-    records = {r["robot"]: read_json(folder / f"{r['robot']}.json") for r in rows}
-    write_summary_md(load_study(folder / "study.toml"), rows, records, folder,
-                     read_json(folder / "timings.json"),
-                     read_json(folder / "provenance.json")["command"])
+    rows = read_summary(folder)["rows"]
+    records = _study_records(folder, [r["robot"] for r in rows])
+    timings = read_json(folder / "timings.json")
+    command = read_json(folder / "provenance.json").get("command")
+    if not isinstance(command, str):
+        raise RecordError(folder / "provenance.json", "command",
+                          f"expected the command line (a string), found {command!r}"[:200])
+    study = load_study(folder / "study.toml")
+    with _record_layout(folder):
+        write_summary_md(study, rows, records, folder, timings, command)
     print(f"wrote {folder / 'summary.md'}")
     return 0
 

@@ -3,15 +3,19 @@
 Each cell runs the study pipeline (:func:`optdesign.study.pipeline.run_study`) in one worker
 (its own solves in that process, Numba on one thread), into ``OUT/cells/<cell id>/results``,
 and stores its table row in ``OUT/cells/<cell id>/row.json`` the moment it finishes (written
-to a temporary name, then renamed). A sweep started again skips the cells whose row exists,
-so an interrupted sweep (Ctrl-C, SIGKILL, a lost Dask worker) resumes where it stopped and
-gives the same table (a cell interrupted mid-way resumes from its study's checkpointed
-starts, :mod:`optdesign.study.pipeline`); a cell whose study fails is recorded with its
-error and the others go on. A finished cell keeps only its records and summary
-(:func:`prune_cell`): the study's figures, collision reports, checkpoints and the copies of
-its inputs are dropped, as the sweep's table and the records carry what a cell found. The
-cells are items of an :class:`~optdesign.optimize.executor.Executor` — the local process
-pool or Dask — so the table does not depend on where they ran.
+to a temporary name, then renamed), with the cell's key (:func:`cell_key`: the whole merged
+study, the contents of its robot, URDF and patient files, the sweep's ``[run]`` settings and
+the code fingerprint). A sweep started again skips the cells whose row holds the key the
+cell has now, and computes again every cell whose inputs changed (a ``[fixed]`` setting, an
+axis value, a robot or patient file, the code), so an interrupted sweep (Ctrl-C, SIGKILL,
+a lost Dask worker) resumes where it stopped and gives the same table (a cell interrupted
+mid-way resumes from its study's checkpointed starts, :mod:`optdesign.study.pipeline`); a
+cell whose study fails is recorded with its error and the others go on. A finished cell
+keeps only its records and summary (:func:`prune_cell`): the study's figures, collision
+reports, checkpoints and the copies of its inputs are dropped, as the sweep's table and the
+records carry what a cell found. The cells are items of an
+:class:`~optdesign.optimize.executor.Executor` — the local process pool or Dask — so the
+table does not depend on where they ran.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from pathlib import Path
 
 from optdesign.config import REPO_ROOT
 from optdesign.results_format import read_json
-from optdesign.results_format.files import json_text, write_atomic
+from optdesign.results_format.files import RecordError, json_text, write_atomic
 from optdesign.results_format.output import claim_output
 from optdesign.results_format.provenance import FILE as PROVENANCE
 from optdesign.results_format.provenance import provenance
@@ -68,6 +72,58 @@ def prune_cell(folder: Path, robots: list[str]) -> None:
             path.unlink()
         elif path.is_dir() and not any(path.iterdir()):
             path.rmdir()
+#: Keys of a cell's merged ``study.toml`` that name where the cell is, not what it computes
+#: (the patient file enters by its contents, :func:`~optdesign.study.config.input_files_key`).
+_LOCATION_KEYS = ("name", "output", "patient")
+
+
+def cell_key(sweep: Sweep, study) -> str:
+    """The key of a cell whose merged study is ``study`` (loaded from the cell's files).
+
+    A SHA-256 over the code fingerprint, the study's settings with the contents of the files
+    it reads (its checkpoint key), the merged study file's other entries and the sweep's
+    ``[run]`` settings; equal wherever the cell's files are written.
+    """
+    from optdesign.optimize.checkpoint import CheckpointStore
+
+    raw = {k: v for k, v in study.raw.items() if k not in _LOCATION_KEYS}
+    return CheckpointStore.key("sweep-cell", study, raw, sweep.figures, sweep.collisions)
+
+
+def cell_keys(sweep: Sweep) -> list[str]:
+    """The key of every cell (:func:`cell_key`), from its files written to a scratch folder."""
+    import tempfile
+
+    from optdesign.study.config import load_study
+    from optdesign.sweep.overrides import cell_files
+
+    with tempfile.TemporaryDirectory() as tmp:
+        return [cell_key(sweep, load_study(cell_files(sweep, c, Path(tmp) / c.id)))
+                for c in sweep.cells()]
+
+
+def expected_solves(sweep: Sweep) -> int:
+    """The NLP solves the sweep's cells are expected to need in all (each cell's study's)."""
+    import tempfile
+
+    from optdesign.study.config import expected_solves as study_solves
+    from optdesign.study.config import load_study
+    from optdesign.sweep.overrides import cell_files
+
+    with tempfile.TemporaryDirectory() as tmp:
+        return sum(study_solves(load_study(cell_files(sweep, c, Path(tmp) / c.id)))
+                   for c in sweep.cells())
+
+
+def stored_row(row_file: Path, key: str) -> dict | None:
+    """The row stored in ``row_file`` when it was computed from inputs of key ``key``."""
+    if not row_file.is_file():
+        return None
+    try:
+        row = read_json(row_file)
+    except RecordError:  # a torn or foreign file: the cell is computed again
+        return None
+    return row if isinstance(row, dict) and row.get("key") == key else None
 
 
 def cell_row(cell: Cell, results: Path) -> dict:
@@ -125,12 +181,15 @@ class CellRunner:
         cell = self.cells[index]
         folder = self.out / "cells" / cell.id
         row_file = folder / "row.json"
-        if row_file.exists():
-            return read_json(row_file)
         t0 = time.perf_counter()
+        key = None
         try:
             path = cell_files(self.sweep, cell, folder)
             study = load_study(path)
+            key = cell_key(self.sweep, study)
+            row = stored_row(row_file, key)
+            if row is not None:
+                return row
             run_study(study, folder / "results", executor=InProcessExecutor(), force=True,
                       figures=self.sweep.figures, collisions=self.sweep.collisions,
                       progress=False, command_line=f"{self.command} (cell {cell.id})",
@@ -140,6 +199,7 @@ class CellRunner:
             row = {"cell": cell.id, "index": cell.index, "params": cell.params, "robots": {},
                    "error": f"{type(exc).__name__}: {exc}"}
         row["wall_s"] = time.perf_counter() - t0
+        row["key"] = key
         _atomic_json(row_file, row)
         if row["error"] is None:
             prune_cell(folder, list(row["robots"]))
@@ -174,10 +234,14 @@ def _run_sweep(sweep: Sweep, out: Path, executor, *, progress: bool, command: st
         "base_study": str(sweep.base), "cells": len(cells),
         "executor": type(executor).__name__, "workers": executor.workers}))
     (out / "sweep.toml").write_text(text)
-    done = [c.index for c in cells if (out / "cells" / c.id / "row.json").exists()]
-    todo = [c.index for c in cells if c.index not in done]
-    bar = _bar(progress, sweep.name, len(cells), len(done))
-    rows = {i: read_json(out / "cells" / cells[i].id / "row.json") for i in done}
+    keys = cell_keys(sweep)
+    rows = {}
+    for c, key in zip(cells, keys, strict=True):
+        row = stored_row(out / "cells" / c.id / "row.json", key)
+        if row is not None:
+            rows[c.index] = row
+    todo = [c.index for c in cells if c.index not in rows]
+    bar = _bar(progress, sweep.name, len(cells), len(rows))
     if todo:
         got = executor.map(CellRunner, (str(sweep.path), str(out), command), todo,
                            progress=(lambda _r: bar.update(1)) if bar else None)

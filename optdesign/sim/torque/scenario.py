@@ -17,12 +17,26 @@ from pathlib import Path
 
 import numpy as np
 
-from optdesign.config import REPO_ROOT, Table
+from optdesign.config import REPO_ROOT, Table, check_limits
 from optdesign.sim.scenario import Case, Scenario, case_keys, read_cases
 from optdesign.sim.torque.controller import AXIS_MODES, JLA_MODES, MODES
 from optdesign.sim.torque.plant import INTEGRATORS
 from optdesign.sim.torque.skin import SkinModel
 
+#: The range of every duration, rate and size of a scenario file [s, -]. The shipped
+#: scenarios simulate 16–65 s at 1 ms; an hour at 10 μs (:data:`MAX_STEPS`) is the most a
+#: file may ask for, so that no accepted scenario fills the memory with its trajectory or
+#: runs for days. Leg and press times lie within the duration (checked on load).
+LIMITS = {"duration_s": (1e-3, 3_600.0), "plant.timestep": (1e-5, 0.01),
+          "plant.record_every": (1, 1_000_000), "*.t_start": (0.0, 3_600.0),
+          "*.move_time": (1e-3, 3_600.0), "*.press_time": (1e-3, 3_600.0),
+          "*.settle_time": (1e-3, 3_600.0), "examination.joint_speed": (1e-2, 100.0),
+          "*.length": (1e-6, 10.0), "*.force": (1e-6, 1e4),
+          "force.release_time": (1e-6, 3_600.0)}
+#: The most simulated steps (duration / timestep) of one case of a scenario.
+MAX_STEPS = 20_000_000
+#: More steps than this (all cases together) and ``optdesign simulate`` says so first.
+NOTICE_STEPS = 2_000_000
 DAMPINGS = ("velocity", "velocity_error")
 
 
@@ -132,6 +146,7 @@ def read_scenario(root: Table, shared: dict) -> TorqueScenario:
     Raises:
         ConfigError: Naming the file, the key, what was expected and what was found.
     """
+    check_limits(root.path, root.data, LIMITS)
     kind = shared["kind"]
     record = Path(root.string("record"))
     if not record.is_absolute():
@@ -180,6 +195,9 @@ def read_scenario(root: Table, shared: dict) -> TorqueScenario:
            "k_max": jt.number("k_max", 20.0, positive=True)}
     cases = read_cases(root, lambda t: _case(t, mode), (TorqueCase(name="main", mode=mode),))
     duration = shared["duration"]
+    if duration / timestep > MAX_STEPS:
+        raise root.error("duration_s", f"at most {MAX_STEPS:,} steps of plant.timestep = "
+                         f"{timestep:g} s (duration_s / timestep)", duration)
     reference = _reference(root, kind)
     for key in ("t_start",):
         if key in reference and reference[key] + reference["move_time"] > duration:
