@@ -48,8 +48,8 @@ SWEEP = (REPO_ROOT / "studies" / "sweeps" / "smoke.toml").read_text()
 def _loaders():
     from optdesign.patient import load_patient
     from optdesign.robots import read_chain_spec
-    from optdesign.study.config import load_study
     from optdesign.sim.scenario import load_scenario
+    from optdesign.study.config import load_study
     from optdesign.sweep.spec import load_sweep
 
     return {"study": load_study, "robot": read_chain_spec, "patient": load_patient,
