@@ -55,7 +55,10 @@ def _contents(path: Path) -> dict:
 
 def _one_line_exit_2(capsys, argv) -> str:
     """Run ``optdesign argv`` in this process; assert exit 2 and one line on stderr."""
-    code = main([str(a) for a in argv])
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:  # the parser's own errors leave through SystemExit
+        code = exc.code
     err = capsys.readouterr().err
     assert code == 2, err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
