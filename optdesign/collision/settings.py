@@ -55,11 +55,18 @@ class CheckSettings:
         workers: Processes sharing the path checks and the planning (forked; 1 = in this
             process) [-].
         plan_time: Wall-time cap of one OMPL planning query (RRT-Connect and
-            simplification) [s]; reaching it gives the verdict ``timeout``.
+            simplification) [s]; reaching it gives the verdict ``timeout``. A safety net
+            only: 120 s is far above what ``plan_checks`` motion checks take on a loaded
+            2-core machine (~10 s), so that the deterministic cap acts and the verdicts do
+            not depend on the machine's load.
         plan_checks: Motion checks allowed per planning query [-] (a deterministic cap:
-            reaching it gives ``timeout`` too, the same on every machine).
+            reaching it gives ``timeout`` too, the same on every machine). 4000: with 400,
+            two queries between the buildable UR5+1's roadmap components stop short, which
+            leaves 20 of its 210 transitions without a path; 4000 connect them, and a
+            query still costs seconds.
         plan_budget: Wall time after which no further RRT-Connect query is started for a
             design [s]; the transitions left without a path are recorded as ``timeout``.
+            A safety net too (600 s; the shipped designs plan in under 20 s).
         plan_seed: Seed of OMPL's random number generator; query k (k-th transition
             in the report's order) is seeded with ``plan_seed + k`` so that a result does
             not depend on the order or the worker that plans it.
@@ -93,9 +100,9 @@ class CheckSettings:
     ik_damping: float = 1e-2
     seed: int = 0
     workers: int = 2
-    plan_time: float = 10.0
-    plan_checks: int = 400
-    plan_budget: float = 15.0
+    plan_time: float = 120.0
+    plan_checks: int = 4000
+    plan_budget: float = 600.0
     plan_seed: int = 1
     plan_box: float = math.pi
     plan_range: float = 0.5
