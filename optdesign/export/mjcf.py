@@ -10,6 +10,10 @@ frames ``flange``, ``G`` and ``probe_tip`` stay bodies; a site ``probe_tip`` at 
 are world geoms at the study's base placement p_s (Σ_0 is the world frame). Each joint has a
 motor with ``ctrlrange = ±`` its torque limit (``robots/<name>.toml``); the keyframes are the
 stored target configurations. This is the scene the control simulators start from.
+
+MuJoCo reads binary STL meshes; every other mesh (Collada, OBJ, ASCII STL) is given to it as
+a binary STL copy in the mesh folder (:mod:`.mesh_formats`), the URDF keeps the originals.
+An input MuJoCo refuses is an :class:`~optdesign.errors.InputError` naming the robot.
 """
 
 from __future__ import annotations
@@ -19,6 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from optdesign.collision.scene import build_scene
+from optdesign.collision.urdf_links import link_meshes
+from optdesign.errors import InputError
+from optdesign.export.mesh_formats import write_mujoco_mesh
 from optdesign.export.urdf import robot_urdf
 
 #: The MuJoCo compiler extension put into the URDF before MuJoCo reads it.
@@ -42,9 +49,16 @@ def scene_mjcf(robot, patient, p_s: np.ndarray, keyframes: dict[str, np.ndarray]
 
     mesh_dir = Path(mesh_dir).resolve()
     urdf = robot_urdf(robot, mesh_dir=mesh_dir)
+    for lm in link_meshes(robot):  # the meshes as MuJoCo reads them (module docstring)
+        name = write_mujoco_mesh(lm.mesh, mesh_dir, lm.link)
+        urdf = urdf.replace(f'filename="meshes/{lm.mesh.name}"', f'filename="meshes/{name}"')
     head = f'<robot name="{robot.name}_design">'
     urdf = urdf.replace(head, head + "\n  " + _COMPILER.format(meshdir=mesh_dir), 1)
-    spec = mujoco.MjSpec.from_string(urdf)
+    try:
+        spec = mujoco.MjSpec.from_string(urdf)
+    except ValueError as exc:
+        raise InputError(f"MuJoCo cannot read the URDF of robot {robot.name!r}: "
+                         f"{str(exc).strip()}") from None
     spec.modelname = f"{robot.name}_design_scene"
     site = spec.body("probe_tip").add_site()
     site.name = "probe_tip"
@@ -71,7 +85,11 @@ def scene_mjcf(robot, patient, p_s: np.ndarray, keyframes: dict[str, np.ndarray]
     for name, q in keyframes.items():
         k = spec.add_key()
         k.name, k.qpos = name, [float(v) for v in q]
-    model = spec.compile()
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise InputError(f"MuJoCo cannot compile the scene of robot {robot.name!r}: "
+                         f"{str(exc).strip()}") from None
     xml = spec.to_xml().replace(f'meshdir="{mesh_dir}', 'meshdir="meshes')
     return _full_precision(xml, model)
 

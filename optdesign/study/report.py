@@ -1,4 +1,8 @@
-"""``summary.md``: Table 2 layout, ours beside the paper's, and the headline claims checked."""
+"""``summary.md``: Table 2 layout, ours beside the paper's, and the headline claims checked.
+
+The claims of paper 001 are checked only for the paper's robots, those with a
+``[published]`` entry in the study; a study of other robots has no claims section.
+"""
 
 from __future__ import annotations
 
@@ -54,7 +58,7 @@ def _claims(rows: dict[str, dict], records: dict[str, dict],
                        f"{k} ({sum(not p['feasible'] for p in records[k]['grid48'])} of 48 "
                        "grid points without a κ-feasible IK solution)" for k in undefined)
                    + ".")
-    on = {k: r["on_bound"] for k, r in records.items()}
+    on = {k: r["on_bound"] for k, r in records.items() if k in published}
     if any(on.values()):
         where = "; ".join(f"{k}: {', '.join(v)}" for k, v in on.items() if v)
         out.append(f"- **No optimum lies on a bound**: not reproduced — on a bound: {where}.")
@@ -331,7 +335,8 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
             L.append(f"| {name} | paper Table 2 | {pub['x_s']:.2f} | {pub['y_s']:.2f} | "
                      f"{pub['z_s']:.2f} | {pub['x_G']:.3f} | {pub['y_G']:.3f} | {pub['z_G']:.3f} | "
                      f"{beta} | {pub['M'] * 1e4:.2f} | {pub['epsilon']:.3g} | – |")
-    L += ["", "## Headline claims of paper 001", ""] + _claims(by, records, study.published)
+    if any(name in study.published for name in records):
+        L += ["", "## Headline claims of paper 001", ""] + _claims(by, records, study.published)
     L += ["", "## Nested (paper's method) vs lifted NLP", "",
           "Every lifted design is re-evaluated by the nested evaluator: with the paper's six "
           "IK seeds, and with the lifted joints added as seeds (which verifies that those "
