@@ -50,11 +50,16 @@ def positive_float(text: str) -> float:
     return value
 
 
-def add_workers(p: argparse.ArgumentParser, *, default: int = 2,
+#: The ``--workers`` default of every command: the two cores of the smallest machine the
+#: study's timings are stated for (a laptop); more only where the machine has them.
+DEFAULT_WORKERS = 2
+
+
+def add_workers(p: argparse.ArgumentParser, *,
                 what: str = "processes for the local solves") -> None:
-    """``--workers N``: how many processes (a positive integer)."""
-    p.add_argument("--workers", type=positive_int, default=default, metavar="N",
-                   help=f"{what} (default {default})")
+    """``--workers N``: how many processes (a positive integer, :data:`DEFAULT_WORKERS`)."""
+    p.add_argument("--workers", type=positive_int, default=DEFAULT_WORKERS, metavar="N",
+                   help=f"{what} (default {DEFAULT_WORKERS})")
 
 
 def add_robots(p: argparse.ArgumentParser, *, help: str, default=None) -> None:

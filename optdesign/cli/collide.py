@@ -40,7 +40,7 @@ def _args(p: argparse.ArgumentParser) -> None:
                    help="largest joint step between path samples [deg] (default 1)")
     p.add_argument("--link-shapes", choices=LINK_SHAPES, default=d.link_shapes,
                    help="convex slab covers confirmed on the meshes, or BVH meshes only")
-    add_workers(p, default=d.workers, what="processes")
+    add_workers(p, what="processes")
     p.add_argument("--patient", help="patient name or file replacing the records'")
     add_robots(p, help="robot names (default: every record)")
     p.add_argument("--out", help="output folder (default: RESULTS_DIR)")

@@ -15,6 +15,7 @@ from optdesign.cli.arguments import (
     positive_int,
 )
 from optdesign.errors import InputError
+from optdesign.study.budget import PRESETS
 from optdesign.study.sensitivity import DEFAULT_KAPPAS
 
 
@@ -27,9 +28,13 @@ def _run_args(p: argparse.ArgumentParser) -> None:
                    help="run the local solves on a Dask cluster: a scheduler address "
                         "(tcp://host:8786) or 'local' for a LocalCluster of --workers "
                         "processes (the results do not depend on it)")
+    p.add_argument("--budget", choices=PRESETS,
+                   help="search budget: quick (a first look, about 2 min per robot on 2 "
+                        "cores), default (the study's own settings) or thorough (twice the "
+                        "study's counts); default: the study's [budget] preset, else default")
     p.add_argument("--seed", type=int, help="override the study's random seed")
     p.add_argument("--starts", type=positive_int,
-                   help="override the number of starts per robot")
+                   help="override the number of starts per robot (after --budget)")
     add_robots(p, help="only these robots of the study")
     p.add_argument("--force", action="store_true", help="overwrite existing results")
     p.add_argument("--fresh", action="store_true",
@@ -48,7 +53,7 @@ def _run(args) -> int:
     from optdesign.study.pipeline import run_study, with_overrides
 
     study = with_overrides(load_study(args.study), seed=args.seed, starts=args.starts,
-                           robots=args.robots)
+                           robots=args.robots, budget=args.budget)
     cmd = "optdesign run " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["run"] else "optdesign run"
     with make_executor(args.workers, args.scheduler) as executor:
         run_study(study, Path(args.out) if args.out else None, executor=executor,
@@ -106,14 +111,20 @@ def _evaluate(args) -> int:
         if k.endswith("_deg"):
             k, val = k[:-4], math.radians(val)
         named[k] = val
-    e = ev.evaluate(ev.vector(named))
+    e, reasons = ev.evaluate_with_reasons(ev.vector(named))
+    n = len(ev.points.names)
     print(f"{args.robot}: M = {e.M:.6g}, ε₂₁ = {e.epsilon:.4g}, feasible points "
-          f"{int(e.feasible.sum())}/21")
+          f"{int(e.feasible.sum())}/{n}")
     print("| point | λ | μ̃ | κ | feasible |")
     print("|---|---|---|---|---|")
-    for i, n in enumerate(ev.points.names):
-        print(f"| {n} | {ev.points.lam[i]:.3f} | {e.mu[i]:.4g} | {e.kappa[i]:.3g} | "
-              f"{'yes' if e.feasible[i] else 'no'} |")
+    for i, name in enumerate(ev.points.names):
+        print(f"| {name} | {ev.points.lam[i]:.3f} | {e.mu[i]:.4g} | "
+              f"{'–' if math.isnan(e.kappa[i]) else f'{e.kappa[i]:.3g}'} | "
+              f"{'yes' if e.feasible[i] else 'no: ' + reasons[i]} |")
+    if not e.all_feasible:
+        print(f"{n - int(e.feasible.sum())} infeasible point(s), each with the penalty μ̃ = "
+              f"{ev.problem.penalty:g} (× 1 + its shortfall when the penalty is graded); "
+              f"{ev.seeds.shape[0]} IK seeds per point ([ik] seeds)")
     return 0
 
 
@@ -248,9 +259,10 @@ def _report(args) -> int:
                          "optdesign run)")
     rows = read_json(folder / "summary.json")["rows"]
     records = {r["robot"]: read_json(folder / f"{r['robot']}.json") for r in rows}
-    write_summary_md(load_study(folder / "study.toml"), rows, records, folder,
-                     read_json(folder / "timings.json"),
-                     read_json(folder / "provenance.json")["command"])
+    prov = read_json(folder / "provenance.json")
+    budget = (prov.get("budget") or {}).get("preset")  # the run's, --budget included
+    write_summary_md(load_study(folder / "study.toml", budget=budget), rows, records, folder,
+                     read_json(folder / "timings.json"), prov["command"])
     print(f"wrote {folder / 'summary.md'}")
     return 0
 

@@ -6,14 +6,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from optdesign.cli.arguments import Command
+from optdesign.cli.arguments import Command, add_workers
 
 
 def _sweep_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("sweep", help="a sweep of studies/sweeps/ (smoke, …) or a path to one")
     p.add_argument("--out", metavar="DIR", help="results folder (default results/sweeps/<name>)")
-    p.add_argument("--workers", type=int, default=1,
-                   help="cells at the same time on this machine (default 1)")
+    add_workers(p, what="cells at the same time on this machine")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the cells on a Dask cluster: a scheduler address "
                         "(tcp://host:8786) or 'local' for a LocalCluster of --workers processes")

@@ -25,7 +25,9 @@ from optdesign.optimize.settings import (
 )
 from optdesign.patient import load_patient
 from optdesign.robots import read_chain_spec
+from optdesign.study.budget import PRESETS, apply_budget
 from optdesign.study.inherit import study_data
+from optdesign.study.seed_count import ADAPTIVE
 
 __all__ = ["HoppingSettings", "IKSettings", "LiftedSettings", "MultistartSettings",
            "RobustSettings", "Study", "load_study"]
@@ -40,7 +42,7 @@ _ANGLES = ("beta",)
 class IKSettings:
     """Inner IK settings (paper 001 §3.6)."""
 
-    seeds: int = 6
+    seeds: int | str = 6
     seed: int = 0
     tol_pos: float = 1e-9
     tol_rot: float = 1e-9
@@ -104,6 +106,8 @@ class Study:
             else the repository's (:func:`optdesign.config.resolve_data_file`). The records
             keep the entry's name.
         robust: Robust design over patient variants (``[robust]``, issue 15), or None.
+        budget: The search budget preset applied (``[budget] preset`` or
+            ``optdesign run --budget``; :mod:`optdesign.study.budget`).
     """
 
     path: Path
@@ -153,6 +157,7 @@ class Study:
                 out[n] = Path(f)
         return out
     robust: RobustSettings | None = None
+    budget: str = "default"
 
     def variables(self, robot_name: str) -> tuple[str, ...]:
         """Optimisation variables of a robot: ``x_s, y_s, z_s`` then its design names."""
@@ -206,6 +211,10 @@ def _settings(t: Table | None, cls, ints=(), strings=None):
         default = getattr(cls(), k)
         if isinstance(default, str):
             kw[k] = t.string(k, choices=(strings or {}).get(k))
+        elif cls is IKSettings and k == "seeds" and isinstance(t.raw(k), str):
+            if t.raw(k) != ADAPTIVE:  # the count chosen per robot (optdesign.study.seed_count)
+                raise t.error(k, f"an integer >= 1 or \"{ADAPTIVE}\"", repr(t.raw(k)))
+            kw[k] = ADAPTIVE
         elif isinstance(default, int):
             kw[k] = t.integer(k, minimum=1 if k not in ("seed",) else 0)
         else:
@@ -360,8 +369,13 @@ def _robust(t: Table, patient: str, methods: list) -> RobustSettings:
                                                       d.polish_iterations, minimum=1))
 
 
-def load_study(name_or_path: str | Path) -> Study:
+def load_study(name_or_path: str | Path, budget: str | None = None) -> Study:
     """Read and validate a study file (``studies/<name>.toml`` or a path).
+
+    Args:
+        name_or_path: A study name in ``studies/`` or a path to a TOML file.
+        budget: The search budget preset (:data:`optdesign.study.budget.PRESETS`); None:
+            the file's ``[budget] preset``, else ``"default"`` (the file's own settings).
 
     Raises:
         ConfigError: Naming the file, the key, what was expected and what was found.
@@ -371,7 +385,7 @@ def load_study(name_or_path: str | Path) -> Study:
     root = Table(data, path)
     root.unknown_keys({"name", "description", "patient", "robots", "methods", "seed", "output",
                        "bounds", "index", "ik", "multistart", "lifted", "published", "clearance",
-                       "hopping", "exchange", "exact", "robust", "descent"})
+                       "hopping", "exchange", "exact", "robust", "descent", "budget"})
     robots = root.raw("robots")
     if not isinstance(robots, list) or not robots or not all(isinstance(r, str) for r in robots):
         raise root.error("robots", "a non-empty list of robot names", repr(robots))
@@ -478,4 +492,10 @@ def load_study(name_or_path: str | Path) -> Study:
                 f"{study.multistart.starts} / {study.lifted.from_starts} chains (each chain "
                 f"lifts the minima of its own {study.lifted.from_starts} nested starts)",
                 chains)
-    return study
+    if root.has("budget"):
+        bt = root.table("budget")
+        bt.unknown_keys({"preset"})
+        preset = bt.string("preset", "default", choices=PRESETS)
+    else:
+        preset = "default"
+    return apply_budget(study, budget if budget is not None else preset)

@@ -1,7 +1,8 @@
 """Nested evaluator of a design (paper 001, Algorithm 1).
 
 For a design vector ``x = (x_s, y_s, z_s, design…)``: build the end-effector, place the
-patient at ``p_s``, solve the IK of every target point from the six seeds, drop solutions
+patient at ``p_s``, solve the IK of every target point from the six seeds (``[ik] seeds``: a
+count, or ``"adaptive"``, :mod:`optdesign.study.seed_count`), drop solutions
 with ``κ ≥ κ̃``, keep the best ``μ̃`` per point (or the penalty 1e8 if none is left) and sum
 ``M = Σ λ_i μ̃_i`` (eq. 9). The problem (points, weights, bounds, κ̃, penalty) is a
 :class:`~optdesign.problem.DesignProblem`; this module adds the IK settings and seeds.
@@ -34,6 +35,8 @@ from optdesign.robots import Robot
 from optdesign.robots.geometry import chain_geometry
 from optdesign.study.config import Study
 from optdesign.study.problem import design_problem
+from optdesign.study.reasons import point_reasons
+from optdesign.study.seed_count import ADAPTIVE, MAX_SEEDS, adapt
 
 __all__ = ["Evaluation", "NestedEvaluator", "PointSet"]
 
@@ -63,8 +66,17 @@ class NestedEvaluator:
         self._opts = kernel_options(ik.tol_pos, ik.tol_rot, ik.max_iter, ik.damping,
                                     n=self.spec.nq)
         # seeds depend only on the limits and joint types, not on the design
-        self.seeds = default_seeds(Robot(self.spec), ik.seeds, ik.seed)
         self.n_evaluations = 0
+        self.seed_adaptation = None
+        if ik.seeds == ADAPTIVE:  # as many as the targets need (optdesign.study.seed_count)
+            self.seeds = default_seeds(Robot(self.spec), MAX_SEEDS, ik.seed)
+            key = (str(study.robot_file(robot_name)), self.spec.path.read_text(), points,
+                   study.patient, study.seed, tuple(self.lower), tuple(self.upper),
+                   repr(ik), self.kappa_max)
+            self.seed_adaptation = adapt(self, key)
+            self.seeds = self.seeds[: self.seed_adaptation.count]
+        else:
+            self.seeds = default_seeds(Robot(self.spec), ik.seeds, ik.seed)
 
     # -- the problem's fields, read through the evaluator -----------------------------------
     spec = property(lambda self: self.problem.spec, doc="The chain.")
@@ -144,6 +156,26 @@ class NestedEvaluator:
 
     def evaluate(self, x: np.ndarray, extra_seeds: np.ndarray | None = None) -> Evaluation:
         """Evaluate a design vector (Algorithm 1); see :class:`Evaluation`."""
+        return self._evaluate(x, extra_seeds)[0]
+
+    def evaluate_with_reasons(self, x: np.ndarray, extra_seeds: np.ndarray | None = None
+                              ) -> tuple[Evaluation, list[str | None]]:
+        """:meth:`evaluate` and, per point, why it is infeasible (None where it is feasible).
+
+        The reasons are those of :func:`optdesign.study.reasons.point_reasons`: joint
+        limit, no IK, κ above κ̃, contact.
+        """
+        e, status, kappa, margin = self._evaluate(x, extra_seeds)
+        return e, point_reasons(status, kappa, self.kappa_max, margin)
+
+    def usable_runs(self, x: np.ndarray) -> np.ndarray:
+        """(N, S) whether each seed's run converges κ-feasibly at design ``x`` (no clearance)."""
+        _, status, kappa, _ = self._evaluate(x, None)
+        self.n_evaluations -= 1  # a measurement, not an evaluation of the search
+        return (status == 0) & (kappa < self.kappa_max)
+
+    def _evaluate(self, x: np.ndarray, extra_seeds: np.ndarray | None):
+        """The evaluation and its (N, S) IK status, κ and proxy margin (or None)."""
         problem = self.problem
         p_s, design = self.split(x)
         g = chain_geometry(self.spec, self.spec.check_design(design))
@@ -178,7 +210,7 @@ class NestedEvaluator:
         mu_i = np.where(feasible, mu_use[idx, best], penalty)
         qb = q.reshape(N, S, n)[idx, best]
         self.n_evaluations += 1
-        return Evaluation(
+        return (Evaluation(
             x=np.asarray(x, dtype=float).copy(),
             M=float(np.dot(self.points.lam, mu_i)),
             mu=mu_i,
@@ -188,7 +220,7 @@ class NestedEvaluator:
             feasible=feasible,
             n_solutions=ok.sum(axis=1),
             clearance=None if margin is None else np.where(feasible, margin[idx, best], np.nan),
-        )
+        ), status.reshape(N, S), kappa, margin)
 
     def __call__(self, x: np.ndarray) -> float:
         """M of a design vector (the objective of the outer problem)."""

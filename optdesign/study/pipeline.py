@@ -44,12 +44,19 @@ from optdesign.study.sensitivity import DEFAULT_KAPPAS, write_sensitivity
 
 
 def with_overrides(study: Study, *, seed: int | None = None, starts: int | None = None,
-                   robots: Sequence[str] | None = None) -> Study:
-    """The study with a command line's overrides: seed, starts per robot, robot subset.
+                   robots: Sequence[str] | None = None, budget: str | None = None) -> Study:
+    """The study with a command line's overrides: budget, seed, starts per robot, robots.
+
+    The budget preset (:mod:`optdesign.study.budget`) is applied to the file's own settings
+    first, so that ``--starts`` overrides the preset's number of starts.
 
     Raises:
-        InputError: ``starts`` < 1, or a robot that is not in the study.
+        InputError: ``starts`` < 1, a robot that is not in the study, an unknown preset.
     """
+    if budget is not None and budget != study.budget:
+        from optdesign.study.config import load_study
+
+        study = load_study(study.path, budget=budget)
     if seed is not None:
         study = study.with_overrides(seed=seed)
     if starts is not None:
@@ -113,9 +120,13 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
         text = Path(f).read_text()
         robots[name] = {"file": f"{ROBOTS_FOLDER}/{name}.toml", "config_sha256": config_hash(text),
                         "config": text}
-    write_json(tmp / FILE, provenance(text, seed=study.seed,
-                                      command=command_line,
-                                      extra={"robot_files": robots} if robots else None))
+    from optdesign.study.budget import budget_settings
+
+    extra = {"budget": {"preset": study.budget, "settings": budget_settings(study)}}
+    if robots:
+        extra["robot_files"] = robots
+    write_json(tmp / FILE, provenance(text, seed=study.seed, command=command_line,
+                                      extra=extra))
     records, timings = {}, {}
     t0 = time.perf_counter()
     for name in study.robots:

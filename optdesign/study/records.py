@@ -54,7 +54,15 @@ def patient_record(ev: NestedEvaluator, p_s: np.ndarray) -> dict:
 
 
 def evaluation_record(ev: NestedEvaluator, e: Evaluation) -> dict:
-    """Design, M, ε and per-point data of one evaluation."""
+    """Design, M, ε and per-point data of one evaluation.
+
+    An infeasible point also holds ``infeasible_reason``
+    (:func:`optdesign.study.reasons.point_reasons`, re-evaluated from the evaluator's seeds
+    and the chosen joints of the feasible points).
+    """
+    found = e.q[np.isfinite(e.q).all(axis=1)]  # the chosen joints: seeds as in the run
+    reasons = ([None] * len(e.feasible) if e.all_feasible else
+               ev.evaluate_with_reasons(e.x, found if len(found) else None)[1])
     p_s, _ = ev.split(e.x)
     T = ev.points.poses(p_s)
     pts = []
@@ -72,6 +80,8 @@ def evaluation_record(ev: NestedEvaluator, e: Evaluation) -> dict:
             "pose_error": {"position": json_float(e.pose_err[i, 0]),
                            "rotation": json_float(e.pose_err[i, 1])},
         })
+        if not e.feasible[i] and reasons[i] is not None:
+            pts[-1]["infeasible_reason"] = reasons[i]
     return {"design": ev.named(e.x), "M": e.M, "all_feasible": e.all_feasible,
             "epsilon_21": json_float(e.epsilon), "points": pts}
 
@@ -144,7 +154,8 @@ def robot_record(study: Study, out) -> dict:
         "w_u": json_list(ev.w_u),
         "penalty": study.penalty,
         "infeasible_from": ev.infeasible_from,
-        "ik": vars(study.ik),
+        "ik": ({**vars(study.ik), "seed_adaptation": ev.seed_adaptation.record()}
+               if ev.seed_adaptation is not None else vars(study.ik)),
         "patient": patient_record(ev, p_s),
         "grid48": grid_pts,
         "nested": {"starts": len(out.runs), "local_solver": study.multistart.local_solver,

@@ -69,6 +69,22 @@ def _claims(rows: dict[str, dict], records: dict[str, dict],
     return out
 
 
+def _infeasible_section(records: dict[str, dict]) -> list[str]:
+    """The chosen designs' infeasible points, each with its reason (none: no section)."""
+    L = []
+    for name, r in records.items():
+        bad = [p for p in r["points"] if not p["feasible"]]
+        if bad:
+            L.append(f"- {name}: {len(bad)} of {len(r['points'])} points — " + "; ".join(
+                f"{p['name']} ({p.get('infeasible_reason', 'reason not in the record')})"
+                for p in bad))
+    if not L:
+        return []
+    return ["", "## Infeasible points of the chosen designs", "",
+            "Each infeasible point with the first requirement it fails over all its IK runs "
+            "(`optdesign.study.reasons`): joint limit, no IK, κ above κ̃, contact.", "", *L]
+
+
 def _hopping_section(records: dict[str, dict]) -> list[str]:
     """Basin hopping (the final method): how far it went beyond the lifted starts."""
     if not any(r.get("hopping") for r in records.values()):
@@ -310,8 +326,10 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
     L = [f"# Study `{study.name}` — results", "",
          f"Produced by `{command}` (seed {study.seed}, {study.multistart.starts} starts per "
          f"robot, local solver {study.multistart.local_solver}, methods "
-         f"{', '.join(study.methods)}). Check with `optdesign check RESULTS_DIR` on this "
-         "folder.", "",
+         f"{', '.join(study.methods)}"
+         + (f"; search budget `{study.budget}`, `optdesign.study.budget`"
+            if study.budget != "default" else "")
+         + "). Check with `optdesign check RESULTS_DIR` on this folder.", "",
          "## Table 2 layout: ours beside the paper's", "",
          "M in 1e-4; ε on the 48-point grid (paper's definition), ε₂₁ on the 21 points.", "",
          "| robot | source | x_s | y_s | z_s | x_G | y_G | z_G | β [deg] | M [1e-4] | ε | ε₂₁ |",
@@ -335,6 +353,7 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
             L.append(f"| {name} | paper Table 2 | {pub['x_s']:.2f} | {pub['y_s']:.2f} | "
                      f"{pub['z_s']:.2f} | {pub['x_G']:.3f} | {pub['y_G']:.3f} | {pub['z_G']:.3f} | "
                      f"{beta} | {pub['M'] * 1e4:.2f} | {pub['epsilon']:.3g} | – |")
+    L += _infeasible_section(records)
     if any(name in study.published for name in records):
         L += ["", "## Headline claims of paper 001", ""] + _claims(by, records, study.published)
     L += ["", "## Nested (paper's method) vs lifted NLP", "",

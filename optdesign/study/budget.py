@@ -1,0 +1,93 @@
+"""The search budget in one word: ``quick``, ``default`` or ``thorough``.
+
+The global search's settings depend on one another — the lifted NLP starts from the minima
+of the first ``lifted.from_starts`` nested starts, each hopping chain lifts the minima of its
+own ``from_starts`` starts (so ``chains · from_starts ≤ multistart.starts``), the exact
+judge's further searches judge ``restart_evaluations`` designs each — so a smaller or larger
+search means changing several keys together. A preset does that:
+
+* ``default`` — the study's own settings, unchanged;
+* ``quick`` — a first look at a new robot: every count capped at the value below (a study
+  already smaller keeps its own), one hopping chain. Sized so that one 6- or 7-joint robot
+  with the nested, lifted and hopping methods finishes in about two minutes on two cores;
+  the optimum it finds is a good design, not the seed-robust one;
+* ``thorough`` — twice the study's counts (starts, lifted starts and the nested starts they
+  come from, generations and patience, exact-judge and descent evaluations), for a result
+  whose seed spread is to be halved.
+
+The preset is chosen by the study key ``[budget] preset`` or by ``optdesign run --budget``
+(which wins); the record names it (``provenance.json`` and the first lines of
+``summary.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from optdesign.errors import InputError
+
+#: The presets, in increasing size.
+PRESETS = ("quick", "default", "thorough")
+
+#: ``quick``: table → key → cap. The nested starts: 12 uniform starts find the main basins
+#: of a 7-variable design space often enough for a first look (the paper uses 64); the
+#: lifted NLP from the best 2 of the first 6 minima, 3 re-branching rounds; 3 hopping
+#: generations of 4 perturbations per elite.
+QUICK_CAPS = {
+    "multistart": {"starts": 12},
+    "lifted": {"starts": 2, "from_starts": 6, "rounds": 3},
+    "hopping": {"generations": 3, "patience": 2, "per_elite": 4, "coordinate_moves": 2,
+                "polish_generations": 3, "polish_patience": 2, "chains": 1},
+    "exact": {"evaluations": 120, "restarts": 1, "restart_evaluations": 240},
+    "descent": {"cma_evaluations": 500, "swap_solves": 4, "kick_passes": 1,
+                "settle_solves": 2},
+    "exchange": {"max_exchanges": 2},
+}
+
+#: ``thorough``: table → keys doubled.
+THOROUGH_DOUBLED = {
+    "multistart": ("starts",),
+    "lifted": ("starts", "from_starts"),
+    "hopping": ("generations", "patience", "polish_generations", "polish_patience"),
+    "exact": ("evaluations", "restart_evaluations"),
+    "descent": ("cma_evaluations",),
+}
+
+
+def _quick(settings, caps: dict[str, int]):
+    return replace(settings, **{k: min(getattr(settings, k), v) for k, v in caps.items()})
+
+
+def _thorough(settings, keys: tuple[str, ...]):
+    return replace(settings, **{k: 2 * getattr(settings, k) for k in keys})
+
+
+def apply_budget(study, preset: str):
+    """The study with the settings of ``preset`` (module docstring); ``study.budget`` names it.
+
+    Args:
+        study: A study as its file gives it (:func:`~optdesign.study.config.load_study`).
+        preset: One of :data:`PRESETS`.
+
+    Raises:
+        InputError: ``preset`` is not one of :data:`PRESETS`.
+    """
+    if preset not in PRESETS:
+        raise InputError(f"budget preset must be one of {list(PRESETS)}, got {preset!r}")
+    if preset == "default":
+        return study.with_overrides(budget=preset)
+    if preset == "quick":
+        change, table = _quick, QUICK_CAPS
+    else:
+        change, table = _thorough, THOROUGH_DOUBLED
+    kw = {name: change(getattr(study, name), table[name]) for name in table}
+    kw["hopping_robots"] = {r: change(h, table["hopping"])
+                            for r, h in study.hopping_robots.items()}
+    return study.with_overrides(budget=preset, **kw)
+
+
+def budget_settings(study) -> dict[str, dict[str, int]]:
+    """The settings a preset touches, as the study now has them (for the record)."""
+    keys = {name: sorted(set(QUICK_CAPS.get(name, {})) | set(THOROUGH_DOUBLED.get(name, ())))
+            for name in (*QUICK_CAPS, *THOROUGH_DOUBLED)}
+    return {name: {k: getattr(getattr(study, name), k) for k in ks} for name, ks in keys.items()}
