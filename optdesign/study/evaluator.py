@@ -69,7 +69,7 @@ class NestedEvaluator:
         self.n_evaluations = 0
         self.seed_adaptation = None
         if ik.seeds == ADAPTIVE:  # as many as the targets need (optdesign.study.seed_count)
-            self.seeds = default_seeds(Robot(self.spec), MAX_SEEDS, ik.seed)
+            self.seeds = default_seeds(Robot(self.spec), MAX_SEEDS, ik.seed, full_range=True)
             key = (str(study.robot_file(robot_name)), self.spec.path.read_text(), points,
                    study.patient, study.seed, tuple(self.lower), tuple(self.upper),
                    repr(ik), self.kappa_max)

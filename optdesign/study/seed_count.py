@@ -9,7 +9,10 @@ point's μ̃. With ``seeds = "adaptive"`` the count is chosen per robot, before 
 1. the study's first :data:`DESIGNS` MultiStart start designs (uniform within the bounds,
    the study's seed, :func:`optdesign.optimize.multistart.start_points`) and its target
    points are solved from the first :data:`MAX_SEEDS` seeds of the Halton sequence
-   (:func:`optdesign.ik.seeds.default_seeds`: the first k of them are the k-seed set);
+   (:func:`optdesign.ik.seeds.default_seeds`: the first k of them are the k-seed set),
+   drawn from each joint's whole range (``full_range``: a revolute range such as
+   ``[0.8, 5.5]`` rad is not cut at π; arms whose ranges hold ``[−π, π]`` keep the
+   paper's box, hence its six seeds);
 2. the success rate of k seeds is the fraction of (design, point) pairs with a converged,
    κ-feasible solution among the first k runs;
 3. k starts at six (the paper's) and doubles while doubling raises the success rate by at
