@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from optdesign.config import REPO_ROOT, Table
+from optdesign.keyschema import Key, dataclass_keys, declare
 
 #: What the clearance is required from.
 OBSTACLES = ("chest", "table")
@@ -76,6 +77,16 @@ class ClearanceSettings:
         return "table" in self.obstacles
 
 
+#: The declared keys of ``[clearance]`` (:mod:`optdesign.keyschema`): the dataclass's
+#: fields and the switch of the self-collision term.
+CLEARANCE_KEYS = declare("study", "clearance", (
+    *dataclass_keys(ClearanceSettings, types={"self_clearance": "number",
+                                              "compare_with": "string"}),
+    Key("self_collision", "boolean", "Whether the self-collision term counts (false: "
+        "self_clearance is ignored).", default=True)),
+    "The minimum-clearance requirement (the sphere proxy of the nested and lifted methods).")
+
+
 def _length(t: Table, key: str, default=None, *, positive: bool) -> float:
     v = t.raw(key, default)
     ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
@@ -91,10 +102,7 @@ def parse_clearance(t: Table) -> ClearanceSettings:
     Raises:
         ConfigError: Naming the file, the key, what was expected and what was found.
     """
-    t.unknown_keys({"min_clearance", "bracket_clearance", "bracket_free_length", "obstacles",
-                    "slab_thickness", "segment_spacing", "self_collision", "self_clearance",
-                    "self_slab_thickness", "nlp_margin", "nlp_max_wall_time",
-                    "compare_with"})
+    t.unknown_keys(CLEARANCE_KEYS.names)
     if not t.has("min_clearance"):
         raise t.error("min_clearance", "a length in [0, 1] m", "missing")
     obstacles = t.raw("obstacles", list(OBSTACLES))

@@ -9,12 +9,22 @@ from __future__ import annotations
 import argparse
 import sys
 
-from optdesign.cli import bench, collide, export, models, simulate, study, sweep, view
+from optdesign.cli import (
+    bench,
+    collide,
+    export,
+    models,
+    reference,
+    simulate,
+    study,
+    sweep,
+    view,
+)
 from optdesign.cli.arguments import Command
 from optdesign.errors import OptdesignError
 
 #: The command modules, each with its ``COMMANDS``, in the order of ``optdesign --help``.
-COMMAND_GROUPS = (models, study, collide, export, simulate, sweep, view, bench)
+COMMAND_GROUPS = (models, study, collide, export, simulate, sweep, view, reference, bench)
 
 
 def commands() -> tuple[Command, ...]:

@@ -17,22 +17,13 @@ import numpy as np
 
 from optdesign.config import Table, load_toml, resolve_data_file
 from optdesign.errors import InputError
+from optdesign.patient import keys as declared
 
 WINDOW_IDS = ("E1", "E2", "E3", "E4", "E5")
 SUBCOSTAL_ID = "E5"
 N_SAMPLE_POINTS = 16
 N_GRID_POINTS = 48
 
-_TOP_KEYS = {
-    "name",
-    "description",
-    "chest",
-    "table",
-    "heart",
-    "windows",
-    "sample_grid",
-    "evaluation_grid",
-}
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -244,7 +235,7 @@ def _grid(
     t: Table, count: int, a: float, y_range: tuple[float, float]
 ) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
     """Coronal-plane grid (x, y), row-major from head to feet, right to left."""
-    t.unknown_keys({"x_range", "y_range", "n_lateral", "n_longitudinal"})
+    t.unknown_keys(declared.GRID_NAMES)
     x0, x1 = _range(t, "x_range")
     y0, y1 = _range(t, "y_range")
     for key, x in (("x_range", x0), ("x_range", x1)):
@@ -278,13 +269,13 @@ def load_patient(name_or_path: str | Path = "average") -> Patient:
     """
     path = resolve_data_file(name_or_path, "patient")
     root = Table(load_toml(path), path)
-    root.unknown_keys(_TOP_KEYS)
+    root.unknown_keys(declared.TOP.names)
     name = root.string("name")
     description = root.string("description", "")
 
     # Chest: elliptic cylinder along y_S with its top line through S.
     chest = root.table("chest")
-    chest.unknown_keys({"semi_axis_lateral", "semi_axis_vertical", "y_top", "length"})
+    chest.unknown_keys(declared.CHEST.names)
     a = chest.number("semi_axis_lateral", positive=True)
     b = chest.number("semi_axis_vertical", positive=True)
     y_top = chest.number("y_top")
@@ -296,7 +287,7 @@ def load_patient(name_or_path: str | Path = "average") -> Patient:
 
     # Examination table below the patient.
     tt = root.table("table")
-    tt.unknown_keys({"top_z", "thickness", "width", "y_head_end", "length"})
+    tt.unknown_keys(declared.TABLE.names)
     table = ExamTable(
         top_z=tt.number("top_z"),
         thickness=tt.number("thickness", positive=True),
@@ -317,7 +308,7 @@ def load_patient(name_or_path: str | Path = "average") -> Patient:
 
     # Heart: a point inside the chest, given by (x, y) and its depth below the skin.
     ht = root.table("heart")
-    ht.unknown_keys({"x", "y", "depth"})
+    ht.unknown_keys(declared.HEART.names)
     hx, hy, depth = ht.number("x"), ht.number("y"), ht.number("depth", positive=True)
     _check_lateral(ht, "x", hx, a)
     heart = np.array([hx, hy, surface_z(hx) - depth])
@@ -334,7 +325,7 @@ def load_patient(name_or_path: str | Path = "average") -> Patient:
         )
     windows = []
     for want, wt in zip(WINDOW_IDS, wts, strict=True):
-        wt.unknown_keys({"id", "name", "x", "y", "clock"})
+        wt.unknown_keys(declared.WINDOW.names)
         wid = wt.string("id")
         if wid != want:
             raise wt.error("id", f"{want!r} (windows in the order {list(WINDOW_IDS)})", repr(wid))

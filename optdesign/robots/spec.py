@@ -23,6 +23,7 @@ from typing import Mapping
 
 from optdesign.config import Table, load_toml, resolve_data_file
 from optdesign.errors import ConfigError, InputError, OptdesignError
+from optdesign.robots import keys as declared
 
 CONVENTIONS = ("standard", "modified", "urdf")
 
@@ -160,9 +161,7 @@ def _angle(t: Table, key: str, design: Mapping[str, float], default: float | Non
 
 
 def _joint(t: Table, design: Mapping[str, float]) -> JointRow:
-    t.unknown_keys(
-        {"name", "type", "a", "alpha_deg", "d", "theta_deg", "limits_deg", "limits", "effort"}
-    )
+    t.unknown_keys(declared.JOINT.names)
     kind = t.string("type", choices=JOINT_TYPES)
     if kind == "revolute":
         lim = [math.radians(v) for v in t.vector("limits_deg", 2)]
@@ -207,10 +206,7 @@ def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
     """
     path = resolve_data_file(name_or_path, "robots")
     root = Table(load_toml(path), path)
-    root.unknown_keys(
-        {"name", "title", "convention", "source", "design", "tool", "index", "joints", "dynamics",
-         "urdf"}
-    )
+    root.unknown_keys(declared.TOP.names)
     dtab = root.table("design", {})
     design = {k: dtab.number(k) for k in dtab.data}
     convention = root.string("convention", choices=CONVENTIONS)
@@ -226,7 +222,7 @@ def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
     if len(set(names)) != len(names):
         raise ConfigError(path, "joints.name", "unique joint names", names)
     tt = root.table("tool")
-    tt.unknown_keys({"x", "y", "z", "beta", "beta_deg", "contact_offset"})
+    tt.unknown_keys(declared.TOOL.names)
     tool = ToolSpec(
         x=_param(tt, "x", design),
         y=_param(tt, "y", design),
@@ -237,7 +233,7 @@ def read_chain_spec(name_or_path: str | Path) -> ChainSpec:
     if tool.contact_offset < 0:
         raise tt.error("contact_offset", "a non-negative length ‖GC‖ [m]", tool.contact_offset)
     it = root.table("index")
-    it.unknown_keys({"length_scale", "kappa_max", "approach_joint"})
+    it.unknown_keys(declared.INDEX.names)
     return ChainSpec(
         path=path,
         name=root.string("name"),
@@ -263,7 +259,7 @@ def _dynamics(root: Table) -> dict[str, object]:
     per joint [kg m²] or [kg]).
     """
     t = root.table("dynamics")
-    t.unknown_keys({"carriage_mass", "carriage_size", "axis_speed_limit", "armature"})
+    t.unknown_keys(declared.DYNAMICS.names)
     if t.has("armature"):
         arm = t.vector("armature", len(root.tables("joints")) if root.has("joints") else None)
         if min(arm) < 0:
@@ -310,7 +306,7 @@ def _urdf_joints(root: Table, path: Path) -> tuple[tuple[JointRow, ...], UrdfSou
         raise root.error("joints", "no [[joints]] rows with convention = \"urdf\" (the URDF "
                          "gives them)", "[[joints]] rows")
     t = root.table("urdf")
-    t.unknown_keys({"file", "base_link", "flange_link"})
+    t.unknown_keys(declared.URDF.names)
     chain = read_urdf_chain(_urdf_file(t, path), t.string("base_link"), t.string("flange_link"))
     rows = tuple(JointRow(name=j.name, type=j.type, a=0.0, alpha=0.0, d=0.0, theta=0.0,
                           lower=j.lower, upper=j.upper, effort=j.effort,

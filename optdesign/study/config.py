@@ -13,6 +13,7 @@ from optdesign.clearance.settings import ClearanceSettings, parse_clearance
 from optdesign.config import REPO_ROOT, Table, resolve_data_file
 from optdesign.errors import ConfigError
 from optdesign.index import PENALTY, wrench_weights
+from optdesign.keyschema import Key, dataclass_keys, declare
 from optdesign.optimize.exchange import ExchangeSettings
 from optdesign.optimize.hopping import HoppingSettings
 from optdesign.optimize.robust import AGGREGATES
@@ -25,6 +26,7 @@ from optdesign.optimize.settings import (
 )
 from optdesign.patient import load_patient
 from optdesign.robots import read_chain_spec
+from optdesign.study import keys as declared
 from optdesign.study.budget import PRESETS, apply_budget
 from optdesign.study.inherit import study_data
 from optdesign.study.seed_count import ADAPTIVE
@@ -81,6 +83,45 @@ class RobustSettings:
     objectives: tuple[str, ...] = ("mean", "worst")
     polish: bool = True
     polish_iterations: int = 30
+
+
+#: The declared keys of the dataclass-held tables (optdesign.keyschema); the loaders below
+#: check each table against its declaration.
+IK_KEYS = declare("study", "ik", dataclass_keys(IKSettings, types={
+    "seeds": 'integer or "adaptive"'}, meanings={
+    "seeds": 'IK seeds per target point: a count (the paper: 6), or "adaptive" '
+             "(optdesign.study.seed_count: doubled while the success rate rises).",
+    "seed": "Scrambling seed of the Halton sequence of the seeds.",
+    "tol_pos": "Position tolerance of a converged IK run [m].",
+    "tol_rot": "Rotation tolerance of a converged IK run [rad].",
+    "max_iter": "Iteration limit of one IK run.",
+    "damping": 'Damped least squares: "chan_lawrence", "nakamura" or "wampler".'}),
+    "Inner IK settings (paper 001 §3.6).")
+MULTISTART_KEYS = declare("study", "multistart", dataclass_keys(MultistartSettings, meanings={
+    "starts": "Uniform start points within the bounds, per robot.",
+    "local_solver": 'Local solver: "L-BFGS-B", "Powell" or "Nelder-Mead".',
+    "max_local_iterations": "Iteration limit of one local solve.",
+    "max_local_evaluations": "Objective evaluations of one local solve.",
+    "function_tolerance": "Minima within this relative M are one minimum.",
+    "x_tolerance": "Minima within this scaled distance are one minimum.",
+    "fd_step": "Finite-difference step of the local solver [m, rad]."}),
+    "Outer MultiStart settings (paper 001 §4).")
+LIFTED_KEYS = declare("study", "lifted", dataclass_keys(LiftedSettings),
+                      "The lifted NLP over design and joints (CasADi + IPOPT).")
+HOPPING_KEYS = declare("study", "hopping", (
+    *dataclass_keys(HoppingSettings),
+    Key("<robot>", "table", "A robot's own settings (see [hopping.<robot>]).", default={})),
+    "Basin hopping from the lifted optima.")
+EXCHANGE_KEYS = declare("study", "exchange", dataclass_keys(ExchangeSettings),
+                        "Branch exchanges from the lifted optima.")
+EXACT_KEYS = declare("study", "exact", dataclass_keys(ExactSettings),
+                     "The exact-judge search (collision-free requirement).")
+DESCENT_KEYS = declare("study", "descent", dataclass_keys(DescentSettings),
+                       "The closed-form descent after the hopping.")
+ROBUST_KEYS = declare("study", "robust", dataclass_keys(RobustSettings),
+                      "Robust design over patient variants.")
+_DECLARED = {IKSettings: IK_KEYS, MultistartSettings: MULTISTART_KEYS,
+             LiftedSettings: LIFTED_KEYS}
 
 
 @dataclass(frozen=True)
@@ -204,8 +245,7 @@ def _pair(t: Table, key: str) -> tuple[float, float]:
 def _settings(t: Table | None, cls, ints=(), strings=None):
     if t is None:
         return cls()
-    allowed = set(cls.__dataclass_fields__)
-    t.unknown_keys(allowed)
+    t.unknown_keys(_DECLARED[cls].names)
     kw = {}
     for k in t.data:
         default = getattr(cls(), k)
@@ -225,7 +265,7 @@ def _settings(t: Table | None, cls, ints=(), strings=None):
 def _exact(t: Table) -> ExactSettings:
     """The ``[exact]`` table (:class:`~optdesign.optimize.settings.ExactSettings`)."""
     d = ExactSettings()
-    t.unknown_keys(set(ExactSettings.__dataclass_fields__))
+    t.unknown_keys(EXACT_KEYS.names)
     kw = {k: t.integer(k, getattr(d, k), minimum=low)
           for k, low in (("grid_points", 2), ("checks", 1), ("evaluations", 1),
                          ("population", 2), ("restarts", 0), ("restart_evaluations", 1))}
@@ -267,7 +307,7 @@ def _hopping(t: Table, robots: tuple[str, ...]
 
 def _hopping_settings(t: Table, d: HoppingSettings) -> HoppingSettings:
     """Hopping settings from the keys of ``t``, the others from ``d``."""
-    t.unknown_keys(set(HoppingSettings.__dataclass_fields__))
+    t.unknown_keys(HOPPING_KEYS.names)
     kw = {k: t.integer(k, getattr(d, k), minimum=1)
           for k in ("elite", "per_elite", "generations", "patience", "polish_generations",
                     "polish_patience", "chains")}
@@ -295,7 +335,7 @@ def _hopping_settings(t: Table, d: HoppingSettings) -> HoppingSettings:
 def _exchange(t: Table) -> ExchangeSettings:
     """The ``[exchange]`` table (:class:`~optdesign.optimize.exchange.ExchangeSettings`)."""
     d = ExchangeSettings()
-    t.unknown_keys(set(ExchangeSettings.__dataclass_fields__))
+    t.unknown_keys(EXCHANGE_KEYS.names)
     kw = {k: t.integer(k, getattr(d, k), minimum=1)
           for k in ("elites", "candidates", "max_exchanges")}
     kw.update({k: t.number(k, getattr(d, k), positive=True)
@@ -314,7 +354,7 @@ def _exchange(t: Table) -> ExchangeSettings:
 def _descent(t: Table) -> DescentSettings:
     """The ``[descent]`` table (:class:`~optdesign.optimize.settings.DescentSettings`)."""
     d = DescentSettings()
-    t.unknown_keys(set(DescentSettings.__dataclass_fields__))
+    t.unknown_keys(DESCENT_KEYS.names)
     kw = {k: t.integer(k, getattr(d, k), minimum=low) for k, low in DESCENT_INTEGERS}
     for k, lo, hi in DESCENT_NUMBERS:
         kw[k] = t.number(k, getattr(d, k), positive=True)
@@ -330,7 +370,7 @@ def _robust(t: Table, patient: str, methods: list) -> RobustSettings:
     before any optimisation; the study's patient must be listed (the average-patient design
     is compared with the robust ones on it); only the nested method is supported.
     """
-    t.unknown_keys(set(RobustSettings.__dataclass_fields__))
+    t.unknown_keys(ROBUST_KEYS.names)
     d = RobustSettings(patients=())
     patients = t.raw("patients")
     if (not isinstance(patients, list) or not patients
@@ -383,9 +423,7 @@ def load_study(name_or_path: str | Path, budget: str | None = None) -> Study:
     path = resolve_data_file(name_or_path, "studies")
     data, chain = study_data(path)
     root = Table(data, path)
-    root.unknown_keys({"name", "description", "patient", "robots", "methods", "seed", "output",
-                       "bounds", "index", "ik", "multistart", "lifted", "published", "clearance",
-                       "hopping", "exchange", "exact", "robust", "descent", "budget"})
+    root.unknown_keys(declared.TOP.names)
     robots = root.raw("robots")
     if not isinstance(robots, list) or not robots or not all(isinstance(r, str) for r in robots):
         raise root.error("robots", "a non-empty list of robot names", repr(robots))
@@ -420,8 +458,7 @@ def load_study(name_or_path: str | Path, budget: str | None = None) -> Study:
         else:
             bounds[k] = _pair(bt, k)
     it = root.table("index", {})
-    it.unknown_keys({"axial_force", "lateral_force", "lateral_moment", "axial_moment",
-                     "penalty", "penalty_mode", "kappa_max"})
+    it.unknown_keys(declared.INDEX.names)
     w_u = wrench_weights(
         it.number("axial_force", 12.0, positive=True),
         it.number("lateral_force", 5.0, positive=True),
@@ -494,7 +531,7 @@ def load_study(name_or_path: str | Path, budget: str | None = None) -> Study:
                 chains)
     if root.has("budget"):
         bt = root.table("budget")
-        bt.unknown_keys({"preset"})
+        bt.unknown_keys(declared.BUDGET.names)
         preset = bt.string("preset", "default", choices=PRESETS)
     else:
         preset = "default"

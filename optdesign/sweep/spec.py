@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from optdesign.config import Table, load_toml, resolve_data_file, resolve_named_file
+from optdesign.sweep import keys as declared
 
 PREFIXES = ("patient.", "robot.")
 
@@ -87,7 +88,7 @@ def _value_ok(v) -> bool:
 
 def _axis(t: Table) -> Axis:
     if t.has("zip"):
-        t.unknown_keys({"zip"})
+        t.unknown_keys(declared.ZIP_AXIS_NAMES)
         parts = t.raw("zip")
         if not isinstance(parts, list) or not parts or not all(isinstance(p, dict)
                                                                for p in parts):
@@ -107,7 +108,7 @@ def _axis(t: Table) -> Axis:
 
 
 def _one(t: Table) -> tuple[str, list]:
-    t.unknown_keys({"key", "values", "range"})
+    t.unknown_keys(declared.ZIP.names)
     key = t.string("key")
     if t.has("values") == t.has("range"):
         raise t.error("values", "exactly one of values = [...] or range = {start, stop, num}",
@@ -120,7 +121,7 @@ def _one(t: Table) -> tuple[str, list]:
             raise t.error("values", "numbers, strings, booleans or lists of them", repr(vals))
         return key, list(vals)
     r = t.table("range")
-    r.unknown_keys({"start", "stop", "num"})
+    r.unknown_keys(declared.RANGE.names)
     start, stop = r.number("start"), r.number("stop")
     num = r.integer("num", minimum=1)
     if num == 1 and start != stop:
@@ -139,7 +140,7 @@ def load_sweep(name_or_path: str | Path) -> Sweep:
     """
     path = resolve_named_file(name_or_path, "studies", "sweeps", "sweep")
     root = Table(load_toml(path), path)
-    root.unknown_keys({"name", "description", "base", "fixed", "axes", "run"})
+    root.unknown_keys(declared.TOP.names)
     base = resolve_data_file(root.string("base"), "studies")
     fixed = dict(root.table("fixed", {}).data)
     for k, v in fixed.items():
@@ -151,7 +152,7 @@ def load_sweep(name_or_path: str | Path) -> Sweep:
     if dup:
         raise root.error("axes", "each key swept once and not also fixed", dup)
     rt = root.table("run", {})
-    rt.unknown_keys({"figures", "collisions"})
+    rt.unknown_keys(declared.RUN.names)
     sweep = Sweep(path, root.string("name"), root.string("description", ""), base, fixed, axes,
                   rt.boolean("figures", False), rt.boolean("collisions", True))
     from optdesign.sweep.overrides import check_keys
