@@ -219,12 +219,13 @@ class Study:
         """What identifies the study in a worker's checkpoint key.
 
         See :mod:`optdesign.optimize.checkpoint`: every setting except the file's location,
-        name, description, robot list, output folder, published values and raw text, which
-        the worker objects (evaluators, solvers, judges) do not read. The robot's seeds
-        enter through the items (the start points), not through the study.
+        name, description, robot list, output folder, published values, raw text and budget
+        name (the settings a preset changes are in the key), which the worker objects
+        (evaluators, solvers, judges) do not read. The robot's seeds enter through the items
+        (the start points), not through the study.
         """
         skip = ("path", "name", "description", "robots", "output", "published", "raw",
-                "robot_files", "bases")
+                "robot_files", "bases", "budget")  # a preset's settings are keyed themselves
         key = {f: getattr(self, f) for f in self.__dataclass_fields__ if f not in skip}
         # a robot file beside the study (a sweep cell's override) by its text, not its path
         key["robot_files"] = {n: Path(f).read_text() for n, f in sorted(self.robot_files.items())}
