@@ -5,8 +5,10 @@ import glob
 import pytest
 
 from optdesign.cli import main
+from optdesign.cli import reference_scenarios as scenarios
 from optdesign.cli.reference import DEFAULT_OUT, render
-from optdesign.config import REPO_ROOT, Table
+from optdesign.config import REPO_ROOT, Table, load_toml
+from optdesign.control.scenario import KINDS as SCENARIO_KINDS
 from optdesign.keyschema import TABLES
 from optdesign.patient import load_patient
 from optdesign.robots import read_chain_spec
@@ -102,19 +104,22 @@ def checked_sets(monkeypatch, tmp_path):
     for f in [*glob.glob(str(REPO_ROOT / "studies" / "sweeps" / "*.toml")),
               tmp_path / "zipped.toml"]:
         load_sweep(f)
+    for f in glob.glob(str(REPO_ROOT.joinpath(*scenarios.FOLDER) / "*.toml")):
+        if load_toml(f).get("kind") in SCENARIO_KINDS:  # the torque loader's files
+            scenarios.LOADER(f)
     return set(seen)
 
 
 def test_reference_lists_exactly_the_keys_the_loaders_accept(checked_sets):
     """Rule: each table a loader checks is a declared table; each declared table is checked.
 
-    Loading every shipped robot, patient, study and sweep file (and two files with the
-    tables none of them has), every set of keys passed to ``unknown_keys`` is the key set
-    of a declared table (so the reference has every key a loader accepts), and every
-    declared table's key set is one of them (so it lists no key a loader rejects).
+    Loading every shipped robot, patient, study, sweep and torque-control scenario file
+    (and three files with the tables none of them has), every set of keys passed to
+    ``unknown_keys`` is the key set of a declared table (so the reference has every key a
+    loader accepts), and every declared table's key set is one of them (so it lists no key
+    a loader rejects).
     """
-    declared = {frozenset(t.names) for t in TABLES.values()
-                if t.file != "scenario" and t is not sweep_keys.AXIS}
+    declared = {frozenset(t.names) for t in TABLES.values() if t is not sweep_keys.AXIS}
     declared.discard(frozenset())  # tables whose keys are all named by the file
     # an axis holds zip alone, or the keys of one zipped key: checked as two sets
     assert sweep_keys.AXIS.names == sweep_keys.ZIP_AXIS_NAMES | sweep_keys.ZIP.names

@@ -1,0 +1,133 @@
+"""The keys of the torque-control scenario files, registered for ``optdesign reference``.
+
+A thin registration: the scenario loader (:func:`optdesign.control.scenario.load_scenario`)
+keeps its own key sets, and ``tests/test_key_reference.py`` loads every shipped scenario and
+checks that each set it checks is one declared here, and each declared one is checked. The
+keys of the skin are the :class:`~optdesign.control.skin.SkinModel` fields.
+"""
+
+from __future__ import annotations
+
+from optdesign.control.scenario import load_scenario
+from optdesign.control.skin import SkinModel
+from optdesign.keyschema import ABSENT, Key, dataclass_keys, declare
+
+#: The kind of file, the loader and where its files are (for the test).
+FILE = "torque scenario"
+LOADER = load_scenario
+FOLDER = ("studies", "control")
+
+_F = FILE
+TOP = declare(_F, "", (
+    Key("name", "string", "The scenario's name (results/control/<name>)."),
+    Key("title", "string", "One line on what the scenario shows.", default=""),
+    Key("source", "string", "Where its settings come from.", default=""),
+    Key("kind", "string", 'The reference: "line", "self_rotation" or "examination" (the '
+        "table of that name)."),
+    Key("robot", "string", "The robot file of the plant.", default="panda_axis"),
+    Key("design", "string", "The design record simulated (results/<study>/<robot>.json)."),
+    Key("duration", "number", "Simulated time.", "s"),
+    Key("plant", "table", "The MuJoCo plant (see [plant]).", default={}),
+    Key("skin", "table", "The skin contact model (see [skin]).", default={}),
+    Key("controller", "table", "The torque controller (see [controller])."),
+    Key("axis", "table", "The linear axis' control (see [axis]).", default={}),
+    Key("force", "table", "The contact-force regulation (see [force]).", default={}),
+    Key("jla", "table", "Joint-limit avoidance (see [jla]).", default={}),
+    Key("cases", "array of tables", "Runs that vary the controller (see cases[]); the first "
+        "is the main run.", default=ABSENT),
+    Key("line", "table", 'The reference of kind = "line" (see [line]).', default=ABSENT),
+    Key("self_rotation", "table", 'The reference of kind = "self_rotation" (see '
+        "[self_rotation]).", default=ABSENT),
+    Key("examination", "table", 'The reference of kind = "examination" (see '
+        "[examination]).", default=ABSENT),
+), "The top level of a torque-control scenario.")
+
+PLANT = declare(_F, "plant", (
+    Key("timestep", "number", "Integration step (at most 0.01 s).", "s", 1e-3),
+    Key("integrator", "string", 'MuJoCo integrator: "implicitfast", "Euler" or "implicit".',
+        default="implicitfast"),
+    Key("limit_reflex_deg", "number", "Margin to a joint limit at which the limit reflex "
+        "acts.", "deg", ABSENT),
+    Key("record_every", "integer", "Steps between two recorded samples of trajectory.npz.",
+        default=1),
+), "The MuJoCo plant.")
+
+SKIN = declare(_F, "skin", dataclass_keys(SkinModel), "The skin under the probe.")
+
+CONTROLLER = declare(_F, "controller", (
+    Key("mode", "string", '"redundant" or "decoupled" (paper 000).'),
+    Key("K_p", "list of 6 numbers", "Task-space stiffness (3 translations, 3 rotations).",
+        "N/m, Nm/rad"),
+    Key("K_d_factor", "number", "Task damping K_d = factor · sqrt(K_p)."),
+    Key("K_p_null", "list of 8 numbers", "Null-space joint stiffness.", "Nm/rad, N/m"),
+    Key("K_d_null_factor", "list of 8 numbers", "Null-space damping = factor · "
+        "sqrt(K_p_null)."),
+    Key("damping", "string", '"velocity" or "velocity_error".', default="velocity"),
+), "The torque controller (paper 000's gains).")
+
+AXIS = declare(_F, "axis", (
+    Key("mode", "string", '"speed" or "position" control of the linear axis.',
+        default="speed"),
+    Key("x_lim", "number", "Travel of the axis each way.", "m", 0.45),
+    Key("K_v", "number", "Speed-loop gain.", "-", 2000.0),
+    Key("K_pos", "number", "Position-loop gain.", "1/s", 5.0),
+), "The linear axis under the arm.")
+
+FORCE = declare(_F, "force", (
+    Key("k_f", "number", "Force-to-set-point gain.", "m/N", 0.01),
+    Key("release_time", "number", "Time to release the contact force.", "s", 0.3),
+    Key("max_depth", "number", "Bound on the set-point offset into the skin.", "m", 0.08),
+), "The contact-force regulation.")
+
+JLA = declare(_F, "jla", (
+    Key("D", "number", "Shape of the joint-limit avoidance potential.", "-", 2.0),
+    Key("units", "string", '"sqrt" or "linear" scaling of the potential.', default="sqrt"),
+    Key("margin_deg", "number", "Distance to a limit where the avoidance starts.", "deg",
+        30.0),
+    Key("k_max", "number", "Largest avoidance gain.", "-", 20.0),
+), "Joint-limit avoidance.")
+
+LINE = declare(_F, "line", (
+    Key("start", "[x, y, z]", "Start of the line in the base frame.", "m"),
+    Key("probe_axis", "[x, y, z]", "Probe axis z_p along the line (non-zero)."),
+    Key("lateral_axis", "[x, y, z]", "Lateral axis x_p (orthogonal to probe_axis)."),
+    Key("direction", "[x, y, z]", "Direction of the motion (non-zero)."),
+    Key("length", "number", "Length of the line.", "m"),
+    Key("t_start", "number", "When the motion starts.", "s"),
+    Key("move_time", "number", "Duration of the motion (t_start + move_time ≤ duration).",
+        "s"),
+    Key("ready", "list of 7 numbers", "The arm's configuration before the motion.", "rad"),
+), 'The reference of kind = "line".')
+
+SELF_ROTATION = declare(_F, "self_rotation", (
+    Key("window", "string", "The window the probe turns on (E1…E5)."),
+    Key("beyond_limit_deg", "number", "How far the commanded turn goes beyond the joint "
+        "limit.", "deg"),
+    Key("force", "number", "Contact force held during the turn.", "N"),
+    Key("press_time", "number", "Time to build up the force.", "s"),
+    Key("t_start", "number", "When the turn starts.", "s"),
+    Key("move_time", "number", "Duration of the turn.", "s"),
+), 'The reference of kind = "self_rotation".')
+
+EXAMINATION = declare(_F, "examination", (
+    Key("windows", "list of strings", "The windows visited in order (at least two)."),
+    Key("force", "number", "Contact force pressed at each window.", "N"),
+    Key("press_time", "number", "Duration of each press.", "s"),
+    Key("joint_speed", "number", "Mean speed of the largest joint move per leg.", "rad/s"),
+    Key("settle_time", "number", "The force is judged over the last settle_time of each "
+        "press.", "s", 1.0),
+), 'The reference of kind = "examination".')
+
+CASE = declare(_F, "cases[]", (
+    Key("name", "string", "The case's name (unique)."),
+    Key("mode", "string", '"redundant" or "decoupled".', default="the controller's"),
+    Key("jla", "string", '"none", "classical" or "adaptive" (decoupled mode only).',
+        default=ABSENT),
+    Key("K_jla", "list of 7 numbers", 'Joint-limit avoidance gains (jla = "classical").',
+        default=ABSENT),
+    Key("x_lim", "number", "The axis travel of this case.", "m", ABSENT),
+    Key("damping", "string", '"velocity" or "velocity_error".', default=ABSENT),
+    Key("note", "string", "What the case shows.", default=""),
+    Key("jla_scale", "number", "Factor on the applied avoidance torque (with a jla mode).",
+        "-", 1.0),
+), "One run of the scenario.")
