@@ -19,7 +19,17 @@ import argparse
 import sys
 import traceback
 
-from optdesign.cli import bench, collide, export, models, simulate, study, sweep, view
+from optdesign.cli import (
+    bench,
+    collide,
+    export,
+    models,
+    reference,
+    simulate,
+    study,
+    sweep,
+    view,
+)
 from optdesign.cli.arguments import Command, OneLineParser, one_line
 from optdesign.errors import OptdesignError
 
@@ -31,7 +41,7 @@ INPUT_ERRORS = (OptdesignError, OSError)
 INTERNAL = 3
 
 #: The command modules, each with its ``COMMANDS``, in the order of ``optdesign --help``.
-COMMAND_GROUPS = (models, study, collide, export, simulate, sweep, view, bench)
+COMMAND_GROUPS = (models, study, collide, export, simulate, sweep, view, reference, bench)
 
 
 def commands() -> tuple[Command, ...]:

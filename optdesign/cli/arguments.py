@@ -106,11 +106,16 @@ def positive_float(text: str) -> float:
     return value
 
 
-def add_workers(p: argparse.ArgumentParser, *, default: int = 2,
+#: The ``--workers`` default of every command: the two cores of the smallest machine the
+#: study's timings are stated for (a laptop); more only where the machine has them.
+DEFAULT_WORKERS = 2
+
+
+def add_workers(p: argparse.ArgumentParser, *,
                 what: str = "processes for the local solves") -> None:
     """``--workers N``: how many processes (an integer in [1, :data:`MAX_WORKERS`])."""
-    p.add_argument("--workers", type=int_in(1, MAX_WORKERS), default=default, metavar="N",
-                   help=f"{what} (default {default}, at most {MAX_WORKERS})")
+    p.add_argument("--workers", type=int_in(1, MAX_WORKERS), default=DEFAULT_WORKERS,
+                   metavar="N", help=f"{what} (default {DEFAULT_WORKERS}, at most {MAX_WORKERS})")
 
 
 def add_robots(p: argparse.ArgumentParser, *, help: str, default=None) -> None:

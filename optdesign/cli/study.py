@@ -18,6 +18,7 @@ from optdesign.cli.arguments import (
     positive_int,
 )
 from optdesign.errors import InputError
+from optdesign.study.budget import PRESETS
 from optdesign.study.sensitivity import DEFAULT_KAPPAS
 
 
@@ -30,9 +31,13 @@ def _run_args(p: argparse.ArgumentParser) -> None:
                    help="run the local solves on a Dask cluster: a scheduler address "
                         "(tcp://host:8786) or 'local' for a LocalCluster of --workers "
                         "processes (the results do not depend on it)")
+    p.add_argument("--budget", choices=PRESETS,
+                   help="search budget: quick (a first look, about 2 min per robot on 2 "
+                        "cores), default (the study's own settings) or thorough (twice the "
+                        "study's counts); default: the study's [budget] preset, else default")
     p.add_argument("--seed", type=int_in(0, 2**32 - 1), help="override the study's random seed")
     p.add_argument("--starts", type=positive_int,
-                   help="override the number of starts per robot")
+                   help="override the number of starts per robot (after --budget)")
     add_robots(p, help="only these robots of the study")
     p.add_argument("--force", action="store_true",
                    help="replace the results folder optdesign wrote there (never another folder)")
@@ -52,7 +57,7 @@ def _run(args) -> int:
     from optdesign.study.pipeline import run_study, with_overrides
 
     study = with_overrides(load_study(args.study), seed=args.seed, starts=args.starts,
-                           robots=args.robots)
+                           robots=args.robots, budget=args.budget)
     size_notice(study)
     cmd = "optdesign run " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["run"] else "optdesign run"
     with make_executor(args.workers, args.scheduler) as executor:
@@ -121,14 +126,20 @@ def _evaluate(args) -> int:
         if k.endswith("_deg"):
             k, val = k[:-4], math.radians(val)
         named[k] = val
-    e = ev.evaluate(ev.vector(named))
+    e, reasons = ev.evaluate_with_reasons(ev.vector(named))
+    n = len(ev.points.names)
     print(f"{args.robot}: M = {e.M:.6g}, ε₂₁ = {e.epsilon:.4g}, feasible points "
-          f"{int(e.feasible.sum())}/21")
+          f"{int(e.feasible.sum())}/{n}")
     print("| point | λ | μ̃ | κ | feasible |")
     print("|---|---|---|---|---|")
-    for i, n in enumerate(ev.points.names):
-        print(f"| {n} | {ev.points.lam[i]:.3f} | {e.mu[i]:.4g} | {e.kappa[i]:.3g} | "
-              f"{'yes' if e.feasible[i] else 'no'} |")
+    for i, name in enumerate(ev.points.names):
+        print(f"| {name} | {ev.points.lam[i]:.3f} | {e.mu[i]:.4g} | "
+              f"{'–' if math.isnan(e.kappa[i]) else f'{e.kappa[i]:.3g}'} | "
+              f"{'yes' if e.feasible[i] else 'no: ' + reasons[i]} |")
+    if not e.all_feasible:
+        print(f"{n - int(e.feasible.sum())} infeasible point(s), each with the penalty μ̃ = "
+              f"{ev.problem.penalty:g} (× 1 + its shortfall when the penalty is graded); "
+              f"{ev.seeds.shape[0]} IK seeds per point ([ik] seeds)")
     return 0
 
 
@@ -305,11 +316,13 @@ def _report(args) -> int:
     rows = read_summary(folder)["rows"]
     records = _study_records(folder, [r["robot"] for r in rows])
     timings = read_json(folder / "timings.json")
-    command = read_json(folder / "provenance.json").get("command")
+    prov = read_json(folder / "provenance.json")
+    command = prov.get("command")
     if not isinstance(command, str):
         raise RecordError(folder / "provenance.json", "command",
                           f"expected the command line (a string), found {command!r}"[:200])
-    study = load_study(folder / "study.toml")
+    budget = (prov.get("budget") or {}).get("preset")  # the run's, --budget included
+    study = load_study(folder / "study.toml", budget=budget)
     with _record_layout(folder):
         write_summary_md(study, rows, records, folder, timings, command)
     print(f"wrote {folder / 'summary.md'}")

@@ -4,6 +4,10 @@ The default export of a results folder, ``RESULTS_DIR/export_<robot>/``, referen
 in ``RESULTS_DIR/meshes/``, one copy shared by the exports of every robot of the study (the UR5
 and the UR5+1 have the same links); an export into a folder of one's own (``out_dir``) copies
 them into ``OUT/meshes/``, so that the folder stands alone.
+
+The files are written into a hidden temporary folder beside the output folder and moved into
+it only once all of them are written: a failed export (an unreadable mesh, a model MuJoCo
+refuses) leaves the output folder as it was.
 """
 
 from __future__ import annotations
@@ -11,6 +15,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 from optdesign.errors import InputError
@@ -66,8 +72,8 @@ def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path 
         out.mkdir(parents=True, exist_ok=True)
         _write_provenance(out, results_dir, path, formats, command)
         # a study's default exports share one copy of the meshes, RESULTS_DIR/meshes
-        meshes = results_dir / MESHES if out_dir is None else out / MESHES
-        return _write_export(out, robot, rec, robot_name, formats, meshes)
+        shared = results_dir / MESHES if out_dir is None else None
+        return _write_atomically(out, robot, rec, robot_name, formats, shared)
 
 
 def _write_provenance(out: Path, results_dir: Path, path: Path, formats, command: str) -> None:
@@ -82,6 +88,34 @@ def _write_provenance(out: Path, results_dir: Path, path: Path, formats, command
                                       command=command, extra={"export": {
                                           "record": str(path), "formats": list(formats),
                                           "record_sha256": config_hash(path.read_text())}}))
+
+
+def _write_atomically(out: Path, robot, rec, robot_name: str, formats,
+                      shared: Path | None) -> list[Path]:
+    """Write into a temporary folder beside ``out``, then move the files into ``out``.
+
+    ``shared``: the study's shared mesh folder, else the meshes go to ``out/meshes``.
+    """
+    work = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    try:
+        meshes = shared if shared is not None else work / MESHES
+        written = _write_export(work, robot, rec, robot_name, formats, meshes)
+        for f in written:
+            _replace(f, out / f.name)
+        if (work / MESHES).is_dir():
+            _replace(work / MESHES, out / MESHES)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return [out / f.name for f in written]
+
+
+def _replace(source: Path, target: Path) -> None:
+    """Move ``source`` to ``target``, replacing a file or folder there."""
+    if target.is_dir() and not target.is_symlink():
+        shutil.rmtree(target)
+    elif target.exists() or target.is_symlink():
+        target.unlink()
+    shutil.move(str(source), str(target))
 
 
 def _write_export(out: Path, robot, rec, robot_name: str, formats, meshes: Path

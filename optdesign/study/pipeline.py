@@ -49,13 +49,20 @@ from optdesign.study.sensitivity import DEFAULT_KAPPAS, write_sensitivity
 
 
 def with_overrides(study: Study, *, seed: int | None = None, starts: int | None = None,
-                   robots: Sequence[str] | None = None) -> Study:
-    """The study with a command line's overrides: seed, starts per robot, robot subset.
+                   robots: Sequence[str] | None = None, budget: str | None = None) -> Study:
+    """The study with a command line's overrides: budget, seed, starts per robot, robots.
+
+    The budget preset (:mod:`optdesign.study.budget`) is applied to the file's own settings
+    first, so that ``--starts`` overrides the preset's number of starts.
 
     Raises:
-        InputError: ``seed`` < 0, ``starts`` outside the study files' range, or a robot
-            that is not in the study.
+        InputError: ``seed`` < 0, ``starts`` outside the study files' range, a robot that
+            is not in the study, an unknown preset.
     """
+    if budget is not None and budget != study.budget:
+        from optdesign.study.config import load_study
+
+        study = load_study(study.path, budget=budget)
     if seed is not None:
         if seed < 0:  # the study file's seed is >= 0 too: NumPy seeds are non-negative
             raise InputError(f"--seed must be >= 0, got {seed}")
@@ -130,11 +137,15 @@ def _write_study(study: Study, out: Path, tmp: Path, *, executor: Executor, figu
         text = Path(f).read_text()
         robots[name] = {"file": f"{ROBOTS_FOLDER}/{name}.toml", "config_sha256": config_hash(text),
                         "config": text}
+    from optdesign.study.budget import budget_settings
+
     study_toml = study_text(study.path, study.raw, study.bases)
+    extra = {"budget": {"preset": study.budget, "settings": budget_settings(study)}}
+    if robots:
+        extra["robot_files"] = robots
     # provenance first: a partial folder holding it is the tool's own (output.is_own)
-    write_json(tmp / FILE, provenance(study_toml, seed=study.seed,
-                                      command=command_line,
-                                      extra={"robot_files": robots} if robots else None))
+    write_json(tmp / FILE, provenance(study_toml, seed=study.seed, command=command_line,
+                                      extra=extra))
     (tmp / "study.toml").write_text(study_toml, encoding="utf-8")
     for name, f in local.items():
         (tmp / ROBOTS_FOLDER).mkdir(exist_ok=True)

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from optdesign.config import Table, load_toml, resolve_data_file, resolve_named_file
 from optdesign.results_format.output import contained_path, plain_name
+from optdesign.sweep import keys as declared
 
 PREFIXES = ("patient.", "robot.")
 
@@ -93,7 +94,7 @@ def _value_ok(v) -> bool:
 
 def _axis(t: Table) -> Axis:
     if t.has("zip"):
-        t.unknown_keys({"zip"})
+        t.unknown_keys(declared.ZIP_AXIS_NAMES)
         parts = t.raw("zip")
         if not isinstance(parts, list) or not parts or not all(isinstance(p, dict)
                                                                for p in parts):
@@ -113,7 +114,7 @@ def _axis(t: Table) -> Axis:
 
 
 def _one(t: Table) -> tuple[str, list]:
-    t.unknown_keys({"key", "values", "range"})
+    t.unknown_keys(declared.ZIP.names)
     key = t.string("key")
     if t.has("values") == t.has("range"):
         raise t.error("values", "exactly one of values = [...] or range = {start, stop, num}",
@@ -126,7 +127,7 @@ def _one(t: Table) -> tuple[str, list]:
             raise t.error("values", "numbers, strings, booleans or lists of them", repr(vals))
         return key, list(vals)
     r = t.table("range")
-    r.unknown_keys({"start", "stop", "num"})
+    r.unknown_keys(declared.RANGE.names)
     start, stop = r.number("start"), r.number("stop")
     num = r.integer("num", minimum=1)
     if num > LIMITS["range_num"][1]:
@@ -147,7 +148,7 @@ def load_sweep(name_or_path: str | Path) -> Sweep:
     """
     path = resolve_named_file(name_or_path, "studies", "sweeps", "sweep")
     root = Table(load_toml(path), path)
-    root.unknown_keys({"name", "description", "base", "fixed", "axes", "run"})
+    root.unknown_keys(declared.TOP.names)
     base = resolve_data_file(
         contained_path(root.string("base"), path, "base", "study name or file"), "studies")
     fixed = dict(root.table("fixed", {}).data)
@@ -164,7 +165,7 @@ def load_sweep(name_or_path: str | Path) -> Sweep:
         raise root.error("axes", f"at most {LIMITS['cells'][1]} cells (the product of the "
                          "axes' lengths)", cells)
     rt = root.table("run", {})
-    rt.unknown_keys({"figures", "collisions"})
+    rt.unknown_keys(declared.RUN.names)
     name = plain_name(root.string("name"), path, "name", "sweep name")  # its folder's name
     sweep = Sweep(path, name, root.string("description", ""), base, fixed, axes,
                   rt.boolean("figures", False), rt.boolean("collisions", True))
