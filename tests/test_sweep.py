@@ -349,3 +349,24 @@ def test_a_copied_robot_file_still_names_its_urdf(tmp_path):
     assert (base_dir / "robots" / "ur10.toml").read_text() == robot
     assert study.robot_file("ur5b") == tmp_path / "cell" / "robots" / "ur5b.toml"
     assert read_chain_spec(study.robot_file("ur5b")).tool == read_chain_spec("ur5").tool
+
+
+def test_table_lists_each_cells_robots_in_the_studys_order_however_the_row_was_stored(tmp_path):
+    """Rule: a row read back from row.json (robots in key order) gives the same table lines.
+
+    The base study lists its robots ur5, ur5p1, panda; a row whose robots dict is in key
+    order (panda first, as ``row.json`` stores it) is tabulated in the study's order.
+    """
+    from optdesign.sweep.table import robot_order, table_lines
+
+    sweep = load_sweep(_write(tmp_path, TINY.replace('robots = ["ur5"]\n', "")
+                              .replace("{values}", "[40.0]")))
+    assert robot_order(sweep) == ["ur5", "ur5p1", "panda"]
+    rec = {"method": "nested", "design": {}, "M": 1.0, "epsilon": 1.0, "kappa_max": 1.0,
+           "feasible": True, "collision_free": None, "targets_free": None,
+           "transitions_free": None}
+    cell = sweep.cells()[0]
+    row = {"cell": cell.id, "index": 0, "params": cell.params, "error": None,
+           "robots": {n: rec for n in sorted(["ur5", "ur5p1", "panda"])}}
+    _, lines = table_lines(sweep, [row])
+    assert [line["robot"] for line in lines] == ["ur5", "ur5p1", "panda"]

@@ -12,16 +12,28 @@ import io
 import os
 from pathlib import Path
 
+from optdesign.config import load_toml
+
 DESIGN_KEYS = ("x_s", "y_s", "z_s", "x_G", "y_G", "z_G", "beta")
 #: Columns that measure the run, not its result (left out when tables are compared).
 WALL_CLOCK_COLUMNS = ("wall_s",)
 
 
+def robot_order(sweep) -> list[str]:
+    """The cells' robots in the study's order (the sweep's ``[fixed] robots``, else the base's).
+
+    A row read back from ``row.json`` (a resumed sweep) has its robots in key order, a row
+    just computed in the study's; the table lists them in the study's order either way.
+    """
+    return list(sweep.fixed.get("robots") or load_toml(sweep.base).get("robots", []))
+
+
 def table_lines(sweep, rows: list[dict]) -> tuple[list[str], list[dict]]:
-    """``(columns, lines)`` of the table."""
+    """``(columns, lines)`` of the table, each cell's robots in the base study's order."""
     params = [k for a in sweep.axes for k in a.keys]
     cols = ["cell", *params, "robot", "method", *DESIGN_KEYS, "M", "epsilon", "kappa_max",
             "feasible", "collision_free", "targets_free", "transitions_free", "wall_s", "error"]
+    order = robot_order(sweep)
     lines = []
     for r in rows:
         base = {"cell": r["cell"], **{k: _plain(r["params"].get(k)) for k in params},
@@ -29,7 +41,9 @@ def table_lines(sweep, rows: list[dict]) -> tuple[list[str], list[dict]]:
         if not r.get("robots"):
             lines.append(base)
             continue
-        for name, v in r["robots"].items():
+        for name in sorted(r["robots"], key=lambda n: (order.index(n) if n in order
+                                                        else len(order), n)):
+            v = r["robots"][name]
             line = dict(base, robot=name, method=v["method"], M=v["M"], epsilon=v["epsilon"],
                         kappa_max=v["kappa_max"], feasible=v["feasible"],
                         collision_free=v["collision_free"], targets_free=v["targets_free"],
