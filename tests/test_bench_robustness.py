@@ -145,3 +145,144 @@ def test_a_robot_selection_and_per_robot_budgets_merge_into_one_benchmark(tmp_pa
         read_stored(f"{full}:ur10")
     with pytest.raises(ValueError, match="robot ur5p1 is also in"):
         merge_stored([read_stored(str(full)), read_stored(str(cheap))])
+
+
+NAMES = ["x_s", "y_s", "z_s", "x_G", "y_G", "z_G", "beta"]
+BOUNDS = {"x_s": [0.35, 0.9], "y_s": [0.1, 0.6], "z_s": [-0.4, 0.1], "x_G": [-0.15, 0.15],
+          "y_G": [-0.15, 0.15], "z_G": [0.05, 0.3], "beta": [-2.356, 2.356]}
+#: Three funnels' centres in the scaled box, far apart (≥ 0.3 in some variable).
+CENTRES = {"A": [0.2] * 7, "B": [0.6] * 7, "C": [0.2, 0.9, 0.5, 0.5, 0.1, 0.8, 0.3]}
+
+
+def _design(u):
+    return [lo + v * (hi - lo) for v, (lo, hi) in zip(u, (BOUNDS[n] for n in NAMES))]
+
+
+def _near(centre, k, rng):
+    """A design within 1 % of each range of a funnel's centre."""
+    return _design(np.clip(np.asarray(CENTRES[centre]) + rng.uniform(-0.01, 0.01, 7), 0, 1))
+
+
+def _funnel_run(seed, final, M, optima, rng):
+    """A stored run whose record kept ``optima``: (centre, M) pairs, and two starts."""
+    run = _stored_run(seed, [M * 1e4 / 0.99])
+    rob = run["robots"]["ur5"]
+    x = _near(final, 0, rng)
+    rob.update({"M": M, "x": x, "design": dict(zip(NAMES, x)), "bounds": BOUNDS,
+                "infeasible_from": 1e8,
+                "visited": {"optima": [{"x": x, "M": M, "stage": "final"}] + [
+                    {"x": _near(c, j, rng), "M": m, "stage": "hopping"}
+                    for j, (c, m) in enumerate(optima)],
+                    "starts": [_design([0.05] * 7), _design([0.95] * 7)]}})
+    return run
+
+
+import numpy as np  # noqa: E402
+
+
+def test_funnels_are_counted_on_synthetic_records_with_known_clusters():
+    """Rule: optima within the funnel distance of a funnel's best are one funnel; far ones not.
+
+    Optima scattered by ≤ 1 % of each range around three centres ≥ 30 % apart give three
+    funnels, numbered by their best M; the coverage counts the grid cells touched.
+    """
+    from optdesign.bench.funnels import coverage, funnels, scaled
+
+    rng = np.random.default_rng(3)
+    lo, hi = [BOUNDS[n][0] for n in NAMES], [BOUNDS[n][1] for n in NAMES]
+    X, M, truth = [], [], []
+    for c, m0 in (("B", 1.4), ("A", 1.3), ("C", 1.5)):
+        for k in range(6):
+            X.append(_near(c, k, rng))
+            M.append(m0 + 0.01 * k)
+            truth.append(c)
+    labels = funnels(scaled(X, lo, hi), M, distance=0.05)
+    assert labels.max() + 1 == 3
+    by = {c: {int(lab) for lab, t in zip(labels, truth) if t == c} for c in CENTRES}
+    assert by == {"A": {0}, "B": {1}, "C": {2}}  # one funnel each, the best (A) first
+    assert funnels(scaled(X, lo, hi), M, distance=0.001).max() + 1 == len(X)
+    # one design per corner cell of the 3-per-variable grid: 2 of 3**7 cells
+    assert coverage(np.array([[0.0] * 7, [1.0] * 7, [0.01] * 7]), cells=3) == 2 / 3**7
+
+
+def test_table_gives_funnels_reach_of_the_best_and_coverage(tmp_path, monkeypatch):
+    """Rule: the funnels table counts distinct final funnels, seeds in the best, and visits.
+
+    Seeds end in A, B, A; their records visited {A, B, penalised far optimum}, {B, C},
+    {A}; the committed record lies in A with the lowest M. So: best funnel 1.29e-4 from the
+    committed record, 2/3 seeds end in it, 2 distinct final funnels, 3 funnels visited
+    (2, 2, 1 per run; the penalised optimum is none), and the design distances are the
+    largest |Δ| from the committed design.
+    """
+    import json
+    from argparse import Namespace
+
+    from optdesign.bench import robustness
+
+    rng = np.random.default_rng(0)
+    committed_x = _near("A", 0, rng)
+    monkeypatch.setattr(robustness, "committed_record",
+                        lambda study, robot: {"M": 1.29e-4, "x": committed_x, "file": "c"})
+    runs = [_funnel_run(11, "A", 1.30e-4, [("A", 1.31e-4), ("B", 1.40e-4), ("C", 5e8)], rng),
+            _funnel_run(12, "B", 1.40e-4, [("B", 1.41e-4), ("C", 1.50e-4)], rng),
+            _funnel_run(13, "A", 1.30e-4, [("A", 1.32e-4)], rng)]
+    src = tmp_path / "stored.json"
+    src.write_text(json.dumps({"study": "filippeschi2021_paper", "seeds": [11, 12, 13],
+                               "seeds_drawn": True, "overrides": [], "runs": runs,
+                               "load_average_end": [1.0, 1.0, 1.0]}))
+    args = Namespace(seeds=None, from_json=[str(src)], out=str(tmp_path), name="rb",
+                     quick=False, robots=None, set=[], study="filippeschi2021_paper",
+                     best_known=[("ur5p1", 1e-5)])
+    assert robustness.run(args) == 0
+    md = (tmp_path / "rb.md").read_text()
+    row = next(line for line in md.splitlines() if line.startswith("| ur5 | 1.2900 (comm"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[2:5] == ["2/3", "2", "3 (2, 2, 1)"]
+    assert cells[5].endswith("%)")
+    data = json.loads((tmp_path / "rb.json").read_text())
+    t = data["table"]["ur5"]
+    assert t["best_known"] == 1.29e-4 and t["best_known_source"] == "committed record"
+    assert t["funnels"]["final_funnels"] == [0, 1, 0]
+    far = max(abs(r["robots"]["ur5"]["x"][0] - committed_x[0]) for r in runs) * 1e3
+    assert t["design_distance"]["x_s"] == pytest.approx(far)
+    assert data["seeds_drawn"] and data["repeat"] == "--seeds 11 12 13"
+    assert "drawn afresh from the OS entropy" in md and "`--seeds 11 12 13`" in md
+
+
+def test_seeds_are_drawn_afresh_at_each_invocation_and_recorded(tmp_path, monkeypatch):
+    """Rule: without --seeds each run draws new seeds from the OS entropy and records them.
+
+    The study runs are stubbed (each seed's record is synthetic): two invocations draw
+    different seeds, each JSON holds its seeds and the --seeds that repeats it; --seeds
+    given is run as given and recorded as not drawn.
+    """
+    import json
+    from argparse import Namespace
+
+    from optdesign.bench import robustness
+
+    ran = []
+
+    def fake_run_seed(args, study, seed, out_dir):
+        ran.append(seed)
+        return _funnel_run(seed, "A", 1.3e-4, [], np.random.default_rng(seed))
+
+    monkeypatch.setattr(robustness, "_run_seed", fake_run_seed)
+    monkeypatch.setattr(robustness, "committed_record", lambda study, robot: None)
+
+    def invoke(name, seeds=None):
+        args = Namespace(seeds=seeds, n_seeds=5, from_json=None, out=str(tmp_path), name=name,
+                         quick=False, robots=None, set=[], study="filippeschi2021_paper",
+                         workers=1, best_known=[])
+        assert robustness.run(args) == 0
+        return json.loads((tmp_path / f"{name}.json").read_text())
+
+    a, b = invoke("a"), invoke("b")
+    assert len(a["seeds"]) == 5 == len(set(a["seeds"])) and a["seeds_drawn"]
+    assert a["seeds"] != b["seeds"]
+    assert ran == a["seeds"] + b["seeds"]
+    assert [r["seed"] for r in a["runs"]] == a["seeds"]
+    assert a["repeat"] == "--seeds " + " ".join(map(str, a["seeds"]))
+    c = invoke("c", seeds=a["seeds"][:2])
+    assert c["seeds"] == a["seeds"][:2] and not c["seeds_drawn"]
+    assert all(0 <= s < robustness.SEED_BOUND for s in a["seeds"] + b["seeds"])

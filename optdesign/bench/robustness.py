@@ -2,10 +2,15 @@
 
 Runs ``optdesign run STUDY --seed S`` (no figures, no collision step) for several seeds, in
 subprocesses one after the other, and tabulates per robot the best M of every seed, its
-spread ``max M / min M − 1`` against the 1 % goal of issue 9, the best M against the best
-known one (the smallest over all seeds here and the ``--known`` values), the nested
-MultiStart's best M beside it, how far the designs lie apart, and the wall time per run.
-Writes ``robustness.md`` and ``robustness.json``.
+spread ``max M / min M − 1`` against the 1 % goal of the seed-robust search, the worst M
+against the best known one (the smallest of the seeds here, of the study's committed record
+and of ``--best-known``), the nested MultiStart's best M beside it, how far the designs lie
+apart, the funnels the runs visited (:mod:`optdesign.bench.funnels`) and the wall time per
+run. Writes ``robustness.md`` and ``robustness.json``.
+
+The seeds are nobody's choice: unless ``--seeds`` names them, each invocation draws
+``--n-seeds`` of them afresh from the operating system's entropy
+(:func:`draw_seeds`); the JSON records them, and ``--seeds …`` repeats the run.
 """
 
 from __future__ import annotations
@@ -13,12 +18,14 @@ from __future__ import annotations
 import json
 import math
 import os
+import secrets
 import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from optdesign.bench import funnels as fn
 from optdesign.bench.study import timed_study_run
 from optdesign.cli.arguments import add_robots, add_workers
 from optdesign.study.records import best_M_before_kicks
@@ -30,13 +37,51 @@ SPREAD_GOAL = 0.01
 MIN_SEEDS = 5
 #: Best M per robot known when issue 9 was filed (any seed of the code of that day).
 KNOWN_BEST = {"ur5": 1.634e-4, "ur5p1": 0.585e-4, "panda": 5.587e-4}
+#: Seeds are drawn below this bound (the seeds ``optdesign run --seed`` takes, any int).
+SEED_BOUND = 2**31
+
+
+def draw_seeds(n: int) -> list[int]:
+    """``n`` distinct seeds drawn from the operating system's entropy (:mod:`secrets`)."""
+    seeds: list[int] = []
+    while len(seeds) < n:
+        s = secrets.randbelow(SEED_BOUND)
+        if s not in seeds:
+            seeds.append(s)
+    return seeds
+
+
+def _best_known_value(text: str) -> tuple[str, float]:
+    """``ROBOT=M`` of ``--best-known``."""
+    import argparse
+
+    robot, eq, value = text.partition("=")
+    try:
+        M = float(value)
+    except ValueError:
+        M = float("nan")
+    if not eq or not robot or not math.isfinite(M) or M <= 0:
+        raise argparse.ArgumentTypeError(f"expected ROBOT=M with M a positive number, got "
+                                         f"{text!r}")
+    return robot, M
 
 
 def add_arguments(p) -> None:
     """Options of ``optdesign bench robustness``."""
     p.add_argument("--study", default="filippeschi2021", help="study to run")
-    p.add_argument("--seeds", nargs="+", type=int, default=[2021, 1, 2, 3, 4],
-                   help="seeds to run (at least 5 for the issue's table)")
+    p.add_argument("--seeds", nargs="+", type=int, default=None,
+                   help="seeds to run, to repeat a benchmark (default: --n-seeds seeds drawn "
+                        "afresh from the OS entropy and recorded in the JSON)")
+    p.add_argument("--n-seeds", type=int, default=MIN_SEEDS, metavar="N",
+                   help=f"how many seeds to draw when --seeds is not given (default "
+                        f"{MIN_SEEDS}, the fewest that can meet the goal)")
+    p.add_argument("--best-known", nargs="+", type=_best_known_value, default=[],
+                   metavar="ROBOT=M",
+                   help="best M known per robot beside the study's committed record, e.g. "
+                        "ur5=1.268e-4")
+    p.add_argument("--funnel-distance", type=float, default=fn.FUNNEL_DISTANCE, metavar="D",
+                   help="scaled design distance (per variable, fraction of its range) within "
+                        f"which optima are one funnel (default {fn.FUNNEL_DISTANCE})")
     add_robots(p, help="only these robots")
     add_workers(p, what="processes per run")
     p.add_argument("--name", default="robustness", help="output file stem")
@@ -141,6 +186,10 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
                                if s["origin"][0] == "settle"),
             "wall_time": timings.get(row["robot"], {}),
             "near_best": (hop.get("near_best") or {}).get("designs"),
+            "M_exact_start": ((rec.get("exact") or {}).get("start") or {}).get("M"),
+            "infeasible_from": rec.get("infeasible_from"),
+            # every optimum and start the record keeps: the funnels and the coverage
+            "visited": fn.visited(rec),
         }
     return {"seed": seed, "wall_time": wall, "command": " ".join(["optdesign"] + cmd[3:]),
             "robots": robots}
@@ -162,8 +211,20 @@ def _variables(study: str, robot: str) -> list[str]:
 
 
 def run(args) -> int:
-    """Run the study for every seed and write the table."""
-    if len(args.seeds) != len(set(args.seeds)):
+    """Run the study for every seed and write the table.
+
+    Without ``--seeds`` (and ``--from-json``) the seeds are drawn afresh (:func:`draw_seeds`).
+    """
+    args.seeds_drawn = False
+    if not getattr(args, "from_json", None) and getattr(args, "seeds", None) is None:
+        n = getattr(args, "n_seeds", MIN_SEEDS)
+        if n < 1:
+            sys.stderr.write(f"--n-seeds must be at least 1, got {n}\n")
+            return 2
+        args.seeds, args.seeds_drawn = draw_seeds(n), True
+        print(f"seeds drawn from the OS entropy: {' '.join(map(str, args.seeds))} "
+              f"(repeat with --seeds {' '.join(map(str, args.seeds))})", flush=True)
+    if args.seeds is not None and len(args.seeds) != len(set(args.seeds)):
         sys.stderr.write("--seeds must be distinct\n")
         return 2
     runs = []
@@ -175,9 +236,11 @@ def run(args) -> int:
             return 2
         runs = stored["runs"]
         args.seeds, args.set = stored["seeds"], stored.get("overrides", [])
+        args.seeds_drawn = bool(stored.get("seeds_drawn", False))
         args.study = stored["study"]
         args.budget = stored.get("budget")
         args.load_at_end = stored.get("load_average_end")
+        args.best_known_given = stored.get("best_known_given")
         args.merged_from = stored.get("merged_from")
         from optdesign.study.config import load_study
 
@@ -281,20 +344,143 @@ def merge_stored(files: list[tuple[str, dict]]) -> dict:
             "load_average_end": max(loads, key=lambda a: a[0]) if loads else None}
 
 
+def committed_record(study: str, robot: str) -> dict | None:
+    """The study's committed record of ``robot`` (its ``output`` folder): M, x, file; or None."""
+    from optdesign.errors import OptdesignError
+    from optdesign.study.config import load_study
+
+    try:
+        s = load_study(study)
+        path = Path(s.output) / f"{robot}.json"
+        rec = json.loads(path.read_text())
+        x = [float(rec["design"][k]) for k in s.variables(robot)]
+        return {"M": float(rec["M"]), "x": x, "file": str(path)}
+    except (OptdesignError, OSError, KeyError, TypeError, ValueError):
+        return None
+
+
+def best_known(runs: list[dict], robot: str, variables: list[str], committed: dict | None,
+               given: float | None) -> dict:
+    """The best M known of ``robot``: the lowest of the seeds, the record and ``given``.
+
+    Returns ``{"M", "x", "source"}``; ``x`` is the design of the best of the seeds and the
+    committed record (a ``--best-known`` value has none), used for the design distances.
+    """
+    cands = [(r["robots"][robot]["M"], r["robots"][robot]["x"], f"seed {r['seed']}")
+             for r in runs]
+    if committed is not None:
+        cands.append((committed["M"], committed["x"], "committed record"))
+    M, x, source = min(cands, key=lambda c: c[0])
+    if given is not None and given < M:
+        return {"M": float(given), "x": x, "source": "--best-known"}
+    return {"M": float(M), "x": x, "source": source}
+
+
+def design_distance(xs: list[list[float]], x_best, variables: list[str]) -> dict:
+    """Max over the seeds of ``|x − x_best|`` per variable: mm for lengths, degrees for β."""
+    d = np.abs(np.asarray(xs, dtype=float) - np.asarray(x_best, dtype=float)).max(axis=0)
+    return {n: (math.degrees(v) if n == "beta" else v * 1e3) for n, v in zip(variables, d)}
+
+
+def _bounds(study: str, robot: str, runs: list[dict], variables: list[str]):
+    """(lower, upper) of the design in the order of ``variables``: the runs' or the study's."""
+    b = runs[0]["robots"][robot].get("bounds") or {}
+    if all(v in b for v in variables):
+        return [b[v][0] for v in variables], [b[v][1] for v in variables]
+    from optdesign.study.config import load_study
+
+    lo, hi = load_study(study).bounds_of(robot)
+    return list(lo), list(hi)
+
+
+def funnel_stats(runs: list[dict], robot: str, variables: list[str], bounds,
+                 committed: dict | None, distance: float) -> dict:
+    """Funnels the runs visited and how much of the design box they covered.
+
+    The optima of every run (its final design, and where the run stored them every optimum
+    it visited: ``visited``) and the committed record's design are pooled and grouped into
+    funnels (:func:`optdesign.bench.funnels.funnels`); optima with a penalised M (a point
+    left infeasible, M ≥ the record's ``infeasible_from``) are left out, final designs
+    never. The best funnel is that of the lowest M pooled.
+
+    Returns:
+        ``final_funnels``: the funnel of each seed's final design (0 = the best);
+        ``distinct_final``: how many distinct; ``reach_best``: how many seeds end in the
+        best funnel; ``visited``: distinct funnels among all pooled optima (None when no
+        run stored its optima), ``visited_per_run``; ``coverage_per_run`` and
+        ``coverage_union``: the fraction of the coverage grid's cells the runs' evaluated
+        designs (optima and starts) touch (:func:`optdesign.bench.funnels.coverage`);
+        ``best_funnel_M``, ``best_funnel_source``.
+    """
+    lower, upper = bounds
+    X, M, owner, source = [], [], [], []
+    stored = False
+    for k, r in enumerate(runs):
+        rob = r["robots"][robot]
+        X.append(rob["x"])
+        M.append(rob["M"])
+        owner.append(k)
+        source.append(f"seed {r['seed']}")
+        vis = rob.get("visited")
+        if vis:
+            stored = True
+            limit = rob.get("infeasible_from") or math.inf
+            for o in vis["optima"]:
+                if o["stage"] != "final" and o["M"] < limit:
+                    X.append(o["x"])
+                    M.append(o["M"])
+                    owner.append(k)
+                    source.append(f"seed {r['seed']} ({o['stage']})")
+    if committed is not None:
+        X.append(committed["x"])
+        M.append(committed["M"])
+        owner.append(-1)
+        source.append("committed record")
+    U = fn.scaled(X, lower, upper)
+    labels = fn.funnels(U, M, distance)
+    owner = np.asarray(owner)
+    finals = [int(labels[np.flatnonzero(owner == k)[0]]) for k in range(len(runs))]
+    cover = []
+    for k, r in enumerate(runs):
+        vis = r["robots"][robot].get("visited")
+        if vis:
+            pts = [o["x"] for o in vis["optima"]] + vis["starts"]
+            cover.append(fn.scaled(pts, lower, upper))
+    best = int(np.argmin(M))
+    return {"final_funnels": finals, "distinct_final": len(set(finals)),
+            "reach_best": int(sum(f == int(labels[best]) for f in finals)),
+            "visited": int(len(set(labels[owner >= 0]))) if stored else None,
+            "visited_per_run": [int(len(set(labels[owner == k]))) for k in range(len(runs))]
+            if stored else None,
+            "coverage_per_run": [fn.coverage(c) for c in cover] if cover else None,
+            "coverage_union": fn.coverage(np.vstack(cover)) if cover else None,
+            "best_funnel_M": float(M[best]), "best_funnel_source": source[best]}
+
+
 def _tabulate(args, runs: list[dict]) -> int:
     """Write robustness.{json,md} from the runs of every seed."""
     robots = list(runs[0]["robots"])
+    given = dict(getattr(args, "best_known_given", None) or {})
+    given.update(dict(getattr(args, "best_known", None) or []))
+    distance = getattr(args, "funnel_distance", fn.FUNNEL_DISTANCE)
     table = {}
     for name in robots:
         Ms = [r["robots"][name]["M"] for r in runs]
-        known = min(Ms + ([KNOWN_BEST[name]] if name in KNOWN_BEST else []))
         names = [k for k in runs[0]["robots"][name]["design"]]
         # the order of x (the bounds are stored with sorted keys, so not from them)
         variables = runs[0]["robots"][name].get("variables") or _variables(args.study, name)
+        committed = committed_record(args.study, name)
+        known = best_known(runs, name, variables, committed, given.get(name))
         table[name] = {
             "M": Ms, "spread": max(Ms) / min(Ms) - 1.0,
-            "worst_vs_best_known": max(Ms) / known,
-            "best_known": known,
+            "worst_vs_best_known": max(Ms) / known["M"],
+            "best_known": known["M"], "best_known_source": known["source"],
+            "committed_M": None if committed is None else committed["M"],
+            "design_distance": design_distance([r["robots"][name]["x"] for r in runs],
+                                               known["x"], variables),
+            "funnels": funnel_stats(runs, name, variables, _bounds(args.study, name, runs,
+                                                                   variables),
+                                    committed, distance),
             "M_nested": [r["robots"][name]["M_nested"] for r in runs],
             "M_before_hopping": [r["robots"][name]["M_before_hopping"] for r in runs],
             "wall_before_hopping": [r["robots"][name]["wall_time"].get("nested", 0.0)
@@ -323,9 +509,13 @@ def _tabulate(args, runs: list[dict]) -> int:
         }
     walls = [r["wall_time"] for r in runs]
     data = {"study": args.study, "overrides": args.set, "seeds": args.seeds,
+            "seeds_drawn": bool(getattr(args, "seeds_drawn", False)),
+            "repeat": f"--seeds {' '.join(map(str, args.seeds))}",
+            "best_known_given": given, "funnel_distance": distance,
+            "coverage_cells": fn.COVERAGE_CELLS,
             "budget": getattr(args, "budget", None), "runs": runs,
             "table": table,
-            "spread_goal": SPREAD_GOAL, "known_best_at_issue": KNOWN_BEST,
+            "spread_goal": SPREAD_GOAL,
             "wall_time_median": float(np.median(walls)), "cpu_count": os.cpu_count(),
             "load_average_end": getattr(args, "load_at_end", None) or os.getloadavg(),
             "quick": bool(args.quick)}
@@ -349,29 +539,37 @@ def _tabulate(args, runs: list[dict]) -> int:
         if args.set:
             cmd += f" --set {' '.join(args.set)}"
         cmd += name
+    drawn = ("drawn afresh from the OS entropy by this invocation"
+             if data["seeds_drawn"] else "given with --seeds")
     L = [f"# Benchmark: reproducibility of the optimum over seeds (`{args.study}`)", "",
          f"Produced by `{cmd}`: the study (`optdesign run {args.study} --seed S "
          "--no-figures --no-collisions`"
          + (f", its [hopping] with {', '.join(args.set)}" if args.set else "") +
          ") once per seed, one run after the other "
          f"({os.cpu_count()} CPUs, shared machine; load average at the end "
-         f"{data['load_average_end'][0]:.2f}). Goal (issue 9): per robot, every seed's best M "
-         "within "
-         f"{SPREAD_GOAL:.0%} of every other seed's, and no worse than 1.01 × the best M "
-         "known (the smallest here or at the time of the issue: "
-         + ", ".join(f"{k} {v * 1e4:.3f}e-4" for k, v in KNOWN_BEST.items()) + ").", "",
+         f"{data['load_average_end'][0]:.2f}). The seeds were {drawn} (repeat with "
+         f"`{data['repeat']}`). Goal of the seed-robust search: per robot, every seed's best "
+         f"M within {SPREAD_GOAL:.0%} of every other seed's, and no worse than 1.01 × the "
+         "best M known (the smallest of the seeds here, of the study's committed record "
+         "and of `--best-known`" + (": " + ", ".join(f"{k} {v * 1e4:.4f}e-4"
+                                                      for k, v in given.items())
+                                     if given else "") + ").", "",
          "Best M [1e-4] per seed:", "",
          "| robot | " + " | ".join(f"seed {s}" for s in args.seeds)
-         + " | spread | worst / best known | spread goal | nested MultiStart alone (range) |",
-         "|---|" + "---|" * (len(args.seeds) + 4)]
+         + " | spread | worst / best | best known [1e-4] (source) | worst / best known | "
+           "spread goal | nested MultiStart alone (range) |",
+         "|---|" + "---|" * (len(args.seeds) + 6)]
     for name, t in table.items():
         ok = t["spread"] <= SPREAD_GOAL and t["worst_vs_best_known"] <= 1.0 + SPREAD_GOAL
         verdict = ("met" if ok and len(t["M"]) >= MIN_SEEDS else
                    f"within, but < {MIN_SEEDS} seeds" if ok else "**not met**")
         L.append(f"| {name} | " + " | ".join(f"{m * 1e4:.4f}" for m in t["M"])
-                 + f" | {t['spread']:.2%} | {t['worst_vs_best_known']:.3f} | "
+                 + f" | {t['spread']:.2%} | {max(t['M']) / min(t['M']):.3f} | "
+                 f"{t['best_known'] * 1e4:.4f} ({t['best_known_source']}) | "
+                 f"{t['worst_vs_best_known']:.3f} | "
                  f"{verdict} | {min(t['M_nested']) * 1e4:.3f}–"
                  f"{max(t['M_nested']) * 1e4:.3f} |")
+    L += _funnel_lines(table, data)
     exchanged = any(any(t.get("wall_exchange", [])) for t in table.values())
     L += ["", "The trade-off, from the same runs: the study without its global phase (nested "
           "MultiStart + lifted NLP, the method before issue 9), after basin hopping"
@@ -450,6 +648,43 @@ def _tabulate(args, runs: list[dict]) -> int:
     (out / f"{args.name}.md").write_text("\n".join(L))
     print("\n".join(L))
     return 0
+
+
+def _funnel_lines(table: dict, data: dict) -> list[str]:
+    """The design distances and the funnels table (:func:`funnel_stats`)."""
+    d, cells = data["funnel_distance"], data["coverage_cells"]
+    L = ["", "How far the seeds' designs lie from the best known design (the best of the seeds "
+         "and the committed record): the largest |Δ| over the seeds per variable [mm; β in "
+         "degrees]:", "",
+         "| robot | " + " | ".join(f"Δ{v}" for v in next(iter(table.values()))["variables"])
+         + " |", "|---|" + "---|" * len(next(iter(table.values()))["variables"])]
+    for name, t in table.items():
+        L.append(f"| {name} | " + " | ".join(
+            f"{t['design_distance'][v]:.1f}" if v == "beta" else
+            f"{t['design_distance'][v]:.0f}" for v in t["variables"]) + " |")
+    L += ["", "Funnels: the optima of every run (its final design and every optimum its "
+          "record keeps — nested minima, lifted starts, hopping and descent solves, the exact "
+          "judge's start and best; penalised ones left out) and the committed record's "
+          "design, grouped best-first into funnels of optima within "
+          f"{d:.0%} of each variable's range of the funnel's best "
+          "(`optdesign.bench.funnels`). Best funnel: that of the lowest M. Coverage: the "
+          f"fraction of the {cells} × … × {cells} cells (each variable's range cut into "
+          f"{cells} equal parts) of the design box that a run's evaluated designs (the "
+          "optima and the starts its record keeps) touch; median over the runs, and all "
+          "runs together:", "",
+          "| robot | best funnel M [1e-4] (from) | seeds ending in it | distinct funnels of "
+          "the final designs | funnels visited, all runs (per run) | coverage per run "
+          "(all runs) |", "|---|---|---|---|---|---|"]
+    for name, t in table.items():
+        f = t["funnels"]
+        vis = ("–" if f["visited"] is None else
+               f"{f['visited']} ({', '.join(map(str, f['visited_per_run']))})")
+        cov = ("–" if f["coverage_per_run"] is None else
+               f"{np.median(f['coverage_per_run']):.1%} ({f['coverage_union']:.1%})")
+        L.append(f"| {name} | {f['best_funnel_M'] * 1e4:.4f} ({f['best_funnel_source']}) | "
+                 f"{f['reach_best']}/{len(f['final_funnels'])} | {f['distinct_final']} | "
+                 f"{vis} | {cov} |")
+    return L
 
 
 def _after_fine_stage(t: dict) -> list:

@@ -119,6 +119,11 @@ def _evaluate(args) -> int:
 
 def _check_args(p: argparse.ArgumentParser) -> None:
     add_results_dir(p, "results folder (e.g. results/filippeschi2021)")
+    p.add_argument("--certificate", action="store_true",
+                   help="also certify, for a study with the collision-free requirement and "
+                        "the exact judge, that no closed-form candidate passing the meshes "
+                        "has a lower μ̃ than the stored one (minutes per robot; reported, "
+                        "not part of the exit code)")
 
 
 def _check(args) -> int:
@@ -134,6 +139,15 @@ def _check(args) -> int:
             print(f"  - {p}")
         bad += not r.ok
     print(f"tolerances: pose {POSE_TOL:g} m / rad, μ̃, M, ε relative {REL_TOL:g}")
+    if getattr(args, "certificate", False):
+        from optdesign.study.buildable_certificate import check_folder, verdict
+
+        certs = check_folder(Path(args.results_dir))
+        if not certs:
+            print("certificate: the study has no collision-free requirement judged on the "
+                  "meshes; the closed-form certification is in each record")
+        for name, c in certs.items():
+            print(f"certificate {verdict(name, c)}")
     return 1 if bad else 0
 
 

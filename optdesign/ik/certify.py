@@ -218,7 +218,7 @@ def boundary_refined_best(robot, targets: np.ndarray, *, w_u: np.ndarray, kappa_
     grid = (np.linspace(robot.lower[6], robot.upper[6], int(grid_points))
             if robot.nq == 7 else None)
     q, valid, mu, kappa = closed_form_table(robot, T, w_u=w_u, theta7=grid)
-    N, n = q.shape[0], q.shape[-1]
+    N = q.shape[0]
     feasible = valid & (kappa < kappa_max)
     flat = np.where(feasible, mu, np.inf)
     j = best_of_ties(flat)
@@ -226,7 +226,28 @@ def boundary_refined_best(robot, targets: np.ndarray, *, w_u: np.ndarray, kappa_
     best_q[~np.isfinite(best_mu)] = np.nan
     if grid is None:
         return best_mu, best_q
+    i, mu_ok, q_ok = _boundary_ends(robot, T, grid, q, valid, mu, feasible,
+                                    w_u=w_u, kappa_max=kappa_max, bisections=bisections)
+    for m in np.argsort(mu_ok, kind="stable"):  # best first: the first wins per point
+        if mu_ok[m] < best_mu[i[m]]:
+            best_mu[i[m]], best_q[i[m]] = mu_ok[m], q_ok[m]
+    return best_mu, best_q
+
+
+def _boundary_ends(robot, T: np.ndarray, grid: np.ndarray, q, valid, mu, feasible, *,
+                   w_u: np.ndarray, kappa_max: float, bisections: int):
+    """The κ̃ boundaries of every branch between adjacent 7th-joint grid values, bisected.
+
+    Every change of feasibility of one branch between adjacent grid values (both within
+    the limits) is bisected ``bisections`` times onto the κ̃ boundary
+    (:func:`boundary_refined_best`).
+
+    Returns:
+        (i (B,), mu (B,), q (B, n)): per bracket its target index and the μ̃ and
+        configuration of its feasible end.
+    """
     kind, par = _closed_form_kind(robot)
+    N, n = q.shape[0], q.shape[-1]
     G = grid.size
     feas, val = feasible.reshape(N, G, 8), valid.reshape(N, G, 8)
     i, k, b = np.nonzero(val[:, :-1] & val[:, 1:] & (feas[:, :-1] != feas[:, 1:]))
@@ -248,10 +269,36 @@ def boundary_refined_best(robot, targets: np.ndarray, *, w_u: np.ndarray, kappa_
         ok = vm & (kap_m < kappa_max)
         th_ok, th_bad = np.where(ok, mid, th_ok), np.where(ok, th_bad, mid)
         mu_ok, q_ok = np.where(ok, mu_m, mu_ok), np.where(ok[:, None], qm, q_ok)
-    for m in np.argsort(mu_ok, kind="stable"):  # best first: the first wins per point
-        if mu_ok[m] < best_mu[i[m]]:
-            best_mu[i[m]], best_q[i[m]] = mu_ok[m], q_ok[m]
-    return best_mu, best_q
+    return i, mu_ok, q_ok
+
+
+def kappa_feasible_candidates(robot, targets: np.ndarray, *, w_u: np.ndarray,
+                              kappa_max: float, grid_points: int = 721, bisections: int = 40
+                              ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per target, every κ-feasible closed-form solution, κ̃ boundaries included.
+
+    The candidates :func:`boundary_refined_best` takes the best of: every branch within
+    the limits with κ < κ̃ (for 7-joint chains at each of ``grid_points`` values of the
+    7th joint), and for 7-joint chains the feasible end of every bisected κ̃ boundary.
+
+    Returns:
+        One ``(mu (K,), q (K, n))`` per target: μ̃ and configuration of each candidate, in
+        grid order, then the boundary ends (K = 0 where none is κ-feasible).
+    """
+    T = np.asarray(targets, dtype=float)
+    grid = (np.linspace(robot.lower[6], robot.upper[6], int(grid_points))
+            if robot.nq == 7 else None)
+    q, valid, mu, kappa = closed_form_table(robot, T, w_u=w_u, theta7=grid)
+    feasible = valid & (kappa < kappa_max)
+    out = [(mu[t][feasible[t]], q[t][feasible[t]]) for t in range(q.shape[0])]
+    if grid is None:
+        return out
+    i, mu_ok, q_ok = _boundary_ends(robot, T, grid, q, valid, mu, feasible, w_u=w_u,
+                                    kappa_max=kappa_max, bisections=bisections)
+    return [(np.concatenate([m, mu_ok[i == t]]), np.concatenate([Q, q_ok[i == t]]))
+            for t, (m, Q) in enumerate(out)]
+
+
 
 
 @dataclass(frozen=True)

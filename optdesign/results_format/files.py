@@ -28,7 +28,7 @@ from optdesign.errors import InputError
 
 #: Stems of the JSON files of a results folder that are not ``<robot>.json`` records.
 NON_RECORD_STEMS = ("summary", "timings", "collisions", "clearance", "config", "provenance",
-                    "infeasibility", "robust")
+                    "infeasibility", "robust", "certificate")
 
 
 class RecordError(InputError):

@@ -378,9 +378,15 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
     L += _hopping_section(records)
     L += _exchange_section(records)
     L += _exact_section(records)
+    from optdesign.study.buildable_certificate import folder_certificates, markdown
+
+    L += markdown(folder_certificates(study, records, out_dir))
     L += _reproducibility_section(study)
     L += _machine_section(study)
     L += ["", "## Closed-form certification of the chosen IK branches", ""]
+    if study.clearance is not None:
+        L += ["Without the mesh requirement: how far the chosen branches are from the best "
+              "κ-feasible ones, whether they collide or not.", ""]
     for name, r in records.items():
         c = r["certification"]
         if c is None:
