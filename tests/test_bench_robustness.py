@@ -246,7 +246,7 @@ def test_table_gives_funnels_reach_of_the_best_and_coverage(tmp_path, monkeypatc
     far = max(abs(r["robots"]["ur5"]["x"][0] - committed_x[0]) for r in runs) * 1e3
     assert t["design_distance"]["x_s"] == pytest.approx(far)
     assert data["seeds_drawn"] and data["repeat"] == "--seeds 11 12 13"
-    assert "drawn afresh from the OS entropy" in md and "`--seeds 11 12 13`" in md
+    assert "drawn afresh from the OS entropy when the runs" in md and "`--seeds 11 12 13`" in md
 
 
 def test_seeds_are_drawn_afresh_at_each_invocation_and_recorded(tmp_path, monkeypatch):
@@ -286,3 +286,58 @@ def test_seeds_are_drawn_afresh_at_each_invocation_and_recorded(tmp_path, monkey
     c = invoke("c", seeds=a["seeds"][:2])
     assert c["seeds"] == a["seeds"][:2] and not c["seeds_drawn"]
     assert all(0 <= s < robustness.SEED_BOUND for s in a["seeds"] + b["seeds"])
+
+
+def _record(kind):
+    """A minimal study record of either kind: basin hopping, or the exact judge."""
+    x = _design(CENTRES["A"])
+    d = dict(zip(NAMES, x))
+    rec = {"M": 1.3e-4, "method": kind, "design": d, "variables": NAMES, "bounds": BOUNDS,
+           "infeasible_from": 1e8,
+           "nested": {"best_M": 2e-4, "minima": [{"x": _design(CENTRES["B"]), "M": 2e-4},
+                                                  {"x": _design(CENTRES["C"]), "M": 3e8}]},
+           "lifted": {"starts": [{"start_x": _design([0.9] * 7), "x": _design(CENTRES["B"]),
+                                  "M_reverified": 1.9e-4},
+                                 {"start_x": _design([0.1] * 7), "x": None,
+                                  "M_reverified": None}]},
+           "hopping": None, "exact": None}
+    if kind == "hopping":
+        rec["hopping"] = {"best_M": 1.3e-4, "solves": [
+            {"start_x": _design([0.3] * 7), "x": x, "M_reverified": 1.3e-4,
+             "origin": ["hop", 0, 0], "wall_time": 1.0}],
+            "descent": {"starts": [{"start_x": x, "x": x, "M_reverified": 1.3e-4,
+                                    "wall_time": 2.0, "kick_pass": 0}]},
+            "near_best": {"designs": [{"M": 1.3e-4, "design": d}]}}
+    else:
+        rec["exact"] = {"start": {"M": 1.5e-4, "design": dict(zip(NAMES, _design([0.4] * 7)))},
+                        "best": {"M": 1.3e-4, "design": d}}
+    return rec
+
+
+@pytest.mark.parametrize("kind", ["hopping", "exact"])
+def test_a_seed_run_keeps_the_optima_of_either_kind_of_record(tmp_path, monkeypatch, kind):
+    """Rule: a seed's run keeps every optimum and start its record stores, hopping or exact.
+
+    The study run is stubbed (its record written by hand): the run holds the final design,
+    the nested minima, the lifted ends, and the hopping's solves and descent or the exact
+    judge's start and best, with the starts of each local phase.
+    """
+    import json
+    from argparse import Namespace
+
+    from optdesign.bench import robustness
+
+    def fake(cmd, out_dir, label=""):
+        out_dir.mkdir(parents=True)
+        (out_dir / "ur5.json").write_text(json.dumps(_record(kind)))
+        return 5.0, {"ur5": {"nested": 1.0, kind: 2.0}}, {"rows": [{"robot": "ur5"}]}
+
+    monkeypatch.setattr(robustness, "timed_study_run", fake)
+    args = Namespace(workers=1, robots=None, quick=False)
+    r = robustness._run_seed(args, "filippeschi2021", 7, tmp_path / "seed-7")["robots"]["ur5"]
+    stages = sorted({o["stage"] for o in r["visited"]["optima"]})
+    assert stages == sorted({"final", "nested", "lifted"} | (
+        {"hopping", "descent"} if kind == "hopping" else {"exact"}))
+    assert len(r["visited"]["starts"]) == (4 if kind == "hopping" else 2)
+    assert r["M_exact_start"] == (1.5e-4 if kind == "exact" else None)
+    assert r["M_after_hopping"] == (1.3e-4 if kind == "hopping" else None)

@@ -486,7 +486,9 @@ def _tabulate(args, runs: list[dict]) -> int:
             "wall_before_hopping": [r["robots"][name]["wall_time"].get("nested", 0.0)
                                     + r["robots"][name]["wall_time"].get("lifted", 0.0)
                                     for r in runs],
+            # the global phase: the basin hopping or the exact judge's search
             "wall_hopping": [r["robots"][name]["wall_time"].get("hopping", 0.0)
+                             + r["robots"][name]["wall_time"].get("exact", 0.0)
                              for r in runs],
             "M_after_hopping": [r["robots"][name].get("M_after_hopping") for r in runs],
             "M_before_polish": [r["robots"][name].get("M_before_polish") for r in runs],
@@ -505,6 +507,7 @@ def _tabulate(args, runs: list[dict]) -> int:
                               for r in runs],
             "design_spread": _design_spread([r["robots"][name]["x"] for r in runs], variables),
             "methods": [r["robots"][name]["method"] for r in runs],
+            "M_exact_start": [r["robots"][name].get("M_exact_start") for r in runs],
             "variables": variables, "design_names": names,
         }
     walls = [r["wall_time"] for r in runs]
@@ -539,7 +542,7 @@ def _tabulate(args, runs: list[dict]) -> int:
         if args.set:
             cmd += f" --set {' '.join(args.set)}"
         cmd += name
-    drawn = ("drawn afresh from the OS entropy by this invocation"
+    drawn = ("drawn afresh from the OS entropy when the runs were made"
              if data["seeds_drawn"] else "given with --seeds")
     L = [f"# Benchmark: reproducibility of the optimum over seeds (`{args.study}`)", "",
          f"Produced by `{cmd}`: the study (`optdesign run {args.study} --seed S "
@@ -571,12 +574,14 @@ def _tabulate(args, runs: list[dict]) -> int:
                  f"{max(t['M_nested']) * 1e4:.3f} |")
     L += _funnel_lines(table, data)
     exchanged = any(any(t.get("wall_exchange", [])) for t in table.values())
+    exact = any(m is not None for t in table.values() for m in t["M_exact_start"])
+    glob = "the exact judge's search" if exact else "basin hopping"
     L += ["", "The trade-off, from the same runs: the study without its global phase (nested "
-          "MultiStart + lifted NLP, the method before issue 9), after basin hopping"
+          f"MultiStart + lifted NLP), after {glob}"
           + (", and the full study (branch exchanges added)" if exchanged else
              " (the full study)")
           + ". Spread of M over the seeds and median wall time up to that phase:", "",
-          "| robot | spread without hopping | wall [s] | spread with hopping | wall [s] |"
+          f"| robot | spread without {glob} | wall [s] | spread with it | wall [s] |"
           + (" spread with exchanges | wall [s] |" if exchanged else ""),
           "|---|---|---|---|---|" + ("---|---|" if exchanged else "")]
     for name, t in table.items():
