@@ -659,14 +659,12 @@ def _funnel_lines(table: dict, data: dict) -> list[str]:
     """The design distances and the funnels table (:func:`funnel_stats`)."""
     d, cells = data["funnel_distance"], data["coverage_cells"]
     L = ["", "How far the seeds' designs lie from the best known design (the best of the seeds "
-         "and the committed record): the largest |Δ| over the seeds per variable [mm; β in "
-         "degrees]:", "",
-         "| robot | " + " | ".join(f"Δ{v}" for v in next(iter(table.values()))["variables"])
-         + " |", "|---|" + "---|" * len(next(iter(table.values()))["variables"])]
+         "and the committed record): the largest |Δ| over the seeds per variable (mm; β in "
+         "degrees):", "", "| robot | largest Δ over the seeds, absolute |", "|---|---|"]
     for name, t in table.items():
-        L.append(f"| {name} | " + " | ".join(
-            f"{t['design_distance'][v]:.1f}" if v == "beta" else
-            f"{t['design_distance'][v]:.0f}" for v in t["variables"]) + " |")
+        L.append(f"| {name} | " + ", ".join(
+            f"{v} {t['design_distance'][v]:.2f}°" if v == "beta" else
+            f"{v} {t['design_distance'][v]:.1f} mm" for v in t["variables"]) + " |")
     L += ["", "Funnels: the optima of every run (its final design and every optimum its "
           "record keeps — nested minima, lifted starts, hopping and descent solves, the exact "
           "judge's start and best; penalised ones left out) and the committed record's "
