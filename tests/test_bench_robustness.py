@@ -341,3 +341,18 @@ def test_a_seed_run_keeps_the_optima_of_either_kind_of_record(tmp_path, monkeypa
     assert len(r["visited"]["starts"]) == (4 if kind == "hopping" else 2)
     assert r["M_exact_start"] == (1.5e-4 if kind == "exact" else None)
     assert r["M_after_hopping"] == (1.3e-4 if kind == "hopping" else None)
+
+
+def test_best_known_values_and_seed_counts_are_validated():
+    """Rule: --best-known takes ROBOT=M with M > 0; --n-seeds below 1 is refused."""
+    import argparse
+
+    from optdesign.bench.robustness import _best_known_value, draw_seeds, run
+
+    assert _best_known_value("ur5=1.268e-4") == ("ur5", 1.268e-4)
+    for bad in ("ur5", "ur5=abc", "=1e-4", "ur5=-1"):
+        with pytest.raises(argparse.ArgumentTypeError, match="ROBOT=M"):
+            _best_known_value(bad)
+    assert len(set(draw_seeds(20))) == 20
+    args = argparse.Namespace(seeds=None, n_seeds=0, from_json=None)
+    assert run(args) == 2

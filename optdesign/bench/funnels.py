@@ -29,6 +29,11 @@ FUNNEL_DISTANCE = 0.05
 COVERAGE_CELLS = 3
 
 
+#: Decimals kept of a visited design's values (0.1 µm, 1e-7 rad): far below any funnel's
+#: size, and the benchmark's JSON holds hundreds of designs per run.
+DECIMALS = 7
+
+
 def _finite(M) -> bool:
     return M is not None and np.isfinite(M)
 
@@ -45,11 +50,12 @@ def visited(record: dict) -> dict:
 
     def add(x, M, stage):
         if x is not None and _finite(M):
-            optima.append({"x": [float(v) for v in x], "M": float(M), "stage": stage})
+            optima.append({"x": [round(float(v), DECIMALS) for v in x], "M": float(M),
+                           "stage": stage})
 
     def start(x):
         if x is not None:
-            starts.append([float(v) for v in x])
+            starts.append([round(float(v), DECIMALS) for v in x])
 
     add([record["design"][k] for k in names], record["M"], "final")
     for m in (record.get("nested") or {}).get("minima") or []:
