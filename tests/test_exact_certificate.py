@@ -76,6 +76,10 @@ def test_a_stored_configuration_that_is_not_the_best_passing_one_fails_naming_th
     assert bad.stored_passes and bad.rivals >= 1 and bad.checked >= 1
     assert bad.best_rival_mu == pytest.approx(passing[1][0][0], rel=1e-12)
     assert bad.best_rival_mu < chosen[1][0]
+    lam = problem.points.lam
+    assert cert.M_stored == pytest.approx(lam[0] * chosen[0][0] + lam[1] * chosen[1][0])
+    assert cert.M_best_rivals == pytest.approx(lam[0] * chosen[0][0]
+                                               + lam[1] * bad.best_rival_mu)
 
 
 def test_the_record_must_hold_the_problems_points(case):
@@ -96,7 +100,8 @@ def _cert(points_certified=1, rival=8.7e-6):
             "best_rival_q": None}]
     return {"certified": rival is None, "points_certified": points_certified, "points": pts,
             "candidates_checked": 1, "grid_points": None, "bisections": None, "lift": 0.05,
-            "wall_time": 3.0}
+            "wall_time": 3.0, "cpu_time": 2.0, "M_stored": 3e-4,
+            "M_best_rivals": 3e-4 if rival is None else 2e-4}
 
 
 def test_the_summary_table_names_each_failing_point_with_its_best_rival():
@@ -106,8 +111,9 @@ def test_the_summary_table_names_each_failing_point_with_its_best_rival():
     L = markdown({"ur5": _cert(), "ur5p1": _cert(2, None), "panda": None})
     rows = {line.split(" | ")[0][2:]: [c.strip() for c in line.strip("|").split("|")]
             for line in L if line.startswith("| ") and not line.startswith("| robot")}
-    assert rows["ur5"][1:4] == ["1/2", "1", "**E1** 8.7e-06 (7.194e-05)"]
-    assert rows["ur5p1"][1:4] == ["2/2", "1", "none lower"]
+    assert rows["ur5"][1:6] == ["1/2", "1", "**E1** 8.7e-06 (7.194e-05)",
+                                "3.0000 → 2.0000", "3 (2)"]
+    assert rows["ur5p1"][1:5] == ["2/2", "1", "none lower", "3.0000 → 3.0000"]
     assert rows["panda"][1] == "no closed form"
     assert "E1 a buildable μ̃ 8.7e-06 below the stored 7.194e-05" in verdict("ur5", _cert())
     assert markdown({"ur5": None}) == []

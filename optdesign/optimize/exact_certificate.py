@@ -81,6 +81,11 @@ class BuildableCertificate:
         bisections: Bisections onto κ̃ of each change of feasibility (7-joint chains).
         lift: Lift height required of every passing configuration [m], or None.
         wall_time: Time it took [s].
+        cpu_time: Processor time it took in this process [s].
+        M_stored: M = Σ λ_i μ̃_i (eq. 9) of the stored configurations (the record's μ̃,
+            penalties included).
+        M_best_rivals: The same sum with each failing point's best rival in place of its
+            stored configuration: M at this design with the lowest buildable candidates.
     """
 
     points: tuple[PointCertificate, ...]
@@ -88,6 +93,9 @@ class BuildableCertificate:
     bisections: int | None
     lift: float | None
     wall_time: float
+    cpu_time: float = 0.0
+    M_stored: float | None = None
+    M_best_rivals: float | None = None
 
     @property
     def certified(self) -> bool:
@@ -112,7 +120,8 @@ class BuildableCertificate:
                             else list(p.best_rival_q)} for p in self.points],
                 "candidates_checked": sum(p.checked for p in self.points),
                 "grid_points": self.grid_points, "bisections": self.bisections,
-                "lift": self.lift, "wall_time": self.wall_time}
+                "lift": self.lift, "wall_time": self.wall_time, "cpu_time": self.cpu_time,
+                "M_stored": self.M_stored, "M_best_rivals": self.M_best_rivals}
 
 
 def requirement_of(clearance) -> dict:
@@ -143,7 +152,7 @@ def certify_buildable(problem: DesignProblem, record: dict, clearance, *,
         InputError: The problem has no clearance requirement, the chain no closed form, or
             the record's points are not the problem's.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     names = [p["name"] for p in record["points"]]
     if names != list(problem.points.names):
         raise InputError(f"the record's points {names[:3]}… are not the problem's "
@@ -185,6 +194,11 @@ def certify_buildable(problem: DesignProblem, record: dict, clearance, *,
             candidates=len(mu_c), rivals=len(rivals), checked=checked,
             best_rival_mu=None if best is None else float(mu_c[best]),
             best_rival_q=None if best is None else tuple(map(float, q_c[best]))))
+    stored_mu = np.array([float(p["mu"]) for p in record["points"]])
+    best_mu = np.array([s if c.best_rival_mu is None else c.best_rival_mu
+                        for s, c in zip(stored_mu, points)])
+    lam = problem.points.lam
     return BuildableCertificate(tuple(points), grid_points if problem.spec.nq == 7 else None,
                                 bisections if problem.spec.nq == 7 else None, lift,
-                                time.perf_counter() - t0)
+                                time.perf_counter() - t0, time.process_time() - c0,
+                                float(lam @ stored_mu), float(lam @ best_mu))

@@ -143,21 +143,33 @@ def markdown(certs: dict[str, dict | None]) -> list[str]:
          "against the clearance requirement and the lift off the skin (the exact judge's "
          "rules), best first. A point is certified when its stored configuration passes "
          "and none of them does; a lower candidate that passes is the point's best rival, "
-         "and a failure of the certificate (`optdesign.optimize.exact_certificate`).", "",
+         "and a failure of the certificate (`optdesign.optimize.exact_certificate`). M with "
+         "the best rivals: M at the same design with each failing point's best rival in "
+         "place of its stored configuration.", "",
          "| robot | points certified | candidates checked | best rival's μ̃ (stored μ̃) | "
-         "wall [s] |", "|---|---|---|---|---|"]
+         "M [1e-4] stored → with the best rivals | wall [s] (CPU) |",
+         "|---|---|---|---|---|---|"]
     for name, c in certs.items():
         if c is None:
-            L.append(f"| {name} | no closed form | – | – | – |")
+            L.append(f"| {name} | no closed form | – | – | – | – |")
             continue
+        Ms, Mr = c.get("M_stored"), c.get("M_best_rivals")
+        Mtxt = "–" if Ms is None else f"{_m4(Ms)} → {_m4(Mr)}"
+        cpu = f" ({c['cpu_time']:.0f})" if c.get("cpu_time") is not None else ""
         bad = [p for p in c["points"] if not p["certified"]]
         rivals = "; ".join(
             f"**{p['name']}** {p['best_rival_mu']:.4g} ({_mu(p['mu_stored'])})"
             if p["best_rival_mu"] is not None else f"**{p['name']}** stored configuration fails"
             for p in bad) or "none lower"
         L.append(f"| {name} | {c['points_certified']}/{len(c['points'])} | "
-                 f"{c['candidates_checked']} | {rivals} | {c['wall_time']:.0f} |")
+                 f"{c['candidates_checked']} | {rivals} | {Mtxt} | "
+                 f"{c['wall_time']:.0f}{cpu} |")
     return L
+
+
+def _m4(M: float) -> str:
+    """M in 1e-4, or in full where a penalty (a point without a configuration) is in it."""
+    return f"{M * 1e4:.4f}" if M < 1.0 else f"{M:.4g} (penalised)"
 
 
 def _mu(v) -> str:
