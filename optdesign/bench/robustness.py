@@ -136,14 +136,21 @@ def _study_with(study: str, overrides: list[str], folder: Path) -> str:
 
 
 def study_budget(study: str) -> dict:
-    """The search settings that set a run's budget: ``[hopping]`` per robot, ``[descent]``."""
+    """The search settings that set a run's budget.
+
+    ``[hopping]`` per robot, ``[descent]``, and ``[exact]`` for a study whose methods
+    include the exact judge.
+    """
     from dataclasses import asdict
 
     from optdesign.study.config import load_study
 
     s = load_study(study)
-    return {"hopping": {r: asdict(s.hopping_for(r)) for r in s.robots},
-            "descent": asdict(s.descent)}
+    out = {"hopping": {r: asdict(s.hopping_for(r)) for r in s.robots},
+           "descent": asdict(s.descent)}
+    if "exact" in s.methods:
+        out["exact"] = asdict(s.exact)
+    return out
 
 
 def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
