@@ -39,7 +39,9 @@ def _run_args(p: argparse.ArgumentParser) -> None:
                    help="neither store finished starts nor resume from stored ones")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p.add_argument("--no-collisions", action="store_true", help="skip collision verification")
+    p.add_argument("--no-collisions", action="store_true",
+                   help="skip collision verification (of the transitions, and the "
+                        "certificate of the buildable configurations in summary.md)")
 
 
 def _run(args) -> int:

@@ -77,7 +77,8 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
         executor: Where the local solves run. The results do not depend on it.
         force: Overwrite a folder that already holds results.
         figures: Draw the figures.
-        collisions: Run the collision verification.
+        collisions: Run the collision verification (and certify the buildable
+            configurations, :mod:`optdesign.study.buildable_certificate`).
         progress: Show progress bars on stderr.
         command_line: Quoted in the reports.
         log: Where to report each robot's outcome and the end.
@@ -142,7 +143,8 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
             f"design {format_design(rec['design'])}")
     timings["all"] = time.perf_counter() - t0
     rows = write_summary(study, records, tmp, timings)
-    write_summary_md(study, rows, records, tmp, timings, command_line)
+    write_summary_md(study, rows, records, tmp, timings, command_line,
+                     certificate=collisions)
     if collisions:
         from optdesign.collision.results import verify_results
 

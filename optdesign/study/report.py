@@ -300,8 +300,13 @@ def _machine_section(study: Study) -> list[str]:
 
 
 def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], out_dir: Path,
-                     timings: dict, command: str) -> None:
-    """Write ``summary.md``."""
+                     timings: dict, command: str, certificate: bool = True) -> None:
+    """Write ``summary.md``.
+
+    ``certificate``: certify the buildable configurations of a study with the exact judge
+    (:func:`~optdesign.study.buildable_certificate.folder_certificates`: minutes per robot,
+    kept in ``certificate.json``); False leaves the section out.
+    """
     by = {r["robot"]: r for r in rows}
     L = [f"# Study `{study.name}` — results", "",
          f"Produced by `{command}` (seed {study.seed}, {study.multistart.starts} starts per "
@@ -380,7 +385,8 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
     L += _exact_section(records)
     from optdesign.study.buildable_certificate import folder_certificates, markdown
 
-    L += markdown(folder_certificates(study, records, out_dir))
+    if certificate:
+        L += markdown(folder_certificates(study, records, out_dir))
     L += _reproducibility_section(study)
     L += _machine_section(study)
     L += ["", "## Closed-form certification of the chosen IK branches", ""]
