@@ -96,7 +96,8 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
         force: Replace a results folder optdesign wrote (never another folder:
             :mod:`optdesign.results_format.output`).
         figures: Draw the figures.
-        collisions: Run the collision verification.
+        collisions: Run the collision verification (and certify the buildable
+            configurations, :mod:`optdesign.study.buildable_certificate`).
         progress: Show progress bars on stderr.
         command_line: Quoted in the reports.
         log: Where to report each robot's outcome and the end.
@@ -176,7 +177,8 @@ def _write_study(study: Study, out: Path, tmp: Path, *, executor: Executor, figu
             f"design {format_design(rec['design'])}")
     timings["all"] = time.perf_counter() - t0
     rows = write_summary(study, records, tmp, timings)
-    write_summary_md(study, rows, records, tmp, timings, command_line)
+    write_summary_md(study, rows, records, tmp, timings, command_line,
+                     certificate=collisions)
     if collisions:
         from optdesign.collision.results import verify_results
 
