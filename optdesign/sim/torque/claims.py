@@ -257,39 +257,134 @@ def _self_rotation(setup, runs) -> dict:
     return {"cases": cases, "claims": claims, **_jsonable(setup.info)}
 
 
+#: Paper 000 §3.3's gains (the Panda on its axis; axis first in the null space).
+PAPER_GAINS = {"K_p": [500.0, 200.0, 500.0, 40.0, 40.0, 40.0], "K_d": "2.2 √K_p",
+               "K_p_null": [100.0, 7.0, 4.0, 4.0, 5.0, 4.0, 3.0, 4.0],
+               "K_d_null": "26 √K_p,null (axis), 0.9 √K_p,null (arm)",
+               "force": "none: paper 000's law is the Cartesian compliance alone"}
+
+
+def press_blocks(f_d: np.ndarray) -> list[tuple[int, int]]:
+    """``(first, last)`` step of each block of wanted force (finite ``f_d``)."""
+    pressing = np.isfinite(f_d).astype(int)
+    starts = np.flatnonzero(np.diff(np.r_[0, pressing]) == 1)
+    ends = np.flatnonzero(np.diff(np.r_[pressing, 0]) == -1)
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def press_metrics(push: np.ndarray, dt: float, f_d: float, touch: float, band: float,
+                  settle_time: float) -> dict:
+    """Settling, overshoot and error of one press (``push`` over its steps) [s], [N].
+
+    The touch is the first step with ``push ≥ touch``; the settling time is from the touch
+    to the first step after which the push stays within ``f_d ± band`` to the press's end
+    (None if it never does); the RMS error and the peak-to-peak are over the settled part,
+    and over the last ``settle_time`` for the mean.
+    """
+    touched = np.flatnonzero(push >= touch)
+    out = {"touch_s": None, "settling_time_s": None, "overshoot_N": None,
+           "rms_error_N": None, "peak_to_peak_settled_N": None}
+    last = push[-max(1, int(round(settle_time / dt))):]
+    out.update(push_mean_N=float(last.mean()), push_min_N=float(last.min()),
+               push_max_N=float(last.max()))
+    if not len(touched):
+        return out
+    i_t = int(touched[0])
+    outside = np.flatnonzero(np.abs(push - f_d) > band)
+    i_s = int(outside[-1]) + 1 if len(outside) else 0
+    i_s = max(i_s, i_t)
+    out["touch_s"] = i_t * dt
+    out["overshoot_N"] = float(push[i_t:].max() - f_d)
+    if i_s < len(push):
+        seg = push[i_s:]
+        out["settling_time_s"] = (i_s - i_t) * dt
+        out["rms_error_N"] = float(np.sqrt(((seg - f_d) ** 2).mean()))
+        out["peak_to_peak_settled_N"] = float(seg.max() - seg.min())
+    return out
+
+
 def _examination(setup, runs) -> dict:
     model, sc = setup.model, setup.scenario
     r = sc.reference
     name, (case, tr, _) = next(iter(runs.items()))
     push = -tr.f_contact[:, 2]
-    f_d = setup.reference.f_d
-    # the press phases: the last second of each block of wanted force
-    pressing = np.isfinite(f_d)
-    starts = np.flatnonzero(np.diff(np.r_[0, pressing.astype(int)]) == 1)
-    ends = np.flatnonzero(np.diff(np.r_[pressing.astype(int), 0]) == -1)
+    dt = sc.timestep
+    fl = sc.force
     windows = []
-    settle = int(round(r["settle_time"] / sc.timestep))
-    for w, a, b in zip(r["windows"], starts, ends, strict=True):
-        seg = push[max(a, b - settle):b + 1]
-        windows.append({"window": w, "push_mean_N": float(seg.mean()),
-                        "push_min_N": float(seg.min()), "push_max_N": float(seg.max())})
-    moving = ~pressing
+    for w, (a, b) in zip(r["windows"], press_blocks(setup.reference.f_d), strict=True):
+        m = press_metrics(push[a:b + 1], dt, r["force"], fl["touch_force"], r["band"],
+                          r["settle_time"])
+        m["window"] = w
+        m["press_s"] = [a * dt, b * dt]
+        m["accepted"] = bool(m["settling_time_s"] is not None
+                             and m["settling_time_s"] <= r["reach_time"]
+                             and m["rms_error_N"] <= r["rms_max"]
+                             and m["overshoot_N"] <= r["band"])
+        windows.append(m)
+    moving = ~np.isfinite(setup.reference.f_d)
     e = np.linalg.norm(tr.x[:, :3] - tr.x_des[:, :3], axis=1)
+    Rd, Ra = quaternion_matrices(tr.x_des[:, 3:]), quaternion_matrices(tr.x[:, 3:])
+    cos = np.clip((np.einsum("nij,nij->n", Rd, Ra) - 1) / 2, -1.0, 1.0)
+    ang = np.degrees(np.arccos(cos))
     peak = _peak_torque(tr, model.effort)
-    m = {"windows": windows, "tracking_error_max_m": float(e[moving].max()),
+    contacts = tr.contacts or {}
+    n_contacts = int(sum(c["steps"] for c in contacts.values()))
+    m = {"windows": windows,
+         "tracking_error_max_m": float(e[moving].max()),
          "tracking_error_rms_m": float(np.sqrt((e[moving] ** 2).mean())),
-         "peak_torque_fraction": peak, "legs": setup.info.get("legs")}
+         "orientation_error_max_deg": float(ang[moving].max()),
+         "orientation_error_rms_deg": float(np.sqrt((ang[moving] ** 2).mean())),
+         "peak_torque_fraction": peak, "legs": setup.info.get("legs"),
+         "link_contacts": {"simulated": bool(sc.link_contacts), "steps": n_contacts,
+                           "pairs": contacts}}
     held = all(abs(w["push_mean_N"] - r["force"]) <= 1.0 for w in windows)
+    ok = [w["window"] for w in windows if w["accepted"]]
+    settle = {w["window"]: w["settling_time_s"] for w in windows}
+    worst_rms = max((w["rms_error_N"] if w["rms_error_N"] is not None else math.inf)
+                    for w in windows)
+    worst_over = max((w["overshoot_N"] if w["overshoot_N"] is not None else math.inf)
+                     for w in windows)
+    lim = r["torque_fraction_max"]
     claims = [
         claim("the probe is pressed with 12 N at every window (paper 001 §3.1)", r["force"],
               {w["window"]: round(w["push_mean_N"], 3) for w in windows}, held,
               f"criterion: the mean push over the last {r['settle_time']:g} s of each press "
               "within ±1 N."),
-        claim("no joint torque reaches its limit during the examination", "< 1",
-              max(peak), max(peak) < 1.0,
-              "criterion: peak |τ_i| / τ_max,i below 1 for every joint."),
+        claim("force control a sonographer accepts: at every window the push reaches "
+              f"{r['force']:g} ± {r['band']:g} N within {r['reach_time']:g} s of the touch and "
+              f"stays in the band, RMS error ≤ {r['rms_max']:g} N, no overshoot beyond it",
+              {"settling_time_s": f"≤ {r['reach_time']:g}", "rms_error_N": f"≤ {r['rms_max']:g}",
+               "overshoot_N": f"≤ {r['band']:g}"},
+              {"settling_time_s": settle, "worst_rms_error_N": worst_rms,
+               "worst_overshoot_N": worst_over,
+               "accepted": f"{len(ok)}/{len(windows)}"}, len(ok) == len(windows),
+              "criterion: per window, the settling time (touch to the last exit from the "
+              "band) within the bound, the RMS error after it within the bound and the "
+              "largest push minus 12 N within the band (ours, not a claim of the papers)."),
+        claim("no link touches the chest or the table at any step",
+              0, {"contact_steps": n_contacts, "simulated": bool(sc.link_contacts),
+                  "pairs": sorted(contacts)},
+              bool(sc.link_contacts) and n_contacts == 0,
+              "criterion: MuJoCo's contacts on (links and bracket with chest and table, probe "
+              "with table) and none at any 1 ms step." if sc.link_contacts else
+              "not simulated: plant.link_contacts = false."),
+        claim(f"no joint torque above {100 * lim:g} % of its limit during the examination",
+              f"< {lim:g}", max(peak), max(peak) < lim,
+              f"criterion: peak |τ_i| / τ_max,i below {lim:g} for every joint."),
     ]
-    return {"cases": {name: m}, "claims": claims, **_jsonable(setup.info)}
+    return {"cases": {name: m}, "claims": claims, "gains": _gains_side_by_side(sc),
+            **_jsonable(setup.info)}
+
+
+def _gains_side_by_side(sc) -> dict:
+    """The scenario's gains beside paper 000's (its law has no force loop)."""
+    kdf = (sc.K_d / np.sqrt(sc.K_p)).round(6).tolist()
+    kdn = np.divide(sc.K_d_null, np.sqrt(sc.K_p_null), out=np.zeros_like(sc.K_d_null),
+                    where=sc.K_p_null > 0).round(6).tolist()
+    fl = dict(sc.force)
+    return {"paper_000": PAPER_GAINS,
+            "ours": {"K_p": sc.K_p.tolist(), "K_d_factor": kdf, "K_p_null": sc.K_p_null.tolist(),
+                     "K_d_null_factor": kdn, "damping": sc.damping, "force": fl}}
 
 
 def _jsonable(info: dict) -> dict:

@@ -16,7 +16,23 @@ Force along the probe axis (paper 001 §3.1, 12 N): an explicit integral force l
 impedance set-point (indirect force control): while a force ``f_d`` is wanted the set-point
 moves along the probe axis ``z_p`` by ``d``, ``ḋ = k_f (f_d − f)``, with ``f = −z_pᵀ F_skin``
 the measured normal push (the F/T sensor's reading); when no force is wanted ``d`` relaxes
-to zero with the time constant ``release_time``.
+to zero with the time constant ``release_time`` (``law = "setpoint"``).
+
+``law = "explicit"`` (the examination's): an explicit force controller along ``z_p`` on top
+of the impedance, with a contact switch. While a force is wanted and the probe does not touch
+(push below ``touch_force``) the set-point moves along ``z_p`` at ``approach_speed``, only as
+far as needed; at the touch the loop switches to force control: along ``z_p`` the stiffness
+term of eq. 3 is replaced by
+
+    F_z = f_r + k_p (f_r − f) + k_i ∫ (f_r − f) dt − D_f ż_p,
+
+a PI on the force error with feed-forward of the wanted force ``f_r`` — a minimum-jerk ramp
+over ``ramp_time`` from the push at the touch to ``f_d`` — and the damping ``D_f`` along the
+probe axis; the integral runs once the ramp is done (the feed-forward carries the ramp, so
+the integral does not wind up on the ramp's lag) and is bounded by ``integral_limit``; the other five directions keep eq. 3 (the position part projected off ``z_p``).
+The set-point's offset ``d`` follows the probe along ``z_p`` during force control, so that
+the impedance takes over without a jump when the press ends (``d`` then relaxes to zero).
+Only the compiled fully redundant loop runs it (:func:`.kernels.redundant_step`).
 """
 
 from __future__ import annotations
@@ -29,6 +45,7 @@ from optdesign.sim.torque import laws
 from optdesign.sim.torque.kernels import projected, redundant_torque
 
 MODES = ("redundant", "decoupled")
+FORCE_LAWS = ("setpoint", "explicit")
 JLA_MODES = ("none", "classical", "adaptive")
 AXIS_MODES = ("speed", "position")
 
@@ -71,11 +88,25 @@ class AxisServo:
 
 @dataclass(frozen=True)
 class ForceLoop:
-    """Integral force control on the impedance set-point (module docstring)."""
+    """Force control along the probe axis (module docstring): ``law`` and its gains."""
 
-    k_f: float = 0.01           # [m/(N s)]
+    k_f: float = 0.01           # setpoint law: [m/(N s)]
     release_time: float = 0.3   # [s]
     max_depth: float = 0.08     # |d| bound [m]
+    law: str = "setpoint"
+    k_p: float = 0.0            # explicit law: proportional gain on the force error [N/N]
+    k_i: float = 0.0            # integral gain [1/s]
+    damping: float = 0.0        # D_f along the probe axis [N s/m]
+    ramp_time: float = 0.5      # ramp of the wanted force after the touch [s]
+    touch_force: float = 1.0    # push that counts as a touch [N]
+    approach_speed: float = 0.02  # set-point speed along z_p before the touch [m/s]
+    integral_limit: float = 6.0   # |k_i ∫ e_f| bound (anti-windup) [N]
+
+    def explicit_parameters(self) -> np.ndarray:
+        """``(law, k_p, k_i, D_f, ramp, touch, v_approach, integral limit)`` for the kernel."""
+        return np.array([1.0 if self.law == "explicit" else 0.0, self.k_p, self.k_i,
+                         self.damping, self.ramp_time, self.touch_force, self.approach_speed,
+                         self.integral_limit])
 
 
 @dataclass
@@ -128,6 +159,9 @@ class Controller:
             f_meas: Measured push along the probe axis [N].
             dt: Control period [s].
         """
+        if self.force.law != "setpoint":
+            raise ValueError("the explicit force law runs in the compiled fully redundant "
+                             "loop only (no joint-limit reflex, mode = \"redundant\")")
         self.update_depth(f_d, f_meas, dt)
         g = self.gains
         if self.mode == "redundant":  # compiled: the benchmarked 8-DoF loop

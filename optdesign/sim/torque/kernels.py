@@ -115,16 +115,65 @@ def redundant_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K
     return tau, tau_null
 
 
+@nb.njit(cache=True)
+def hybrid_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K_p_null,
+                  K_d_null, f_cmd, D_f, velocity_error):  # pragma: no cover - compiled
+    """:func:`redundant_torque` with explicit force control along the probe axis ``z_p``.
+
+    The translational part of eq. 3, ``K_p (p_d − p) − K_d v``, is projected off ``z_p``
+    and ``z_p (f_cmd − D_f z_pᵀ v)`` is added (:mod:`.controller`, ``law = "explicit"``);
+    the rotation part and the null space are eqs. 3 and 5. Returns ``(τ, τ_ℵ)``.
+    """
+    m, n = J.shape
+    e = np.empty(6)
+    for i in range(3):
+        e[i] = p_d[i] - p[i]
+    e[3:] = rotation_error(R_d, R)
+    F = np.empty(m)
+    xd = np.empty(m)
+    for r in range(m):
+        xdot = 0.0
+        for k in range(n):
+            xdot += J[r, k] * dq[k]
+        xd[r] = xdot
+        F[r] = K_p[r] * e[r] - K_d[r] * xdot
+        if velocity_error:
+            F[r] += K_d[r] * v_d[r]
+    fz = F[0] * R[0, 2] + F[1] * R[1, 2] + F[2] * R[2, 2]
+    vz = xd[0] * R[0, 2] + xd[1] * R[1, 2] + xd[2] * R[2, 2]
+    for i in range(3):
+        F[i] += (f_cmd - D_f * vz - fz) * R[i, 2]
+    null = np.empty(n)
+    for k in range(n):
+        null[k] = K_p_null[k] * (q_ref[k] - q[k]) - K_d_null[k] * dq[k]
+    tau_null = projected(J, null)
+    tau = np.empty(n)
+    for k in range(n):
+        acc = 0.0
+        for r in range(m):
+            acc += J[r, k] * F[r]
+        tau[k] = acc + tau_null[k] + tau_comp[k]
+    return tau, tau_null
+
+
+#: Entries of the force loop's state in :func:`redundant_step`: offset d [m], measured push
+#: [N], phase (0 no force wanted, 1 approach, 2 force control), integral term [N], time since
+#: the touch [s], push at the touch [N], wanted force f_r of the step [N].
+STATE_SIZE = 7
+
+
 def pack_step_parameters(gains: np.ndarray, velocity_error: bool, force_loop: np.ndarray,
-                         skin: np.ndarray, chest: np.ndarray, ctrl_range: np.ndarray
-                         ) -> np.ndarray:
+                         skin: np.ndarray, chest: np.ndarray, ctrl_range: np.ndarray,
+                         explicit: np.ndarray | None = None) -> np.ndarray:
     """The constant inputs of :func:`redundant_step` in one array (fewer arguments to pass).
 
     ``(K_p 6, K_d 6, K_p,null n, K_d,null n, velocity_error, force loop 4, skin 5, chest 7,
-    ctrl_range n×2)``.
+    ctrl_range n×2, explicit force law 8)`` (the last from
+    :meth:`.controller.ForceLoop.explicit_parameters`; zeros: the setpoint law).
     """
+    ex = np.zeros(8) if explicit is None else np.asarray(explicit, dtype=float)
     return np.concatenate([gains, [1.0 if velocity_error else 0.0], force_loop, skin, chest,
-                           np.asarray(ctrl_range, dtype=float).ravel()])
+                           np.asarray(ctrl_range, dtype=float).ravel(), ex])
 
 
 @nb.njit(cache=True)
@@ -136,12 +185,14 @@ def redundant_step(J, H, q, dq, tau_comp, refs, i, par, state, site_pos, site_ma
     run`): the force loop's set-point offset (:meth:`.controller.Controller.update_depth`),
     the torque of :func:`redundant_torque`, the skin's force (:func:`.skin.skin_kernel`) at
     the plant's state after ``mj_step1``. ``refs[i] = (p_d 3, R_d 9, v_d 6, q_ref n, f_d)``;
-    ``par`` from :func:`pack_step_parameters`; ``state = (d, push)`` is updated. The probe's
+    ``par`` from :func:`pack_step_parameters`; ``state`` (:data:`STATE_SIZE` entries) is
+    updated. The probe's
     velocity is MuJoCo's: ``cvel`` of its body (rotation, then the linear velocity at the
     centre of mass ``root_com`` of its tree) moved to the site. Writes the motor torques into
     ``ctrl`` and the skin's wrench into ``wrench`` (``xfrc_applied`` of the probe body, its
     moment about the body's centre of mass ``body_com``), and
-    records row ``i`` of ``rec``: ``q, dq, p, R (9), τ_ℵ, τ applied (clipped), F_skin, d``.
+    records row ``i`` of ``rec``: ``q, dq, p, R (9), τ_ℵ, τ applied (clipped), F_skin, d``,
+    the force loop's phase and its wanted force of the step (0 where none is wanted).
     """
     n = q.shape[0]
     r = refs[i]
@@ -151,22 +202,66 @@ def redundant_step(J, H, q, dq, tau_comp, refs, i, par, state, site_pos, site_ma
     skin = par[o + 5:o + 10]
     chest = par[o + 10:o + 17]
     ctrl_range = par[o + 17:o + 17 + 2 * n]
+    x = o + 17 + 2 * n
+    explicit = par[x] > 0.5
     f_d = r[18 + n]
     d = state[0]
-    if f_d == f_d:
-        d = min(max_depth, max(-max_depth, d + dt * k_f * (f_d - state[1])))
-    else:
-        d -= dt * d / release
-    state[0] = d
     R = np.empty((3, 3))
     p = np.empty(3)
     for a in range(3):
         p[a] = H[a, 3]
         for b in range(3):
             R[a, b] = H[a, b]
-    tau, tau_null = redundant_torque(
-        J, p, R, q, dq, tau_comp, r[0:3], r[3:12].reshape(3, 3), r[12:18], r[18:18 + n],
-        par[0:6], par[6:12], par[12:12 + n], par[12 + n:12 + 2 * n], d, velocity_error)
+    p_d = r[0:3]
+    force_control = False
+    f_cmd = 0.0
+    if not explicit:
+        if f_d == f_d:
+            d = min(max_depth, max(-max_depth, d + dt * k_f * (f_d - state[1])))
+        else:
+            d -= dt * d / release
+        state[6] = f_d if f_d == f_d else 0.0
+    else:
+        k_p, k_i, D_f, ramp = par[x + 1], par[x + 2], par[x + 3], par[x + 4]
+        touch, v_app, i_lim = par[x + 5], par[x + 6], par[x + 7]
+        push = state[1]
+        if f_d == f_d:
+            if state[2] < 1.5:
+                if push >= touch:  # the touch: switch to force control
+                    state[2], state[3], state[4], state[5] = 2.0, 0.0, 0.0, push
+                else:  # approach: the set-point moves along z_p until the touch
+                    state[2] = 1.0
+                    d = min(max_depth, d + dt * v_app)
+            if state[2] > 1.5:
+                force_control = True
+                state[4] += dt
+                tau_r = min(1.0, state[4] / ramp)
+                s = tau_r * tau_r * tau_r * (10.0 - 15.0 * tau_r + 6.0 * tau_r * tau_r)
+                f_r = state[5] + (f_d - state[5]) * s
+                err = f_r - push
+                if tau_r >= 1.0:  # integrate once the ramp is done (no wind-up on it)
+                    state[3] = min(i_lim, max(-i_lim, state[3] + dt * k_i * err))
+                f_cmd = f_r + k_p * err + state[3]
+                state[6] = f_r
+                d = 0.0  # the set-point follows the probe along z_p
+                for a in range(3):
+                    d += R[a, 2] * (p[a] - p_d[a])
+            else:
+                state[6] = 0.0
+        else:
+            state[2], state[3] = 0.0, 0.0
+            state[6] = 0.0
+            d -= dt * d / release
+    state[0] = d
+    if force_control:
+        tau, tau_null = hybrid_torque(
+            J, p, R, q, dq, tau_comp, p_d, r[3:12].reshape(3, 3), r[12:18], r[18:18 + n],
+            par[0:6], par[6:12], par[12:12 + n], par[12 + n:12 + 2 * n], f_cmd,
+            par[x + 3], velocity_error)
+    else:
+        tau, tau_null = redundant_torque(
+            J, p, R, q, dq, tau_comp, p_d, r[3:12].reshape(3, 3), r[12:18], r[18:18 + n],
+            par[0:6], par[6:12], par[12:12 + n], par[12 + n:12 + 2 * n], d, velocity_error)
     vel = np.empty(6)  # (ω, v) of the site, as mj_objectVelocity gives it
     w0, w1, w2 = cvel[0], cvel[1], cvel[2]
     rx, ry, rz = (site_pos[0] - root_com[0], site_pos[1] - root_com[1],
@@ -199,3 +294,5 @@ def redundant_step(J, H, q, dq, tau_comp, refs, i, par, state, site_pos, site_ma
     for k in range(3):
         row[4 * n + 12 + k] = out[k] if depth > 0.0 else 0.0
     row[4 * n + 15] = d
+    row[4 * n + 16] = state[2]
+    row[4 * n + 17] = state[6]

@@ -11,10 +11,19 @@ export``; :class:`Plant` loads the MJCF. Plant settings, stated where a user see
 * joint ranges are the mechanical limits (a joint that reaches one stops there);
 * no joint friction or armature (paper 000 eq. 2's τ_f is not modelled; the controller's
   model has none either);
-* MuJoCo's collision detection is off: the only contact is the probe on the skin,
-  :mod:`.skin`, applied as the probe body's external wrench (``xfrc_applied``). Contacts
-  between links and with the table are the collision verification's business
-  (``optdesign collide``, on the exact meshes).
+* the probe on the skin is the skin model, :mod:`.skin`, applied as the probe body's
+  external wrench (``xfrc_applied``);
+* ``link_contacts = false`` (the default): MuJoCo's collision detection is off; contacts
+  between links and with the table are the collision verification's business (``optdesign
+  collide``, on the exact meshes);
+* ``link_contacts = true`` (the examination): MuJoCo's contacts are on between the robot's
+  links (bracket included) and the chest and the table, and between the probe and the
+  table (:data:`CONTACT_BITS`). Not between the probe and the chest: that contact is the
+  skin model. Not between the robot's own links: MuJoCo collides the convex hulls of the
+  meshes, which overlap where the exact meshes do not (the UR5's ``link_0``–``link_2``
+  by 2–3 mm and ``link_3``–``link_5`` by 2.4 mm at targets the exact check finds free);
+  self-collision is the exact-mesh verification's (``optdesign collide``). Every contact
+  MuJoCo finds is recorded (:attr:`Plant.contacts`).
 
 The step is split (``mj_step1`` → skin force and motor torques → ``mj_step2``), so the skin
 force is computed from the same state the integrator starts from.
@@ -32,6 +41,14 @@ from optdesign.export.urdf import robot_urdf
 from optdesign.sim.torque.skin import Chest, SkinModel, skin_kernel, skin_parameters
 
 INTEGRATORS = ("implicitfast", "Euler", "implicit")
+
+#: ``(contype, conaffinity)`` per geom class with ``link_contacts``: MuJoCo collides two
+#: geoms if one's contype shares a bit with the other's conaffinity; so links touch chest
+#: and table, the probe touches the table, nothing else (module docstring).
+CONTACT_BITS = {"chest": (2, 0), "table": (4, 0), "link": (1, 6), "probe": (8, 4)}
+
+#: Bodies of the probe: the frame G (the probe's cylinder) and C below it.
+PROBE_BODIES = ("G", "probe_tip")
 
 
 @dataclass(frozen=True)
@@ -60,7 +77,7 @@ class Plant:
 
     def __init__(self, mjcf: str | Path, joint_names: list[str], chest: Chest | None,
                  skin: SkinModel, timestep: float = 1e-3, integrator: str = "implicitfast",
-                 energy: bool = False):
+                 energy: bool = False, link_contacts: bool = False):
         import mujoco
 
         self._mj = mujoco
@@ -69,7 +86,13 @@ class Plant:
         m = mujoco.MjModel.from_xml_path(str(mjcf))
         m.opt.timestep = timestep
         m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
-        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        self.link_contacts = link_contacts
+        if link_contacts:
+            self._contact_classes(m)
+        else:
+            m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        #: Contacts MuJoCo found: ``{(body, geom): {"steps", "first_t", "deepest_m"}}``.
+        self.contacts: dict = {}
         if energy:
             m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
         names = [m.joint(i).name for i in range(m.njnt)]
@@ -96,6 +119,30 @@ class Plant:
         self._skin = skin_parameters(skin)
         self._chest = chest.packed() if chest is not None else None
 
+    def _contact_classes(self, m) -> None:
+        mj = self._mj
+        probe = {mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, b) for b in PROBE_BODIES} - {-1}
+        for g in range(m.ngeom):
+            name, body = m.geom(g).name, int(m.geom_bodyid[g])
+            kind = name if name in ("chest", "table") and body == 0 else (
+                "probe" if body in probe else "link")
+            if body == 0 and kind == "link":
+                kind = "table"  # any other fixed geometry of the scene: an obstacle
+            m.geom_contype[g], m.geom_conaffinity[g] = CONTACT_BITS[kind]
+
+    def note_contacts(self, t: float) -> None:
+        """Record MuJoCo's current contacts (after ``mj_step1``) at time ``t``."""
+        m, d = self.model, self.data
+        for c in d.contact[:d.ncon]:
+            pair = []
+            for g in (int(c.geom1), int(c.geom2)):
+                gname = m.geom(g).name or f"geom {g}"
+                pair.append(f"{m.body(int(m.geom_bodyid[g])).name}/{gname}")
+            key = " – ".join(sorted(pair))
+            e = self.contacts.setdefault(key, {"steps": 0, "first_t": t, "deepest_m": 0.0})
+            e["steps"] += 1
+            e["deepest_m"] = max(e["deepest_m"], -float(c.dist))
+
     @property
     def time(self) -> float:
         """Simulated time [s]."""
@@ -109,6 +156,7 @@ class Plant:
         self.data.xfrc_applied[:] = 0.0
         self.force[:] = 0.0
         self.push, self._touching = 0.0, False
+        self.contacts = {}
         self._mj.mj_forward(self.model, self.data)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -135,6 +183,8 @@ class Plant:
         """
         mj, m, d = self._mj, self.model, self.data
         mj.mj_step1(m, d)
+        if d.ncon:
+            self.note_contacts(float(d.time))
         depth = 0.0
         if self.skin_on:
             mj.mj_objectVelocity(m, d, self._site_type, self.site, self._vel, 0)

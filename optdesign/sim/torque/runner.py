@@ -1,10 +1,13 @@
 """A torque scenario's run: set up the design, simulate every case, evaluate the claims.
 
-The design comes from a study's record (``record = "results/<study>/panda.json"``): the
-Panda's end-effector ``(x_G, y_G, z_G)`` and base placement ``p_s`` beside the patient,
+The design comes from a study's record (``record = "results/<study>/<robot>.json"``): the
+end-effector and the base placement ``p_s`` beside the patient. A record of the Panda is
 mounted on the linear axis of ``robots/panda_axis.toml`` with the axis at the middle of its
-stroke (q₀ = 0, where the axis chain equals the Panda's). The plant and the controller's
-model are exported into ``OUT/plant/`` (:func:`.plant.export_design`). Per kind:
+stroke (q₀ = 0, where the axis chain equals the Panda's); a record of another robot (the UR5,
+the UR5+1) is simulated as it is, the null space of the fully redundant mode then being that
+of its own chain (empty for six joints). The plant and the controller's model are exported
+into ``OUT/plant/`` (:func:`.plant.export_design`). Per kind (``line`` and ``self_rotation``
+are paper 000's and need the Panda on its axis):
 
 * ``line``: the start configuration solves the Panda's IK (``optdesign.ik``) for the start
   pose from the ``ready`` seed; the reference is the line (:func:`.references.line`);
@@ -13,7 +16,9 @@ model are exported into ``OUT/plant/`` (:func:`.plant.export_design`). Per kind:
   can do — while 12 N are held;
 * ``examination``: the windows are visited in order along the transitions that ``optdesign
   collide`` verified for the record (lift, move, lower: :mod:`optdesign.viewer.transitions`),
-  pressing at each.
+  pressing at each. With ``require_buildable`` (the default) the record must have the
+  buildable verdict of ``optdesign collide`` (``collision_free`` in the ``collisions.json``
+  beside it) and every transition used must be verified free.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from optdesign.errors import InputError
+from optdesign.errors import ConfigError, InputError
 from optdesign.patient import load_patient
 from optdesign.results_format import read_design_record
 from optdesign.robots import load_robot
@@ -46,21 +51,29 @@ from optdesign.sim.torque.skin import Chest
 from optdesign.sim.trajectory import case_file, write_trajectory
 
 
+#: Records simulated on the linear axis (``robot = "panda_axis"``).
+AXIS_RECORDS = ("panda", "panda_axis")
+
+
 class Setup:
     """The exported design, its plant and model, and the scenario's start and reference."""
 
     def __init__(self, scenario: TorqueScenario, out_dir: Path):
         rec = read_design_record(scenario.record)
-        if rec.robot not in ("panda", "panda_axis"):
-            raise InputError(f"{scenario.path}: record: the torque scenarios are for the "
-                             f"Panda on its axis; {scenario.record} is a {rec.robot!r} record")
+        sc = scenario
         self.scenario, self.record = scenario, rec
-        self.robot = load_robot(scenario.robot, rec.design)
-        self.arm = load_robot("panda", rec.design)
+        self.on_axis = rec.robot in AXIS_RECORDS
+        self._check_robot()
+        self.robot = load_robot(sc.robot, rec.design)
+        self.arm = load_robot("panda", rec.design) if self.on_axis else self.robot
+        self._check_gains()
         self.patient = load_patient(rec.patient)
         axis0 = [0.0] if rec.robot == "panda" else []
         self.configurations = {n: np.r_[axis0, q] for n, q in zip(rec.names, rec.q, strict=True)
                                if np.isfinite(q).all()}
+        self.collisions = None
+        if sc.kind == "examination":
+            self.collisions = self._check_examination()
         files = export_design(self.robot, self.patient, rec.p_s, self.configurations,
                               out_dir / "plant")
         self.files = files
@@ -68,10 +81,52 @@ class Setup:
         self.armature = dyn.get("armature")
         self.model = ControllerModel(files.urdf, self.armature)
         self.plant = Plant(files.mjcf, self.model.joint_names, Chest.of(self.patient, rec.p_s),
-                           scenario.skin, scenario.timestep, scenario.integrator)
+                           scenario.skin, scenario.timestep, scenario.integrator,
+                           link_contacts=scenario.link_contacts)
         self.speed_limit = float(dyn.get("axis_speed_limit", 0.01))
         self.info: dict = {}
         self.q0, self.reference = getattr(self, f"_{scenario.kind}")()
+
+    def _check_robot(self) -> None:
+        sc, rec = self.scenario, self.record
+        want = "panda_axis" if self.on_axis else rec.robot
+        if sc.robot != want:
+            raise ConfigError(sc.path, "robot", f"{want!r}, the chain of the record's robot "
+                              f"{rec.robot!r} ({repo_relative(sc.record)})", repr(sc.robot))
+        if not self.on_axis and sc.kind != "examination":
+            raise ConfigError(sc.path, "kind", 'a kind for this robot ("examination"; line '
+                              "and self_rotation are paper 000's, of the Panda on its axis)",
+                              repr(sc.kind))
+        modes = {c.mode for c in sc.cases}
+        if not self.on_axis and modes != {"redundant"}:
+            raise ConfigError(sc.path, "controller.mode", '"redundant" (the decoupled mode '
+                              "is the Panda's with its axis)", sorted(modes))
+
+    def _check_gains(self) -> None:
+        sc, n = self.scenario, self.robot.nq
+        if len(sc.K_p_null) != n:
+            raise ConfigError(sc.path, "controller.K_p_null", f"{n} numbers, one per joint of "
+                              f"{sc.robot}", f"{len(sc.K_p_null)} numbers")
+
+    def _check_examination(self) -> dict | None:
+        """The windows are stored targets; the record is buildable where required."""
+        from optdesign.viewer.transitions import robot_collisions
+
+        sc, r = self.scenario, self.scenario.reference
+        missing = [w for w in r["windows"] if w not in self.configurations]
+        if missing:
+            raise ConfigError(sc.path, "examination.windows", "targets of the record "
+                              f"{repo_relative(sc.record)} (with a stored configuration)",
+                              missing)
+        collisions = robot_collisions(sc.record.parent, self.record.robot)
+        if r["require_buildable"] and not (collisions or {}).get("collision_free"):
+            found = ("no collisions.json entry for it" if collisions is None
+                     else "collision_free = false")
+            raise ConfigError(sc.path, "record", "a design record with the buildable verdict "
+                              "of `optdesign collide` (collisions.json beside it, "
+                              f"collision_free = true for {self.record.robot})",
+                              f"{repo_relative(sc.record)}: {found}")
+        return collisions
 
     def _line(self):
         sc, r = self.scenario, self.scenario.reference
@@ -116,22 +171,22 @@ class Setup:
         return q0, ref
 
     def _examination(self):
-        from optdesign.viewer.transitions import TransitionPaths, robot_collisions
+        from optdesign.viewer.transitions import TransitionPaths
 
         sc, r = self.scenario, self.scenario.reference
-        results_dir = sc.record.parent
-        arm_q = {n: q[1:] for n, q in self.configurations.items()}
-        missing = [w for w in r["windows"] if w not in arm_q]
-        if missing:
-            raise InputError(f"{sc.path}: examination.windows: no stored configuration for "
-                             f"{missing} in {sc.record}")
-        paths = TransitionPaths(self.arm, arm_q, robot_collisions(results_dir, self.record.robot))
+        cut = 1 if self.on_axis else 0  # the transitions are the arm's (no axis column)
+        arm_q = {n: q[cut:] for n, q in self.configurations.items()}
+        paths = TransitionPaths(self.arm, arm_q, self.collisions)
         segments = [("press", self.configurations[r["windows"][0]][None], r["press_time"],
                      r["force"])]
         legs = []
         for a, b in zip(r["windows"][:-1], r["windows"][1:], strict=True):
             tp = paths.path(a, b)
-            Q = np.hstack([np.zeros((len(tp.Q), 1)), tp.Q])
+            if r["require_buildable"] and tp.status != "free":
+                raise ConfigError(sc.path, "examination.windows", "consecutive windows joined "
+                                  "by a transition that `optdesign collide` verified free",
+                                  f"{a} → {b}: {tp.kind} {tp.status or 'unverified'}")
+            Q = np.hstack([np.zeros((len(tp.Q), cut)), tp.Q])
             span = np.abs(np.diff(Q, axis=0)).sum(axis=0).max()
             duration = max(1.0, 1.875 * span / r["joint_speed"])  # min-jerk peak = 1.875 × mean
             segments += [("move", Q, duration, 0.0), ("press", Q, r["press_time"], r["force"])]
@@ -141,9 +196,8 @@ class Setup:
         q0 = self.configurations[r["windows"][0]]
         self.info.update(legs=legs, segments=[(k, d) for k, _, d, _ in segments])
         if ref.steps * sc.timestep > sc.duration:
-            raise InputError(f"{sc.path}: duration: the legs and presses last "
-                             f"{ref.steps * sc.timestep:.1f} s, more than duration = "
-                             f"{sc.duration:g} s; raise it")
+            raise ConfigError(sc.path, "duration_s", "at least the legs' and presses' time",
+                              f"{sc.duration:g} s < {ref.steps * sc.timestep:.1f} s")
         return q0, ref
 
     def controller(self, case: TorqueCase) -> Controller:
@@ -155,7 +209,7 @@ class Setup:
                          ax["K_pos"])
         jla = None
         if case.jla is not None:
-            lo, hi = self.model.lower[1:], self.model.upper[1:]
+            lo, hi = self.model.lower[1:], self.model.upper[1:]  # decoupled: on the axis
             m, j = sc.jla["margin"], sc.jla
             K = np.array(case.K_jla) if case.K_jla is not None else np.zeros(7)
             jla = JointLimitAvoidance(case.jla, K, np.full(7, j["D"]), lo + m, hi - m,
@@ -170,27 +224,41 @@ def run(scenario: TorqueScenario, out: Path, progress: bool = False) -> Outcome:
     Returns:
         The metrics (with the claims) and the writer of the figures and ``report.md``.
     """
-    setup = Setup(scenario, out)
-    runs = {}
-    for k, case in enumerate(scenario.cases):
-        ctl = setup.controller(case)
-        bar = _bar(progress, f"{scenario.name}/{case.name}", setup.reference.steps)
-        t0 = time.perf_counter()
-        tr = simulate(setup.plant, setup.model, ctl, setup.reference, setup.q0,
-                      reflex_margin=scenario.reflex_margin,
-                      progress=(lambda i, b=bar: b.update(1000)) if bar else None)
-        wall = time.perf_counter() - t0
-        if bar:
-            bar.close()
-        write_trajectory(case_file(out, case.name, k == 0), tr, scenario.record_every)
-        runs[case.name] = (case, tr, wall)
+    fresh = not (out / "plant").exists()
+    t_setup = time.perf_counter()
+    try:  # nothing is written but the plant before every case has run; on failure not that
+        setup = Setup(scenario, out)
+        t_setup = time.perf_counter() - t_setup
+        runs = {}
+        for case in scenario.cases:
+            ctl = setup.controller(case)
+            bar = _bar(progress, f"{scenario.name}/{case.name}", setup.reference.steps)
+            t0 = time.perf_counter()
+            tr = simulate(setup.plant, setup.model, ctl, setup.reference, setup.q0,
+                          reflex_margin=scenario.reflex_margin,
+                          progress=(lambda i, b=bar: b.update(1000)) if bar else None)
+            wall = time.perf_counter() - t0
+            if bar:
+                bar.close()
+            runs[case.name] = (case, tr, wall)
+    except BaseException:
+        if fresh and (out / "plant").exists():
+            import shutil
+
+            shutil.rmtree(out / "plant")
+        raise
+    for k, (name, (_, tr, _)) in enumerate(runs.items()):
+        write_trajectory(case_file(out, name, k == 0), tr, scenario.record_every)
     metrics = claims_mod.evaluate(setup, runs)
     metrics["scenario"] = {"name": scenario.name, "file": repo_relative(scenario.path),
                            "kind": scenario.kind, "title": scenario.title,
                            "source": scenario.source, "design": repo_relative(scenario.record),
                            "robot": scenario.robot}
     metrics["wall_s"] = {name: wall for name, (_, _, wall) in runs.items()}
+    metrics["setup_s"] = t_setup
     metrics["simulated_s"] = float(setup.reference.steps * scenario.timestep)
+    metrics["realtime_factor"] = {name: metrics["simulated_s"] / w
+                                  for name, w in metrics["wall_s"].items()}
     metrics["stored_every_steps"] = scenario.record_every
 
     def finish():

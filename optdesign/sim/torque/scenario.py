@@ -1,7 +1,8 @@
 """Torque scenarios (``family = "torque"`` in ``studies/sim/*.toml``), validated on load.
 
-A scenario names the design it simulates (``record``: a study's record of the Panda, put on
-the axis at q₀ = 0), the plant and skin settings, the controller's gains (paper 000's as
+A scenario names the design it simulates (``record``: a study's design record; a record of
+the Panda is put on the axis at q₀ = 0 with ``robot = "panda_axis"``, a record of another
+robot is simulated as it is, ``robot`` naming it), the plant and skin settings, the controller's gains (paper 000's as
 defaults), the reference of its ``kind`` (a table of that name) and a list of ``[[cases]]``
 that vary the controller (the first case is the scenario's main run). Keys and their meaning
 are in the shipped files; the shared keys are :mod:`optdesign.sim.scenario`'s, and
@@ -19,7 +20,7 @@ import numpy as np
 
 from optdesign.config import REPO_ROOT, Table
 from optdesign.sim.scenario import Case, Scenario, case_keys, read_cases
-from optdesign.sim.torque.controller import AXIS_MODES, JLA_MODES, MODES
+from optdesign.sim.torque.controller import AXIS_MODES, FORCE_LAWS, JLA_MODES, MODES
 from optdesign.sim.torque.plant import INTEGRATORS
 from optdesign.sim.torque.skin import SkinModel
 
@@ -56,12 +57,13 @@ class TorqueScenario(Scenario):
     reference: dict
     reflex_margin: float | None = None
     record_every: int = 1
+    link_contacts: bool = False
 
 
-def _positive_vector(t: Table, key: str, n: int) -> np.ndarray:
+def _positive_vector(t: Table, key: str, n: int | None) -> np.ndarray:
     v = t.vector(key, n)
     if min(v) < 0:
-        raise t.error(key, f"{n} non-negative numbers", v)
+        raise t.error(key, f"{n or 'a list of'} non-negative numbers", v)
     return np.array(v)
 
 
@@ -88,14 +90,21 @@ def _reference(root: Table, kind: str) -> dict:
             t.number("beyond_limit_deg", positive=True)), "force": t.number("force", positive=True),
             "press_time": t.number("press_time", positive=True)}
     else:
-        t.unknown_keys({"windows", "force", "press_time", "joint_speed", "settle_time"})
+        t.unknown_keys({"windows", "force", "press_time", "joint_speed", "settle_time",
+                        "require_buildable", "reach_time", "band", "rms_max",
+                        "torque_fraction_max"})
         w = t.raw("windows")
         if not isinstance(w, list) or len(w) < 2 or not all(isinstance(x, str) for x in w):
             raise t.error("windows", "a list of at least two target names", repr(w))
         out = {"windows": tuple(w), "force": t.number("force", positive=True),
                "press_time": t.number("press_time", positive=True),
                "joint_speed": t.number("joint_speed", positive=True),
-               "settle_time": t.number("settle_time", 1.0, positive=True)}
+               "settle_time": t.number("settle_time", 1.0, positive=True),
+               "require_buildable": t.boolean("require_buildable", True),
+               "reach_time": t.number("reach_time", 1.0, positive=True),
+               "band": t.number("band", 1.0, positive=True),
+               "rms_max": t.number("rms_max", 0.5, positive=True),
+               "torque_fraction_max": t.number("torque_fraction_max", 0.8, positive=True)}
         return out
     out["t_start"] = t.number("t_start", positive=True)
     out["move_time"] = t.number("move_time", positive=True)
@@ -140,7 +149,8 @@ def read_scenario(root: Table, shared: dict) -> TorqueScenario:
         raise root.error("record", "a study's design record (e.g. results/<study>/panda.json)",
                          f"{record} (no such file)")
     pt = root.table("plant", {})
-    pt.unknown_keys({"timestep", "integrator", "limit_reflex_deg", "record_every"})
+    pt.unknown_keys({"timestep", "integrator", "limit_reflex_deg", "record_every",
+                     "link_contacts"})
     record_every = pt.integer("record_every", 1, minimum=1)
     reflex = (math.radians(pt.number("limit_reflex_deg", positive=True))
               if pt.has("limit_reflex_deg") else None)
@@ -159,8 +169,12 @@ def read_scenario(root: Table, shared: dict) -> TorqueScenario:
     ct.unknown_keys({"mode", "K_p", "K_d_factor", "K_p_null", "K_d_null_factor", "damping"})
     K_p = _positive_vector(ct, "K_p", 6)
     K_d = ct.number("K_d_factor", positive=True) * np.sqrt(K_p)
-    K_p_null = _positive_vector(ct, "K_p_null", 8)
-    K_d_null = _positive_vector(ct, "K_d_null_factor", 8) * np.sqrt(K_p_null)
+    K_p_null = _positive_vector(ct, "K_p_null", None)  # one per joint: checked at the set-up
+    K_d_null_factor = _positive_vector(ct, "K_d_null_factor", None)
+    if len(K_d_null_factor) != len(K_p_null):
+        raise ct.error("K_d_null_factor", f"{len(K_p_null)} numbers (as K_p_null)",
+                       K_d_null_factor.tolist())
+    K_d_null = K_d_null_factor * np.sqrt(K_p_null)
     mode = ct.string("mode", choices=MODES)
     at = root.table("axis", {})
     at.unknown_keys({"mode", "x_lim", "K_v", "K_pos"})
@@ -169,9 +183,21 @@ def read_scenario(root: Table, shared: dict) -> TorqueScenario:
             "K_v": at.number("K_v", 2000.0, positive=True),
             "K_pos": at.number("K_pos", 5.0, positive=True)}
     ft = root.table("force", {})
-    ft.unknown_keys({"k_f", "release_time", "max_depth"})
+    ft.unknown_keys({"k_f", "release_time", "max_depth", "law", "k_p", "k_i", "D_f",
+                     "ramp_time", "touch_force", "approach_speed", "integral_limit"})
     force = {k: ft.number(k, v, positive=True) for k, v in
-             (("k_f", 0.01), ("release_time", 0.3), ("max_depth", 0.08))}
+             (("k_f", 0.01), ("release_time", 0.3), ("max_depth", 0.08),
+              ("ramp_time", 0.5), ("touch_force", 1.0), ("approach_speed", 0.02),
+              ("integral_limit", 6.0))}
+    for k, field in (("k_p", "k_p"), ("k_i", "k_i"), ("D_f", "damping")):
+        force[field] = ft.number(k, 0.0)
+        if force[field] < 0:
+            raise ft.error(k, "a non-negative number", force[field])
+    force["law"] = ft.string("law", "setpoint", choices=FORCE_LAWS)
+    if force["law"] == "explicit" and (ct.string("mode", choices=MODES) != "redundant"
+                                       or pt.has("limit_reflex_deg")):
+        raise ft.error("law", 'the explicit law with controller.mode = "redundant" and no '
+                       "plant.limit_reflex_deg (it runs in the compiled loop)", "explicit")
     jt = root.table("jla", {})
     jt.unknown_keys({"D", "units", "margin_deg", "k_max"})
     jla = {"D": jt.number("D", 2.0, positive=True),
@@ -192,4 +218,5 @@ def read_scenario(root: Table, shared: dict) -> TorqueScenario:
                                                 choices=INTEGRATORS),
         skin=skin, K_p=K_p, K_d=K_d, K_p_null=K_p_null, K_d_null=K_d_null,
         damping=ct.string("damping", "velocity", choices=DAMPINGS), axis=axis, force=force,
-        jla=jla, reference=reference, reflex_margin=reflex, record_every=record_every)
+        jla=jla, reference=reference, reflex_margin=reflex, record_every=record_every,
+        link_contacts=pt.boolean("link_contacts", False))

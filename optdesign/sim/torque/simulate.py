@@ -47,6 +47,10 @@ class TorqueTrajectory(Trajectory):
         k_jla: (N, 7) the joint-limit avoidance weights where it ran, else None.
         depth: (N,) the force loop's set-point offset along the probe axis [m].
         reflex_t: The time the joint-limit reflex stopped the robot [s], or None.
+        force_phase: (N,) the explicit force law's phase (0 none wanted, 1 approach, 2
+            force control), where the compiled loop ran.
+        f_ref: (N,) the wanted push of the step [N] (the ramp after the touch; 0: none).
+        contacts: MuJoCo's contacts of the run (:attr:`.plant.Plant.contacts`).
     """
 
     tau: np.ndarray
@@ -55,6 +59,9 @@ class TorqueTrajectory(Trajectory):
     k_jla: np.ndarray | None
     depth: np.ndarray
     reflex_t: float | None = None
+    force_phase: np.ndarray | None = None
+    f_ref: np.ndarray | None = None
+    contacts: dict | None = None
 
     def extra_arrays(self) -> dict[str, np.ndarray]:
         """``tau``, ``f_contact``, ``tau_null``, ``depth`` and ``k_jla`` where it ran."""
@@ -62,6 +69,8 @@ class TorqueTrajectory(Trajectory):
                "depth": self.depth}
         if self.k_jla is not None:
             out["k_jla"] = self.k_jla
+        if self.force_phase is not None:
+            out["force_phase"], out["f_ref"] = self.force_phase, self.f_ref
         return out
 
 
@@ -76,7 +85,7 @@ def _redundant_loop(plant, model, controller, reference, max_speed, progress, ar
     import mujoco
     import pinocchio as pin
 
-    from optdesign.sim.torque.kernels import pack_step_parameters, redundant_step
+    from optdesign.sim.torque.kernels import STATE_SIZE, pack_step_parameters, redundant_step
 
     Q, DQ, TAU, TN, P, Rm, F, depth = arrays
     N, n, dt = reference.steps, model.nq, reference.dt
@@ -88,9 +97,10 @@ def _redundant_loop(plant, model, controller, reference, max_speed, progress, ar
     chest = plant._chest if plant.skin_on else np.ones(7)
     par = pack_step_parameters(controller.packed_gains(), g.damping == "velocity_error",
                                np.array([fl.k_f, fl.max_depth, fl.release_time, dt]), skin,
-                               chest, m.actuator_ctrlrange)
-    state = np.array([controller.depth, 0.0])
-    rec = np.zeros((N, 4 * n + 16))
+                               chest, m.actuator_ctrlrange, fl.explicit_parameters())
+    state = np.zeros(STATE_SIZE)
+    state[0] = controller.depth
+    rec = np.zeros((N, 4 * n + 18))
     pm, pd, frame = model.model, model.data, model.frame
     lwa = pin.LOCAL_WORLD_ALIGNED
     jac, nle, oMf = pin.computeFrameJacobian, pin.nonLinearEffects, pd.oMf
@@ -105,6 +115,8 @@ def _redundant_loop(plant, model, controller, reference, max_speed, progress, ar
         step1(m, d)
         J = jac(pm, pd, q, frame, lwa)
         tau_comp = nle(pm, pd, q, dq)
+        if d.ncon:
+            plant.note_contacts(i * dt)
         redundant_step(J, oMf[frame].homogeneous, q, dq, tau_comp, refs, i, par, state,
                        xpos, xmat, cvel, root_com, body_com, ctrl, wrench, rec)
         step2(m, d)
@@ -121,13 +133,15 @@ def _redundant_loop(plant, model, controller, reference, max_speed, progress, ar
     P[:], Rm[:] = rec[:, 2 * n:2 * n + 3], rec[:, 2 * n + 3:2 * n + 12].reshape(N, 3, 3)
     TN[:], TAU[:] = rec[:, 2 * n + 12:3 * n + 12], rec[:, 3 * n + 12:4 * n + 12]
     F[:], depth[:] = rec[:, 4 * n + 12:4 * n + 15], rec[:, 4 * n + 15]
+    phase, f_ref = rec[:, 4 * n + 16], rec[:, 4 * n + 17]
     controller.last_null = TN[-1]
     x = np.hstack([P, quaternions(Rm)])
     x_des = np.hstack([reference.p, quaternions(reference.R)])
     f_probe = np.einsum("nji,nj->ni", Rm, F)
     return TorqueTrajectory(t=reference.t, q=Q, dq=DQ, tau=TAU, x=x, x_des=x_des,
                             f_contact=f_probe, tau_null=TN, k_jla=None, depth=depth,
-                            joint_names=list(model.joint_names))
+                            joint_names=list(model.joint_names), force_phase=phase,
+                            f_ref=f_ref, contacts=dict(plant.contacts))
 
 
 def run(plant, model, controller, reference, q0: np.ndarray, *, max_speed: float = MAX_SPEED,
@@ -203,4 +217,5 @@ def run(plant, model, controller, reference, q0: np.ndarray, *, max_speed: float
     names = list(model.joint_names)
     return TorqueTrajectory(t=reference.t, q=Q, dq=DQ, tau=TAU, x=x, x_des=x_des,
                             f_contact=f_probe, tau_null=TN, k_jla=K, depth=depth,
-                            joint_names=names, reflex_t=reflex_t)
+                            joint_names=names, reflex_t=reflex_t,
+                            contacts=dict(plant.contacts))
