@@ -10,7 +10,8 @@ from optdesign.cli.arguments import Command
 def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="a scenario of studies/sim/ (its 'family' says which "
                    "simulator runs it: 'torque', e.g. line_redundant, line_decoupled, "
-                   "self_rotation, examination; 'admittance', the cooperative_* ones) or a "
+                   "self_rotation, examination (the Panda on its axis), examination_ur5, "
+                   "examination_ur5p1; 'admittance', the cooperative_* ones) or a "
                    "path to one")
     p.add_argument("--out", metavar="DIR",
                    help="output folder (default results/sim/<scenario>)")

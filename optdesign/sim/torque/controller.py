@@ -29,7 +29,8 @@ term of eq. 3 is replaced by
 a PI on the force error with feed-forward of the wanted force ``f_r`` — a minimum-jerk ramp
 over ``ramp_time`` from the push at the touch to ``f_d`` — and the damping ``D_f`` along the
 probe axis; the integral runs once the ramp is done (the feed-forward carries the ramp, so
-the integral does not wind up on the ramp's lag) and is bounded by ``integral_limit``; the other five directions keep eq. 3 (the position part projected off ``z_p``).
+the integral does not wind up on the ramp's lag) and is bounded by ``integral_limit``; the
+other five directions keep eq. 3 (the position part projected off ``z_p``).
 The set-point's offset ``d`` follows the probe along ``z_p`` during force control, so that
 the impedance takes over without a jump when the press ends (``d`` then relaxes to zero).
 Only the compiled fully redundant loop runs it (:func:`.kernels.redundant_step`).

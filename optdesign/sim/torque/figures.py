@@ -135,19 +135,24 @@ def _self_rotation(setup, runs, out):
 
 def _examination(setup, runs, out):
     plt = _plt()
+    from optdesign.sim.torque.claims import press_blocks
+
     name, (case, tr, _) = next(iter(runs.items()))
+    r = setup.scenario.reference
+    push = -tr.f_contact[:, 2]
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    axes[0].plot(tr.t, -tr.f_contact[:, 2], label="push along the probe axis")
+    axes[0].plot(tr.t, push, label="push along the probe axis")
     axes[0].plot(tr.t, setup.reference.f_d, "k--", lw=0.8, label="wanted")
     axes[0].set_ylabel("[N]")
     axes[0].legend(fontsize=7)
-    axes[0].set_title("Examination of the windows along the verified transitions")
+    axes[0].set_title(f"{setup.robot.name}: examination along the verified transitions")
     e = np.linalg.norm(tr.x[:, :3] - tr.x_des[:, :3], axis=1)
     axes[1].plot(tr.t, e * 1e3)
-    axes[1].set_ylabel("|p_d − p| [mm]\n(incl. the press offset)")
+    axes[1].set_ylabel("|p_d − p| [mm]\n(incl. the press)")
     frac = np.abs(tr.tau) / setup.model.effort
     for k, n in enumerate(tr.joint_names):
         axes[2].plot(tr.t, frac[:, k], lw=0.8, label=n.replace("panda_", ""))
+    axes[2].axhline(r["torque_fraction_max"], color="r", ls=":", lw=0.8)
     axes[2].set_ylabel("|τ| / τ_max")
     axes[2].set_xlabel("t [s]")
     axes[2].legend(fontsize=7, ncol=4)
@@ -157,4 +162,21 @@ def _examination(setup, runs, out):
             for ax in axes:
                 ax.axvspan(t, t + d, color="0.9", zorder=0)
         t += d
-    return [_save(fig, out / "examination.png")]
+    names = [_save(fig, out / "examination.png")]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    dt = setup.scenario.timestep
+    touch = setup.scenario.force["touch_force"]
+    for w, (a, b) in zip(r["windows"], press_blocks(setup.reference.f_d), strict=True):
+        seg = push[a:b + 1]
+        hit = np.flatnonzero(seg >= touch)
+        i0 = int(hit[0]) if len(hit) else 0
+        ax.plot(np.arange(len(seg) - i0) * dt, seg[i0:], lw=0.8, label=w)
+    f, band = r["force"], r["band"]
+    ax.axhspan(f - band, f + band, color="0.85", zorder=0)
+    ax.axvline(r["reach_time"], color="k", ls=":", lw=0.8)
+    ax.set_xlabel("time since the touch [s]")
+    ax.set_ylabel("push along the probe axis [N]")
+    ax.set_title(f"Every press: 12 ± {band:g} N band (grey), {r['reach_time']:g} s to reach it")
+    ax.legend(fontsize=6, ncol=7)
+    names.append(_save(fig, out / "presses.png"))
+    return names

@@ -222,7 +222,7 @@ def redundant_step(J, H, q, dq, tau_comp, refs, i, par, state, site_pos, site_ma
             d -= dt * d / release
         state[6] = f_d if f_d == f_d else 0.0
     else:
-        k_p, k_i, D_f, ramp = par[x + 1], par[x + 2], par[x + 3], par[x + 4]
+        k_p, k_i, ramp = par[x + 1], par[x + 2], par[x + 4]
         touch, v_app, i_lim = par[x + 5], par[x + 6], par[x + 7]
         push = state[1]
         if f_d == f_d:

@@ -18,6 +18,19 @@ def _fmt(v) -> str:
     return str(v)
 
 
+def _gains(g: dict) -> list[str]:
+    ours, paper = g["ours"], g["paper_000"]
+    rows = [("K_p (x, y, z [N/m]; rotations [N m/rad])", paper["K_p"], ours["K_p"]),
+            ("K_d", paper["K_d"], f"{_fmt(ours['K_d_factor'])} √K_p"),
+            ("K_p,null", paper["K_p_null"], ours["K_p_null"]),
+            ("K_d,null", paper["K_d_null"], f"{_fmt(ours['K_d_null_factor'])} √K_p,null"),
+            ("damping of eq. 3", "−K_d ẋ", ours["damping"]),
+            ("force along the probe axis", paper["force"], _fmt(ours["force"]))]
+    out = ["", "## Gains: paper 000 and ours", "", "| gain | paper 000 §3.3 | ours |",
+           "|---|---|---|"]
+    return out + [f"| {k} | {_fmt(p)} | {_fmt(o)} |" for k, p, o in rows]
+
+
 def write_report(out: Path, metrics: dict, figures: list[str]) -> Path:
     """Write ``out/report.md`` from ``metrics`` (as in ``metrics.json``)."""
     sc = metrics["scenario"]
@@ -30,6 +43,8 @@ def write_report(out: Path, metrics: dict, figures: list[str]) -> Path:
     for c in metrics["claims"]:
         lines.append(f"| {c['claim']} | {_fmt(c['paper'])} | {_fmt(c['ours'])} | "
                      f"**{c['verdict']}** | {c['why']} |")
+    if "gains" in metrics:
+        lines += _gains(metrics["gains"])
     lines += ["", "## Cases", ""]
     for name, m in metrics["cases"].items():
         short = {k: v for k, v in m.items() if k not in ("manipulability",)}
@@ -38,6 +53,8 @@ def write_report(out: Path, metrics: dict, figures: list[str]) -> Path:
     every = metrics.get("stored_every_steps", 1)
     lines += ["## Run", "", f"Simulated {metrics['simulated_s']:.1f} s per case at 1 kHz "
               f"(metrics on every step; `trajectory.npz` keeps every {every}. step); wall "
-              + ", ".join(f"{k} {v:.1f} s" for k, v in metrics["wall_s"].items()) + ".", ""]
+              + ", ".join(f"{k} {v:.1f} s" for k, v in metrics["wall_s"].items())
+              + (f" (set-up {metrics['setup_s']:.1f} s)" if "setup_s" in metrics else "")
+              + ".", ""]
     lines += ["## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
     return write_text(out / "report.md", "\n".join(lines))

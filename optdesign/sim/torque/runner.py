@@ -50,7 +50,6 @@ from optdesign.sim.torque.simulate import run as simulate
 from optdesign.sim.torque.skin import Chest
 from optdesign.sim.trajectory import case_file, write_trajectory
 
-
 #: Records simulated on the linear axis (``robot = "panda_axis"``).
 AXIS_RECORDS = ("panda", "panda_axis")
 

@@ -1,0 +1,176 @@
+"""The examination of a design by the torque family: force loop, link contacts, bad input."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from optdesign.config import REPO_ROOT
+from optdesign.errors import ConfigError
+from optdesign.patient import load_patient
+from optdesign.results_format import read_design_record
+from optdesign.robots import load_robot
+from optdesign.sim.scenario import load_scenario
+from optdesign.sim.torque.claims import press_metrics
+from optdesign.sim.torque.controller import Controller, ForceLoop, Gains
+from optdesign.sim.torque.model import ControllerModel
+from optdesign.sim.torque.plant import Plant, export_design
+from optdesign.sim.torque.references import self_rotation
+from optdesign.sim.torque.simulate import run
+from optdesign.sim.torque.skin import Chest
+
+SCENARIO = "examination_ur5"
+
+
+@pytest.fixture(scope="module")
+def ur5(tmp_path_factory):
+    """The UR5 design of the examination scenario, exported once for the module."""
+    sc = load_scenario(SCENARIO)
+    rec = read_design_record(sc.record)
+    robot = load_robot(rec.robot, rec.design)
+    patient = load_patient(rec.patient)
+    configs = {n: q for n, q in zip(rec.names, rec.q, strict=True) if np.isfinite(q).all()}
+    files = export_design(robot, patient, rec.p_s, configs, tmp_path_factory.mktemp("ur5"))
+    return {"sc": sc, "rec": rec, "patient": patient, "configs": configs, "files": files,
+            "model": ControllerModel(files.urdf)}
+
+
+def _controller(sc, model):
+    return Controller("redundant", Gains(sc.K_p, sc.K_d, sc.K_p_null, sc.K_d_null),
+                      model.lower, model.upper, force=ForceLoop(**sc.force))
+
+
+def test_press_on_a_flat_skin_settles_within_the_sonographers_goal(ur5):
+    """Press on a flat skin settles within the sonographer's goal.
+
+    Rule: with the shipped examination gains (explicit force law), a 2.5 s press of the
+    UR5's probe at E4's pose on a flat skin (an elliptic chest of 50 m semi-axes under C)
+    reaches 12 ± 1 N within 1 s of the touch, stays in the band, RMS error ≤ 0.5 N, and the
+    push never exceeds 13 N.
+    """
+    sc, model = ur5["sc"], ur5["model"]
+    q0 = ur5["configs"]["E4"]
+    p0, R0 = model.pose(q0)
+    flat = Chest(50.0, 50.0, (-1.0, 1.0), p0.copy())
+    plant = Plant(ur5["files"].mjcf, model.joint_names, flat, sc.skin)
+    ref = self_rotation(p0, R0, 0.0, 2.5, 0.5, 3.0, q0, 12.0, 2.5, 1e-3)
+    tr = run(plant, model, _controller(sc, model), ref, q0)
+    push = -tr.f_contact[:, 2]
+    r = sc.reference
+    m = press_metrics(push, 1e-3, 12.0, sc.force["touch_force"], r["band"], r["settle_time"])
+    assert m["touch_s"] is not None
+    assert m["settling_time_s"] is not None and m["settling_time_s"] <= 1.0, m
+    assert m["rms_error_N"] <= 0.5 and m["overshoot_N"] <= 1.0, m
+    assert (tr.force_phase[-100:] == 2).all()  # it ended in force control
+
+
+def test_a_link_posed_inside_the_chest_is_reported_and_the_targets_have_none(ur5):
+    """A link posed inside the chest is reported, and the targets have none.
+
+    Rule: with link contacts on, MuJoCo's contacts between the links and the chest are
+    recorded (body and geom named, depth > 0); at the 21 stored target configurations of
+    the buildable design there is none (the probe–chest contact is the skin model's and
+    the self-contacts of the hulls are excluded).
+    """
+    import mujoco
+
+    sc, model = ur5["sc"], ur5["model"]
+    plant = Plant(ur5["files"].mjcf, model.joint_names, None, sc.skin, link_contacts=True)
+    m, d = plant.model, plant.data
+    for name, q in ur5["configs"].items():
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        assert d.ncon == 0, (name, d.ncon)
+    q = ur5["configs"]["E4"].copy()
+    for _ in range(200):  # lower the shoulder until a link is in the chest
+        q[1] += 0.01
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        if d.ncon:
+            break
+    assert d.ncon, "no pose with a link in the chest found"
+    plant.reset(q)
+    plant.step(np.zeros(model.nq))
+    assert plant.contacts
+    pair, e = next(iter(plant.contacts.items()))
+    assert "world/chest" in pair and "G/" not in pair and "probe_tip/" not in pair
+    assert e["steps"] == 1 and e["deepest_m"] > 0
+
+
+def _scenario_copy(tmp_path, **replace):
+    src = load_scenario(SCENARIO).path.read_text()
+    for a, b in replace.items():
+        assert a in src, a
+        src = src.replace(a, b)
+    p = tmp_path / "exam.toml"
+    p.write_text(src)
+    return p
+
+
+def test_a_record_without_a_buildable_verdict_is_refused_before_anything_is_written(tmp_path):
+    """A record without a buildable verdict is refused before anything is written.
+
+    Rule (bad input): an examination of a record with no ``collisions.json`` verdict beside
+    it exits with status 2 and a one-line error naming the key ``record``; no file is
+    written into the output folder.
+    """
+    from optdesign.cli import main
+
+    lone = tmp_path / "study" / "ur5.json"
+    lone.parent.mkdir()
+    shutil.copy(REPO_ROOT / "results" / "filippeschi2021_clearance" / "ur5.json", lone)
+    p = _scenario_copy(tmp_path, **{'record = "results/filippeschi2021_clearance/ur5.json"':
+                                    f'record = "{lone}"'})
+    out = tmp_path / "out"
+    assert main(["simulate", str(p), "--out", str(out), "--no-progress"]) == 2
+    assert not out.exists() or not any(out.rglob("*"))
+
+
+def test_a_window_the_study_lacks_names_the_key(tmp_path):
+    """A window the study lacks names the key.
+
+    Rule (bad input): ``examination.windows`` naming a target the record has not raises
+    ConfigError naming the file and the key, before the plant is exported.
+    """
+    from optdesign.sim.torque.runner import Setup
+
+    p = _scenario_copy(tmp_path, **{'windows = ["E1", "E2"': 'windows = ["E1", "E9"'})
+    with pytest.raises(ConfigError) as exc:
+        Setup(load_scenario(p), tmp_path / "out")
+    assert "examination.windows" in str(exc.value) and "E9" in str(exc.value)
+    assert not (tmp_path / "out" / "plant").exists()
+
+
+def test_unstable_force_gains_stop_with_the_time_and_state_and_exit_2(tmp_path, capsys):
+    """Unstable force gains stop with the time and state, and exit 2.
+
+    Rule (bad input): an examination whose force loop is unstable (a proportional force
+    gain of 500 on the 1 kN/m skin at 1 kHz) stops with SimulationDiverged naming the time
+    and the state; the CLI exits with status 2 and writes no trajectory and no plant.
+    """
+    from optdesign.cli import main
+
+    windows = ('windows = ["E1", "E2", "E3", "E4", "E5", "P1", "P2", "P3", "P4", "P5", "P6", '
+               '"P7", "P8",\n           "P9", "P10", "P11", "P12", "P13", "P14", "P15", "P16"]')
+    p = _scenario_copy(tmp_path, **{"k_p = 0.5 ": "k_p = 500.0 ",
+                                    windows: 'windows = ["E4", "E2"]'})
+    out = tmp_path / "out"
+    assert main(["simulate", str(p), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "diverged at t =" in err and "q = " in err and "Traceback" not in err
+    assert not (out / "trajectory.npz").exists() and not (out / "plant").exists()
+
+
+def test_examination_scenarios_load_with_their_robots_gains():
+    """Examination scenarios load with their robots' gains.
+
+    Rule (data as data): the three examination scenarios validate; each has one null-space
+    gain per joint of its robot (6 for the UR5, 7 for the UR5+1, 8 for the Panda on its
+    axis) and the explicit force law.
+    """
+    for name, n in (("examination", 8), ("examination_ur5", 6), ("examination_ur5p1", 7)):
+        sc = load_scenario(name)
+        assert len(sc.K_p_null) == n, name
+        assert sc.force["law"] == "explicit" and sc.link_contacts
