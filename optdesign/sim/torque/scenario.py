@@ -4,10 +4,11 @@ A scenario names the design it simulates (``record``: a study's design record; a
 the Panda is put on the axis at q₀ = 0 with ``robot = "panda_axis"``, a record of another
 robot is simulated as it is, ``robot`` naming it), the plant and skin settings, the
 controller's gains (paper 000's as defaults), the reference of its ``kind`` (a table of
-that name) and a list of ``[[cases]]`` that vary the controller (the first case is the scenario's main run). Keys and their meaning
-are in the shipped files; the shared keys are :mod:`optdesign.sim.scenario`'s, and
-:func:`read_scenario` raises :class:`~optdesign.errors.ConfigError` naming the file, the key,
-what was expected and what was found.
+that name) and a list of ``[[cases]]`` that vary the controller (the first case is the
+scenario's main run). Keys and their meaning are in the shipped files; the shared keys are
+:mod:`optdesign.sim.scenario`'s, and :func:`read_scenario` raises
+:class:`~optdesign.errors.ConfigError` naming the file, the key, what was expected and what
+was found.
 """
 
 from __future__ import annotations
