@@ -83,14 +83,24 @@ def test_a_link_posed_inside_the_chest_is_reported_and_the_targets_have_none(ur5
         d.qpos[:] = q
         mujoco.mj_forward(m, d)
         assert d.ncon == 0, (name, d.ncon)
-    q = ur5["configs"]["E4"].copy()
-    for _ in range(200):  # lower the shoulder until a link is in the chest
-        q[1] += 0.01
+    chest = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "chest")
+
+    def in_chest(q):
         d.qpos[:] = q
         mujoco.mj_forward(m, d)
-        if d.ncon:
+        return any(chest in (c.geom1, c.geom2) for c in d.contact[:d.ncon])
+
+    q = None
+    for joint, sign in ((1, 1), (1, -1), (2, 1), (2, -1)):  # shoulder or elbow towards it
+        trial = ur5["configs"]["E4"].copy()
+        for _ in range(150):
+            trial[joint] += sign * 0.01
+            if in_chest(trial):
+                q = trial
+                break
+        if q is not None:
             break
-    assert d.ncon, "no pose with a link in the chest found"
+    assert q is not None, "no pose with a link in the chest found"
     plant.reset(q)
     plant.step(np.zeros(model.nq))
     assert plant.contacts

@@ -316,7 +316,12 @@ def _examination(setup, runs) -> dict:
                           r["settle_time"])
         m["window"] = w
         m["press_s"] = [a * dt, b * dt]
-        m["accepted"] = bool(m["settling_time_s"] is not None
+        if tr.link_contacts is not None:
+            hit = np.flatnonzero(tr.link_contacts[a:b + 1] > 0)
+            m["link_contact_steps"] = int(len(hit))
+            m["push_at_first_link_contact_N"] = float(push[a + hit[0]]) if len(hit) else None
+        m["accepted"] = bool(not m.get("link_contact_steps")
+                             and m["settling_time_s"] is not None
                              and m["settling_time_s"] <= r["reach_time"]
                              and m["rms_error_N"] <= r["rms_max"]
                              and m["overshoot_N"] <= r["band"])
@@ -329,6 +334,7 @@ def _examination(setup, runs) -> dict:
     peak = _peak_torque(tr, model.effort)
     contacts = tr.contacts or {}
     n_contacts = int(sum(c["steps"] for c in contacts.values()))
+    touched = [w["window"] for w in windows if w.get("link_contact_steps")]
     m = {"windows": windows,
          "tracking_error_max_m": float(e[moving].max()),
          "tracking_error_rms_m": float(np.sqrt((e[moving] ** 2).mean())),
@@ -358,12 +364,13 @@ def _examination(setup, runs) -> dict:
               {"settling_time_s": settle, "worst_rms_error_N": worst_rms,
                "worst_overshoot_N": worst_over,
                "accepted": f"{len(ok)}/{len(windows)}"}, len(ok) == len(windows),
-              "criterion: per window, the settling time (touch to the last exit from the "
-              "band) within the bound, the RMS error after it within the bound and the "
-              "largest push minus 12 N within the band (ours, not a claim of the papers)."),
+              "criterion: per window, no link contact during the press, the settling time "
+              "(touch to the last exit from the band) within the bound, the RMS error after "
+              "it within the bound and the largest push minus 12 N within the band (ours, "
+              "not a claim of the papers)."),
         claim("no link touches the chest or the table at any step",
               0, {"contact_steps": n_contacts, "simulated": bool(sc.link_contacts),
-                  "pairs": sorted(contacts)},
+                  "pairs": sorted(contacts), "during_the_presses_at": touched},
               bool(sc.link_contacts) and n_contacts == 0,
               "criterion: MuJoCo's contacts on (links and bracket with chest and table, probe "
               "with table) and none at any 1 ms step." if sc.link_contacts else

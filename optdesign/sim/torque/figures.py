@@ -140,22 +140,24 @@ def _examination(setup, runs, out):
     name, (case, tr, _) = next(iter(runs.items()))
     r = setup.scenario.reference
     push = -tr.f_contact[:, 2]
+    k = slice(None, None, 10)  # 100 Hz is enough for the overview
+    t_k = tr.t[k]
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    axes[0].plot(tr.t, push, label="push along the probe axis")
-    axes[0].plot(tr.t, setup.reference.f_d, "k--", lw=0.8, label="wanted")
+    axes[0].plot(t_k, push[k], label="push along the probe axis")
+    axes[0].plot(t_k, setup.reference.f_d[k], "k--", lw=0.8, label="wanted")
     axes[0].set_ylabel("[N]")
-    axes[0].legend(fontsize=7)
+    axes[0].legend(fontsize=7, loc="upper right")
     axes[0].set_title(f"{setup.robot.name}: examination along the verified transitions")
     e = np.linalg.norm(tr.x[:, :3] - tr.x_des[:, :3], axis=1)
-    axes[1].plot(tr.t, e * 1e3)
+    axes[1].plot(t_k, e[k] * 1e3)
     axes[1].set_ylabel("|p_d − p| [mm]\n(incl. the press)")
     frac = np.abs(tr.tau) / setup.model.effort
-    for k, n in enumerate(tr.joint_names):
-        axes[2].plot(tr.t, frac[:, k], lw=0.8, label=n.replace("panda_", ""))
+    for j, n in enumerate(tr.joint_names):
+        axes[2].plot(t_k, frac[k, j], lw=0.8, label=n.replace("panda_", ""))
     axes[2].axhline(r["torque_fraction_max"], color="r", ls=":", lw=0.8)
     axes[2].set_ylabel("|τ| / τ_max")
     axes[2].set_xlabel("t [s]")
-    axes[2].legend(fontsize=7, ncol=4)
+    axes[2].legend(fontsize=7, ncol=4, loc="upper right")
     t = 0.0
     for kind, d in setup.info.get("segments", []):
         if kind == "press":
@@ -177,6 +179,6 @@ def _examination(setup, runs, out):
     ax.set_xlabel("time since the touch [s]")
     ax.set_ylabel("push along the probe axis [N]")
     ax.set_title(f"Every press: 12 ± {band:g} N band (grey), {r['reach_time']:g} s to reach it")
-    ax.legend(fontsize=6, ncol=7)
+    ax.legend(fontsize=6, ncol=7, loc="lower right")
     names.append(_save(fig, out / "presses.png"))
     return names

@@ -51,6 +51,8 @@ class TorqueTrajectory(Trajectory):
             force control), where the compiled loop ran.
         f_ref: (N,) the wanted push of the step [N] (the ramp after the touch; 0: none).
         contacts: MuJoCo's contacts of the run (:attr:`.plant.Plant.contacts`).
+        link_contacts: (N,) the number of MuJoCo's contacts at each step (links with chest
+            or table, probe with table), where the compiled loop ran.
     """
 
     tau: np.ndarray
@@ -62,6 +64,7 @@ class TorqueTrajectory(Trajectory):
     force_phase: np.ndarray | None = None
     f_ref: np.ndarray | None = None
     contacts: dict | None = None
+    link_contacts: np.ndarray | None = None
 
     def extra_arrays(self) -> dict[str, np.ndarray]:
         """``tau``, ``f_contact``, ``tau_null``, ``depth`` and ``k_jla`` where it ran."""
@@ -71,6 +74,8 @@ class TorqueTrajectory(Trajectory):
             out["k_jla"] = self.k_jla
         if self.force_phase is not None:
             out["force_phase"], out["f_ref"] = self.force_phase, self.f_ref
+        if self.link_contacts is not None:
+            out["link_contacts"] = self.link_contacts
         return out
 
 
@@ -101,6 +106,7 @@ def _redundant_loop(plant, model, controller, reference, max_speed, progress, ar
     state = np.zeros(STATE_SIZE)
     state[0] = controller.depth
     rec = np.zeros((N, 4 * n + 18))
+    ncon = np.zeros(N, dtype=np.int32)
     pm, pd, frame = model.model, model.data, model.frame
     lwa = pin.LOCAL_WORLD_ALIGNED
     jac, nle, oMf = pin.computeFrameJacobian, pin.nonLinearEffects, pd.oMf
@@ -116,6 +122,7 @@ def _redundant_loop(plant, model, controller, reference, max_speed, progress, ar
         J = jac(pm, pd, q, frame, lwa)
         tau_comp = nle(pm, pd, q, dq)
         if d.ncon:
+            ncon[i] = d.ncon
             plant.note_contacts(i * dt)
         redundant_step(J, oMf[frame].homogeneous, q, dq, tau_comp, refs, i, par, state,
                        xpos, xmat, cvel, root_com, body_com, ctrl, wrench, rec)
@@ -141,7 +148,7 @@ def _redundant_loop(plant, model, controller, reference, max_speed, progress, ar
     return TorqueTrajectory(t=reference.t, q=Q, dq=DQ, tau=TAU, x=x, x_des=x_des,
                             f_contact=f_probe, tau_null=TN, k_jla=None, depth=depth,
                             joint_names=list(model.joint_names), force_phase=phase,
-                            f_ref=f_ref, contacts=dict(plant.contacts))
+                            f_ref=f_ref, contacts=dict(plant.contacts), link_contacts=ncon)
 
 
 def run(plant, model, controller, reference, q0: np.ndarray, *, max_speed: float = MAX_SPEED,
