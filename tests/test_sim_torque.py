@@ -300,7 +300,8 @@ def test_scenario_files_load_and_bad_ones_name_the_key(tmp_path):
     Rule (data as data): every shipped scenario validates; a wrong key, a bad value and a
     missing design record each raise ConfigError naming the file and the key.
     """
-    for name in ("line_redundant", "line_decoupled", "self_rotation", "examination"):
+    for name in ("line_redundant", "line_decoupled", "self_rotation", "examination",
+                 "examination_ur5", "examination_ur5p1"):
         sc = load_scenario(name)
         assert sc.cases and sc.duration > 0
     src = load_scenario("line_redundant").path.read_text()
@@ -347,7 +348,7 @@ def test_unreachable_line_is_a_clear_error(tmp_path):
 
 
 @pytest.mark.parametrize("scenario", ["line_redundant", "line_decoupled", "self_rotation",
-                                      "examination"])
+                                      "examination", "examination_ur5", "examination_ur5p1"])
 def test_committed_torque_results_follow_the_format(scenario):
     """Committed torque results follow the format.
 

@@ -123,13 +123,13 @@
       <inertia ixx="0.001964" ixy="0.000109" ixz="-0.001158" iyy="0.004354" iyz="0.000341" izz="0.005433" />
     </inertial>
     <visual>
-      <origin xyz="0 0 -1.5099033134902124e-17" rpy="-1.6081226496766364e-16 -0 0" />
+      <origin xyz="0 0 -1.509903313490213e-17" rpy="-1.6081226496766364e-16 -0 0" />
       <geometry>
         <mesh filename="meshes/link6.stl" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 -1.5099033134902124e-17" rpy="-1.6081226496766364e-16 -0 0" />
+      <origin xyz="0 0 -1.509903313490213e-17" rpy="-1.6081226496766364e-16 -0 0" />
       <geometry>
         <mesh filename="meshes/link6.stl" />
       </geometry>
@@ -142,13 +142,13 @@
       <inertia ixx="0.012516" ixy="-0.000428" ixz="-0.001196" iyy="0.010027" iyz="-0.000741" izz="0.004815" />
     </inertial>
     <visual>
-      <origin xyz="0 -1.5099033134902118e-17 0" rpy="-3.2162452993532727e-16 -0 0" />
+      <origin xyz="0 -1.5099033134902142e-17 0" rpy="-3.2162452993532727e-16 -0 0" />
       <geometry>
         <mesh filename="meshes/link7.stl" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0 -1.5099033134902118e-17 0" rpy="-3.2162452993532727e-16 -0 0" />
+      <origin xyz="0 -1.5099033134902142e-17 0" rpy="-3.2162452993532727e-16 -0 0" />
       <geometry>
         <mesh filename="meshes/link7.stl" />
       </geometry>
