@@ -91,8 +91,7 @@ class Plant:
             self._contact_classes(m)
         else:
             m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-        #: Contacts MuJoCo found: ``{(body, geom): {"steps", "first_t", "deepest_m"}}``.
-        self.contacts: dict = {}
+        self._raw_contacts: dict = {}  # (geom, geom) -> [steps, first t, deepest]
         if energy:
             m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
         names = [m.joint(i).name for i in range(m.njnt)]
@@ -131,17 +130,39 @@ class Plant:
             m.geom_contype[g], m.geom_conaffinity[g] = CONTACT_BITS[kind]
 
     def note_contacts(self, t: float) -> None:
-        """Record MuJoCo's current contacts (after ``mj_step1``) at time ``t``."""
-        m, d = self.model, self.data
-        for c in d.contact[:d.ncon]:
-            pair = []
-            for g in (int(c.geom1), int(c.geom2)):
-                gname = m.geom(g).name or f"geom {g}"
-                pair.append(f"{m.body(int(m.geom_bodyid[g])).name}/{gname}")
-            key = " – ".join(sorted(pair))
-            e = self.contacts.setdefault(key, {"steps": 0, "first_t": t, "deepest_m": 0.0})
-            e["steps"] += 1
-            e["deepest_m"] = max(e["deepest_m"], -float(c.dist))
+        """Record MuJoCo's current contacts (after ``mj_step1``) at time ``t``.
+
+        Kept by geom pair (integers: this runs inside the 1 kHz loop); :attr:`contacts`
+        names them.
+        """
+        c = self.data.contact
+        seen = set()
+        for a, b, dist in zip(c.geom1.tolist(), c.geom2.tolist(), c.dist.tolist(),
+                              strict=True):
+            key = (a, b) if a < b else (b, a)
+            e = self._raw_contacts.get(key)
+            if e is None:
+                self._raw_contacts[key] = e = [0, t, 0.0]
+            if key not in seen:
+                e[0] += 1
+                seen.add(key)
+            e[2] = max(e[2], -dist)
+
+    @property
+    def contacts(self) -> dict:
+        """MuJoCo's contacts so far, by named pair.
+
+        ``{"body/geom – body/geom": {"steps", "first_t", "deepest_m"}}``; ``steps`` is the
+        number of steps with the pair in contact.
+        """
+        m = self.model
+
+        def label(g):
+            return f"{m.body(int(m.geom_bodyid[g])).name}/{m.geom(g).name or f'geom {g}'}"
+
+        return {" – ".join(sorted((label(a), label(b)))): {
+            "steps": n, "first_t": t, "deepest_m": deep}
+            for (a, b), (n, t, deep) in self._raw_contacts.items()}
 
     @property
     def time(self) -> float:
@@ -156,7 +177,7 @@ class Plant:
         self.data.xfrc_applied[:] = 0.0
         self.force[:] = 0.0
         self.push, self._touching = 0.0, False
-        self.contacts = {}
+        self._raw_contacts = {}
         self._mj.mj_forward(self.model, self.data)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
