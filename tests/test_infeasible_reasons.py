@@ -97,10 +97,10 @@ def test_no_paper_claims_for_a_robot_not_in_the_paper(tmp_path):
 def test_summary_lists_the_infeasible_points_with_their_reasons(tmp_path):
     """Rule: summary.md names each infeasible point of a chosen design and its reason.
 
-    The collision-aware study's Panda leaves P9 infeasible; a record holding the reason
+    The default study's Panda leaves points infeasible; a record holding the reason
     shows it in the summary's section of infeasible points.
     """
-    folder = _copy(tmp_path, "filippeschi2021_clearance")
+    folder = _copy(tmp_path, "filippeschi2021")
     rec = json.loads((folder / "panda.json").read_text())
     for p in rec["points"]:
         if not p["feasible"]:

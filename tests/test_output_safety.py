@@ -179,8 +179,7 @@ def test_a_results_folder_is_replaced_with_force_and_kept_without(tmp_path):
     with pytest.raises(OutputError, match="pass --force"):
         check_output(own)
     assert check_output(own, force=True) == own
-    for legacy in ("filippeschi2021_clearance", "ur10_example", "sim/cooperative_circle",
-                   "filippeschi2021_clearance/export_ur5"):
+    for legacy in ("ur10_example", "sim/cooperative_circle"):
         assert is_own(REPO_ROOT / "results" / legacy), legacy
     assert not is_own(REPO_ROOT / "studies") and not is_own(REPO_ROOT / "results")
 

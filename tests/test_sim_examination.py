@@ -130,8 +130,8 @@ def test_a_record_without_a_buildable_verdict_is_refused_before_anything_is_writ
 
     lone = tmp_path / "study" / "ur5.json"
     lone.parent.mkdir()
-    shutil.copy(REPO_ROOT / "results" / "filippeschi2021_clearance" / "ur5.json", lone)
-    p = _scenario_copy(tmp_path, **{'record = "results/filippeschi2021_clearance/ur5.json"':
+    shutil.copy(REPO_ROOT / "results" / "filippeschi2021" / "ur5.json", lone)
+    p = _scenario_copy(tmp_path, **{'record = "results/filippeschi2021/ur5.json"':
                                     f'record = "{lone}"'})
     out = tmp_path / "out"
     assert main(["simulate", str(p), "--out", str(out), "--no-progress"]) == 2
