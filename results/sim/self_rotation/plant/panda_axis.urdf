@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <robot name="panda_axis_design">
-  <!-- optdesign export of 'panda_axis' with design x_G=-0.0229836, y_G=0.00759622, z_G=0.107885. Joints: the DH rows of robots/panda_axis.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
+  <!-- optdesign export of 'panda_axis' with design x_G=0.0328238, y_G=0.0153158, z_G=0.110652. Joints: the DH rows of robots/panda_axis.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
   <link name="link_0" />
   <link name="link_1">
     <inertial>
@@ -123,13 +123,13 @@
       <inertia ixx="0.001964" ixy="0.000109" ixz="-0.001158" iyy="0.004354" iyz="0.000341" izz="0.005433" />
     </inertial>
     <visual>
-      <origin xyz="0 0 -1.5099033134902124e-17" rpy="-1.6081226496766364e-16 -0 0" />
+      <origin xyz="0 0 -1.509903313490213e-17" rpy="-1.6081226496766364e-16 -0 0" />
       <geometry>
         <mesh filename="meshes/link6.stl" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 -1.5099033134902124e-17" rpy="-1.6081226496766364e-16 -0 0" />
+      <origin xyz="0 0 -1.509903313490213e-17" rpy="-1.6081226496766364e-16 -0 0" />
       <geometry>
         <mesh filename="meshes/link6.stl" />
       </geometry>
@@ -142,13 +142,13 @@
       <inertia ixx="0.012516" ixy="-0.000428" ixz="-0.001196" iyy="0.010027" iyz="-0.000741" izz="0.004815" />
     </inertial>
     <visual>
-      <origin xyz="0 -1.5099033134902118e-17 0" rpy="-3.2162452993532727e-16 -0 0" />
+      <origin xyz="0 -1.5099033134902142e-17 0" rpy="-3.2162452993532727e-16 -0 0" />
       <geometry>
         <mesh filename="meshes/link7.stl" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0 -1.5099033134902118e-17 0" rpy="-3.2162452993532727e-16 -0 0" />
+      <origin xyz="0 -1.5099033134902142e-17 0" rpy="-3.2162452993532727e-16 -0 0" />
       <geometry>
         <mesh filename="meshes/link7.stl" />
       </geometry>
@@ -224,21 +224,21 @@
   </joint>
   <link name="flange">
     <visual>
-      <origin xyz="-0.011491805773970951 0.0037981124342549716 0.053942730741417977" rpy="0.20939595003881495 -0.070294078613097444 -1.5707963267948966" />
+      <origin xyz="0.016411875163910655 0.0076579052591277397 0.055325977413721736" rpy="-0.28579421587987142 -0.13754036544875836 -1.5707963267948966" />
       <geometry>
-        <cylinder radius="0.02" length="0.11056772508921461" />
+        <cylinder radius="0.02" length="0.11642949688351679" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="-0.011491805773970951 0.0037981124342549716 0.053942730741417977" rpy="0.20939595003881495 -0.070294078613097444 -1.5707963267948966" />
+      <origin xyz="0.016411875163910655 0.0076579052591277397 0.055325977413721736" rpy="-0.28579421587987142 -0.13754036544875836 -1.5707963267948966" />
       <geometry>
-        <cylinder radius="0.02" length="0.11056772508921461" />
+        <cylinder radius="0.02" length="0.11642949688351679" />
       </geometry>
     </collision>
     <inertial>
-      <origin xyz="-0.011491805773970951 0.0037981124342549716 0.053942730741417977" rpy="0.20939595003881495 -0.070294078613097444 -1.5707963267948966" />
-      <mass value="0.104103" />
-      <inertia ixx="0.000116468" iyy="0.000116468" izz="2.08207e-05" ixy="0" ixz="0" iyz="0" />
+      <origin xyz="0.016411875163910655 0.0076579052591277397 0.055325977413721736" rpy="-0.28579421587987142 -0.13754036544875836 -1.5707963267948966" />
+      <mass value="0.109622" />
+      <inertia ixx="0.000134798" iyy="0.000134798" izz="2.19245e-05" ixy="0" ixz="0" iyz="0" />
     </inertial>
   </link>
   <joint name="flange_joint" type="fixed">
@@ -266,7 +266,7 @@
     </inertial>
   </link>
   <joint name="G_joint" type="fixed">
-    <origin xyz="-0.022983611547941901 0.0075962248685099432 0.10788546148283595" rpy="0 -0 0" />
+    <origin xyz="0.032823750327821311 0.015315810518255479 0.11065195482744347" rpy="0 -0 0" />
     <parent link="flange" />
     <child link="G" />
   </joint>
