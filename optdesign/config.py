@@ -15,44 +15,115 @@ from optdesign.errors import ConfigError
 
 _MISSING = object()
 
+#: The repository (or, installed from a wheel, the folder holding the package). Paths stored
+#: in results records are relative to the shipped data folder, which in a source checkout is
+#: this folder: ``patient/average.toml``, ``robots/ur5.toml``.
 REPO_ROOT = Path(__file__).resolve().parents[1]
+
+#: Kinds of data file a project folder and the shipped data both hold, one folder each.
+DATA_KINDS = ("robots", "patient", "studies")
+
+#: Folder inside the package where a wheel carries the shipped data (setup.py copies
+#: ``robots/ patient/ studies/`` there at build time; a source checkout has none).
+PACKAGED_DATA = Path(__file__).resolve().parent / "_data"
+
+
+def shipped_data_root() -> Path:
+    """Folder holding the shipped ``robots/ patient/ studies/``: read only, never written.
+
+    The package's ``_data`` folder when installed from a wheel, else the repository.
+    """
+    return PACKAGED_DATA if PACKAGED_DATA.is_dir() else REPO_ROOT
+
+
+def project_dir() -> Path:
+    """The user's project folder: the current folder (its ``studies/ robots/ patient/``)."""
+    return Path.cwd()
 
 
 def data_dir(kind: str) -> Path:
-    """Folder of the bundled data files of a kind (``robots``, ``patient``, ``studies``)."""
-    return REPO_ROOT / kind
+    """Folder of the shipped data files of a kind (``robots``, ``patient``, ``studies``)."""
+    return shipped_data_root() / kind
+
+
+def search_dirs(kind: str, near: Path | None = None) -> list[Path]:
+    """Folders a short name of a kind is looked up in, first match wins.
+
+    ``<near>/<kind>/`` when given (a sweep cell's or a results folder's ``robots/`` beside
+    its ``study.toml``: the file's own data comes first), then the current folder's
+    ``<kind>/`` (the user's project folder), then the shipped data.
+    """
+    dirs = [Path(near) / kind] if near is not None else []
+    dirs += [project_dir() / kind, data_dir(kind)]
+    out: list[Path] = []
+    for d in dirs:
+        if d.resolve() not in [o.resolve() for o in out]:
+            out.append(d)
+    return out
+
+
+def is_shipped(path: str | Path) -> bool:
+    """Whether a file is one of the shipped data files (not a project's own)."""
+    try:
+        Path(path).resolve().relative_to(shipped_data_root().resolve())
+    except ValueError:
+        return False
+    return True
+
+
+def shipped_relative(path: str | Path) -> str:
+    """A shipped data file as ``<kind>/<file>`` (the form results records store), else as is.
+
+    Any other file is kept as its absolute path, so that a record read from another folder
+    finds it.
+    """
+    p = Path(path).resolve()
+    try:
+        return str(p.relative_to(shipped_data_root().resolve()))
+    except ValueError:
+        return str(p)
 
 
 def resolve_data_file(name_or_path: str | Path, kind: str, near: Path | None = None) -> Path:
     """Resolve a short name (``ur5``) or a path to a TOML file of the given kind.
 
-    A short name is looked up in ``<near>/<kind>/`` first when ``near`` is given (a sweep
-    cell's ``robots/ur5.toml`` beside its ``study.toml``), then in ``<repo>/<kind>/``.
+    A short name is looked up in ``<near>/<kind>/`` when ``near`` is given (a sweep cell's
+    ``robots/ur5.toml`` beside its ``study.toml``), then in the current folder's
+    ``<kind>/``, then in the shipped data (:func:`search_dirs`). A relative path is
+    taken against ``near`` (the folder of the file that names it) when it exists there, else
+    against the current folder, else against the shipped data folder (records store shipped
+    files as ``patient/average.toml``).
 
     Raises:
-        ConfigError: If neither a file of that name in ``<repo>/<kind>/`` nor the path exists;
-            the message lists the valid names.
+        ConfigError: If neither a file of that name nor the path exists; the message lists
+            the valid names.
     """
     p = Path(name_or_path)
-    if not p.is_absolute() and not p.exists() and (REPO_ROOT / p).is_file():
-        p = REPO_ROOT / p  # paths stored in results are relative to the repository
-    if p.suffix == ".toml" or p.exists():
+    is_path = p.suffix == ".toml" or len(p.parts) > 1
+    if is_path and not p.is_absolute():
+        for root in ([Path(near)] if near is not None else []) + [Path.cwd(),
+                                                                   shipped_data_root()]:
+            if (root / p).is_file():
+                p = root / p
+                break
+    if is_path or p.exists():
         if not p.is_file():
             raise ConfigError(p, "<file>", "an existing TOML file", "no such file")
         return p
-    if near is not None and (Path(near) / kind / f"{name_or_path}.toml").is_file():
-        return Path(near) / kind / f"{name_or_path}.toml"
-    candidate = data_dir(kind) / f"{name_or_path}.toml"
-    if candidate.is_file():
-        return candidate
-    names = sorted(f.stem for f in data_dir(kind).glob("*.toml"))
+    for d in search_dirs(kind, near):
+        if (d / f"{name_or_path}.toml").is_file():
+            return d / f"{name_or_path}.toml"
+    names = sorted({f.stem for d in search_dirs(kind, near) for f in d.glob("*.toml")})
     raise ConfigError(
         name_or_path, "<name>", f"a {kind} name in {names} or a path to a .toml file", "unknown"
     )
 
 
 def resolve_named_file(name_or_path: str | Path, kind: str, sub: str, what: str) -> Path:
-    """A bare name in ``<repo>/<kind>/<sub>/`` (e.g. a scenario, a sweep) or a path to a TOML.
+    """A bare name in ``<kind>/<sub>/`` (a scenario, a sweep) or a path to a TOML.
+
+    The name is looked up in the current folder's ``<kind>/<sub>/`` first, then in the
+    shipped data's.
 
     Raises:
         ConfigError: No such name (the message lists the valid ones) or no such file.
@@ -60,12 +131,13 @@ def resolve_named_file(name_or_path: str | Path, kind: str, sub: str, what: str)
     name = str(name_or_path)
     if name.endswith(".toml") or "/" in name:
         return resolve_data_file(name, kind)
-    path = data_dir(kind) / sub / f"{name}.toml"
-    if not path.is_file():
-        names = sorted(f.stem for f in path.parent.glob("*.toml"))
-        raise ConfigError(name, "<name>", f"a {what} name in {names} or a path to a .toml file",
-                          "unknown")
-    return path
+    dirs = [d / sub for d in search_dirs(kind)]
+    for d in dirs:
+        if (d / f"{name}.toml").is_file():
+            return d / f"{name}.toml"
+    names = sorted({f.stem for d in dirs for f in d.glob("*.toml")})
+    raise ConfigError(name, "<name>", f"a {what} name in {names} or a path to a .toml file",
+                      "unknown")
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:

@@ -77,8 +77,8 @@ def _robot_file(tmp_path, urdf_text: str, base="base", flange="tool0"):
 @pytest.mark.parametrize(("edit", "base", "flange", "key", "found"), [
     (lambda t: t.replace("</robot>", ""), "base", "tool0", "<robot>", "no element found"),
     (lambda t: t.replace('name="elbow_joint" type="revolute"',
-                         'name="elbow_joint" type="continuous"'),
-     "base", "tool0", "joint[elbow_joint].type", "continuous"),
+                         'name="elbow_joint" type="planar"'),
+     "base", "tool0", "joint[elbow_joint].type", "planar"),
     (lambda t: t.replace('<limit effort="150.0" lower="-3.14159265359" upper="3.14159265359" '
                          'velocity="3.15"/>', ""), "base", "tool0", "joint[elbow_joint].limit",
      "no <limit>"),

@@ -36,7 +36,7 @@ def _kind(name: str) -> str | None:
 
 
 def _simulate(args) -> int:
-    from optdesign.config import REPO_ROOT
+    from optdesign.config import project_dir
 
     if _kind(args.scenario) in COOPERATIVE_KINDS:
         from optdesign.cooperative.runner import run_scenario
@@ -46,7 +46,7 @@ def _simulate(args) -> int:
         from optdesign.control.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    out = Path(args.out) if args.out else REPO_ROOT / "results" / "control" / scenario.name
+    out = Path(args.out) if args.out else project_dir() / "results" / "control" / scenario.name
     metrics = run_scenario(scenario, out, progress=not args.no_progress)
     for c in metrics["claims"]:
         print(f"{c['verdict']:>15}: {c['claim']}")

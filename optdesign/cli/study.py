@@ -91,9 +91,10 @@ def _evaluate(args) -> int:
     from optdesign.study.evaluator import NestedEvaluator
 
     study = load_study(args.study)
-    if args.robot not in study.robots:
+    robot = study.robot_name(args.robot)
+    if robot is None:
         raise InputError(f"--robot {args.robot!r} not in the study's {list(study.robots)}")
-    ev = NestedEvaluator(study, args.robot)
+    ev = NestedEvaluator(study, robot)
     named = {}
     for item in args.design:
         k, sep, v = item.partition("=")
@@ -107,7 +108,7 @@ def _evaluate(args) -> int:
             k, val = k[:-4], math.radians(val)
         named[k] = val
     e = ev.evaluate(ev.vector(named))
-    print(f"{args.robot}: M = {e.M:.6g}, ε₂₁ = {e.epsilon:.4g}, feasible points "
+    print(f"{robot}: M = {e.M:.6g}, ε₂₁ = {e.epsilon:.4g}, feasible points "
           f"{int(e.feasible.sum())}/21")
     print("| point | λ | μ̃ | κ | feasible |")
     print("|---|---|---|---|---|")

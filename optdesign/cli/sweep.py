@@ -22,7 +22,7 @@ def _sweep_args(p: argparse.ArgumentParser) -> None:
 
 
 def _sweep(args) -> int:
-    from optdesign.config import REPO_ROOT
+    from optdesign.config import project_dir
     from optdesign.optimize.executor import make_executor
     from optdesign.sweep.runner import run_sweep
     from optdesign.sweep.spec import load_sweep
@@ -34,7 +34,7 @@ def _sweep(args) -> int:
             print(c.id, c.params)
         print(f"{len(cells)} cells of base study {sweep.base.name}")
         return 0
-    out = Path(args.out) if args.out else REPO_ROOT / "results" / "sweeps" / sweep.name
+    out = Path(args.out) if args.out else project_dir() / "results" / "sweeps" / sweep.name
     command = "optdesign " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["sweep"] else \
         f"optdesign sweep {args.sweep}"
     with make_executor(args.workers, args.scheduler) as executor:

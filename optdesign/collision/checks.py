@@ -10,6 +10,8 @@ Four categories of pairs are checked, each reported on its own:
 * ``self`` — body pairs that are neither adjacent in the chain nor in *structural* contact
   (touching in every one of ``structural_samples`` random configurations within the limits,
   e.g. across a zero-length link or a probe that passes through a housing by design);
+  for a URDF robot whose file names an SRDF, the pairs of two of its links are instead left
+  out exactly when the SRDF's ``<disable_collisions>`` lists them (as MoveIt writes it);
   the excluded pairs are listed in the report.
 
 Shapes and distances: one FCL object per part, moved with ``setRotation`` /
@@ -180,10 +182,16 @@ class CollisionChecker:
             "probe": np.array([(i, _CHEST) for i in with_role("probe")], dtype=int),
             "table": np.array([(i, _TABLE) for i in with_role("table")], dtype=int),
         }
+        decided, disabled = self._srdf_pairs()
+        adjacent = [p for p in geometry.adjacent_pairs if p not in decided]
         self.excluded = [(geometry.bodies[a].name, geometry.bodies[b].name, "adjacent")
-                         for a, b in geometry.adjacent_pairs]
-        skip = set(geometry.adjacent_pairs)
+                         for a, b in adjacent]
+        self.excluded += [(geometry.bodies[a].name, geometry.bodies[b].name,
+                           f"SRDF disable_collisions ({why or 'no reason given'})")
+                          for (a, b), why in disabled.items()]
+        skip = set(adjacent) | decided  # the SRDF decides the pairs of its links
         candidates = self._candidate_body_pairs(skip)
+        skip = set(adjacent) | set(disabled)
         structural = self._structural(candidates)
         n = geometry.settings.structural_samples
         for a, b in structural:
@@ -197,6 +205,26 @@ class CollisionChecker:
         self._group_self_pairs()
 
     # -- pair bookkeeping ----------------------------------------------------------------
+    def _srdf_pairs(self) -> tuple[set[tuple[int, int]], dict[tuple[int, int], str]]:
+        """The body pairs an SRDF decides, and those of them it leaves out (with its reason).
+
+        With an SRDF (``[urdf] srdf``), a pair of two of the URDF's link bodies is checked
+        unless the SRDF lists it; pairs with one of our bodies (bracket, probe) follow the
+        chain's rule. Without one, no pair is decided.
+        """
+        src = getattr(self.robot.spec, "urdf", None)
+        if src is None or src.srdf is None:
+            return set(), {}
+        index = {b.name: k for k, b in enumerate(self.geometry.bodies)}
+        links = [index[lk] for lk, _ in src.links if lk in index]
+        decided = {(a, b) for a in links for b in links if a < b}
+        disabled = {}
+        for p in src.disabled_collisions:
+            if p.link1 in index and p.link2 in index and p.link1 != p.link2:
+                a, b = sorted((index[p.link1], index[p.link2]))
+                disabled[(a, b)] = p.reason
+        return decided, disabled
+
     def _group_self_pairs(self) -> None:
         """Body spheres and ``_body_pairs``: (body a, body b, part-pair indices) of self."""
         g = self.geometry

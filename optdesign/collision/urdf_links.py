@@ -33,8 +33,9 @@ import pinocchio as pin
 
 from optdesign.errors import OptdesignError
 from optdesign.kinematics.numeric import rotation_angle
-from optdesign.reference_models import example_robot_data_dir, urdf_path
+from optdesign.reference_models import urdf_path
 from optdesign.robots.transforms import rigid_inverse
+from optdesign.robots.urdf_files import mesh_file
 
 _UR5 = ("ur_description/urdf/ur5_robot.urdf", "base",
         ("base_link", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link",
@@ -128,7 +129,11 @@ def _origin(el) -> np.ndarray:
 
 @lru_cache(maxsize=None)
 def _collision_meshes(relative: str) -> dict[str, tuple[Path, np.ndarray]]:
-    """``link -> (mesh path, collision origin)`` of the first mesh collision of each link."""
+    """``link -> (mesh path, collision origin)`` of the first mesh collision of each link.
+
+    Raises:
+        ConfigError: A mesh that is not found (:func:`optdesign.robots.urdf_files.mesh_file`).
+    """
     path, _ = _urdf_model(relative)
     root = ET.parse(path).getroot()
     out = {}
@@ -137,19 +142,7 @@ def _collision_meshes(relative: str) -> dict[str, tuple[Path, np.ndarray]]:
             mesh = col.find("geometry/mesh")
             if mesh is None:
                 continue
-            name = mesh.get("filename", "")
-            prefix = "package://example-robot-data/robots/"
-            if name.startswith(prefix):
-                file = example_robot_data_dir() / name[len(prefix):]
-            elif "://" not in name:  # relative to the URDF
-                file = (path.parent / name.removeprefix("file://")).resolve()
-            else:
-                raise OptdesignError(f"{path}: link {link.get('name')!r}: unexpected mesh "
-                                     f"location {name!r} (package://example-robot-data/… "
-                                     "or a path relative to the URDF)")
-            if not file.is_file():
-                raise OptdesignError(f"{path}: link {link.get('name')!r}: mesh {file} is "
-                                     "missing")
+            file = mesh_file(path, link.get("name"), mesh.get("filename", ""))
             out[link.get("name")] = (file, _origin(col.find("origin")))
             break
     return out
@@ -167,11 +160,15 @@ def reference_link_poses(chain: UrdfChain, q: np.ndarray) -> np.ndarray:
     """
     _, model = _urdf_model(chain.urdf)
     data = model.createData()
-    qq = np.zeros(model.nq)
+    qq = pin.neutral(model)
     arm = np.asarray(q, dtype=float)[chain.arm]
     if chain.joint_names is not None:
         for name, v in zip(chain.joint_names, arm, strict=True):
-            qq[model.joints[model.getJointId(name)].idx_q] = v
+            joint = model.joints[model.getJointId(name)]
+            if joint.nq == 2:  # a continuous joint: Pinocchio stores (cos q, sin q)
+                qq[joint.idx_q:joint.idx_q + 2] = np.cos(v), np.sin(v)
+            else:
+                qq[joint.idx_q] = v
     else:
         qq[: len(arm)] = arm
     pin.framesForwardKinematics(model, data, qq)

@@ -172,7 +172,7 @@ def run_scenario(scenario, out_dir=None, progress: bool = False) -> dict:
         The metrics dict (also written to ``metrics.json``), with the list ``claims``.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    out = Path(out_dir) if out_dir is not None else REPO_ROOT / "results" / "control" / sc.name
+    out = Path(out_dir) if out_dir is not None else Path.cwd() / "results" / "control" / sc.name
     out.mkdir(parents=True, exist_ok=True)
     robot, tip, q0, fixture, window = setup(sc)
     runs: dict[str, Trajectory] = {}

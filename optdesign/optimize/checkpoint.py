@@ -203,14 +203,14 @@ def source_fingerprint() -> str:
     """
     from importlib.metadata import PackageNotFoundError, version
 
-    from optdesign.config import REPO_ROOT
+    from optdesign.config import data_dir
 
     h = hashlib.sha256()
     package = Path(__file__).resolve().parents[1]
     files = [(p.relative_to(package.parent), p) for p in sorted(package.rglob("*.py"))]
     for kind in ("robots", "patient"):
-        files += [(p.relative_to(REPO_ROOT), p)
-                  for p in sorted((REPO_ROOT / kind).rglob("*")) if p.is_file()]
+        files += [(p.relative_to(data_dir(kind).parent), p)
+                  for p in sorted(data_dir(kind).rglob("*")) if p.is_file()]
     for name, p in files:
         h.update(str(name).encode())
         h.update(hashlib.sha256(p.read_bytes()).digest())

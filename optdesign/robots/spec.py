@@ -6,8 +6,10 @@ A chain is a list of Denavit–Hartenberg rows in one of two conventions (SPEC �
 * ``modified`` (Craig): ``A_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i) Tz(d_i)``, where row ``i``
   of the file carries the ``a_{i-1}, α_{i-1}`` that precede joint ``i``.
 
-or a URDF (``convention = "urdf"`` with a ``[urdf]`` table naming the file, ``base_link`` and
-``flange_link``; :mod:`optdesign.robots.urdf_chain`), whose joints then carry their constant
+or a URDF (``convention = "urdf"`` with a ``[urdf]`` table naming the ``file``, ``base_link``
+and ``flange_link``, and optionally an ``srdf`` whose ``<disable_collisions>`` pairs the
+self-collision check leaves out; :mod:`optdesign.robots.urdf_chain`,
+:mod:`optdesign.robots.urdf_files`), whose joints then carry their constant
 transforms ``pre``/``post`` instead of DH numbers, and whose limits and efforts are the
 URDF's. Either is followed by the probe transform ``T_p`` (paper 001, eq. 2) and the contact
 offset ``‖GC‖`` along ``z_p``. Any of ``a``, ``d`` of a row and ``x, y, z, beta`` of the tool may be
@@ -22,12 +24,13 @@ from pathlib import Path
 from typing import Mapping
 
 from optdesign.config import Table, load_toml, resolve_data_file
-from optdesign.errors import ConfigError, InputError, OptdesignError
+from optdesign.errors import ConfigError, InputError
+from optdesign.robots import urdf_files
 
 CONVENTIONS = ("standard", "modified", "urdf")
 
 #: Prefix of a ``[urdf] file`` inside the installed example-robot-data package.
-EXAMPLE_ROBOT_DATA = "example-robot-data:"
+EXAMPLE_ROBOT_DATA = urdf_files.EXAMPLE_ROBOT_DATA
 JOINT_TYPES = ("revolute", "prismatic")
 
 #: A number, or the name of a design variable.
@@ -64,12 +67,17 @@ class UrdfSource:
         base_link: The link that is our base frame Σ_0.
         flange_link: The link the tool is mounted on.
         links: ``(link, frame)`` of the chain's links (our frame index carrying each).
+        srdf: The SRDF file (``[urdf] srdf``), or None.
+        disabled_collisions: The SRDF's ``<disable_collisions>`` pairs between the chain's
+            links (empty without an SRDF).
     """
 
     path: Path
     base_link: str
     flange_link: str
     links: tuple[tuple[str, int], ...]
+    srdf: Path | None = None
+    disabled_collisions: tuple[urdf_files.DisabledPair, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -285,23 +293,6 @@ def _dynamics(root: Table) -> dict[str, object]:
     return out
 
 
-def _urdf_file(t: Table, path: Path) -> Path:
-    """``[urdf] file``: ``example-robot-data:<path>`` or a path relative to the TOML file."""
-    name = t.string("file")
-    if name.startswith(EXAMPLE_ROBOT_DATA):
-        from optdesign.reference_models import urdf_path
-
-        try:
-            return urdf_path(name[len(EXAMPLE_ROBOT_DATA):])
-        except OptdesignError as exc:  # the package's message, with our key
-            raise t.error("file", "a file of the installed example-robot-data",
-                          f"{name!r} ({exc})") from None
-    f = Path(name) if Path(name).is_absolute() else path.parent / name
-    if not f.is_file():
-        raise t.error("file", "an existing URDF file (relative to the robot file)", repr(name))
-    return f
-
-
 def _urdf_joints(root: Table, path: Path) -> tuple[tuple[JointRow, ...], UrdfSource]:
     """The joints of a ``convention = "urdf"`` robot file (:mod:`.urdf_chain`)."""
     from optdesign.robots.urdf_chain import read_urdf_chain
@@ -310,11 +301,17 @@ def _urdf_joints(root: Table, path: Path) -> tuple[tuple[JointRow, ...], UrdfSou
         raise root.error("joints", "no [[joints]] rows with convention = \"urdf\" (the URDF "
                          "gives them)", "[[joints]] rows")
     t = root.table("urdf")
-    t.unknown_keys({"file", "base_link", "flange_link"})
-    chain = read_urdf_chain(_urdf_file(t, path), t.string("base_link"), t.string("flange_link"))
+    t.unknown_keys({"file", "base_link", "flange_link", "srdf"})
+    urdf = urdf_files.reference_file(t.string("file"), path, t.key("file"), "URDF")
+    chain = read_urdf_chain(urdf, t.string("base_link"), t.string("flange_link"))
+    urdf_files.check_collision_meshes(urdf, [lk for lk, _ in chain.links])
+    srdf, disabled = None, ()
+    if t.has("srdf"):
+        srdf = urdf_files.reference_file(t.string("srdf"), path, t.key("srdf"), "SRDF")
+        disabled = urdf_files.read_srdf(srdf, {lk for lk, _ in chain.links})
     rows = tuple(JointRow(name=j.name, type=j.type, a=0.0, alpha=0.0, d=0.0, theta=0.0,
                           lower=j.lower, upper=j.upper, effort=j.effort,
                           pre=tuple(float(v) for v in j.pre.ravel()),
                           post=tuple(float(v) for v in j.post.ravel()))
                  for j in chain.joints)
-    return rows, UrdfSource(chain.path, chain.base, chain.flange, chain.links)
+    return rows, UrdfSource(chain.path, chain.base, chain.flange, chain.links, srdf, disabled)

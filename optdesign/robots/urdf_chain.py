@@ -15,8 +15,11 @@ where ``F_k`` is the product of the fixed joints from the previous moving joint'
 base for k = 0) to joint k's parent, and ``F_n`` those from the last moving joint's child to
 the flange. Between the base and the lowest common ancestor of base and flange only fixed
 joints may lie (they are passed upwards, inverted). Joint limits and efforts come from the
-URDF's ``<limit>``; joints other than revolute, prismatic and fixed are refused, as are
-missing limits or efforts, with the file and the element named.
+URDF's ``<limit>``. A ``continuous`` joint (a revolute joint without position limits) is a
+revolute joint of range ±2π, as the UR5's full-turn joints: every angle is reached twice over
+the range and the collision paths wrap such a joint into [−π, π) (``wrap_full_turns``), so
+an unbounded turn adds nothing; it still needs its ``<limit effort>``. Joints of other types
+are refused, as are missing limits or efforts, with the file and the element named.
 """
 
 from __future__ import annotations
@@ -32,7 +35,9 @@ from optdesign.errors import ConfigError
 from optdesign.robots.transforms import rot_x, rot_y, rot_z
 
 #: URDF joint types of a chain's moving joints, and the one folded into the transforms.
-MOVING_TYPES, FIXED_TYPE = ("revolute", "prismatic"), "fixed"
+MOVING_TYPES, FIXED_TYPE = ("revolute", "prismatic", "continuous"), "fixed"
+#: The range given to a ``continuous`` joint [rad]: two full turns, as the UR5's ±2π.
+CONTINUOUS_RANGE = (-2.0 * math.pi, 2.0 * math.pi)
 
 
 @dataclass(frozen=True)
@@ -108,13 +113,17 @@ def axis_alignment(a: np.ndarray) -> np.ndarray:
     return A
 
 
-def _limits(path: Path, key: str, lim) -> tuple[float, float, float]:
-    """``(lower, upper, effort)`` of a joint's ``<limit>``; ConfigError naming what is wrong."""
+def _limits(path: Path, key: str, lim, continuous: bool = False) -> tuple[float, float, float]:
+    """``(lower, upper, effort)`` of a joint's ``<limit>``; ConfigError naming what is wrong.
+
+    A continuous joint needs only the effort; its range is :data:`CONTINUOUS_RANGE`.
+    """
+    attrs = ("effort",) if continuous else ("lower", "upper", "effort")
     if lim is None:
-        raise ConfigError(path, f"{key}.limit", "a <limit> with lower, upper and effort",
+        raise ConfigError(path, f"{key}.limit", f"a <limit> with {', '.join(attrs)}",
                           "no <limit>")
-    vals = []
-    for attr in ("lower", "upper", "effort"):
+    vals = list(CONTINUOUS_RANGE) if continuous else []
+    for attr in attrs:
         if lim.get(attr) is None:
             raise ConfigError(path, f"{key}.limit.{attr}", "a number", "missing")
         vals.append(_floats(path, f"{key}.limit.{attr}", lim.get(attr), 1, "")[0])
@@ -198,8 +207,9 @@ def read_urdf_chain(path: str | Path, base: str, flange: str) -> UrdfChainData:
                              axis.get("xyz") if axis is not None else None, 3, "1 0 0"))
         if np.linalg.norm(a) < 1e-9:
             raise ConfigError(path, f"{key}.axis.xyz", "a non-zero axis", a.tolist())
-        lower, upper, effort = _limits(path, key, el.find("limit"))
+        lower, upper, effort = _limits(path, key, el.find("limit"), kind == "continuous")
         A = axis_alignment(a)
+        kind = "revolute" if kind == "continuous" else kind
         moving.append((name, kind, lower, upper, effort, F @ O @ A, A))
         F = np.eye(4)
         chain_links.append((link, len(moving)))

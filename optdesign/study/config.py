@@ -10,7 +10,7 @@ from typing import Mapping
 import numpy as np
 
 from optdesign.clearance.settings import ClearanceSettings, parse_clearance
-from optdesign.config import REPO_ROOT, Table, resolve_data_file
+from optdesign.config import Table, is_shipped, project_dir, resolve_data_file
 from optdesign.errors import ConfigError
 from optdesign.index import PENALTY, wrench_weights
 from optdesign.optimize.exchange import ExchangeSettings
@@ -99,10 +99,12 @@ class Study:
         descent: Closed-form descent after the hopping (``[descent]``, issue 9).
         bases: The study files this one inherits from (``base = ...``), nearest first;
             empty for a study written out in full (:mod:`optdesign.study.inherit`).
-        robot_files: The robot file of each entry of ``robots``: ``robots/<name>.toml``
-            beside the study file when there is one (a sweep cell's overridden robot),
-            else the repository's (:func:`optdesign.config.resolve_data_file`). The records
-            keep the entry's name.
+        robot_files: The robot file of each of ``robots``: ``robots/<name>.toml`` beside the
+            study file when there is one (a sweep cell's overridden robot), else the current
+            folder's, else the shipped one (:func:`optdesign.config.resolve_data_file`); an
+            entry given as a path is that file. The records keep the robot's name.
+        listed_robots: The names of every robot of the study *file*, in its order (the
+            robot's place there derives its seeds; ``robots`` may be a subset).
         robust: Robust design over patient variants (``[robust]``, issue 15), or None.
     """
 
@@ -132,6 +134,7 @@ class Study:
     descent: DescentSettings = field(default_factory=DescentSettings)
     robot_files: Mapping[str, Path] = field(default_factory=dict)
     bases: tuple[Path, ...] = ()
+    listed_robots: tuple[str, ...] = ()
 
     def hopping_for(self, robot_name: str) -> HoppingSettings:
         """The basin-hopping settings of one robot: its sub-table's, else ``[hopping]``'s."""
@@ -141,17 +144,29 @@ class Study:
         """The robot file of one of the study's robots (``robot_files``), else the name."""
         return self.robot_files.get(robot_name, robot_name)
 
-    def local_robots(self) -> dict[str, Path]:
-        """The robots read from the study's own ``robots/`` folder (not the repository's)."""
-        out = {}
+    def robot_name(self, entry: str) -> str | None:
+        """The name of a robot given by its name or by the entry of the file's ``robots``.
+
+        None when the study has no such robot.
+        """
+        if entry in self.robots:
+            return entry
         for n, f in self.robot_files.items():
             try:
-                shared = Path(resolve_data_file(n, "robots")).resolve()
-            except ConfigError:  # a robot that only the study's folder has
-                shared = None
-            if Path(f).resolve() != shared:
-                out[n] = Path(f)
-        return out
+                if n in self.robots and Path(resolve_data_file(entry, "robots",
+                                                                near=self.path.parent)
+                                             ).resolve() == Path(f).resolve():
+                    return n
+            except ConfigError:
+                return None
+        return None
+
+    def local_robots(self) -> dict[str, Path]:
+        """The robots whose files are not shipped data: a project's, a sweep cell's own.
+
+        They travel with the study's results (``<out>/robots/<name>.toml``).
+        """
+        return {n: Path(f) for n, f in self.robot_files.items() if not is_shipped(f)}
     robust: RobustSettings | None = None
 
     def variables(self, robot_name: str) -> tuple[str, ...]:
@@ -360,8 +375,31 @@ def _robust(t: Table, patient: str, methods: list) -> RobustSettings:
                                                       d.polish_iterations, minimum=1))
 
 
+def _is_name(entry: str) -> bool:
+    """Whether a ``robots`` entry is a bare name (``ur5``), not a path to a robot file."""
+    return not entry.endswith(".toml") and len(Path(entry).parts) == 1
+
+
+def _patient_entry(root: Table, path: Path) -> str:
+    """``patient``: a name as it is, a path made absolute against the study file's folder."""
+    entry = root.string("patient", "average")
+    if _is_name(entry):
+        return entry
+    try:
+        return str(resolve_data_file(entry, "patient", near=path.parent).resolve())
+    except ConfigError as exc:
+        raise root.error("patient", f"a patient name or file ({exc})", repr(entry)) from None
+
+
 def load_study(name_or_path: str | Path) -> Study:
     """Read and validate a study file (``studies/<name>.toml`` or a path).
+
+    A study name is looked up in the current folder's ``studies/``, then in the shipped
+    ones. A robot of ``robots`` is a name (looked up in ``robots/`` beside the study file,
+    then the current folder's ``robots/``, then the shipped ones) or a path to a robot file
+    (relative to the study file's folder, else to the current folder); a robot given by
+    path is known by the ``name`` in its file. The results go to ``output``, a path relative
+    to the *current* folder (default ``results/<name>``), never inside the package.
 
     Raises:
         ConfigError: Naming the file, the key, what was expected and what was found.
@@ -378,10 +416,16 @@ def load_study(name_or_path: str | Path) -> Study:
     robot_files = {}
     for r in robots:
         try:
-            robot_files[r] = resolve_data_file(r, "robots", near=path.parent)
-            read_chain_spec(robot_files[r])
+            file = resolve_data_file(r, "robots", near=path.parent)
+            spec = read_chain_spec(file)
         except ConfigError as exc:
             raise root.error("robots", f"robot names or files ({exc})", repr(r)) from None
+        name = r if _is_name(r) else spec.name
+        if name in robot_files:
+            raise root.error("robots", "distinct robots (each known by its name)",
+                             f"{name!r} twice")
+        robot_files[name] = file
+    robots = list(robot_files)
     methods = root.raw("methods", ["nested"])
     if not isinstance(methods, list) or not methods or any(m not in METHODS for m in methods):
         raise root.error("methods", f"a list drawn from {list(METHODS)}", repr(methods))
@@ -437,11 +481,11 @@ def load_study(name_or_path: str | Path) -> Study:
         path=path,
         name=root.string("name"),
         description=root.string("description", ""),
-        patient=root.string("patient", "average"),
+        patient=_patient_entry(root, path),
         robots=tuple(robots),
         methods=tuple(methods),
         seed=root.integer("seed", 0, minimum=0),
-        output=out if out.is_absolute() else REPO_ROOT / out,
+        output=out if out.is_absolute() else project_dir() / out,
         bounds=bounds,
         w_u=w_u,
         penalty=it.number("penalty", PENALTY, positive=True),
@@ -463,6 +507,7 @@ def load_study(name_or_path: str | Path) -> Study:
         descent=_descent(root.table("descent")) if root.has("descent") else DescentSettings(),
         robot_files=robot_files,
         bases=chain[1:],
+        listed_robots=tuple(robots),
         robust=(_robust(root.table("robust"), root.string("patient", "average"), methods)
                 if root.has("robust") else None),
     )

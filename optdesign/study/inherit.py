@@ -100,3 +100,26 @@ def study_text(path: str | Path, data: dict[str, Any], bases: tuple[Path, ...]) 
     return (f"# The study {Path(path).stem} merged with its bases ({names}): every key\n"
             f"# written out, so that these results read the same settings without them.\n"
             + tomli_w.dumps(data))
+
+
+def results_study_text(study) -> str:
+    """The ``study.toml`` a results folder keeps of a :class:`~optdesign.study.config.Study`.
+
+    :func:`study_text`, except that a robot given by path is named by its name (its file is
+    copied into the folder's ``robots/``, where the name finds it wherever the folder goes)
+    and a patient given by path by its absolute path; the study is then written merged.
+    """
+    data = dict(study.raw)
+    names = list(study.listed_robots)
+    if names and data.get("robots") != names:
+        data["robots"] = names
+    if data.get("patient", study.patient) != study.patient:
+        data["patient"] = study.patient
+    if data == dict(study.raw):
+        return study_text(study.path, study.raw, study.bases)
+    import tomli_w
+
+    return (f"# The study {Path(study.path).stem} with its robots named by their names (their "
+            "files are in robots/\n# beside this file)" + (" and merged with its bases"
+                                                         if study.bases else "")
+            + ": every key written out.\n" + tomli_w.dumps(data))

@@ -18,11 +18,14 @@ another version of the code or of the data is never used. ``fresh=True`` (``--fr
 discards them first; ``resume=False`` (``--no-checkpoints``) neither reads nor writes them.
 The checkpoints go when the results folder is complete; ``<out>`` never holds any.
 
-A robot the study reads from its own ``robots/`` folder (a sweep cell's ``robot.<name>.``
-override, :attr:`~optdesign.study.config.Study.robot_files`) is copied into
-``<out>/robots/<name>.toml``; its record names that copy in ``robot_file`` (the readers
-load it, :func:`optdesign.results_format.record_robot`) and ``provenance.json`` holds its
-text under ``robot_files``. The copied ``study.toml`` beside it resolves it the same way.
+A robot whose file is not shipped data (a project's ``robots/``, a sweep cell's
+``robot.<name>.`` override, a path; :attr:`~optdesign.study.config.Study.robot_files`) is
+copied into ``<out>/robots/<name>.toml`` with the URDF, SRDF and meshes it reads
+(:func:`optdesign.robots.urdf_files.bundle_robot`; example-robot-data's files stay
+references); its record names that copy in ``robot_file`` (the readers load it,
+:func:`optdesign.results_format.record_robot`) and ``provenance.json`` holds its text and
+where each file came from under ``robot_files``. The copied ``study.toml`` beside it names
+its robots by name, so it resolves them the same way: the folder can be moved.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from optdesign.errors import InputError
 from optdesign.optimize.checkpoint import CheckpointStore
 from optdesign.optimize.executor import Executor
 from optdesign.study.config import Study
-from optdesign.study.inherit import study_text
+from optdesign.study.inherit import results_study_text
 from optdesign.study.run import check_output_dir, run_robot
 from optdesign.study.sensitivity import DEFAULT_KAPPAS, write_sensitivity
 
@@ -57,10 +60,10 @@ def with_overrides(study: Study, *, seed: int | None = None, starts: int | None 
             raise InputError(f"--starts must be >= 1, got {starts}")
         study = study.with_overrides(multistart=replace(study.multistart, starts=starts))
     if robots:
-        unknown = [r for r in robots if r not in study.robots]
+        unknown = [r for r in robots if study.robot_name(r) is None]
         if unknown:
             raise InputError(f"--robots {unknown} not in the study's {list(study.robots)}")
-        study = study.with_overrides(robots=tuple(robots))
+        study = study.with_overrides(robots=tuple(study.robot_name(r) for r in robots))
     return study
 
 
@@ -100,19 +103,18 @@ def run_study(study: Study, out: Path | None = None, *, executor: Executor,
     _clear_partial(tmp, keep_checkpoints=not fresh)
     tmp.mkdir(parents=True, exist_ok=True)
     store = CheckpointStore(tmp / CHECKPOINTS) if resume else None
-    text = study_text(study.path, study.raw, study.bases)
+    text = results_study_text(study)
     (tmp / "study.toml").write_text(text, encoding="utf-8")
     from optdesign.results_format import ROBOTS_FOLDER
     from optdesign.results_format.provenance import FILE, config_hash, provenance
+    from optdesign.robots.urdf_files import bundle_robot
 
-    local = study.local_robots()  # the study's own robots/ files travel with its results
+    local = study.local_robots()  # robot files that are not shipped travel with the results
     robots = {}
     for name, f in local.items():
-        (tmp / ROBOTS_FOLDER).mkdir(exist_ok=True)
-        shutil.copy(f, tmp / ROBOTS_FOLDER / f"{name}.toml")
-        text = Path(f).read_text()
-        robots[name] = {"file": f"{ROBOTS_FOLDER}/{name}.toml", "config_sha256": config_hash(text),
-                        "config": text}
+        rec = bundle_robot(Path(f), tmp / ROBOTS_FOLDER, name)
+        robots[name] = {**rec, "file": f"{ROBOTS_FOLDER}/{rec['file']}",
+                        "config_sha256": config_hash(rec["config"])}
     write_json(tmp / FILE, provenance(text, seed=study.seed,
                                       command=command_line,
                                       extra={"robot_files": robots} if robots else None))
@@ -223,7 +225,7 @@ def run_robust_study(study: Study, out: Path | None = None, *, executor: Executo
     tmp = out.with_name(out.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    text = study_text(study.path, study.raw, study.bases)
+    text = results_study_text(study)
     (tmp / "study.toml").write_text(text, encoding="utf-8")
     write_json(tmp / FILE, provenance(text, seed=study.seed,
                                       command=command_line))

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from optdesign import __version__
-from optdesign.config import REPO_ROOT
+from optdesign.config import shipped_relative
 from optdesign.results_format import (
     json_float,
     json_list,
@@ -36,14 +36,9 @@ ON_BOUND_TOLERANCE = 1e-6
 def patient_record(ev: NestedEvaluator, p_s: np.ndarray) -> dict:
     """The patient data used: file, heart, windows, placement p_s."""
     pat = ev.patient
-    path = Path(pat.path).resolve()
-    try:  # relative to the repository, so that records are portable
-        path = path.relative_to(REPO_ROOT)
-    except ValueError:
-        pass
     return {
         "name": pat.name,
-        "file": str(path),
+        "file": shipped_relative(pat.path),  # a shipped file as patient/<f>: portable
         "p_s": json_list(p_s),
         "semi_axis_lateral": pat.semi_axis_lateral,
         "semi_axis_vertical": pat.semi_axis_vertical,

@@ -411,8 +411,8 @@ def robot_index(study: Study, robot_name: str) -> int:
     Taken from the file, not from ``study.robots``, so that ``optdesign run --robots R``
     gives robot R the same starts, and hence the same optimum, as the full study.
     """
-    listed = (study.raw or {}).get("robots")
-    if isinstance(listed, list) and robot_name in listed:
+    listed = study.listed_robots or (study.raw or {}).get("robots")
+    if isinstance(listed, (list, tuple)) and robot_name in listed:
         return listed.index(robot_name)
     return study.robots.index(robot_name)
 
