@@ -107,7 +107,9 @@ def parse_clearance(t: Table) -> ClearanceSettings:
         if not isinstance(compare, str) or not compare:
             raise t.error("compare_with", "a results folder path (string)", repr(compare))
         compare = Path(compare)
-        compare = compare if compare.is_absolute() else REPO_ROOT / compare
+        if not compare.is_absolute():  # the current folder's results, else the repository's
+            compare = (Path.cwd() / compare if (Path.cwd() / compare).exists()
+                       else REPO_ROOT / compare)
     self_on = t.raw("self_collision", True)
     if not isinstance(self_on, bool):
         raise t.error("self_collision", "true or false", repr(self_on))

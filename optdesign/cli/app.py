@@ -9,12 +9,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from optdesign.cli import bench, collide, export, models, simulate, study, sweep, view
+from optdesign.cli import bench, collide, export, init, models, simulate, study, sweep, view
 from optdesign.cli.arguments import Command
 from optdesign.errors import OptdesignError
 
 #: The command modules, each with its ``COMMANDS``, in the order of ``optdesign --help``.
-COMMAND_GROUPS = (models, study, collide, export, simulate, sweep, view, bench)
+COMMAND_GROUPS = (init, models, study, collide, export, simulate, sweep, view, bench)
 
 
 def commands() -> tuple[Command, ...]:

@@ -9,15 +9,21 @@ from optdesign.cli.arguments import Command
 
 
 # --- optdesign robots ------------------------------------------------------------------
+def _robot_names() -> list[str]:
+    """Every robot name: the current folder's ``robots/`` and the shipped ones."""
+    from optdesign.config import search_dirs
+
+    return sorted({p.stem for d in search_dirs("robots") for p in d.glob("*.toml")})
+
+
 def _robots_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("names", nargs="*", help="robot names or TOML paths (default: all)")
 
 
 def _robots(args) -> int:
-    from optdesign.config import data_dir
     from optdesign.robots import read_chain_spec
 
-    names = args.names or sorted(p.stem for p in data_dir("robots").glob("*.toml"))
+    names = args.names or _robot_names()
     for name in names:
         s = read_chain_spec(name)
         print(f"## {s.name}: {s.title}")
@@ -54,11 +60,10 @@ def _kappa_args(p: argparse.ArgumentParser) -> None:
 def _kappa(args) -> int:
     import numpy as np
 
-    from optdesign.config import data_dir
     from optdesign.index import condition_number
     from optdesign.robots import load_robot
 
-    names = args.names or sorted(p.stem for p in data_dir("robots").glob("*.toml"))
+    names = args.names or _robot_names()
     degs = (20, 10, 5, 2, 1)
     print(f"Median κ of {args.samples} random configurations (seed {args.seed}) with the "
           "approach joint set to θ from its singular zero; L from each robot file.")

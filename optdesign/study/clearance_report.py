@@ -49,7 +49,8 @@ def proxy_clearance(study, folder: Path, robot: str, settings) -> dict | None:
     rec = read_design_record(path, nq)
     valid = np.isfinite(rec.q).all(axis=1)
     if not valid.any():
-        return {"chest": None, "table": None, "margin": None, "points": 0, "of": len(valid)}
+        return {"chest": None, "table": None, "arm_chest": None, "bracket_chest": None,
+                "self": None, "self_pair": None, "margin": None, "points": 0, "of": len(valid)}
     spec = read_chain_spec(study.robot_file(robot))
     lo, hi = study.bounds_of(robot)
     proxy = ClearanceProxy(study.robot_file(robot), load_patient(rec.patient), settings,
