@@ -167,8 +167,13 @@ class HoppingResult:
     chains: list["HoppingResult"] = field(default_factory=list)
 
     def best(self, lower, upper, rtol: float = 1e-6) -> Optimum:
-        """The best optimum (the first found among those of equal M to ``rtol``)."""
-        return distinct(self.archive, lower, upper, 0.0, rtol)[0]
+        """The best optimum (the first found among those of equal M to ``rtol``).
+
+        When no solve reached a finite M (every lifted start failed), the first start: the
+        hopping then has found nothing, and the record says so with an M of none.
+        """
+        ranked = distinct(self.archive, lower, upper, 0.0, rtol)
+        return ranked[0] if ranked else self.archive[0]
 
 
 def scaled_distance(a: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
