@@ -6,6 +6,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -126,7 +127,7 @@ def test_init_then_a_run_from_the_folder_writes_there_and_nothing_in_the_package
     assert rec["robot"] == "xarm7" and rec["robot_file"] == "robots/xarm7.toml"
     assert (out / "robots" / "xarm7.toml").is_file()
     prov = json.loads((out / "provenance.json").read_text())["robot_files"]["xarm7"]
-    assert prov["file"]["source"] == "example-robot-data"
+    assert prov["urdf"]["source"] == "example-robot-data"
     assert prov["srdf"]["value"].startswith("example-robot-data:")
     assert package_files() == before
 
@@ -151,8 +152,8 @@ def test_a_robot_given_by_path_runs_nested_lifted_and_hopping(tmp_path):
     rec = json.loads((tmp_path / "results" / "nlh" / "arm.json").read_text())
     assert rec["robot"] == "arm" and rec["lifted"]["starts"]
     assert rec["hopping"]["solves"], "the hopping solved no perturbed design"
-    study = (tmp_path / "results" / "nlh" / "study.toml").read_text()
-    assert 'robots = [ "arm",]' in study or 'robots = ["arm"]' in study
+    study = tomllib.loads((tmp_path / "results" / "nlh" / "study.toml").read_text())
+    assert study["robots"] == ["arm"]  # by name: the copy in robots/ beside it
 
 
 def test_a_robot_given_by_path_runs_the_exact_judge(tmp_path):

@@ -228,7 +228,7 @@ def bundle_robot(robot_file: Path, dest: Path, name: str) -> dict:
                     (dest / target).parent.mkdir(parents=True, exist_ok=True)
                     shutil.copy(src, dest / target)
                 entry.update({"source": str(src.resolve()), "copy": target})
-            record[key] = entry
+            record["urdf" if key == "file" else key] = entry
     (dest / f"{name}.toml").write_text(text, encoding="utf-8")
     record["config"] = text
     return record
