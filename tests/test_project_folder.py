@@ -242,3 +242,36 @@ def test_a_bad_urdf_robot_stops_the_run_before_anything_is_written(tmp_path, edi
     assert len(r.stderr.strip().splitlines()) == 1
     assert "carm.urdf" in r.stderr and element in r.stderr, r.stderr
     assert not (tmp_path / "results").exists()
+
+
+def test_a_built_package_carries_the_shipped_data_and_not_the_results(tmp_path):
+    """Rule: the built package holds ``robots/ patient/ studies/`` as ``optdesign/_data``.
+
+    Built with the wheel's own build step (``setup.py build_py``), imported from the build
+    folder (not the repository) in another folder: the shipped names resolve there, a
+    study's output is under the current folder, and ``results/`` is not package data.
+    """
+    lib = tmp_path / "lib"
+    r = subprocess.run([sys.executable, "setup.py", "-q", "build_py", "--build-lib", str(lib)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    data = lib / "optdesign" / "_data"
+    for kind in ("robots", "patient", "studies"):
+        shipped = sorted(p.relative_to(ROOT / kind) for p in (ROOT / kind).rglob("*.toml"))
+        assert sorted(p.relative_to(data / kind) for p in (data / kind).rglob("*.toml")) \
+            == shipped
+    assert not (data / "results").exists() and not (lib / "optdesign" / "results").exists()
+    work = tmp_path / "work"
+    work.mkdir()
+    code = ("from optdesign.config import shipped_data_root\n"
+            "from optdesign.study.config import load_study\n"
+            "from optdesign.robots import read_chain_spec\n"
+            "s = load_study('filippeschi2021')\n"
+            "print(shipped_data_root(), s.path, s.output, read_chain_spec('ur10').path)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=work,
+                       env={**os.environ, "PYTHONPATH": str(lib)})
+    assert r.returncode == 0, r.stderr
+    root, study, output, robot = r.stdout.split()
+    assert Path(root) == data and Path(study).is_relative_to(data)
+    assert Path(robot).is_relative_to(data)
+    assert Path(output) == work / "results" / "filippeschi2021"
