@@ -87,6 +87,23 @@ def _continuous_urdf(folder: Path, edit=lambda t: t) -> Path:
     return path
 
 
+def _view(folder: Path, robot: str) -> None:
+    """Open the viewer of a results folder's robot and put it at a stored target."""
+    viser = pytest.importorskip("viser")
+    from optdesign.viewer import DesignViewer
+    from optdesign.viewer.screenshot import free_port
+
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        rec = json.loads((folder / f"{robot}.json").read_text())
+        viewer = DesignViewer(folder, robot, server)
+        name = next(p["name"] for p in rec["points"] if all(v is not None for v in p["q"]))
+        viewer.select(name)
+        assert name in viewer.readout.content
+    finally:
+        server.stop()
+
+
 def _study(folder: Path, name: str, robots: str, base: str = "filippeschi2021_paper",
            methods: str = '["nested"]', extra: str = "") -> Path:
     """A study with a base, one cheap start, near the UR10 example's optimum."""
@@ -183,7 +200,8 @@ def test_a_moved_results_folder_of_a_continuous_urdf_robot_still_checks(tmp_path
 
     A URDF with continuous joints, named relative to its robot file, with local meshes and
     an SRDF: its results folder keeps copies of all of them, so that moved
-    elsewhere ``check``, ``export`` (URDF and MJCF) and ``collide`` still work on it, and
+    elsewhere ``check``, ``export`` (URDF and MJCF), ``collide`` and ``view`` still work on
+    it, and
     the self-collision check leaves out exactly the SRDF's pairs.
     """
     proj = tmp_path / "proj"
@@ -210,6 +228,7 @@ def test_a_moved_results_folder_of_a_continuous_urdf_robot_still_checks(tmp_path
     assert (tmp_path / "exp" / "carm_scene.xml").is_file()
     r = cli("collide", moved, "--no-plan", "--no-plot", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
+    _view(moved, "carm")
     col = json.loads((moved / "collisions.json").read_text())
     rob = next(x for x in col["robots"] if x["robot"] == "carm")
     excluded = {(p["a"], p["b"]): p["reason"] for p in rob["excluded_pairs"]}
@@ -275,3 +294,26 @@ def test_a_built_package_carries_the_shipped_data_and_not_the_results(tmp_path):
     assert Path(root) == data and Path(study).is_relative_to(data)
     assert Path(robot).is_relative_to(data)
     assert Path(output) == work / "results" / "filippeschi2021"
+
+
+def test_continuous_joints_carry_the_collision_meshes_on_constant_offsets(tmp_path):
+    """Rule: a continuous joint is a revolute joint of range ±2π, moved as the URDF moves it.
+
+    Pinocchio stores a continuous joint as (cos q, sin q); each collision mesh still rides on
+    one of our frames through a constant transform (to 1e-9), and the chain's flange equals
+    the shipped UR10's, whose joints are the same but revolute.
+    """
+    import numpy as np
+
+    from optdesign.collision.urdf_links import offset_spread, urdf_chain
+    from optdesign.robots import load_robot
+
+    _continuous_urdf(tmp_path)
+    robot = load_robot(_ur10_robot(tmp_path, "carm", urdf="urdf/carm.urdf"))
+    ur10 = load_robot("ur10")
+    np.testing.assert_allclose(robot.upper, ur10.upper, rtol=1e-10)
+    Q = robot.random_configurations(10, np.random.default_rng(3))
+    dp, dr = offset_spread(robot, urdf_chain(robot), Q)
+    assert dp < 1e-9 and dr < 1e-9
+    for q in Q:
+        np.testing.assert_allclose(robot.flange_pose(q), ur10.flange_pose(q), atol=1e-12)
