@@ -174,7 +174,7 @@ def test_a_robot_given_by_path_runs_nested_lifted_and_hopping(tmp_path):
 
 
 def test_a_robot_given_by_path_runs_the_exact_judge(tmp_path):
-    """Rule: the exact judge runs on a robot given by path.
+    """Rule: the exact judge and ``evaluate`` run on a robot given by path.
 
     The path is relative to the current folder; the robot a copy of the shipped Panda under
     another name, judged over two designs.
@@ -193,6 +193,9 @@ def test_a_robot_given_by_path_runs_the_exact_judge(tmp_path):
     assert r.returncode == 0, r.stderr
     rec = json.loads((tmp_path / "results" / "ex" / "mypanda.json").read_text())
     assert rec["exact"]["evaluations"] >= 2
+    r = cli("evaluate", "ex", "--robot", "robots/mypanda.toml", "--design", "x_s=0.5",
+            "y_s=0.3", "z_s=0.0", "x_G=0", "y_G=0", "z_G=0.1", cwd=tmp_path)
+    assert r.returncode == 0 and r.stdout.startswith("mypanda: M = "), r.stdout + r.stderr
 
 
 def test_a_moved_results_folder_of_a_continuous_urdf_robot_still_checks(tmp_path):
