@@ -23,6 +23,7 @@ from optdesign.cli import (
     bench,
     collide,
     export,
+    init,
     models,
     reference,
     simulate,
@@ -41,7 +42,7 @@ INPUT_ERRORS = (OptdesignError, OSError)
 INTERNAL = 3
 
 #: The command modules, each with its ``COMMANDS``, in the order of ``optdesign --help``.
-COMMAND_GROUPS = (models, study, collide, export, simulate, sweep, view, reference, bench)
+COMMAND_GROUPS = (init, models, study, collide, export, simulate, sweep, view, reference, bench)
 
 
 def commands() -> tuple[Command, ...]:

@@ -113,9 +113,10 @@ def _evaluate(args) -> int:
     from optdesign.study.evaluator import NestedEvaluator
 
     study = load_study(args.study)
-    if args.robot not in study.robots:
+    robot = study.robot_name(args.robot)
+    if robot is None:
         raise InputError(f"--robot {args.robot!r} not in the study's {list(study.robots)}")
-    ev = NestedEvaluator(study, args.robot)
+    ev = NestedEvaluator(study, robot)
     named = {}
     for item in args.design:
         k, sep, v = item.partition("=")
@@ -130,7 +131,7 @@ def _evaluate(args) -> int:
         named[k] = val
     e, reasons = ev.evaluate_with_reasons(ev.vector(named))
     n = len(ev.points.names)
-    print(f"{args.robot}: M = {e.M:.6g}, ε₂₁ = {e.epsilon:.4g}, feasible points "
+    print(f"{robot}: M = {e.M:.6g}, ε₂₁ = {e.epsilon:.4g}, feasible points "
           f"{int(e.feasible.sum())}/{n}")
     print("| point | λ | μ̃ | κ | feasible |")
     print("|---|---|---|---|---|")

@@ -21,7 +21,7 @@ def _sweep_args(p: argparse.ArgumentParser) -> None:
 
 
 def _sweep(args) -> int:
-    from optdesign.config import REPO_ROOT
+    from optdesign.config import project_dir
     from optdesign.optimize.executor import make_executor
     from optdesign.sweep.runner import run_sweep
     from optdesign.sweep.spec import load_sweep
@@ -41,7 +41,7 @@ def _sweep(args) -> int:
         print(f"note: sweep {sweep.name} is a large run: {len(cells)} cells, about {n:,} NLP "
               f"solves expected (more than {NOTICE_SOLVES:,}); Ctrl-C stops it, the same "
               "command resumes", file=sys.stderr)
-    out = Path(args.out) if args.out else REPO_ROOT / "results" / "sweeps" / sweep.name
+    out = Path(args.out) if args.out else project_dir() / "results" / "sweeps" / sweep.name
     command = "optdesign " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["sweep"] else \
         f"optdesign sweep {args.sweep}"
     with make_executor(args.workers, args.scheduler) as executor:

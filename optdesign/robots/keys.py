@@ -76,6 +76,9 @@ URDF = declare("robot", "urdf", (
         "robot file."),
     Key("base_link", "string", "The URDF link that is the base frame Σ_0."),
     Key("flange_link", "string", "The URDF link that is the flange (T_p starts there)."),
+    Key("srdf", "string", 'The robot\'s SRDF (as MoveIt writes it): its disable_collisions '
+        'pairs are left out of the self-collision check; "example-robot-data:<path>" or a '
+        "path relative to the robot file.", default=ABSENT),
 ), 'The URDF a chain with convention = "urdf" is read from.')
 
 __all__ = ["DESIGN", "DYNAMICS", "INDEX", "JOINT", "REQUIRED", "TOOL", "TOP", "URDF"]

@@ -17,8 +17,10 @@ from optdesign.results_format.files import json_text, write_atomic
 
 
 def results_dir(name: str) -> Path:
-    """The default results folder of the scenario ``name``."""
-    return REPO_ROOT / "results" / "sim" / name
+    """The default results folder of the scenario ``name``: under the current folder."""
+    from optdesign.config import project_dir
+
+    return project_dir() / "results" / "sim" / name
 
 
 def repo_relative(path: str | Path) -> str:

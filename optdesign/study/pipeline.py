@@ -22,11 +22,14 @@ The run claims ``<out>`` first (:func:`~optdesign.results_format.output.claim_ou
 folder optdesign did not write is never replaced, one it wrote only with ``force``, and a
 second run into the same folder fails at once while the first holds its lock.
 
-A robot the study reads from its own ``robots/`` folder (a sweep cell's ``robot.<name>.``
-override, :attr:`~optdesign.study.config.Study.robot_files`) is copied into
-``<out>/robots/<name>.toml``; its record names that copy in ``robot_file`` (the readers
-load it, :func:`optdesign.results_format.record_robot`) and ``provenance.json`` holds its
-text under ``robot_files``. The copied ``study.toml`` beside it resolves it the same way.
+A robot whose file is not shipped data (a project's ``robots/``, a sweep cell's
+``robot.<name>.`` override, a path; :attr:`~optdesign.study.config.Study.robot_files`) is
+copied into ``<out>/robots/<name>.toml`` with the URDF, SRDF and meshes it reads
+(:func:`optdesign.robots.urdf_files.bundle_robot`; example-robot-data's files stay
+references); its record names that copy in ``robot_file`` (the readers load it,
+:func:`optdesign.results_format.record_robot`) and ``provenance.json`` holds its text and
+where each file came from under ``robot_files``. The copied ``study.toml`` beside it names
+its robots by name, so it resolves them the same way: the folder can be moved.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ from optdesign.optimize.checkpoint import CheckpointStore
 from optdesign.optimize.executor import Executor
 from optdesign.results_format.output import CHECKPOINTS, claim_output, replace_folder
 from optdesign.study.config import Study
-from optdesign.study.inherit import study_text
+from optdesign.study.inherit import results_study_text
 from optdesign.study.run import run_robot
 from optdesign.study.sensitivity import DEFAULT_KAPPAS, write_sensitivity
 
@@ -75,10 +78,10 @@ def with_overrides(study: Study, *, seed: int | None = None, starts: int | None 
             raise InputError(f"--starts must be in [{lo}, {hi}], got {starts}")
         study = study.with_overrides(multistart=replace(study.multistart, starts=starts))
     if robots:
-        unknown = [r for r in robots if r not in study.robots]
+        unknown = [r for r in robots if study.robot_name(r) is None]
         if unknown:
             raise InputError(f"--robots {unknown} not in the study's {list(study.robots)}")
-        study = study.with_overrides(robots=tuple(robots))
+        study = study.with_overrides(robots=tuple(study.robot_name(r) for r in robots))
     return study
 
 
@@ -132,15 +135,16 @@ def _write_study(study: Study, out: Path, tmp: Path, *, executor: Executor, figu
     _clear_partial(tmp, keep_checkpoints=not fresh)
     tmp.mkdir(parents=True, exist_ok=True)
     store = CheckpointStore(tmp / CHECKPOINTS) if resume else None
-    local = study.local_robots()  # the study's own robots/ files travel with its results
-    robots = {}
-    for name, f in local.items():
-        text = Path(f).read_text()
-        robots[name] = {"file": f"{ROBOTS_FOLDER}/{name}.toml", "config_sha256": config_hash(text),
-                        "config": text}
+    from optdesign.robots.urdf_files import bundle_robot
     from optdesign.study.budget import budget_settings
 
-    study_toml = study_text(study.path, study.raw, study.bases)
+    local = study.local_robots()  # robot files that are not shipped travel with the results
+    robots = {}
+    for name, f in local.items():
+        rec = bundle_robot(Path(f), tmp / ROBOTS_FOLDER, name)
+        robots[name] = {**rec, "file": f"{ROBOTS_FOLDER}/{rec['file']}",
+                        "config_sha256": config_hash(rec["config"])}
+    study_toml = results_study_text(study)
     extra = {"budget": {"preset": study.budget, "settings": budget_settings(study)}}
     if robots:
         extra["robot_files"] = robots
@@ -148,9 +152,6 @@ def _write_study(study: Study, out: Path, tmp: Path, *, executor: Executor, figu
     write_json(tmp / FILE, provenance(study_toml, seed=study.seed, command=command_line,
                                       extra=extra))
     (tmp / "study.toml").write_text(study_toml, encoding="utf-8")
-    for name, f in local.items():
-        (tmp / ROBOTS_FOLDER).mkdir(exist_ok=True)
-        shutil.copy(f, tmp / ROBOTS_FOLDER / f"{name}.toml")
     records, timings = {}, {}
     t0 = time.perf_counter()
     for name in study.robots:
@@ -252,7 +253,7 @@ def run_robust_study(study: Study, out: Path | None = None, *, executor: Executo
         tmp = claim.scratch
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
-        study_toml = study_text(study.path, study.raw, study.bases)
+        study_toml = results_study_text(study)
         write_json(tmp / FILE, provenance(study_toml, seed=study.seed, command=command_line))
         (tmp / "study.toml").write_text(study_toml, encoding="utf-8")
         return _write_robust(study, out, tmp, executor=executor, figures=figures,
