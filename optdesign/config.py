@@ -92,7 +92,8 @@ def resolve_data_file(name_or_path: str | Path, kind: str, near: Path | None = N
     ``<kind>/``, then in the shipped data (:func:`search_dirs`). A relative path is
     taken against ``near`` (the folder of the file that names it) when it exists there, else
     against the current folder, else against the shipped data folder (records store shipped
-    files as ``patient/average.toml``).
+    files as ``patient/average.toml``); a relative path without ``.toml`` that is no file
+    there is a name in a sub-folder of ``<kind>/`` (``variants/chest_small``).
 
     Raises:
         ConfigError: If neither a file of that name nor the path exists; the message lists
@@ -106,10 +107,11 @@ def resolve_data_file(name_or_path: str | Path, kind: str, near: Path | None = N
             if (root / p).is_file():
                 p = root / p
                 break
-    if is_path or p.exists():
-        if not p.is_file():
-            raise ConfigError(p, "<file>", "an existing TOML file", "no such file")
+    if p.is_file():
         return p
+    if p.suffix == ".toml" or p.exists() or p.is_absolute():
+        raise ConfigError(p, "<file>", "an existing TOML file", "no such file")
+    # a name with a folder (``variants/chest_small``) is a name in a sub-folder of <kind>/
     for d in search_dirs(kind, near):
         if (d / f"{name_or_path}.toml").is_file():
             return d / f"{name_or_path}.toml"
