@@ -99,7 +99,10 @@ def checked_sets(monkeypatch, tmp_path):
     (tmp_path / "budgeted.toml").write_text(
         (REPO_ROOT / "studies" / "ur10_example.toml").read_text()
         + '\n[budget]\npreset = "quick"\n')
-    for f in [*glob.glob(str(REPO_ROOT / "studies" / "*.toml")), tmp_path / "budgeted.toml"]:
+    (tmp_path / "exchanging.toml").write_text(
+        (REPO_ROOT / "studies" / "ur10_example.toml").read_text() + "\n[exchange]\nelites = 2\n")
+    for f in [*glob.glob(str(REPO_ROOT / "studies" / "*.toml")), tmp_path / "budgeted.toml",
+              tmp_path / "exchanging.toml"]:
         load_study(f)
     for f in [*glob.glob(str(REPO_ROOT / "studies" / "sweeps" / "*.toml")),
               tmp_path / "zipped.toml"]:
@@ -114,7 +117,7 @@ def test_reference_lists_exactly_the_keys_the_loaders_accept(checked_sets):
     """Rule: each table a loader checks is a declared table; each declared table is checked.
 
     Loading every shipped robot, patient, study, sweep and torque-control scenario file
-    (and three files with the tables none of them has), every set of keys passed to
+    (and four files with the tables none of them has), every set of keys passed to
     ``unknown_keys`` is the key set of a declared table (so the reference has every key a
     loader accepts), and every declared table's key set is one of them (so it lists no key
     a loader rejects).

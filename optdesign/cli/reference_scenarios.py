@@ -19,22 +19,33 @@ FOLDER = ("studies", "sim")
 
 _F = FILE
 TOP = declare(_F, "", (
-    Key("name", "string", "The scenario's name (results/sim/<name>)."),
-    Key("title", "string", "One line on what the scenario shows.", default=""),
-    Key("source", "string", "Where its settings come from.", default=""),
-    Key("kind", "string", 'The reference: "line", "self_rotation" or "examination" (the '
-        "table of that name)."),
-    Key("robot", "string", "The robot file of the plant.", default="panda_axis"),
-    Key("design", "string", "The design record simulated (results/<study>/<robot>.json)."),
-    Key("duration", "number", "Simulated time.", "s"),
+    Key("family", "string", 'The control family that simulates the scenario: "torque" for '
+        "these files (a name of the family registry)."),
+    Key("kind", "string", 'What the family simulates: "line", "self_rotation" or '
+        '"examination" (the reference table of that name).'),
+    Key("title", "string", "One line on what the scenario shows (free text for the report).",
+        default=""),
+    Key("source", "string", "Where its settings come from (free text for the report).",
+        default=""),
+    Key("notes", "string", "Further remarks (free text for the report).", default=""),
+    Key("duration_s", "number", "Simulated time (at most 3600 s and 20,000,000 steps of "
+        "plant.timestep); the examination's is an upper bound, its run lasts as long as its "
+        "legs and presses.", "s"),
+    Key("robot", "string", 'The chain of robots/ simulated: "panda_axis" puts a record of '
+        "the Panda on the linear axis at q0 = 0; a record of another robot is simulated as it "
+        "is, robot naming it.", default="panda_axis"),
+    Key("record", "string", "The study's design record the scenario simulates "
+        "(results/<study>/<robot>.json, relative to the repository or absolute; must exist)."),
     Key("plant", "table", "The MuJoCo plant (see [plant]).", default={}),
     Key("skin", "table", "The skin contact model (see [skin]).", default={}),
     Key("controller", "table", "The torque controller (see [controller])."),
     Key("axis", "table", "The linear axis' control (see [axis]).", default={}),
-    Key("force", "table", "The contact-force regulation (see [force]).", default={}),
+    Key("force", "table", "The force control along the probe axis (see [force]).",
+        default={}),
     Key("jla", "table", "Joint-limit avoidance (see [jla]).", default={}),
     Key("cases", "array of tables", "Runs that vary the controller (see cases[]); the first "
-        "is the main run.", default=ABSENT),
+        'is the main run. Absent: one case "main" with the controller\'s mode.',
+        default=ABSENT),
     Key("line", "table", 'The reference of kind = "line" (see [line]).', default=ABSENT),
     Key("self_rotation", "table", 'The reference of kind = "self_rotation" (see '
         "[self_rotation]).", default=ABSENT),
@@ -48,8 +59,11 @@ PLANT = declare(_F, "plant", (
         default="implicitfast"),
     Key("limit_reflex_deg", "number", "Margin to a joint limit at which the limit reflex "
         "acts.", "deg", ABSENT),
-    Key("record_every", "integer", "Steps between two recorded samples of trajectory.npz.",
-        default=1),
+    Key("record_every", "integer", "Steps between two recorded samples of trajectory.npz "
+        "(the metrics use every step).", default=1),
+    Key("link_contacts", "boolean", "MuJoCo's contacts on between the robot's links (bracket "
+        "included) and the chest and the table, and between the probe and the table; false: "
+        "MuJoCo's collision detection is off.", default=False),
 ), "The MuJoCo plant.")
 
 SKIN = declare(_F, "skin", dataclass_keys(SkinModel), "The skin under the probe.")
@@ -59,9 +73,10 @@ CONTROLLER = declare(_F, "controller", (
     Key("K_p", "list of 6 numbers", "Task-space stiffness (3 translations, 3 rotations).",
         "N/m, Nm/rad"),
     Key("K_d_factor", "number", "Task damping K_d = factor · sqrt(K_p)."),
-    Key("K_p_null", "list of 8 numbers", "Null-space joint stiffness.", "Nm/rad, N/m"),
-    Key("K_d_null_factor", "list of 8 numbers", "Null-space damping = factor · "
-        "sqrt(K_p_null)."),
+    Key("K_p_null", "list of numbers", "Null-space joint stiffness, one per joint of the "
+        "simulated chain.", "Nm/rad, N/m"),
+    Key("K_d_null_factor", "list of numbers", "Null-space damping = factor · "
+        "sqrt(K_p_null) (as many as K_p_null)."),
     Key("damping", "string", '"velocity" or "velocity_error".', default="velocity"),
 ), "The torque controller (paper 000's gains).")
 
@@ -74,10 +89,31 @@ AXIS = declare(_F, "axis", (
 ), "The linear axis under the arm.")
 
 FORCE = declare(_F, "force", (
-    Key("k_f", "number", "Force-to-set-point gain.", "m/N", 0.01),
-    Key("release_time", "number", "Time to release the contact force.", "s", 0.3),
-    Key("max_depth", "number", "Bound on the set-point offset into the skin.", "m", 0.08),
-), "The contact-force regulation.")
+    Key("law", "string", '"setpoint": the impedance set-point moves along the probe axis to '
+        'regulate the push; "explicit": a PI force controller along the probe axis with a '
+        'contact switch (needs controller.mode = "redundant" and no plant.limit_reflex_deg).',
+        default="setpoint"),
+    Key("k_f", "number", "Setpoint law: set-point speed along the probe axis per newton of "
+        "force error.", "m/(N s)", 0.01),
+    Key("release_time", "number", "Time constant of the set-point's return to the surface "
+        "after a press.", "s", 0.3),
+    Key("max_depth", "number", "Bound on the set-point's offset along the probe axis.", "m",
+        0.08),
+    Key("k_p", "number", "Explicit law: proportional gain on the force error (non-negative).",
+        "N/N", 0.0),
+    Key("k_i", "number", "Explicit law: integral gain on the force error, once the ramp is "
+        "done (non-negative).", "1/s", 0.0),
+    Key("D_f", "number", "Explicit law: damping along the probe axis (non-negative).",
+        "N s/m", 0.0),
+    Key("ramp_time", "number", "Explicit law: duration of the minimum-jerk ramp of the wanted "
+        "force after the touch.", "s", 0.5),
+    Key("touch_force", "number", "Explicit law: the push that counts as a touch and switches "
+        "the approach to force control.", "N", 1.0),
+    Key("approach_speed", "number", "Explicit law: the set-point's speed along the probe axis "
+        "before the touch.", "m/s", 0.02),
+    Key("integral_limit", "number", "Explicit law: bound on the integral term k_i ∫ (f_r − f) "
+        "(anti-windup).", "N", 6.0),
+), "Force control along the probe axis.")
 
 JLA = declare(_F, "jla", (
     Key("D", "number", "Shape of the joint-limit avoidance potential.", "-", 2.0),
@@ -94,7 +130,8 @@ LINE = declare(_F, "line", (
     Key("direction", "[x, y, z]", "Direction of the motion (non-zero)."),
     Key("length", "number", "Length of the line.", "m"),
     Key("t_start", "number", "When the motion starts.", "s"),
-    Key("move_time", "number", "Duration of the motion (t_start + move_time ≤ duration).",
+    Key("move_time", "number", "Duration of the motion (t_start + move_time ≤ "
+        "duration_s).",
         "s"),
     Key("ready", "list of 7 numbers", "The arm's configuration before the motion.", "rad"),
 ), 'The reference of kind = "line".')
@@ -116,6 +153,16 @@ EXAMINATION = declare(_F, "examination", (
     Key("joint_speed", "number", "Mean speed of the largest joint move per leg.", "rad/s"),
     Key("settle_time", "number", "The force is judged over the last settle_time of each "
         "press.", "s", 1.0),
+    Key("require_buildable", "boolean", "The record must have the buildable verdict of "
+        "optdesign collide and every transition used must be verified free.", default=True),
+    Key("reach_time", "number", "Acceptance: the push reaches force ± band within reach_time "
+        "of the touch.", "s", 1.0),
+    Key("band", "number", "Acceptance: the band about force the push stays in after "
+        "reach_time, and the largest overshoot allowed.", "N", 1.0),
+    Key("rms_max", "number", "Acceptance: the largest RMS force error over the rest of the "
+        "press.", "N", 0.5),
+    Key("torque_fraction_max", "number", "Bound on every joint's peak |torque| / its limit "
+        "during the examination.", "-", 0.8),
 ), 'The reference of kind = "examination".')
 
 CASE = declare(_F, "cases[]", (
