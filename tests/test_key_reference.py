@@ -5,6 +5,7 @@ import glob
 import pytest
 
 from optdesign.cli import main
+from optdesign.cli import reference_admittance as admittance
 from optdesign.cli import reference_scenarios as scenarios
 from optdesign.cli.reference import DEFAULT_OUT, render
 from optdesign.config import REPO_ROOT, Table, load_toml
@@ -110,17 +111,20 @@ def checked_sets(monkeypatch, tmp_path):
     for f in glob.glob(str(REPO_ROOT.joinpath(*scenarios.FOLDER) / "*.toml")):
         if load_toml(f).get("kind") in SCENARIO_KINDS:  # the torque loader's files
             scenarios.LOADER(f)
+    for f in glob.glob(str(REPO_ROOT.joinpath(*admittance.FOLDER) / "*.toml")):
+        if load_toml(f).get("family") == admittance.FAMILY:
+            admittance.LOADER(f)
     return set(seen)
 
 
 def test_reference_lists_exactly_the_keys_the_loaders_accept(checked_sets):
     """Rule: each table a loader checks is a declared table; each declared table is checked.
 
-    Loading every shipped robot, patient, study, sweep and torque-control scenario file
-    (and four files with the tables none of them has), every set of keys passed to
-    ``unknown_keys`` is the key set of a declared table (so the reference has every key a
-    loader accepts), and every declared table's key set is one of them (so it lists no key
-    a loader rejects).
+    Loading every shipped robot, patient, study, sweep and scenario file (torque-control
+    and admittance; and four files with the tables none of them has), every set of keys
+    passed to ``unknown_keys`` is the key set of a declared table (so the reference has
+    every key a loader accepts), and every declared table's key set is one of them (so it
+    lists no key a loader rejects).
     """
     declared = {frozenset(t.names) for t in TABLES.values() if t is not sweep_keys.AXIS}
     declared.discard(frozenset())  # tables whose keys are all named by the file
