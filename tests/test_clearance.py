@@ -319,7 +319,7 @@ def test_self_proxy_is_conservative(robot):
      "a results folder path (string)"),
     ("min_clearance = 0.03\nmargin = 0.1\n", "clearance.margin", None),
     ("min_clearance = 0.03\nnlp_max_wall_time = -1\n", "clearance.nlp_max_wall_time",
-     "a positive number"),
+     "a number in [0.001, 3600]"),
     ("min_clearance = 0.03\nself_collision = 1\n", "clearance.self_collision",
      "true or false"),
     ("min_clearance = 0.03\nself_clearance = -0.01\n", "clearance.self_clearance",

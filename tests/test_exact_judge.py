@@ -163,7 +163,8 @@ def test_no_restart_once_every_point_passes(ur5p1):
 def test_each_failing_point_of_a_design_that_cannot_be_built_is_drawn(tmp_path):
     """Rule: each point a final (non-buildable) exact design fails is drawn.
 
-    At its nearest candidate, which does not pass (a contact or a shortfall).
+    At its nearest candidate, which does not pass (a contact, a shortfall, or no lift
+    off the skin that the transitions could start from).
     """
     import json
     import shutil
@@ -182,4 +183,5 @@ def test_each_failing_point_of_a_design_that_cannot_be_built_is_drawn(tmp_path):
     assert {f["point"] for f in figures} == failing
     for f in figures:
         assert (tmp_path / f["file"]).stat().st_size > 10_000
-        assert f["reason"] and (f["clearance"] <= 0.0 or "<" in f["reason"])
+        assert f["reason"] and (f["clearance"] <= 0.0 or "<" in f["reason"]
+                                or "no usable lift" in f["reason"])

@@ -97,7 +97,7 @@ def inputs(tmp_path) -> dict:
     (base / "robots").mkdir(parents=True)
     for name in ("ur5", "ur5b"):
         shutil.copy(REPO_ROOT / "robots" / "ur5.toml", base / "robots" / f"{name}.toml")
-    study = (REPO_ROOT / "studies" / "filippeschi2021.toml").read_text()
+    study = (REPO_ROOT / "studies" / "filippeschi2021_paper.toml").read_text()
     (base / "study.toml").write_text(study.split("[published]")[0])
     for p in ("pa", "pb"):
         shutil.copy(REPO_ROOT / "patient" / "average.toml", tmp_path / f"{p}.toml")
@@ -189,7 +189,7 @@ def test_the_checkpoint_key_holds_the_contents_of_the_robot_and_patient_files(tm
     (tmp_path / "robots").mkdir()
     shutil.copy(REPO_ROOT / "robots" / "ur5.toml", tmp_path / "robots" / "ur5.toml")
     shutil.copy(REPO_ROOT / "patient" / "average.toml", tmp_path / "p.toml")
-    text = (REPO_ROOT / "studies" / "filippeschi2021.toml").read_text().split("[published]")[0]
+    text = (REPO_ROOT / "studies" / "filippeschi2021_paper.toml").read_text().split("[published]")[0]
     text = text.replace('robots = ["ur5", "ur5p1", "panda"]', 'robots = ["ur5"]')
     text = text.replace('patient = "average"', f'patient = "{tmp_path / "p.toml"}"')
     assert f'patient = "{tmp_path / "p.toml"}"' in text

@@ -69,11 +69,11 @@ def export_record(results_dir: str | Path, robot_name: str, out_dir: str | Path 
     outputs = [n for f, n in (("urdf", f"{robot_name}.urdf"), ("mjcf", f"{robot_name}_scene.xml"))
                if f in formats] + ["configurations.json", "meshes"]
     with claim_output(out, force=force, whole=False, outputs=outputs):
-        out.mkdir(parents=True, exist_ok=True)
-        _write_provenance(out, results_dir, path, formats, command)
         # a study's default exports share one copy of the meshes, RESULTS_DIR/meshes
         shared = results_dir / MESHES if out_dir is None else None
-        return _write_atomically(out, robot, rec, robot_name, formats, shared)
+        written = _write_atomically(out, robot, rec, robot_name, formats, shared)
+        _write_provenance(out, results_dir, path, formats, command)
+        return written
 
 
 def _write_provenance(out: Path, results_dir: Path, path: Path, formats, command: str) -> None:
@@ -96,10 +96,12 @@ def _write_atomically(out: Path, robot, rec, robot_name: str, formats,
 
     ``shared``: the study's shared mesh folder, else the meshes go to ``out/meshes``.
     """
+    out.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
     try:
         meshes = shared if shared is not None else work / MESHES
         written = _write_export(work, robot, rec, robot_name, formats, meshes)
+        out.mkdir(exist_ok=True)
         for f in written:
             _replace(f, out / f.name)
         if (work / MESHES).is_dir():

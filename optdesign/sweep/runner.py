@@ -54,6 +54,8 @@ def kept_files(folder: Path, robots: list[str]) -> set[Path]:
     keep = {folder / "row.json", *(results / f for f in KEPT_RESULTS)}
     for name in robots:
         path = results / f"{name}.json"
+        if not path.is_file():  # a robot without a record (its study failed): nothing to keep
+            continue
         rec = read_json(path)
         keep.add(path)
         if "robot_file" in rec:
