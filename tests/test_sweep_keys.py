@@ -189,7 +189,8 @@ def test_the_checkpoint_key_holds_the_contents_of_the_robot_and_patient_files(tm
     (tmp_path / "robots").mkdir()
     shutil.copy(REPO_ROOT / "robots" / "ur5.toml", tmp_path / "robots" / "ur5.toml")
     shutil.copy(REPO_ROOT / "patient" / "average.toml", tmp_path / "p.toml")
-    text = (REPO_ROOT / "studies" / "filippeschi2021_paper.toml").read_text().split("[published]")[0]
+    text = (REPO_ROOT / "studies" / "filippeschi2021_paper.toml").read_text()
+    text = text.split("[published]")[0]
     text = text.replace('robots = ["ur5", "ur5p1", "panda"]', 'robots = ["ur5"]')
     text = text.replace('patient = "average"', f'patient = "{tmp_path / "p.toml"}"')
     assert f'patient = "{tmp_path / "p.toml"}"' in text
