@@ -101,6 +101,42 @@ def test_null_space_torque_makes_no_task_force(design, rng):
         assert np.abs(Jpa.T @ kernels.projected(Ja, tau[1:])).max() < zero
 
 
+def test_projector_at_a_singularity_is_finite_and_passes_the_lost_direction(rng):
+    """Projector at a singularity is finite and passes the lost direction.
+
+    Rule (singularity-robust projector): at a rank-deficient J (two equal rows) the compiled
+    ℵ τ is finite and passes τ's part along the joint motion J has lost unchanged, where
+    eq. 5's (J Jᵀ)⁻¹ does not exist.
+    """
+    J = rng.normal(size=(6, 6))
+    J[5] = J[4]
+    tau = rng.normal(size=6)
+    out = kernels.projected(J, tau)
+    lost = np.linalg.svd(J)[2][-1]  # J lost = 0
+    assert np.isfinite(out).all()
+    assert abs(lost @ out - lost @ tau) < 1e-9
+
+
+def test_mujoco_instability_warning_is_a_divergence(design):
+    """MuJoCo instability warning is a divergence.
+
+    Rule (divergence in every path): a non-finite control, which MuJoCo zeroes with a
+    warning instead of failing, stops the run with SimulationDiverged naming MuJoCo's
+    warning (the compiled fully redundant loop).
+    """
+    model = design["model"]
+    q0 = design["configs"]["E4"]
+    p0, R0 = model.pose(q0)
+    ref = line(p0, R0, [0, 1, 0], 0.1, 0.1, 0.5, 1.0, q0, 1e-3)
+    ref.p[500:] = np.nan  # a non-finite set-point from 0.5 s on
+    ctl = Controller("redundant", Gains(K_P, 2.2 * np.sqrt(K_P), K_P_NULL, K_D_NULL),
+                     model.lower, model.upper)
+    with pytest.raises(SimulationDiverged) as exc:
+        run(_plant(design), model, ctl, ref, q0)
+    assert "MuJoCo: non-finite control" in str(exc.value)
+    assert 0.5 <= exc.value.t < 0.52
+
+
 def test_adaptive_jla_gain_is_zero_inside_and_linear_to_the_limit():
     """Adaptive jla gain is zero inside and linear to the limit.
 

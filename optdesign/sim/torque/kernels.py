@@ -1,8 +1,8 @@
 """Compiled inner-loop pieces of the controllers (the 1 kHz loop's hot spots).
 
 :func:`projected` is ``ℵ τ`` of :func:`.laws.null_projector` without forming ℵ:
-``τ − Jᵀ (J Jᵀ)⁻¹ J τ``; ``tests/test_control_laws.py`` checks it against the readable
-version.
+``τ − Jᵀ (J Jᵀ)⁻¹ J τ``; ``tests/test_sim_torque.py`` checks it against the readable
+version away from singularities, and that it stays finite at one.
 """
 
 from __future__ import annotations
@@ -12,6 +12,34 @@ import numpy as np
 
 from optdesign.sim.torque.skin import skin_kernel
 
+#: Near a singularity ``J Jᵀ`` loses its inverse and ℵ is not defined; the projector then
+#: uses ``(J Jᵀ + λ² I)⁻¹`` (damped least squares with variable damping): λ² grows from 0
+#: at the smallest Cholesky pivot ``SINGULAR_PIVOT`` to ``SINGULAR_DAMPING²`` at 0. Away
+#: from the singularities ℵ is eq. 5's exactly; near one it passes the null-space torque
+#: in the direction the task has lost (the joint motion that does not move the probe),
+#: which the task's stiffness no longer holds.
+SINGULAR_PIVOT = 1e-4     # [m² or rad²]: σ_min of J about 0.01
+SINGULAR_DAMPING = 0.01   # λ at the singularity [m or rad]
+
+
+@nb.njit(cache=True)
+def _cholesky(A, lam2):  # pragma: no cover - compiled
+    """``(L, smallest pivot)`` of ``A + lam2 I = L Lᵀ`` (pivots clamped at 0)."""
+    m = A.shape[0]
+    L = np.zeros((m, m))
+    low = np.inf
+    for r in range(m):
+        for c in range(r + 1):
+            acc = A[r, c] + (lam2 if r == c else 0.0)
+            for k in range(c):
+                acc -= L[r, k] * L[c, k]
+            if r == c:
+                low = min(low, acc)
+                L[r, c] = np.sqrt(max(acc, 1e-300))
+            else:
+                L[r, c] = acc / L[c, c]
+    return L, low
+
 
 @nb.njit(cache=True)
 def projected(J, tau):  # pragma: no cover - compiled
@@ -19,7 +47,8 @@ def projected(J, tau):  # pragma: no cover - compiled
 
     Written out for the small sizes of the loop (J is m×n, m ≤ 6): ``J Jᵀ`` by loops and
     solved by Cholesky (it is symmetric positive definite for a J of full row rank); BLAS
-    and LAPACK calls cost more than the arithmetic here.
+    and LAPACK calls cost more than the arithmetic here. Near a singularity (a pivot below
+    :data:`SINGULAR_PIVOT`) ``J Jᵀ + λ² I`` is solved instead (:data:`SINGULAR_DAMPING`).
     """
     m, n = J.shape
     A = np.empty((m, m))
@@ -34,13 +63,10 @@ def projected(J, tau):  # pragma: no cover - compiled
             for k in range(n):
                 acc += J[r, k] * J[c, k]
             A[r, c] = acc
-    L = np.zeros((m, m))  # A = L Lᵀ
-    for r in range(m):
-        for c in range(r + 1):
-            acc = A[r, c]
-            for k in range(c):
-                acc -= L[r, k] * L[c, k]
-            L[r, c] = np.sqrt(acc) if r == c else acc / L[c, c]
+    L, low = _cholesky(A, 0.0)
+    if low < SINGULAR_PIVOT:
+        lam2 = SINGULAR_DAMPING ** 2 * (1.0 - max(low, 0.0) / SINGULAR_PIVOT)
+        L, low = _cholesky(A, lam2)
     y = np.empty(m)
     for r in range(m):  # L z = b
         acc = b[r]

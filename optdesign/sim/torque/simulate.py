@@ -3,9 +3,10 @@
 Each step: measure ``(q, q̇)`` and the skin's force on the probe (the F/T sensor) from the
 plant, update the controller's model, compute the torques, step the plant. Every step is
 recorded (``t, q, dq, tau, x, x_des, f_contact``: the format of ``trajectory.npz``,
-:mod:`optdesign.sim.trajectory`). A run that diverges (a non-finite state, or a joint speed above
-``max_speed``) stops with :class:`SimulationDiverged`, naming the time and the state; no
-result of it is written.
+:mod:`optdesign.sim.trajectory`). A run that diverges (a non-finite state, a joint speed above
+``max_speed``, or MuJoCo's warning of a non-finite control or acceleration, after which it
+zeroes the controls or resets the state) stops with :class:`SimulationDiverged`, naming the
+time and the state; no result of it is written.
 """
 
 from __future__ import annotations
@@ -21,6 +22,26 @@ from optdesign.sim.trajectory import Trajectory
 #: Joint speed [rad/s] (or [m/s] for the axis) above which a run is taken as diverged:
 #: about 4× the Panda's joint speed limits (2.2–2.6 rad/s).
 MAX_SPEED = 10.0
+
+
+#: MuJoCo's warnings that a step left the physical range (it then zeroes the controls or
+#: resets the state to the model's reference, which a speed bound alone would not see).
+_UNSTABLE = {"non-finite control": "mjWARN_BADCTRL", "non-finite acceleration": "mjWARN_BADQACC",
+             "non-finite position": "mjWARN_BADQPOS", "non-finite velocity": "mjWARN_BADQVEL"}
+
+
+def _warnings(data):
+    """``(name, counter)`` of MuJoCo's instability warnings of ``data`` (live views)."""
+    import mujoco
+
+    return [(why, data.warning[getattr(mujoco.mjtWarning, w)]) for why, w in _UNSTABLE.items()]
+
+
+def _check(warnings, t, q, dq):
+    """Raise :class:`SimulationDiverged` if one of MuJoCo's ``warnings`` was counted."""
+    for why, w in warnings:
+        if w.number:
+            raise SimulationDiverged(t, q.copy(), dq.copy(), f"MuJoCo: {why}")
 
 
 class SimulationDiverged(OptdesignError):
@@ -116,6 +137,7 @@ def _redundant_loop(plant, model, controller, reference, max_speed, progress, ar
     cvel, body_com = d.cvel[body], d.xipos[body]
     root_com = d.subtree_com[m.body_rootid[body]]
     ctrl, qpos, qvel = d.ctrl, d.qpos, d.qvel
+    warnings = _warnings(d)
     for i in range(N):
         q, dq = qpos, qvel  # views: read before mj_step2 changes them
         step1(m, d)
@@ -127,6 +149,7 @@ def _redundant_loop(plant, model, controller, reference, max_speed, progress, ar
         redundant_step(J, oMf[frame].homogeneous, q, dq, tau_comp, refs, i, par, state,
                        xpos, xmat, cvel, root_com, body_com, ctrl, wrench, rec)
         step2(m, d)
+        _check(warnings, i * dt, q, dq)
         if i % 10 == 0 and not (np.isfinite(dq).all() and np.abs(dq).max() < max_speed):
             q, dq = q.copy(), dq.copy()
             why = "non-finite state" if not np.isfinite(dq).all() else (
@@ -183,6 +206,7 @@ def run(plant, model, controller, reference, q0: np.ndarray, *, max_speed: float
     rp, rR, rv, rq, rf = reference.p, reference.R, reference.v, reference.q_ref, reference.f_d
     data = plant.data
     arm_only = controller.mode != "redundant"
+    warnings = _warnings(data)
     if not arm_only and reflex_margin is None:
         return _redundant_loop(plant, model, controller, reference, max_speed, progress,
                                (Q, DQ, TAU, TN, P, Rm, F, depth))
@@ -201,6 +225,7 @@ def run(plant, model, controller, reference, q0: np.ndarray, *, max_speed: float
         st = model.update(q, dq)
         tau = controller.torque(q, dq, st, rp[i], rR[i], rv[i], rq[i], rf[i], plant.push, dt)
         plant.step(tau)
+        _check(warnings, i * dt, q, dq)
         Q[i], DQ[i], TAU[i] = q, dq, data.actuator_force
         P[i], Rm[i], F[i] = st.p, st.R, plant.force
         if arm_only:
