@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <robot name="ur5p1_design">
-  <!-- optdesign export of 'ur5p1' with design x_G=0.131859, y_G=-0.147362, z_G=0.19084. Joints: the DH rows of robots/ur5p1.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
+  <!-- optdesign export of 'ur5p1' with design x_G=0.149421, y_G=-0.149969, z_G=0.200159. Joints: the DH rows of robots/ur5p1.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
   <link name="link_0">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 -3.1415926535895866" />
@@ -178,7 +178,7 @@
     <limit lower="-6.2831853071795862" upper="6.2831853071795862" effort="28" velocity="2" />
   </joint>
   <joint name="added_joint" type="revolute">
-    <origin xyz="0 0 0.19083954273846349" rpy="-1.5707963267948966 -0 0" />
+    <origin xyz="0 0 0.20015905382879817" rpy="-1.5707963267948966 -0 0" />
     <parent link="link_6" />
     <child link="link_7" />
     <axis xyz="0 0 1" />
@@ -186,21 +186,21 @@
   </joint>
   <link name="flange">
     <visual>
-      <origin xyz="0.065929410997163304 -0.073680893823217603 0" rpy="0.84086349820436823 1.5707963267948966 0" />
+      <origin xyz="0.074710667972096204 -0.074984591321692023 0" rpy="0.78722803459811574 1.5707963267948966 0" />
       <geometry>
-        <cylinder radius="0.02" length="0.19774287697938597" />
+        <cylinder radius="0.02" length="0.21170142034967995" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0.065929410997163304 -0.073680893823217603 0" rpy="0.84086349820436823 1.5707963267948966 0" />
+      <origin xyz="0.074710667972096204 -0.074984591321692023 0" rpy="0.78722803459811574 1.5707963267948966 0" />
       <geometry>
-        <cylinder radius="0.02" length="0.19774287697938597" />
+        <cylinder radius="0.02" length="0.21170142034967995" />
       </geometry>
     </collision>
     <inertial>
-      <origin xyz="0.065929410997163304 -0.073680893823217603 0" rpy="0.84086349820436823 1.5707963267948966 0" />
-      <mass value="0.186182" />
-      <inertia ixx="0.000625296" iyy="0.000625296" izz="3.72364e-05" ixy="0" ixz="0" iyz="0" />
+      <origin xyz="0.074710667972096204 -0.074984591321692023 0" rpy="0.78722803459811574 1.5707963267948966 0" />
+      <mass value="0.199324" />
+      <inertia ixx="0.000764367" iyy="0.000764367" izz="3.98649e-05" ixy="0" ixz="0" iyz="0" />
     </inertial>
   </link>
   <joint name="flange_joint" type="fixed">
@@ -228,7 +228,7 @@
     </inertial>
   </link>
   <joint name="G_joint" type="fixed">
-    <origin xyz="0.13185882199432661 -0.14736178764643521 0" rpy="1.5707963267948966 -0 0" />
+    <origin xyz="0.14942133594419241 -0.14996918264338405 0" rpy="1.5707963267948966 -0 0" />
     <parent link="flange" />
     <child link="G" />
   </joint>
