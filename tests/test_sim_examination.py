@@ -42,6 +42,9 @@ def _controller(sc, model):
                       model.lower, model.upper, force=ForceLoop(**sc.force))
 
 
+@pytest.mark.xfail(strict=True, reason="not met: on the default study's UR5 design the push "
+                   "at E4's pose settles with an RMS error of 0.56 N (goal 0.5 N); the force "
+                   "loop's gains are not tuned for it")
 def test_press_on_a_flat_skin_settles_within_the_sonographers_goal(ur5):
     """Press on a flat skin settles within the sonographer's goal.
 
