@@ -36,10 +36,11 @@ RESULTS = ROOT / "results" / "filippeschi2021_paper"
 ROBOTS = ["ur5", "ur5p1", "panda"]
 FOLDERS = [RESULTS, ROOT / "results" / "filippeschi2021"]
 #: Committed JSON files written by write_json: the records, summary.json and timings.json
-#: (collisions.json, clearance.json and infeasibility.json are written by their own
-#: commands' writers).
+#: (collisions.json, clearance.json, infeasibility.json and certificate.json are written
+#: by their own commands' writers).
 WRITTEN = [p for d in FOLDERS for p in sorted(d.glob("*.json"))
-           if p.stem not in ("collisions", "clearance", "provenance", "infeasibility")]
+           if p.stem not in ("collisions", "clearance", "provenance", "infeasibility",
+                             "certificate")]
 
 
 def record(name):

@@ -603,10 +603,8 @@ def load_study(name_or_path: str | Path, budget: str | None = None) -> Study:
         raise root.error("robots", "a non-empty list of robot names", repr(robots))
     robot_files = {}
     for r in robots:  # a robot's name becomes its record's and checkpoints' file names
-        if _is_name(r):
+        if _is_name(r):  # a robot file given by path is only read: its name is checked below
             plain_name(r, path, "robots", "robot name")
-        else:
-            contained_path(r, path, "robots", "robot name or file")
         try:
             file = resolve_data_file(r, "robots", near=path.parent)
             spec = read_chain_spec(file)
