@@ -107,6 +107,28 @@ def rotation_error(R_d, R):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
+def _with_null_space(J, F, q, dq, tau_comp, q_ref, K_p_null, K_d_null):  # pragma: no cover
+    """``(τ, τ_ℵ)``: ``τ = Jᵀ F + τ_ℵ + τ_comp`` with the null-space torque of eq. 5.
+
+    ``τ_ℵ`` is the projection (:func:`projected`) of the joint impedance
+    ``K_p,ℵ (q_ref − q) − K_d,ℵ q̇``; shared by :func:`redundant_torque` and
+    :func:`hybrid_torque`.
+    """
+    m, n = J.shape
+    null = np.empty(n)
+    for k in range(n):
+        null[k] = K_p_null[k] * (q_ref[k] - q[k]) - K_d_null[k] * dq[k]
+    tau_null = projected(J, null)
+    tau = np.empty(n)
+    for k in range(n):
+        acc = 0.0
+        for r in range(m):
+            acc += J[r, k] * F[r]
+        tau[k] = acc + tau_null[k] + tau_comp[k]
+    return tau, tau_null
+
+
+@nb.njit(cache=True)
 def redundant_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K_p_null,
                      K_d_null, depth, velocity_error):  # pragma: no cover - compiled
     """``τ = Jᵀ F + ℵ [K_p,null (q_ref − q) − K_d,null q̇] + τ_comp`` (paper 000 eqs. 3–5).
@@ -128,17 +150,7 @@ def redundant_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K
         F[r] = K_p[r] * e[r] - K_d[r] * xdot
         if velocity_error:
             F[r] += K_d[r] * v_d[r]
-    null = np.empty(n)
-    for k in range(n):
-        null[k] = K_p_null[k] * (q_ref[k] - q[k]) - K_d_null[k] * dq[k]
-    tau_null = projected(J, null)
-    tau = np.empty(n)
-    for k in range(n):
-        acc = 0.0
-        for r in range(m):
-            acc += J[r, k] * F[r]
-        tau[k] = acc + tau_null[k] + tau_comp[k]
-    return tau, tau_null
+    return _with_null_space(J, F, q, dq, tau_comp, q_ref, K_p_null, K_d_null)
 
 
 @nb.njit(cache=True)
@@ -169,17 +181,7 @@ def hybrid_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K_p_
     vz = xd[0] * R[0, 2] + xd[1] * R[1, 2] + xd[2] * R[2, 2]
     for i in range(3):
         F[i] += (f_cmd - D_f * vz - fz) * R[i, 2]
-    null = np.empty(n)
-    for k in range(n):
-        null[k] = K_p_null[k] * (q_ref[k] - q[k]) - K_d_null[k] * dq[k]
-    tau_null = projected(J, null)
-    tau = np.empty(n)
-    for k in range(n):
-        acc = 0.0
-        for r in range(m):
-            acc += J[r, k] * F[r]
-        tau[k] = acc + tau_null[k] + tau_comp[k]
-    return tau, tau_null
+    return _with_null_space(J, F, q, dq, tau_comp, q_ref, K_p_null, K_d_null)
 
 
 #: Entries of the force loop's state in :func:`redundant_step`: offset d [m], measured push
