@@ -51,6 +51,29 @@ def test_every_passed_point_is_free_on_the_exact_meshes_and_reaches_its_target(u
     assert e.M == pytest.approx(float(problem.points.lam @ e.mu), rel=1e-12)
 
 
+def test_clearances_beyond_enough_are_skipped_but_never_below_it(ur5p1):
+    """Rule: with ``enough``, a clearance below it is the exact one; above it, at least it.
+
+    Pairs whose bounding spheres are ``enough`` away are not measured; the judge's
+    shortfall only needs clearances below its requirement, so its verdicts are unchanged.
+    """
+    problem, _, judge = ur5p1
+    e = judge(UR5P1_DESIGN).evaluation
+    p_s, design = problem.split(UR5P1_DESIGN)
+    robot = Robot(problem.spec, design)
+    checker = CollisionChecker(build_robot_geometry(robot), build_scene(problem.patient, p_s))
+    obstacles = {"obstacles": ("chest", "table")}
+    for i in np.flatnonzero(e.feasible):
+        full = body_clearances(checker, e.q[i], obstacles)
+        for enough in (0.0, 0.03, 0.1):
+            part = body_clearances(checker, e.q[i], obstacles, enough)
+            for have, exact in zip(part, full):
+                if exact < enough:
+                    assert have == exact
+                else:
+                    assert have >= enough and have <= exact + 1e-12
+
+
 def test_the_exact_check_overrules_the_proxy(ur5p1):
     """Rule: the proxy's best candidate is rejected when FCL finds contact in it.
 

@@ -53,6 +53,7 @@ import fcl
 import numpy as np
 
 from optdesign.collision.geometry import RobotGeometry
+from optdesign.collision.meshes import shared_fcl_geometry
 from optdesign.collision.scene import Scene
 from optdesign.errors import OptdesignError
 from optdesign.kinematics.numeric import chain_frames
@@ -148,13 +149,13 @@ class CollisionChecker:
         self.geometry, self.scene = geometry, scene
         self.robot = geometry.robot
         parts = geometry.parts
-        self._objs = [fcl.CollisionObject(p.shape.fcl_geometry()) for p in parts]
+        self._objs = [fcl.CollisionObject(shared_fcl_geometry(p.shape)) for p in parts]
         self._env = {
             _CHEST: fcl.CollisionObject(scene.chest.fcl_geometry()),
             _TABLE: fcl.CollisionObject(scene.table.fcl_geometry(), _transform(scene.table_pose)),
         }
         self._mesh = np.array([p.shape.kind == "mesh" for p in parts])
-        self._surface = {p.body: fcl.CollisionObject(p.surface.fcl_geometry())
+        self._surface = {p.body: fcl.CollisionObject(shared_fcl_geometry(p.surface))
                          for p in parts if p.surface is not None}
         self._has_surface = np.array([p.surface is not None for p in parts])
         self._body = np.array([p.body for p in parts])

@@ -10,6 +10,7 @@ on it are never larger than on the mesh).
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -57,6 +58,24 @@ class Shape:
         model.addSubModel(np.ascontiguousarray(self.vertices), np.ascontiguousarray(self.faces))
         model.endModel()
         return model
+
+
+#: FCL geometries of the shapes, built once per shape (the link covers are cached per mesh
+#: file, :func:`mesh_cover`, so every design of a search shares them).
+_SHARED_GEOMETRY: "weakref.WeakKeyDictionary[Shape, object]" = weakref.WeakKeyDictionary()
+
+
+def shared_fcl_geometry(shape: Shape):
+    """The FCL geometry of ``shape``, built on first use and shared afterwards.
+
+    An FCL geometry holds no pose (its :class:`fcl.CollisionObject` does), so collision
+    objects of any number of checkers may share it; building a link's bounding-volume
+    hierarchy once instead of at every design is what this saves.
+    """
+    geometry = _SHARED_GEOMETRY.get(shape)
+    if geometry is None:
+        geometry = _SHARED_GEOMETRY[shape] = shape.fcl_geometry()
+    return geometry
 
 
 def _bounded(kind, vertices, faces, dims=(), exact_radius=None) -> Shape:

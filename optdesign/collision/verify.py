@@ -299,10 +299,22 @@ def _contact_free_lifts(checker, robot, Q, lift_of: dict, lift: float, settings)
     return out
 
 
-def body_clearances(checker, q, requirement) -> tuple[float, float]:
-    """Smallest FCL clearance of the links and of the bracket to the required obstacles [m]."""
+def body_clearances(checker, q, requirement, enough: float = math.inf) -> tuple[float, float]:
+    """Smallest FCL clearance of the links and of the bracket to the required obstacles [m].
+
+    Args:
+        checker: The :class:`~optdesign.collision.checks.CollisionChecker`.
+        q: (n,) configuration [rad] / [m].
+        requirement: Its ``"obstacles"`` (default chest and table).
+        enough: A clearance [m] beyond which the exact value does not matter: a pair whose
+            conservative lower bound (bounding spheres) is at least ``enough`` is not
+            measured, so a returned value ≥ ``enough`` may exceed the true smallest one.
+            Values below ``enough`` are exact. Default: every pair measured.
+    """
     g = checker.geometry
     F = chain_frames(checker.robot.geometry, q[None])[0]
+    R, t = checker.part_poses(F[None])
+    bounds = checker.lower_bounds(F[None]) if math.isfinite(enough) else None
     obstacles = requirement.get("obstacles", ("chest", "table"))
     cats = [c for c, o in (("patient", "chest"), ("table", "table")) if o in obstacles]
     arm = bracket = math.inf
@@ -311,7 +323,10 @@ def body_clearances(checker, q, requirement) -> tuple[float, float]:
             kind = g.bodies[g.parts[i].body].kind
             if kind == "probe":
                 continue
-            d = checker.distance(cat, k, F)
+            if bounds is not None and bounds[cat][0, k] >= enough:
+                d = float(bounds[cat][0, k])  # at least this far: no need to measure
+            else:
+                d = checker._distance(cat, k, R[0], t[0])
             if kind == "bracket":
                 bracket = min(bracket, d)
             else:

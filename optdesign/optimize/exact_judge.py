@@ -186,7 +186,9 @@ class ExactJudge:
                 d += -min(g[c].clearance, 0.0) + 1e-3  # contact: at least 1 mm short
                 f = g[c].first_contact
                 what.append(f"{c} contact {f.body_a}/{f.body_b} {g[c].clearance * 1e3:.1f} mm")
-        arm, bracket = body_clearances(checker, q, {"obstacles": self.obstacles})
+        # a clearance at or beyond the larger requirement adds no shortfall: not measured
+        enough = max(self.requirement.values())
+        arm, bracket = body_clearances(checker, q, {"obstacles": self.obstacles}, enough)
         for name, have in (("arm", arm), ("bracket", bracket)):
             need = self.requirement[name]
             if have < need:
