@@ -43,6 +43,7 @@ from optdesign.study import keys as declared
 from optdesign.study.budget import PRESETS, apply_budget
 from optdesign.study.inherit import study_data
 from optdesign.study.seed_count import ADAPTIVE
+from optdesign.study.stages import STAGES, check_stage_names
 
 __all__ = ["HoppingSettings", "IKSettings", "LiftedSettings", "MultistartSettings",
            "RobustSettings", "Study", "load_study"]
@@ -91,7 +92,8 @@ LIMITS: dict[str, tuple[float, float]] = {
 #: by ``optdesign run`` before it starts (the default study needs ~3·10³: hours on 2 cores).
 NOTICE_SOLVES = 20_000
 
-METHODS = ("nested", "lifted", "hopping", "exchange", "exact")
+#: The names of the search stages a study may list in ``methods`` (the registry's).
+METHODS = tuple(STAGES)
 LOCAL_SOLVERS = ("L-BFGS-B", "Powell", "Nelder-Mead")
 PLACEMENT = ("x_s", "y_s", "z_s")
 _ANGLES = ("beta",)
@@ -616,21 +618,8 @@ def load_study(name_or_path: str | Path, budget: str | None = None) -> Study:
                              f"{name!r} twice")
         robot_files[name] = file
     robots = list(robot_files)
-    methods = root.raw("methods", ["nested"])
-    if not isinstance(methods, list) or not methods or any(m not in METHODS for m in methods):
-        raise root.error("methods", f"a list drawn from {list(METHODS)}", repr(methods))
-    if "nested" not in methods:
-        raise root.error("methods", "a list containing 'nested' (the lifted NLP starts there)",
-                         repr(methods))
-    if "hopping" in methods and "lifted" not in methods:
-        raise root.error("methods", "'lifted' beside 'hopping' (basin hopping starts from the "
-                         "lifted optima)", repr(methods))
-    if "exchange" in methods and "lifted" not in methods:
-        raise root.error("methods", "'lifted' beside 'exchange' (branch exchanges start from "
-                         "lifted optima)", repr(methods))
-    if "exact" in methods and not root.has("clearance"):
-        raise root.error("methods", "a [clearance] table beside 'exact' (the exact judge checks "
-                         "the clearance requirement)", repr(methods))
+    # the search stages, by name from the registry (optdesign.study.stages)
+    methods = list(check_stage_names(root.raw("methods", ["nested"]), path, root.data))
     bt = root.table("bounds")
     bounds: dict[str, tuple[float, float]] = {}
     for k in bt.data:
