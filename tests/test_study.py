@@ -320,7 +320,15 @@ def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
     assert len({tuple(s["kick"]) for s in kicks}) == len(kicks)
     # last, one settling solve (settle_solves = 1) from the best, after the kicks
     assert [s["origin"][0] for s in h["solves"]][-2:] == ["descent", "settle"]
-    assert h["settle_solves_run"] == 1
+    # the stage reports: the hopping's steps in order, each from the M the last one left
+    assert [s["name"] for s in rec["stages"]] == ["nested", "lifted", "hopping"]
+    hop = rec["stages"][-1]
+    steps = {s["name"]: s for s in hop["details"]["steps"]}
+    names = list(steps)
+    assert names[0] == "coarse" and names[-1] == "settle" and {"descent", "kicks"} <= set(names)
+    assert steps["settle"]["solves"] == 1
+    assert all(steps[b]["M_before"] == steps[a]["M_after"] for a, b in zip(names, names[1:]))
     # (optima within the hopping's rtol = 1e-6 of each other are a tie: the first found wins)
-    assert rec["M"] <= h["best_M_before_settle"] * (1 + 1e-6)
-    assert h["best_M_before_settle"] <= h["best_M_before_descent"] * (1 + 1e-12)
+    assert rec["M"] <= steps["settle"]["M_before"] * (1 + 1e-6)
+    assert steps["settle"]["M_before"] <= steps["descent"]["M_before"] * (1 + 1e-12)
+    assert hop["M_before"] == rec["stages"][1]["M_after"] and rec["M"] == hop["M_after"]

@@ -28,7 +28,7 @@ import numpy as np
 from optdesign.bench import funnels as fn
 from optdesign.bench.study import timed_study_run
 from optdesign.cli.arguments import add_robots, add_workers
-from optdesign.study.records import best_M_before_kicks
+from optdesign.study.records import hopping_steps, stage_report, stage_reports
 
 #: The seed-robust search's goal: every seed's best M within 1 % of every other seed's.
 SPREAD_GOAL = 0.01
@@ -173,25 +173,8 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
             "x": [rec["design"][v] for v in rec["variables"]],
             "variables": rec["variables"],
             "bounds": rec["bounds"], "M_nested": rec["nested"]["best_M"],
-            # the final method without its global phase: the best of nested and lifted
-            "M_before_hopping": min([rec["nested"]["best_M"]] + [
-                s["M_reverified"] for s in rec["lifted"]["starts"]
-                if s["M_reverified"] is not None]),
-            "M_after_hopping": hop.get("best_M"),
-            "M_before_polish": hop.get("best_M_before_polish"),
             "M_chains": [c["best_M"] for c in hop.get("chains") or []],
-            "polish_cost": sum(s["wall_time"] for s in hop.get("solves", [])
-                               if s["origin"][0] == "polish"),
-            "M_before_descent": hop.get("best_M_before_descent"),
-            # the design kicks are the descent's passes ≥ 1 (hopping.descent.starts)
-            "M_before_kicks": best_M_before_kicks(hop),
-            "kick_cost": sum(d["wall_time"] for d in (hop.get("descent") or {}).get(
-                "starts", []) if d.get("kick_pass", 0) >= 1),
-            "descent_cost": sum(s["wall_time"] for s in hop.get("solves", [])
-                                if s["origin"][0] == "descent"),
-            "M_before_settle": hop.get("best_M_before_settle"),
-            "settle_cost": sum(s["wall_time"] for s in hop.get("solves", [])
-                               if s["origin"][0] == "settle"),
+            **stage_numbers(rec),
             "wall_time": timings.get(row["robot"], {}),
             "near_best": (hop.get("near_best") or {}).get("designs"),
             "M_exact_start": ((rec.get("exact") or {}).get("start") or {}).get("M"),
@@ -201,6 +184,49 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
         }
     return {"seed": seed, "wall_time": wall, "command": " ".join(["optdesign"] + cmd[3:]),
             "robots": robots}
+
+
+def stage_numbers(rec: dict) -> dict:
+    """M before and after each stage of a ``<robot>.json`` record, and the steps' costs.
+
+    From the record's stage reports (``stages``; :func:`~optdesign.study.records.
+    hopping_steps` for the hopping's steps), or from the fields of a record written before
+    them. Keys: ``M_before_hopping`` (the best of the nested and lifted stages),
+    ``M_after_hopping``, ``M_before_polish``, ``M_before_descent``, ``M_before_kicks``,
+    ``M_before_settle`` (None where the step did not run, except the first two) and the
+    process-seconds ``polish_cost``, ``descent_cost`` (its kicks included), ``kick_cost``,
+    ``settle_cost``.
+    """
+    reports = stage_reports(rec)
+    if reports is not None:
+        # the search without its global phase: the best after the nested and lifted stages
+        early = [r for r in reports if r.name in ("nested", "lifted")]
+        before = early[-1].M_after if early else None
+        hop = stage_report(rec, "hopping")
+        after = hop.M_after if hop is not None else None
+    else:
+        before = min([rec["nested"]["best_M"]] + [
+            s["M_reverified"] for s in rec["lifted"]["starts"] if s["M_reverified"] is not None])
+        after = (rec.get("hopping") or {}).get("best_M")
+    steps = {s["name"]: s for s in hopping_steps(rec)}
+    coarse, fine = steps.get("coarse"), steps.get("fine")
+
+    def cost(*names):
+        return sum(steps[n]["cost_s"] or 0.0 for n in names if n in steps)
+
+    last = list(steps.values())[-1]["M_after"] if steps else None
+    return {
+        "M_before_hopping": before, "M_after_hopping": after,
+        "M_before_polish": coarse["M_after"] if coarse else None,
+        "polish_cost": cost("fine"),
+        "M_before_descent": (fine or coarse or {}).get("M_after"),
+        # the design kicks are the descent's last step
+        "M_before_kicks": steps["kicks"]["M_before"] if "kicks" in steps else None,
+        "kick_cost": cost("kicks"),
+        "descent_cost": cost("descent", "kicks"),
+        "M_before_settle": steps["settle"]["M_before"] if "settle" in steps else last,
+        "settle_cost": cost("settle"),
+    }
 
 
 def _design_spread(xs: list[list[float]], names: list[str]) -> str:

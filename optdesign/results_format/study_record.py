@@ -13,6 +13,10 @@ checked here, once, with an error naming the file and the key:
   lists of ``{"name": string, "feasible": boolean, "mu": number, "q": list or null}``;
   the points also carry ``lambda`` (number). In ``q`` a null entry is a missing value.
 
+``stages`` (optional: records written before the search had stage reports lack it) is a
+non-empty list of ``{"name": string, "M_before": number or null, "M_after": number or null,
+"solves": number, "cost_s": number or null}``, one per search stage in the order they ran.
+
 ``robot_file`` (optional: the robot TOML the study read from its own ``robots/`` folder,
 relative to the record's folder) must name an existing file.
 
@@ -72,6 +76,9 @@ TOP_LEVEL = {"robot": "string", "method": "string", "design": "mapping", "M": "n
              "all_feasible": "boolean", "kappa_max": "number", "length_scale": "number",
              "penalty": "number", "epsilon": "number or null", "epsilon_21": "number or null",
              "patient": "mapping", "points": "list", "grid48": "list"}
+#: Keys of each entry of ``stages`` (the search stages' reports).
+STAGE_KEYS = {"name": "string", "M_before": "number or null", "M_after": "number or null",
+              "solves": "number", "cost_s": "number or null"}
 #: Keys of each entry of ``points`` and of ``grid48``.
 POINT_KEYS = {"name": "string", "feasible": "boolean", "mu": "number",
               "q": "numbers or nulls, or null"}
@@ -102,6 +109,13 @@ def validate_study_record(path: str | Path, rec: dict) -> dict:
                 _check(path, prefix + key, _get(path, p, key, prefix), kind)
             if list_key == "points":
                 _check(path, prefix + "lambda", _get(path, p, "lambda", prefix), "number")
+    if "stages" in rec:
+        _check(path, "stages", rec["stages"], "list")
+        for i, st in enumerate(rec["stages"]):
+            prefix = f"stages[{i}]."
+            _check(path, prefix[:-1], st, "mapping")
+            for key, kind in STAGE_KEYS.items():
+                _check(path, prefix + key, _get(path, st, key, prefix), kind)
     return rec
 
 

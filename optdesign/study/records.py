@@ -25,9 +25,11 @@ from optdesign.results_format import (
 )
 from optdesign.study.config import Study
 from optdesign.study.evaluator import Evaluation, NestedEvaluator
+from optdesign.study.stages import StageReport, finite_or_none
 
 __all__ = ["ON_BOUND_TOLERANCE", "SHARED_OPTIMUM_BAND", "evaluation_record", "exact_record",
-           "hopping_record", "patient_record", "robot_record", "write_json", "write_summary"]
+           "hopping_record", "hopping_steps", "patient_record", "robot_record", "stage_record",
+           "stage_report", "stage_reports", "stages_record", "write_json", "write_summary"]
 
 #: A variable is on a bound within this fraction of its range (or absolutely, below 1).
 ON_BOUND_TOLERANCE = 1e-6
@@ -170,6 +172,7 @@ def robot_record(study: Study, out) -> dict:
            if out.exchange is not None else {}),
         **({"exact": exact_record(ev, out.exact, out.wall_time)} if out.exact is not None
            else {}),
+        "stages": stages_record(getattr(out, "stages", None) or []),
         "certification": cert,
         "published": published,
         "version": __version__,
@@ -186,17 +189,91 @@ def _lowest_M(optima) -> float:
     return min((o.M for o in optima), default=math.inf)
 
 
-def best_M_before_kicks(hop: dict) -> float | None:
-    """Best M of a hopping record before its design kicks; None when it has none.
+def stage_record(report: StageReport) -> dict:
+    """One stage report as JSON values (an entry of the record's ``stages``)."""
+    return {"name": report.name, "M_before": finite_or_none(report.M_before),
+            "M_after": finite_or_none(report.M_after), "solves": int(report.solves),
+            "cost_s": None if report.cost_s is None else float(report.cost_s),
+            "wall_s": float(report.wall_s), "details": report.details}
 
-    The least of the descents' M (pass 0) and the best M before the descent.
+
+def stages_record(reports) -> list[dict]:
+    """The record's ``stages``: every stage report, in the order the stages ran."""
+    return [stage_record(r) for r in reports]
+
+
+def stage_reports(rec: dict) -> list[StageReport] | None:
+    """The stage reports of a ``<robot>.json`` record; None for a record without ``stages``.
+
+    Records written before the search had stage reports hold the per-step M of the
+    hopping in its own fields instead (:func:`hopping_steps` reads both).
     """
-    starts = (hop.get("descent") or {}).get("starts") or []
-    if not any(d.get("kick_pass", 0) >= 1 for d in starts):
+    if "stages" not in rec:
         return None
-    Ms = [d["M_reverified"] for d in starts
-          if d.get("kick_pass", 0) == 0 and d["M_reverified"] is not None]
-    return min(Ms + [hop.get("best_M_before_descent") or math.inf])
+    return [StageReport(s["name"], s.get("M_before"), s.get("M_after"), int(s["solves"]),
+                        s.get("cost_s"), float(s.get("wall_s", 0.0)),
+                        dict(s.get("details") or {})) for s in rec["stages"]]
+
+
+def stage_report(rec: dict, name: str) -> StageReport | None:
+    """The report of the stage ``name`` in a record (None: not run, or no ``stages``)."""
+    return next((r for r in stage_reports(rec) or [] if r.name == name), None)
+
+
+def hopping_steps(rec: dict) -> list[dict]:
+    """The steps of a record's hopping stage (coarse, fine, descent, kicks, settle).
+
+    Each step that ran, in order, as ``{"name", "M_before", "M_after", "solves",
+    "cost_s"}``; [] for a record without a hopping stage. From the hopping stage's report
+    (``stages``) when the record has one; a record without ``stages`` gives the same
+    steps from the hopping record's ``best_M_before_polish``, ``best_M_before_descent``
+    and ``best_M_before_settle`` and its listed solves.
+    """
+    reports = stage_reports(rec)
+    if reports is not None:
+        hop = next((r for r in reports if r.name == "hopping"), None)
+        return list(hop.details.get("steps", [])) if hop is not None else []
+    hop = rec.get("hopping")
+    if not hop:
+        return []
+    solves = hop.get("solves") or []
+
+    def tagged(*tags):
+        return [s for s in solves if s["origin"][0] in tags]
+
+    def step(name, before, after, n, cost):
+        return {"name": name, "M_before": before, "M_after": after, "solves": n,
+                "cost_s": cost}
+
+    lifted = [s["M_reverified"] for s in (rec.get("lifted") or {}).get("starts", [])
+              if s.get("M_reverified") is not None]
+    start = min([rec["nested"]["best_M"]] + lifted) if "nested" in rec else None
+    coarse = hop.get("best_M_before_polish")
+    fine = hop.get("best_M_before_descent")
+    settle = hop.get("best_M_before_settle")
+    starts = (hop.get("descent") or {}).get("starts") or []
+    descents = [d for d in starts if d.get("kick_pass", 0) == 0]
+    kicks = [d for d in starts if d.get("kick_pass", 0) >= 1]
+    before_kicks = min([d["M_reverified"] for d in descents if d["M_reverified"] is not None]
+                       + [fine if fine is not None else math.inf])
+    hops = tagged("hop", "start")
+    steps = [step("coarse", start, coarse, len(hops), sum(s["wall_time"] for s in hops))]
+    if hop.get("polish_generations_run"):
+        polish = tagged("polish")
+        steps.append(step("fine", coarse, fine, len(polish),
+                          sum(s["wall_time"] for s in polish)))
+    if descents:
+        steps.append(step("descent", fine, before_kicks if kicks else settle,
+                          sum(d.get("solves", 0) for d in descents),
+                          sum(d["wall_time"] for d in descents)))
+    if kicks:
+        steps.append(step("kicks", before_kicks, settle, sum(d.get("solves", 0) for d in kicks),
+                          sum(d["wall_time"] for d in kicks)))
+    if hop.get("settle_solves_run"):
+        settled = tagged("settle")
+        steps.append(step("settle", settle, hop.get("best_M"), len(settled),
+                          sum(s["wall_time"] for s in settled)))
+    return steps
 
 
 def descent_record(study: Study, h) -> dict:
@@ -236,13 +313,6 @@ def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict, robot: str)
                      "polish_steps": list(hs.polish_steps)},
         "generations_run": h.generations, "stopped": h.stopped,
         "polish_generations_run": h.polish_generations, "polish_stopped": h.polish_stopped,
-        "best_M_before_polish": json_float(_lowest_M(
-            o for o in h.archive if o.origin[0] not in ("polish", "descent", "settle"))),
-        "best_M_before_descent": json_float(_lowest_M(
-            o for o in h.archive if o.origin[0] not in ("descent", "settle"))),
-        "best_M_before_settle": json_float(_lowest_M(o for o in h.archive
-                                                     if o.origin[0] != "settle")),
-        "settle_solves_run": sum(o.origin[0] == "settle" for o in h.archive),
         "descent": descent_record(study, h),
         "best_history": json_list(h.best_history),
         "best_M": json_float(best.M), "best_origin": list(best.origin),

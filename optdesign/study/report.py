@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from optdesign.study.config import Study
-from optdesign.study.records import ON_BOUND_TOLERANCE, best_M_before_kicks
+from optdesign.study.records import ON_BOUND_TOLERANCE, hopping_steps, stage_report, stage_reports
 
 
 def _g(v, fmt="{:.4g}"):
@@ -112,13 +112,14 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
             continue
         ok = [s["M_reverified"] for s in r["lifted"]["starts"] if s["M_reverified"] is not None]
         near = h["near_best"]["designs"]
+        steps = {s["name"]: s for s in hopping_steps(r)}
         L.append(f"| {name} | {_g(min(ok) * 1e4 if ok else None, '{:.4f}')} | "
                  f"{_g(h['best_M'] * 1e4 if h['best_M'] is not None else None, '{:.4f}')} | "
                  f"{h['generations_run']} ({h['stopped']}) | "
-                 f"{_m4(h.get('best_M_before_polish')) if h.get('polish_generations_run') else '–'}"
+                 f"{_m4(steps['fine']['M_before']) if 'fine' in steps else '–'}"
                  f" | {h.get('polish_generations_run', 0)} ({h.get('polish_stopped') or '–'}) | "
-                 f"{_m4(h.get('best_M_before_descent')) if _descended(h) else '–'} | "
-                 f"{_nlp_solves(h)} | "
+                 f"{_m4(steps['descent']['M_before']) if 'descent' in steps else '–'} | "
+                 f"{_nlp_solves(r)} | "
                  f"{_g(h['cost_process_seconds'], '{:.1f}')} | {len(near)} |")
     for name, r in records.items():
         chains = (r.get("hopping") or {}).get("chains") or []
@@ -129,7 +130,7 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
                      "stage, where there is one); best M [1e-4] per chain: "
                      + ", ".join(_m4(c["best_M"]) for c in chains))
     for name, r in records.items():
-        for line in (_kick_line(name, r.get("hopping")), _settle_line(name, r.get("hopping"))):
+        for line in (_kick_line(name, r), _settle_line(name, r)):
             if line:
                 L += ["", line]
     for name, r in records.items():
@@ -144,30 +145,38 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
     return L
 
 
-def _nlp_solves(h: dict) -> int:
-    """Lifted NLP solves of a hopping record (a machine-independent measure of its cost).
+def _nlp_solves(rec: dict) -> int:
+    """Lifted NLP solves of a record's hopping (a machine-independent measure of its cost).
 
-    Its hops, fine stage and settling solves, and every solve inside its descent starts
-    and design kicks.
+    The hopping stage's report's solves (every IPOPT solve of its hops, fine stage,
+    descents, kicks and settling solves); a record without stage reports: its hops, fine
+    stage and settling solves, and every solve inside its descent starts and design kicks.
     """
+    report = stage_report(rec, "hopping")
+    if report is not None:
+        return report.solves
+    h = rec["hopping"]
     inner = sum(d.get("solves", 0) for d in (h.get("descent") or {}).get("starts", []))
     return sum(s["origin"][0] != "descent" for s in h["solves"]) + inner
 
 
-def _settle_line(name: str, h: dict | None) -> str | None:
-    """A sentence on the settling solves of a robot's hopping record (None without)."""
-    if not h or not h.get("settle_solves_run"):
+def _settle_line(name: str, rec: dict) -> str | None:
+    """A sentence on the settling solves of a robot's hopping (None without)."""
+    step = next((s for s in hopping_steps(rec) if s["name"] == "settle"), None)
+    if step is None:
         return None
-    return (f"{name}: {h['settle_solves_run']} settling solve(s) of the lifted NLP from the best "
+    return (f"{name}: {step['solves']} settling solve(s) of the lifted NLP from the best "
             f"optimum's own design and joints; best M [1e-4] before them "
-            f"{_m4(h.get('best_M_before_settle'))}, after {_m4(h.get('best_M'))}.")
+            f"{_m4(step['M_before'])}, after {_m4(step['M_after'])}.")
 
 
-def _kick_line(name: str, h: dict | None) -> str | None:
-    """A sentence on the design kicks of a robot's hopping record (None without kicks)."""
+def _kick_line(name: str, rec: dict) -> str | None:
+    """A sentence on the design kicks of a robot's hopping (None without kicks)."""
+    h = rec.get("hopping")
+    step = next((s for s in hopping_steps(rec) if s["name"] == "kicks"), None)
     starts = ((h or {}).get("descent") or {}).get("starts") or []
     kicks = [s for s in starts if s.get("kick_pass", 0) >= 1]
-    if not kicks:
+    if step is None or not kicks:
         return None
     after = min([s["M_reverified"] for s in kicks if s["M_reverified"] is not None],
                 default=None)
@@ -175,13 +184,42 @@ def _kick_line(name: str, h: dict | None) -> str | None:
     passes = max(s["kick_pass"] for s in kicks)
     return (f"{name}: design kicks (one variable moved by {_g(frac, '{:g}')} of its range from "
             f"the best optimum, `optdesign.optimize.descent.kicked_descent`): {len(kicks)} in "
-            f"{passes} pass(es); best M [1e-4] before them {_m4(best_M_before_kicks(h))}, best "
+            f"{passes} pass(es); best M [1e-4] before them {_m4(step['M_before'])}, best "
             f"of the kicks {_m4(after)}.")
 
 
-def _descended(h: dict) -> bool:
-    """Whether the hopping record has a closed-form descent."""
-    return bool((h.get("descent") or {}).get("starts"))
+def _stages_section(records: dict[str, dict]) -> list[str]:
+    """The search stages of every robot, from its record's stage reports (none: no section).
+
+    The hopping's steps follow it as rows of their own.
+    """
+    rows = []
+    for name, r in records.items():
+        infeasible_from = r.get("infeasible_from")
+
+        def m4(M):  # a penalised M (no design passes every point) as it is, not in 1e-4
+            if M is not None and infeasible_from is not None and M >= infeasible_from:
+                return f"{M:.3g} (penalised)"
+            return _m4(M)
+
+        for rep in stage_reports(r) or []:
+            rows.append(f"| {name} | {rep.name} | {m4(rep.M_before)} | {m4(rep.M_after)} | "
+                        f"{rep.solves} | {_g(rep.cost_s, '{:.1f}')} |")
+            for st in rep.details.get("steps", []) if rep.name == "hopping" else []:
+                rows.append(f"| {name} | {rep.name}: {st['name']} | {m4(st['M_before'])} | "
+                            f"{m4(st['M_after'])} | {st['solves']} | "
+                            f"{_g(st['cost_s'], '{:.1f}')} |")
+    if not rows:
+        return []
+    return ["", "## Search stages", "",
+            "The stages of the study's `methods`, in the order they ran on one archive of "
+            "optima (`optdesign.study.stages`): the best M of the archive before and after "
+            "each, its solves (local solver runs of the nested MultiStart, NLP solves of "
+            "the lifted stages, designs judged by the exact judge) and its cost in "
+            "process-seconds (the sum over its solves; – where the solves are not timed). "
+            "The hopping's steps follow it.", "",
+            "| robot | stage | M before [1e-4] | M after [1e-4] | solves | cost [s] |",
+            "|---|---|---|---|---|---|", *rows]
 
 
 def _m4(M: float | None) -> str:
@@ -359,6 +397,7 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
                      f"{pub['z_s']:.2f} | {pub['x_G']:.3f} | {pub['y_G']:.3f} | {pub['z_G']:.3f} | "
                      f"{beta} | {pub['M'] * 1e4:.2f} | {pub['epsilon']:.3g} | – |")
     L += _infeasible_section(records)
+    L += _stages_section(records)
     if any(name in study.published for name in records):
         L += ["", "## Headline claims of paper 001", ""] + _claims(by, records, study.published)
     L += ["", "## Nested (paper's method) vs lifted NLP", "",
