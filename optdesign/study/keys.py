@@ -19,9 +19,11 @@ TOP = declare("study", "", (
         default="average"),
     Key("robots", "list of strings", "Robot names in robots/ (or beside the study) or paths "
         "to robot files."),
-    Key("methods", "list of strings", 'Search methods, drawn from "nested", "lifted", '
-        '"hopping", "exchange", "exact" ("nested" first; "hopping" and "exchange" need '
-        '"lifted"; "exact" needs [clearance]).', default=["nested"]),
+    Key("methods", "list of strings", 'The search stages, run in this order on one archive '
+        'of optima, drawn from the registered stages "nested", "lifted", "hopping", '
+        '"exchange", "exact" (optdesign.study.stages; "nested" first, each at most once; '
+        '"hopping" and "exchange" after "lifted"; "exact" needs [clearance]).',
+        default=["nested"]),
     Key("seed", "integer", "Random seed of the MultiStart start points and of every later "
         "stage.", default=0),
     Key("output", "string", "Results folder (relative to the repository).",

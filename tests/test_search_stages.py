@@ -1,0 +1,204 @@
+"""The search stages behind one interface: run, report, registry, records."""
+
+import json
+import math
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from optdesign.errors import ConfigError
+from optdesign.optimize.executor import InProcessExecutor
+from optdesign.results_format import RecordError, read_study_record, write_json
+from optdesign.study.config import load_study
+from optdesign.study.records import hopping_steps, stage_reports, stages_record
+from optdesign.study.run import search_context
+from optdesign.study.stages import (
+    STAGES,
+    SearchArchive,
+    Stage,
+    StageReport,
+    StageWork,
+    stage_class,
+)
+from optdesign.study.stages.lifted import LiftedStage
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "studies" / "filippeschi2021_paper.toml"
+COMMITTED = ROOT / "results" / "filippeschi2021_paper"
+METHODS = 'methods = ["nested", "lifted", "hopping"]'
+
+
+def _tiny(robot: str = "ur5"):
+    """The paper study cut down to two short nested starts and one lifted solve."""
+    study = load_study("filippeschi2021_paper")
+    return study.with_overrides(
+        robots=(robot,),
+        multistart=replace(study.multistart, starts=2, max_local_evaluations=20),
+        lifted=replace(study.lifted, starts=1, rounds=1, from_starts=2))
+
+
+def test_stages_run_through_the_one_interface_and_report_M_before_and_after():
+    """Rule: a stage runs as ``stage.run(context, archive)`` and reports M before and after.
+
+    The nested stage starts from an empty archive (no M before) and leaves its best
+    minimum; the lifted stage, built from its own settings only (no study), starts from
+    that M and keeps the best, so its M after is at most its M before. The reports are
+    the archive's, in the order the stages ran.
+    """
+    study = _tiny()
+    logged: list[str] = []
+    context = search_context(study, "ur5", InProcessExecutor(), progress_enabled=False,
+                             log=logged.append)
+    archive = SearchArchive()
+    nested = STAGES["nested"].from_study(study, "ur5").run(context, archive)
+    assert isinstance(nested, StageReport) and nested.name == "nested"
+    assert nested.M_before is None and nested.M_after == archive.best.M
+    assert nested.solves == len(archive.runs) == 2 and nested.cost_s > 0
+    assert archive.wall["nested"] == nested.wall_s and archive.best_stage == "nested"
+
+    lifted = LiftedStage(study.lifted, study.multistart).run(context, archive)
+    assert lifted.name == "lifted" and lifted.M_before == nested.M_after
+    assert lifted.M_after is not None and lifted.M_after <= lifted.M_before
+    assert lifted.M_after == archive.best.M
+    assert lifted.solves == sum(len(r["result"].history) for r in archive.lifted)
+    assert lifted.details["starts"] == len(archive.lifted) == 1
+    assert archive.reports == [nested, lifted]
+
+
+def test_a_stage_that_finds_nothing_to_start_from_reports_why_and_keeps_the_archive():
+    """Rule: the hopping without lifted optima is skipped: same M, no solves, a reason."""
+    study = _tiny()
+    context = search_context(study, "ur5", InProcessExecutor(), progress_enabled=False,
+                             log=lambda line: None)
+    archive = SearchArchive()
+    report = STAGES["hopping"].from_study(study, "ur5").run(context, archive)
+    assert report.M_before is None and report.M_after is None and report.solves == 0
+    assert "skipped" in report.details and "hopping" not in archive.wall
+
+
+def test_any_stage_subclass_is_reported_by_the_one_interface():
+    """Rule: :meth:`Stage.run` reports what :meth:`Stage.search` leaves in the archive."""
+
+    class Evaluation:  # the one field the archive reads
+        def __init__(self, M):
+            self.M = M
+
+    class Halve(Stage):
+        name = "halve"
+
+        def search(self, context, archive):
+            archive.take(self.name, Evaluation(archive.best.M / 2))
+            return StageWork(solves=3, cost_s=1.5, details={"factor": 0.5})
+
+    archive = SearchArchive(best=Evaluation(4e-4), best_stage="nested")
+    report = Halve().run(None, archive)
+    assert (report.name, report.M_before, report.M_after) == ("halve", 4e-4, 2e-4)
+    assert (report.solves, report.cost_s, report.details) == (3, 1.5, {"factor": 0.5})
+    assert archive.best_stage == "halve" and archive.reports == [report]
+
+
+@pytest.mark.parametrize("methods", [
+    '["nested", "annealing"]',
+    '["lifted", "nested"]',
+    '["nested", "hopping", "lifted"]',
+    '["nested", "lifted", "lifted"]',
+    '"nested"',
+])
+def test_an_unknown_or_misplaced_stage_is_a_config_error_naming_file_and_key(tmp_path, methods):
+    """Rule: the registry refuses a stage name it does not have, or a list out of order."""
+    p = tmp_path / "bad.toml"
+    p.write_text(PAPER.read_text().replace(METHODS, f"methods = {methods}"))
+    with pytest.raises(ConfigError) as err:
+        load_study(p)
+    assert err.value.key == "methods" and str(p) in str(err.value)
+
+
+def test_the_registry_names_every_stage_and_refuses_others():
+    """Rule: each stage of the registry is found by its name; another name is a ConfigError."""
+    assert list(STAGES) == ["nested", "lifted", "hopping", "exchange", "exact"]
+    assert all(stage_class(n, "s.toml").name == n for n in STAGES)
+    with pytest.raises(ConfigError) as err:
+        stage_class("annealing", "s.toml")
+    assert (err.value.path, err.value.key) == ("s.toml", "methods")
+    assert "'annealing'" in str(err.value) and "nested" in err.value.expected
+
+
+def test_an_unknown_stage_on_the_cli_is_one_line_exit_2(tmp_path):
+    """Rule: `optdesign run` on a study with an unknown stage prints one line and exits 2."""
+    p = tmp_path / "bad.toml"
+    p.write_text(PAPER.read_text().replace(METHODS, 'methods = ["nested", "annealing"]'))
+    r = subprocess.run([sys.executable, "-m", "optdesign", "run", str(p)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    line, = r.stderr.strip().splitlines()
+    assert str(p) in line and "'methods'" in line and "annealing" in line
+
+
+def _reports() -> list[StageReport]:
+    steps = [{"name": "coarse", "M_before": 1.6e-4, "M_after": 1.35e-4, "solves": 306,
+              "cost_s": 383.6},
+             {"name": "settle", "M_before": 1.35e-4, "M_after": 1.268e-4, "solves": 1,
+              "cost_s": 0.08}]
+    return [StageReport("nested", None, 2.1e-4, 64, 120.5, 61.0,
+                        {"starts": 64, "distinct_minima": 40}),
+            StageReport("lifted", 2.1e-4, 1.6e-4, 9, 30.25, 16.0, {"starts": 3}),
+            StageReport("hopping", 1.6e-4, 1.268e-4, 307, 383.68, 200.0, {"steps": steps}),
+            StageReport("exact", 1.268e-4, 1.268e-4, 400, None, 55.0, {"all_free": True})]
+
+
+def test_the_stage_reports_round_trip_through_the_record_writer_and_reader(tmp_path):
+    """Rule: a record's ``stages`` list reads back as the reports it was written from."""
+    rec = json.loads((COMMITTED / "ur5.json").read_text())
+    rec["stages"] = stages_record(_reports())
+    path = tmp_path / "ur5.json"
+    write_json(path, rec)
+    back = read_study_record(path)
+    assert stage_reports(back) == _reports()
+    # the hopping's steps come from its report, not from the hopping record's fields
+    assert hopping_steps(back) == _reports()[2].details["steps"]
+
+
+def test_a_malformed_stage_report_names_the_file_and_the_key(tmp_path):
+    """Rule: the record reader checks ``stages``: a wrong entry names file and key."""
+    rec = json.loads((COMMITTED / "ur5.json").read_text())
+    rec["stages"] = stages_record(_reports())
+    rec["stages"][1]["M_before"] = "low"
+    path = tmp_path / "ur5.json"
+    write_json(path, rec)
+    with pytest.raises(RecordError) as err:
+        read_study_record(path)
+    assert "stages[1].M_before" in str(err.value) and str(path) in str(err.value)
+
+
+def test_a_record_without_stage_reports_gives_the_steps_of_its_hopping_fields():
+    """Rule: a committed record written without ``stages`` still yields the hopping's steps.
+
+    From its ``best_M_before_*`` fields: the coarse step ends at M before the fine stage,
+    the settling starts at M before the settling and ends at the hopping's best; and bench
+    robustness reads the same M before and after from both forms of the record.
+    """
+    from optdesign.bench.robustness import stage_numbers
+
+    old = read_study_record(COMMITTED / "ur5.json")
+    assert stage_reports(old) is None
+    h = old["hopping"]
+    steps = {s["name"]: s for s in hopping_steps(old)}
+    assert steps["coarse"]["M_after"] == h["best_M_before_polish"]
+    assert steps["settle"]["M_before"] == h["best_M_before_settle"]
+    assert steps["settle"]["M_after"] == h["best_M"] == old["M"]
+    names = list(steps)
+    assert all(steps[b]["M_before"] == steps[a]["M_after"] for a, b in zip(names, names[1:]))
+    first = stage_numbers(old)
+    new = dict(old)
+    new["stages"] = stages_record([
+        StageReport("nested", None, old["nested"]["best_M"], 64, 1.0, 1.0),
+        StageReport("lifted", old["nested"]["best_M"], first["M_before_hopping"], 3, 1.0, 1.0),
+        StageReport("hopping", first["M_before_hopping"], old["M"], 1, 1.0, 1.0,
+                    {"steps": list(steps.values())})])
+    second = stage_numbers(new)
+    assert {k: v for k, v in first.items() if k.startswith("M_")} == \
+        {k: v for k, v in second.items() if k.startswith("M_")}
+    assert math.isclose(first["settle_cost"], second["settle_cost"])
