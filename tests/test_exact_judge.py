@@ -151,7 +151,8 @@ def test_restarts_follow_while_a_point_fails_and_the_failure_is_checked_exhausti
     c = study.clearance
     req = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
     s = ExactSettings(evaluations=4, population=4, sigma=0.03, restarts=2,
-                      restart_evaluations=4, restart_shrink=3.0)
+                      restart_evaluations=4, restart_shrink=3.0, final_grid_points=31,
+                      final_bisections=0)
     other = PANDA_DESIGN + np.array([0.002, -0.04, -0.07, 0.045, 0.01, 0.0])
     r = exact_search((problem, req, s), PANDA_DESIGN, problem.lower, problem.upper, s, seed=1,
                      unconstrained=other)
@@ -159,7 +160,8 @@ def test_restarts_follow_while_a_point_fails_and_the_failure_is_checked_exhausti
     assert [x["origin"] for x in r.searches] == ["study", "unconstrained", "best so far"]
     np.testing.assert_allclose([x["sigma"] for x in r.searches], [0.03, 0.03, 0.01])
     assert r.evaluations == sum(x["evaluations"] for x in r.searches) == 12
-    assert r.best.evaluation.M == min(x["best_M"] for x in r.searches)
+    assert r.finest.M_before == min(x["best_M"] for x in r.searches)
+    assert r.best is r.finest.judgement and r.best.evaluation.M <= r.finest.M_before
     full = r.exhaustive
     assert full is not None and not full.all_free
     failing = np.flatnonzero(~full.evaluation.feasible)
@@ -208,3 +210,40 @@ def test_each_failing_point_of_a_design_that_cannot_be_built_is_drawn(tmp_path):
         assert (tmp_path / f["file"]).stat().st_size > 10_000
         assert f["reason"] and (f["clearance"] <= 0.0 or "<" in f["reason"]
                                 or "no usable lift" in f["reason"])
+
+
+def test_the_finest_choice_takes_the_lowest_buildable_candidate_and_is_certified(ur5p1):
+    """Rule: after the final choice no candidate with a lower μ̃ passes at any point.
+
+    The final choice re-chooses each point's configuration on the fine candidate set in
+    order of μ̃; M never rises, every re-chosen configuration passes the meshes, and the
+    certificate on the same candidate set finds no better buildable rival.
+    """
+    from optdesign.optimize.exact_certificate import certify_buildable
+    from optdesign.optimize.exact_judge import finest_choice
+
+    problem, req, judge = ur5p1
+    j = judge(UR5P1_DESIGN)
+    f = finest_choice(judge, j, None, grid_points=91, bisections=8)
+    e = f.judgement.evaluation
+    assert f.M_before == j.evaluation.M and e.M <= j.evaluation.M
+    assert e.feasible.sum() >= j.evaluation.feasible.sum()
+    assert e.M == pytest.approx(float(problem.points.lam @ e.mu), rel=1e-12)
+    p_s, design = problem.split(UR5P1_DESIGN)
+    robot = Robot(problem.spec, design)
+    checker = CollisionChecker(build_robot_geometry(robot), build_scene(problem.patient, p_s))
+    for name in f.changed:
+        i = problem.points.names.index(name)
+        assert judge.passes(checker, robot, e.q[i], None), name
+        assert not j.evaluation.feasible[i] or e.mu[i] < j.evaluation.mu[i]
+    record = {"design": dict(zip(problem.variables, map(float, UR5P1_DESIGN))),
+              "points": [{"name": n, "mu": float(e.mu[i]), "feasible": bool(e.feasible[i]),
+                          "q": list(map(float, e.q[i]))}
+                         for i, n in enumerate(problem.points.names)]}
+
+    class Clearance:
+        min_clearance, bracket_clearance = req["arm"], req["bracket"]
+        obstacles = ("chest", "table")
+
+    cert = certify_buildable(problem, record, Clearance, grid_points=91, bisections=8)
+    assert all(p.best_rival_mu is None for p in cert.points), [p.name for p in cert.failing]

@@ -34,14 +34,13 @@ import numpy as np
 from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
 from optdesign.errors import InputError
 from optdesign.ik.certify import kappa_feasible_candidates
-from optdesign.optimize.exact_judge import ExactJudge
+from optdesign.optimize.exact_judge import RIVAL_RTOL, ExactJudge, first_passing
 from optdesign.optimize.settings import ExactSettings
 from optdesign.problem import DesignProblem
 from optdesign.robots import Robot
 
-#: Relative margin below the stored μ̃ for a candidate to count as a rival: the stored
-#: configuration is itself among the candidates, its μ̃ recomputed to rounding.
-RIVAL_RTOL = 1e-9
+__all__ = ["RIVAL_RTOL", "BuildableCertificate", "PointCertificate", "certify_buildable",
+           "requirement_of"]
 
 
 @dataclass(frozen=True)
@@ -167,10 +166,6 @@ def certify_buildable(problem: DesignProblem, record: dict, clearance, *,
                                            grid_points=grid_points, bisections=bisections)
     checker = CollisionChecker(build_robot_geometry(robot), build_scene(problem.patient, p_s))
 
-    def passes(q) -> bool:
-        d, _ = judge._shortfall(checker, robot, q)
-        return d == 0.0 and (lift is None or judge._liftable(checker, robot, q, lift))
-
     points = []
     for i, p in enumerate(record["points"]):
         mu_c, q_c = candidates[i]
@@ -178,20 +173,14 @@ def certify_buildable(problem: DesignProblem, record: dict, clearance, *,
         q_s = np.asarray(p["q"], dtype=float) if stored else None
         stored = bool(stored and np.isfinite(q_s).all())
         mu_s = float(p["mu"]) if stored else np.inf
-        ok = passes(q_s) if stored else False
-        rivals = np.flatnonzero(mu_c < mu_s * (1.0 - RIVAL_RTOL)) if stored else \
-            np.arange(len(mu_c))
-        rivals = rivals[np.argsort(mu_c[rivals], kind="stable")]
-        best, checked = None, 0
-        for j in rivals:
-            checked += 1
-            if passes(q_c[j]):
-                best = j
-                break
+        ok = judge.passes(checker, robot, q_s, lift) if stored else False
+        rivals = int(np.sum(mu_c < mu_s * (1.0 - RIVAL_RTOL))) if stored else len(mu_c)
+        best, checked = first_passing(lambda k: judge.passes(checker, robot, q_c[k], lift),
+                                      mu_c, mu_s)
         points.append(PointCertificate(
             p["name"], certified=(ok or not stored) and best is None, stored_passes=ok,
             mu_stored=mu_s,
-            candidates=len(mu_c), rivals=len(rivals), checked=checked,
+            candidates=len(mu_c), rivals=rivals, checked=checked,
             best_rival_mu=None if best is None else float(mu_c[best]),
             best_rival_q=None if best is None else tuple(map(float, q_c[best]))))
     stored_mu = np.array([float(p["mu"]) for p in record["points"]])

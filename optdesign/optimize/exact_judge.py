@@ -25,6 +25,14 @@ judged through the study's executor. Its best design is judged once more with ev
 configuration also required to be liftable off the skin (the start of every transition,
 :func:`optdesign.collision.verify.usable_lift`): too dear inside the search, decisive at the
 end.
+
+The search's judge sees a coarse grid of the 7th joint and at most ``checks`` candidates
+per point, so its choice at a point need not be the best buildable one there. The final
+design's configurations are therefore chosen once more (:func:`finest_choice`) on the
+certificate's candidate set — every branch, for 7-joint chains a fine grid of the 7th joint
+with every κ̃ boundary bisected — checked on the meshes in order of μ̃, the first that
+passes (lift included) taken. That choice is the lowest-μ̃ buildable candidate of each
+point by construction, which is what :mod:`optdesign.optimize.exact_certificate` certifies.
 """
 
 from __future__ import annotations
@@ -39,7 +47,7 @@ from optdesign.collision.report import ARM_CATEGORIES
 from optdesign.collision.settings import CheckSettings
 from optdesign.collision.verify import body_clearances, usable_lift
 from optdesign.errors import InputError
-from optdesign.ik.certify import closed_form_solutions
+from optdesign.ik.certify import closed_form_solutions, kappa_feasible_candidates
 from optdesign.index import mu_kappa_at, order_with_ties
 from optdesign.kinematics.numeric import rotation_angle, tip_poses
 from optdesign.optimize.executor import Executor, InProcessExecutor
@@ -56,6 +64,10 @@ EVERY_CANDIDATE = 10**9
 
 #: Shortfall [m] of a candidate that passes at the target but cannot be lifted off the skin.
 NO_LIFT = 1e-3
+
+#: Relative margin below a stored μ̃ for a candidate to count as better: the stored
+#: configuration is itself among the candidates, its μ̃ recomputed to rounding.
+RIVAL_RTOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -177,6 +189,11 @@ class ExactJudge:
     def _liftable(checker, robot, q, lift: float) -> bool:
         return usable_lift(checker, robot, q, lift, CheckSettings()) is not None
 
+    def passes(self, checker, robot, q, lift: float | None) -> bool:
+        """Whether configuration q meets the requirement (and, with ``lift``, lifts free)."""
+        d, _ = self._shortfall(checker, robot, q)
+        return d == 0.0 and (lift is None or self._liftable(checker, robot, q, lift))
+
     def _shortfall(self, checker, robot, q) -> tuple[float, str]:
         """Requirement shortfall [m] of configuration q by FCL (0 when it passes), and why."""
         g = checker.check_groups([q[None]])[0]
@@ -195,6 +212,112 @@ class ExactJudge:
                 d += need - max(have, 0.0)
                 what.append(f"{name} {have * 1e3:.1f} mm < {need * 1e3:.0f} mm")
         return d, "; ".join(what)
+
+
+def first_passing(passes, mu: np.ndarray, below: float = math.inf) -> tuple[int | None, int]:
+    """The lowest-μ̃ candidate that passes among those with μ̃ below ``below``.
+
+    Args:
+        passes: ``passes(j) -> bool`` for candidate j (the mesh check).
+        mu: (K,) μ̃ of the candidates.
+        below: Only candidates with ``μ̃ < below · (1 − RIVAL_RTOL)`` are considered.
+
+    Returns:
+        ``(j, checked)``: the candidate's index (None when none passes) and how many
+        candidates were checked, in increasing μ̃ (ties in the given order).
+    """
+    rivals = np.flatnonzero(mu < below * (1.0 - RIVAL_RTOL)) if math.isfinite(below) \
+        else np.arange(len(mu))
+    checked = 0
+    for j in rivals[np.argsort(mu[rivals], kind="stable")]:
+        checked += 1
+        if passes(int(j)):
+            return int(j), checked
+    return None, checked
+
+
+@dataclass(frozen=True)
+class FinestChoice:
+    """What :func:`finest_choice` changed at the final design.
+
+    Attributes:
+        judgement: The judgement with the re-chosen configurations.
+        M_before: M of the judgement it started from.
+        changed: Names of the points whose configuration changed (a lower μ̃, or a pass
+            where the search's judge found none).
+        candidates_checked: Candidates checked on the meshes.
+        grid_points: Values of the 7th joint's grid (None for 6-joint chains).
+        bisections: Bisections onto κ̃ (None for 6-joint chains).
+        wall_time: Time it took [s].
+    """
+
+    judgement: Judgement
+    M_before: float
+    changed: tuple[str, ...]
+    candidates_checked: int
+    grid_points: int | None
+    bisections: int | None
+    wall_time: float
+
+
+def finest_choice(judge: ExactJudge, j: Judgement, lift: float | None, grid_points: int,
+                  bisections: int) -> FinestChoice:
+    """Each point's configuration re-chosen as its lowest-μ̃ buildable candidate.
+
+    The candidates are the certificate's (:func:`optdesign.ik.certify.
+    kappa_feasible_candidates`: every branch within the limits with κ < κ̃, for 7-joint
+    chains at ``grid_points`` values of the 7th joint and the feasible ends of the κ̃
+    boundaries bisected ``bisections`` times). At a point that passed, those with a lower
+    μ̃ (paper 001, eq. 8) than its configuration are checked on the meshes in increasing
+    μ̃ and the first that passes (with ``lift``, also liftable off the skin) replaces it;
+    at a point that did not pass, every candidate is checked so. M = Σ λ_i μ̃_i (eq. 9)
+    is summed again, the penalties of points that still fail kept.
+    """
+    import time
+
+    t0 = time.perf_counter()
+    pb = judge.problem
+    ev = j.evaluation
+    p_s, design = pb.split(ev.x)
+    robot = Robot(pb.spec, design)
+    geometry = chain_geometry(pb.spec, design)
+    T = pb.target_poses(p_s)
+    candidates = kappa_feasible_candidates(robot, T, w_u=pb.w_u, kappa_max=pb.kappa_max,
+                                           grid_points=grid_points, bisections=bisections)
+    checker = CollisionChecker(build_robot_geometry(robot), build_scene(pb.patient, p_s))
+    mu, q, kappa = ev.mu.copy(), ev.q.copy(), ev.kappa.copy()
+    margin = None if ev.clearance is None else ev.clearance.copy()
+    feasible, deficit = ev.feasible.copy(), j.deficit.copy()
+    reason, nearest = list(j.reason), None if j.nearest is None else j.nearest.copy()
+    changed, checked = [], 0
+    for i, (mu_c, q_c) in enumerate(candidates):
+        below = float(ev.mu[i]) if ev.feasible[i] else math.inf
+        best, n = first_passing(lambda k: judge.passes(checker, robot, q_c[k], lift), mu_c,
+                                below)
+        checked += n
+        if best is None:
+            continue
+        Q = q_c[best][None]
+        m, k = mu_kappa_at(geometry, Q, pb.w_t, pb.w_u, pb.spec.length_scale)
+        mu[i], kappa[i], q[i] = float(m[0]), float(k[0]), q_c[best]
+        if margin is not None:
+            margin[i] = float(pb.clearance.evaluate(design, p_s, Q, geometry=geometry).margin[0])
+        feasible[i], deficit[i], reason[i] = True, 0.0, ""
+        if nearest is not None:
+            nearest[i] = np.nan
+        changed.append(pb.points.names[i])
+    pose_err = ev.pose_err.copy()
+    if feasible.any():
+        Tq = tip_poses(geometry, q[feasible])
+        pose_err[feasible, 0] = np.linalg.norm(Tq[:, :3, 3] - T[feasible, :3, 3], axis=1)
+        pose_err[feasible, 1] = rotation_angle(np.swapaxes(T[feasible, :3, :3], 1, 2)
+                                               @ Tq[:, :3, :3])
+    new = replace(ev, M=float(pb.points.lam @ mu), mu=mu, q=q, kappa=kappa,
+                  pose_err=pose_err, feasible=feasible, clearance=margin)
+    seven = pb.spec.nq == 7
+    return FinestChoice(Judgement(new, deficit, j.checked, tuple(reason), nearest), ev.M,
+                        tuple(changed), checked, grid_points if seven else None,
+                        bisections if seven else None, time.perf_counter() - t0)
 
 
 def make_judge(problem: DesignProblem, requirement: dict, settings: ExactSettings
@@ -221,6 +344,8 @@ class ExactSearch:
         exhaustive: When ``best`` fails a point: ``best`` judged again with every κ-feasible
             candidate of every point checked (not only the first ``checks``), the evidence
             that the failing points have no passing configuration at that design.
+        finest: The final choice of configurations at the best design
+            (:func:`finest_choice`); ``best`` is its judgement. None when not made.
     """
 
     start: Judgement
@@ -231,6 +356,7 @@ class ExactSearch:
     searched: Judgement | None = None
     searches: list[dict] = field(default_factory=list)
     exhaustive: Judgement | None = None
+    finest: FinestChoice | None = None
 
 
 def _passed(j: Judgement) -> int:
@@ -269,8 +395,9 @@ def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: 
                  unconstrained: np.ndarray | None = None) -> ExactSearch:
     """CMA-ES over the design from ``x0``, each design judged by :class:`ExactJudge`.
 
-    While the best design does not pass every point, up to ``settings.restarts`` further
-    searches follow: the first from ``unconstrained`` (the study without the clearance
+    At the end the best design's configurations are chosen on the fine candidate set
+    (:func:`finest_choice`). While the best design does not pass every point, up to
+    ``settings.restarts`` further searches follow: the first from ``unconstrained`` (the study without the clearance
     requirement; skipped when None), then from the best design so far, each with the
     initial step narrowed by ``settings.restart_shrink``. Every search's best is judged with
     the lift check; the lowest M of those is ``best``.
@@ -333,5 +460,8 @@ def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: 
         every = replace(settings, checks=EVERY_CANDIDATE)
         item = (best.evaluation.x, lift) if lift is not None else best.evaluation.x
         exhaustive = executor.map(make_judge, (problem, requirement, every), [item])[0]
-    return ExactSearch(first, best, n_total, history, settings, searched, searches,
-                       exhaustive)
+    problem, requirement, _ = factory_args
+    finest = finest_choice(ExactJudge(problem, requirement, settings), best, lift,
+                           settings.final_grid_points, settings.final_bisections)
+    return ExactSearch(first, finest.judgement, n_total, history, settings, searched,
+                       searches, exhaustive, finest)

@@ -48,6 +48,10 @@ class ExactSettings:
         restart_evaluations: Designs judged by each further search [-].
         restart_shrink: Factor by which each further search from the best design so far
             narrows the initial step [-].
+        final_grid_points: Values of the 7th joint's grid on which the final design's
+            configurations are chosen (:func:`~optdesign.optimize.exact_judge.finest_choice`;
+            7-joint chains) [-].
+        final_bisections: Bisections onto κ̃ of each change of feasibility on that grid [-].
     """
 
     grid_points: int = 31
@@ -58,10 +62,13 @@ class ExactSettings:
     restarts: int = 0
     restart_evaluations: int = 1200
     restart_shrink: float = 3.0
+    final_grid_points: int = 721
+    final_bisections: int = 40
 
     def __post_init__(self):
         for name, low in (("grid_points", 2), ("checks", 1), ("evaluations", 1),
-                          ("population", 2), ("restarts", 0), ("restart_evaluations", 1)):
+                          ("population", 2), ("restarts", 0), ("restart_evaluations", 1),
+                          ("final_grid_points", 2), ("final_bisections", 0)):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < low:
                 raise InputError(f"[exact] {name}: expected an integer ≥ {low}, found {v!r}")

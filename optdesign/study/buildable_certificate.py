@@ -3,8 +3,8 @@
 A study with the collision-free requirement (``[clearance]``) whose records were chosen by
 the exact judge (``exact`` among its methods) is certified by
 :func:`optdesign.optimize.exact_certificate.certify_buildable`: at every target, no
-κ-feasible closed-form candidate (every branch; for 7-joint chains the ``[descent]`` grid of
-the 7th joint with its κ̃ boundaries bisected) that passes the exact mesh requirement, and
+κ-feasible closed-form candidate (every branch; for 7-joint chains the ``[exact]`` final grid
+of the 7th joint with its κ̃ boundaries bisected) that passes the exact mesh requirement, and
 the lift off the skin the judge requires of its final design, has a lower μ̃ than the
 stored configuration. Studies without it keep the closed-form certification stored in
 each record (``certification``: no mesh requirement to pass).
@@ -42,8 +42,8 @@ def robot_certificate(study: Study, robot: str, record: dict) -> dict | None:
 
     try:
         cert = certify_buildable(design_problem(study, robot), record, study.clearance,
-                                 grid_points=study.descent.grid_points,
-                                 bisections=study.descent.bisections, lift=DEFAULT_LIFT)
+                                 grid_points=study.exact.final_grid_points,
+                                 bisections=study.exact.final_bisections, lift=DEFAULT_LIFT)
     except InputError:
         return None
     return cert.as_record()

@@ -77,7 +77,8 @@ LIMITS: dict[str, tuple[float, float]] = {
     "exact.grid_points": (2, 100_000), "exact.checks": (1, 1_000),
     "exact.evaluations": (1, 1_000_000), "exact.population": (2, 10_000),
     "exact.restarts": (0, 100), "exact.restart_evaluations": (1, 1_000_000),
-    "exact.restart_shrink": (1.0, 1e3),
+    "exact.restart_shrink": (1.0, 1e3), "exact.final_grid_points": (2, 100_000),
+    "exact.final_bisections": (0, 200),
     "descent.elites": (0, 100), "descent.grid_points": (2, 100_000),
     "descent.bisections": (0, 200), "descent.rounds": (0, 1_000),
     "descent.cma_evaluations": (0, 1_000_000), "descent.cma_popsize": (2, 10_000),
@@ -417,7 +418,8 @@ def _exact(t: Table) -> ExactSettings:
     t.unknown_keys(EXACT_KEYS.names)
     kw = {k: t.integer(k, getattr(d, k), minimum=low)
           for k, low in (("grid_points", 2), ("checks", 1), ("evaluations", 1),
-                         ("population", 2), ("restarts", 0), ("restart_evaluations", 1))}
+                         ("population", 2), ("restarts", 0), ("restart_evaluations", 1),
+                         ("final_grid_points", 2), ("final_bisections", 0))}
     sigma = t.number("sigma", d.sigma, positive=True)
     if sigma > 1.0:
         raise t.error("sigma", "a fraction of each variable's range in (0, 1]", sigma)

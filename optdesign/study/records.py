@@ -300,6 +300,13 @@ def exact_record(ev: NestedEvaluator, e, wall: dict) -> dict:
             "searches": [{**s, "start_M": json_float(s["start_M"]),
                           "best_M": json_float(s["best_M"])} for s in e.searches],
             "exhaustive": judged(e.exhaustive) if e.exhaustive is not None else None,
+            "finest": None if getattr(e, "finest", None) is None else {
+                "M_before": json_float(e.finest.M_before),
+                "M_after": json_float(e.finest.judgement.evaluation.M),
+                "changed": list(e.finest.changed),
+                "candidates_checked": e.finest.candidates_checked,
+                "grid_points": e.finest.grid_points, "bisections": e.finest.bisections,
+                "wall_time": e.finest.wall_time},
             "wall_time": wall.get("exact")}
 
 

@@ -221,7 +221,11 @@ def _exact_section(records: dict[str, dict]) -> list[str]:
          "(`optdesign.optimize.exact_judge`; settings in the study's `[exact]` table). The "
          "search's best design is judged once more with each chosen configuration also "
          "required to be liftable off the skin (the start of every transition); that is the "
-         "\"best\" below; it is final when its M is lower than the other methods' and every "
+         "\"best\" below, after its configurations are chosen once more on the fine "
+         "candidate set (every branch; for 7-joint chains a fine grid of the 7th joint with "
+         "the κ̃ boundaries bisected), in order of μ̃, the first that passes taken — the "
+         "lowest buildable μ̃ at each point, which the certificate checks; it is final when "
+         "its M is lower than the other methods' and every "
          "point passes, or when no method found a design passing every point (then it is the "
          "closest to buildable by the exact judge, and the report says what still fails).",
          "",
@@ -239,6 +243,16 @@ def _exact_section(records: dict[str, dict]) -> list[str]:
         if e:
             L.append(f"| {name} | {m(e['start'])} | {m(e['best'])} | {e['evaluations']} | "
                      f"{_g(e['wall_time'], '{:.0f}')} | {r['method']} |")
+    fine = [(name, r["exact"]["finest"]) for name, r in records.items()
+            if r.get("exact") and r["exact"].get("finest")]
+    if fine:
+        L += ["", "The final choice of configurations on the fine candidate set:", "",
+              "| robot | M before [1e-4] | M after [1e-4] | points re-chosen | candidates "
+              "checked | wall [s] |", "|---|---|---|---|---|---|"]
+        L += [f"| {name} | {_g(f['M_before'] * 1e4 if f['M_before'] else None, '{:.4g}')} | "
+              f"{_g(f['M_after'] * 1e4 if f['M_after'] else None, '{:.4g}')} | "
+              f"{len(f['changed'])} | {f['candidates_checked']} | "
+              f"{_g(f['wall_time'], '{:.1f}')} |" for name, f in fine]
     for name, r in records.items():
         e = r.get("exact")
         if e and len(e.get("searches", [])) > 1:
