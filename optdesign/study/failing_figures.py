@@ -57,7 +57,12 @@ def failing_point_figures(study: Study, folder: str | Path) -> list[dict]:
         robot = Robot(problem.spec, design)
         checker = CollisionChecker(build_robot_geometry(robot), build_scene(problem.patient,
                                                                             p_s))
+        # the record's final choice (on the fine candidate set) may pass points that the
+        # judge's own grid fails: those are not drawn
+        passed = {p["name"] for p in rec.get("points", []) if p.get("feasible")}
         for i in np.flatnonzero(~j.evaluation.feasible):
+            if problem.points.names[i] in passed:
+                continue
             q = j.nearest[i]
             if not np.isfinite(q).all():
                 continue  # no candidate to draw (no IK or none κ-feasible)
