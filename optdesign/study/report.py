@@ -287,8 +287,10 @@ def _exact_section(records: dict[str, dict]) -> list[str]:
         L += ["", "The final choice of configurations on the fine candidate set:", "",
               "| robot | M before [1e-4] | M after [1e-4] | points re-chosen | candidates "
               "checked | wall [s] |", "|---|---|---|---|---|---|"]
-        L += [f"| {name} | {_g(f['M_before'] * 1e4 if f['M_before'] else None, '{:.4g}')} | "
-              f"{_g(f['M_after'] * 1e4 if f['M_after'] else None, '{:.4g}')} | "
+        def m_fine(v):  # feasible M in 1e-4; a penalised M (≥ 1) as it is
+            return "–" if v is None else f"{v:.3g} (penalised)" if v >= 1.0 else f"{v * 1e4:.4f}"
+
+        L += [f"| {name} | {m_fine(f['M_before'])} | {m_fine(f['M_after'])} | "
               f"{len(f['changed'])} | {f['candidates_checked']} | "
               f"{_g(f['wall_time'], '{:.1f}')} |" for name, f in fine]
     for name, r in records.items():
