@@ -120,4 +120,20 @@ def joint_path_reference(model, segments: list[tuple[str, np.ndarray, float, flo
     p, R = np.array(p), np.array(R)
     v = np.zeros((len(p), 6))
     v[1:-1, :3] = (p[2:] - p[:-2]) / (2 * dt)
+    v[1:-1, 3:] = angular_velocity(R, dt)
     return Reference(dt, p, R, v, np.vstack(q_ref), np.concatenate(f_d))
+
+
+def angular_velocity(R: np.ndarray, dt: float) -> np.ndarray:
+    """(N − 2, 3) central-difference angular velocity ω of the rotations ``R`` in Σ_0 [rad/s].
+
+    ``ω_k = rotvec(R_{k+1} R_{k−1}ᵀ) / (2 dt)``: the desired twist's rotation part, which the
+    damping on the velocity error, ``K_d (ẋ_d − ẋ)``, needs along a move (with eq. 3's
+    ``−K_d ẋ`` it is not used).
+    """
+    from scipy.spatial.transform import Rotation
+
+    if len(R) < 3:
+        return np.zeros((0, 3))
+    E = np.einsum("nij,nkj->nik", R[2:], R[:-2])
+    return Rotation.from_matrix(E).as_rotvec() / (2 * dt)
