@@ -42,31 +42,54 @@ def _controller(sc, model):
                       model.lower, model.upper, force=ForceLoop(**sc.force))
 
 
-@pytest.mark.xfail(strict=True, reason="not met: on the default study's UR5 design the push "
-                   "at E4's pose settles with an RMS error of 0.56 N (goal 0.5 N); the force "
-                   "loop's gains are not tuned for it")
-def test_press_on_a_flat_skin_settles_within_the_sonographers_goal(ur5):
-    """Press on a flat skin settles within the sonographer's goal.
-
-    Rule: with the shipped examination gains (explicit force law), a 2.5 s press of the
-    UR5's probe at E4's pose on a flat skin (an elliptic chest of 50 m semi-axes under C)
-    reaches 12 ± 1 N within 1 s of the touch, stays in the band, RMS error ≤ 0.5 N, and the
-    push never exceeds 13 N.
-    """
+def _flat_press(ur5, skin=None):
+    """A 2.5 s press of the UR5's probe at E4's pose on a flat skin; returns the push [N]."""
     sc, model = ur5["sc"], ur5["model"]
     q0 = ur5["configs"]["E4"]
     p0, R0 = model.pose(q0)
     flat = Chest(50.0, 50.0, (-1.0, 1.0), p0.copy())
-    plant = Plant(ur5["files"].mjcf, model.joint_names, flat, sc.skin)
+    plant = Plant(ur5["files"].mjcf, model.joint_names, flat, skin or sc.skin)
     ref = self_rotation(p0, R0, 0.0, 2.5, 0.5, 3.0, q0, 12.0, 2.5, 1e-3)
     tr = run(plant, model, _controller(sc, model), ref, q0)
-    push = -tr.f_contact[:, 2]
+    return -tr.f_contact[:, 2], tr
+
+
+def test_press_on_a_flat_skin_settles_within_the_sonographers_goal(ur5):
+    """Press on a flat skin settles within the sonographer's goal.
+
+    Rule: with the shipped examination gains (explicit force law) and skin, a 2.5 s press of
+    the UR5's probe at E4's pose on a flat skin (an elliptic chest of 50 m semi-axes under
+    C) reaches 12 ± 1 N within 1 s of the touch, stays in the band, RMS error ≤ 0.5 N, the
+    push never exceeds 13 N, and it does not oscillate: over the last second the push
+    changes by less than 0.01 N from one 1 ms step to the next on average.
+    """
+    sc = ur5["sc"]
+    push, tr = _flat_press(ur5)
     r = sc.reference
     m = press_metrics(push, 1e-3, 12.0, sc.force["touch_force"], r["band"], r["settle_time"])
     assert m["touch_s"] is not None
     assert m["settling_time_s"] is not None and m["settling_time_s"] <= 1.0, m
     assert m["rms_error_N"] <= 0.5 and m["overshoot_N"] <= 1.0, m
+    assert np.abs(np.diff(push[-1000:])).mean() < 0.01
     assert (tr.force_phase[-100:] == 2).all()  # it ended in force control
+
+
+def test_a_skin_friction_too_steep_for_the_step_makes_the_push_chatter(ur5):
+    """A skin friction too steep for the step makes the push chatter.
+
+    Rule: the same press with the skin's friction regularised over 1 mm/s (a slope
+    μ f_n / v_ε the explicit 1 kHz step does not integrate) chatters: the push changes by
+    more than 0.1 N from one step to the next on average over the last second, and the
+    sonographer's criterion (RMS error ≤ 0.5 N after settling) fails.
+    """
+    import dataclasses
+
+    sc = ur5["sc"]
+    push, _ = _flat_press(ur5, dataclasses.replace(sc.skin, slip_velocity=0.001))
+    r = sc.reference
+    m = press_metrics(push, 1e-3, 12.0, sc.force["touch_force"], r["band"], r["settle_time"])
+    assert np.abs(np.diff(push[-1000:])).mean() > 0.1
+    assert m["rms_error_N"] is None or m["rms_error_N"] > 0.5, m
 
 
 def test_a_link_posed_inside_the_chest_is_reported_and_the_targets_have_none(ur5):

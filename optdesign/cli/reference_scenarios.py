@@ -163,6 +163,9 @@ EXAMINATION = declare(_F, "examination", (
         "press.", "N", 0.5),
     Key("torque_fraction_max", "number", "Bound on every joint's peak |torque| / its limit "
         "during the examination.", "-", 0.8),
+    Key("corner_time", "number", "Each move's sampled joint path is averaged over a window of "
+        "corner_time: the corners of the verified path, where its velocity jumps, are rounded "
+        "(0: followed as sampled).", "s", 0.0),
 ), 'The reference of kind = "examination".')
 
 CASE = declare(_F, "cases[]", (

@@ -87,7 +87,7 @@ def self_rotation(p0: np.ndarray, R0: np.ndarray, angle: float, t_start: float,
 
 
 def joint_path_reference(model, segments: list[tuple[str, np.ndarray, float, float]],
-                         dt: float) -> Reference:
+                         dt: float, corner_time: float = 0.0) -> Reference:
     """A sequence of moves along joint paths and presses at their ends.
 
     Args:
@@ -96,6 +96,8 @@ def joint_path_reference(model, segments: list[tuple[str, np.ndarray, float, flo
             samples ``Q`` (m, n) with a minimum-jerk timing over ``duration`` (arc length in
             joint space), ``kind = "press"`` holds ``Q[-1]``'s pose and wants ``force``.
         dt: Control period [s].
+        corner_time: Width [s] of a moving average of each move's sampled joint path
+            (:func:`round_corners`); 0: none.
     """
     p, R, q_ref, f_d = [], [], [], []
     for kind, Q, duration, force in segments:
@@ -105,6 +107,7 @@ def joint_path_reference(model, segments: list[tuple[str, np.ndarray, float, flo
             s, _ = min_jerk(np.arange(k) * dt, 0.0, duration)
             u = s * seg[-1]
             Qs = np.stack([np.interp(u, seg, Q[:, j]) for j in range(Q.shape[1])], axis=1)
+            Qs = round_corners(Qs, int(round(corner_time / dt)))
             f = np.full(k, np.nan)
         elif kind == "press":
             Qs = np.broadcast_to(Q[-1], (k, Q.shape[1]))
@@ -122,6 +125,24 @@ def joint_path_reference(model, segments: list[tuple[str, np.ndarray, float, flo
     v[1:-1, :3] = (p[2:] - p[:-2]) / (2 * dt)
     v[1:-1, 3:] = angular_velocity(R, dt)
     return Reference(dt, p, R, v, np.vstack(q_ref), np.concatenate(f_d))
+
+
+def round_corners(Qs: np.ndarray, width: int) -> np.ndarray:
+    """``Qs`` (k, n) averaged over ``width`` samples, the ends held (padded with them).
+
+    A verified path is piecewise linear between its samples: at a corner the velocity of
+    the reference jumps, which a compliance with damping on the velocity error turns into a
+    torque step of ``K_d Δẋ_d``. The average replaces each corner by a blend of ``width``
+    steps (the path moves inward by at most ``|Δq̇| width dt / 8`` there); the ends, at rest
+    at a window, are kept. ``width ≤ 1``: ``Qs`` as is.
+    """
+    if width <= 1 or len(Qs) < 2:
+        return Qs
+    h = width // 2
+    pad = np.vstack([np.repeat(Qs[:1], h + 1, axis=0), Qs,
+                     np.repeat(Qs[-1:], width - h, axis=0)])
+    c = np.cumsum(pad, axis=0)
+    return (c[width:width + len(Qs)] - c[:len(Qs)]) / width
 
 
 def angular_velocity(R: np.ndarray, dt: float) -> np.ndarray:

@@ -191,7 +191,8 @@ class Setup:
             segments += [("move", Q, duration, 0.0), ("press", Q, r["press_time"], r["force"])]
             legs.append({"a": a, "b": b, "kind": tp.kind, "status": tp.status,
                          "duration": duration})
-        ref = references.joint_path_reference(self.model, segments, sc.timestep)
+        ref = references.joint_path_reference(self.model, segments, sc.timestep,
+                                               r.get("corner_time", 0.0))
         q0 = self.configurations[r["windows"][0]]
         self.info.update(legs=legs, segments=[(k, d) for k, _, d, _ in segments])
         if ref.steps * sc.timestep > sc.duration:

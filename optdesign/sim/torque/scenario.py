@@ -107,7 +107,7 @@ def _reference(root: Table, kind: str) -> dict:
     else:
         t.unknown_keys({"windows", "force", "press_time", "joint_speed", "settle_time",
                         "require_buildable", "reach_time", "band", "rms_max",
-                        "torque_fraction_max"})
+                        "torque_fraction_max", "corner_time"})
         w = t.raw("windows")
         if not isinstance(w, list) or len(w) < 2 or not all(isinstance(x, str) for x in w):
             raise t.error("windows", "a list of at least two target names", repr(w))
@@ -119,7 +119,10 @@ def _reference(root: Table, kind: str) -> dict:
                "reach_time": t.number("reach_time", 1.0, positive=True),
                "band": t.number("band", 1.0, positive=True),
                "rms_max": t.number("rms_max", 0.5, positive=True),
-               "torque_fraction_max": t.number("torque_fraction_max", 0.8, positive=True)}
+               "torque_fraction_max": t.number("torque_fraction_max", 0.8, positive=True),
+               "corner_time": t.number("corner_time", 0.0)}
+        if out["corner_time"] < 0:
+            raise t.error("corner_time", "a non-negative number [s]", out["corner_time"])
         return out
     out["t_start"] = t.number("t_start", positive=True)
     out["move_time"] = t.number("move_time", positive=True)
