@@ -1,5 +1,7 @@
 """The robustness benchmark's budget overrides (optdesign bench robustness --set)."""
 
+from pathlib import Path
+
 import pytest
 
 from optdesign.bench.robustness import _design_spread, _study_with
@@ -356,3 +358,52 @@ def test_best_known_values_and_seed_counts_are_validated():
     assert len(set(draw_seeds(20))) == 20
     args = argparse.Namespace(seeds=None, n_seeds=0, from_json=None)
     assert run(args) == 2
+
+
+def test_finished_run_folders_are_tabulated_and_a_stopped_benchmark_keeps_them(
+        tmp_path, monkeypatch):
+    """Rule: --from-runs tabulates finished results folders with their own seeds and M.
+
+    A benchmark stopped (Ctrl-C) after some seeds keeps those seeds' folders and exits
+    130 naming them; the folders tabulated with --from-runs give the same seeds and M.
+    A folder that is not a finished run is refused (exit 2).
+    """
+    import json
+    from argparse import Namespace
+
+    from optdesign.bench import robustness
+
+    def fake_run_seed(args, study, seed, out_dir):
+        if seed == 3:
+            raise KeyboardInterrupt
+        out_dir.mkdir(parents=True)
+        rec = {**_record("exact"), "robot": "ur5", "seed": seed, "M": 1.3e-4 + seed * 1e-7}
+        (out_dir / "ur5.json").write_text(json.dumps(rec))
+        (out_dir / "summary.json").write_text(json.dumps(
+            {"study": study, "seed": seed, "rows": [{"robot": "ur5", "M": rec["M"]}]}))
+        (out_dir / "timings.json").write_text(json.dumps({"all": 10.0 + seed}))
+        (out_dir / "provenance.json").write_text(json.dumps(
+            {"command": f"optdesign run filippeschi2021_paper --seed {seed}"}))
+        return robustness.collect_run(out_dir)
+
+    monkeypatch.setattr(robustness, "_run_seed", fake_run_seed)
+    monkeypatch.setattr(robustness, "committed_record", lambda study, robot: None)
+    args = dict(n_seeds=5, from_json=None, out=str(tmp_path), quick=False, robots=None,
+                set=[], study="filippeschi2021_paper", workers=1, best_known=[])
+    assert robustness.run(Namespace(seeds=[1, 2, 3, 4], from_runs=None, name="a",
+                                    **args)) == 130
+    assert not (tmp_path / "a.json").exists()
+    kept = sorted(Path(robustness.tempfile.gettempdir()).glob("optdesign-robustness-*/seed-*"),
+                  key=lambda p: p.stat().st_mtime)[-2:]
+    assert [p.name for p in kept] == ["seed-1", "seed-2"]
+    assert robustness.run(Namespace(seeds=None, from_runs=[str(p) for p in kept], name="b",
+                                    **args)) == 0
+    b = json.loads((tmp_path / "b.json").read_text())
+    assert b["seeds"] == [1, 2]
+    assert [r["robots"]["ur5"]["M"] for r in b["runs"]] == [1.3e-4 + 1e-7, 1.3e-4 + 2e-7]
+    assert "--from-runs seed-1 seed-2" in (tmp_path / "b.md").read_text()
+    assert robustness.run(Namespace(seeds=None, from_runs=[str(tmp_path)], name="c",
+                                    **args)) == 2
+    import shutil
+
+    shutil.rmtree(kept[0].parent, ignore_errors=True)

@@ -19,6 +19,7 @@ import json
 import math
 import os
 import secrets
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -90,6 +91,11 @@ def add_arguments(p) -> None:
                    help="re-tabulate the runs stored in robustness JSON files (no study is "
                         "run); several files of one study and seeds but other robots are "
                         "merged per seed; FILE:R1,R2 takes only those robots of a file")
+    p.add_argument("--from-runs", nargs="+", metavar="DIR",
+                   help="tabulate results folders that `optdesign run --seed S` finished "
+                        "(with --study, the study they ran; no study is run), e.g. the "
+                        "seeds a stopped benchmark completed: their seed, robots and wall "
+                        "time are the folders' own")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
                    help="override settings of the study (a budget point of the trade-off): "
                         "KEY is a [hopping] key, or TABLE.KEY for another table, e.g. "
@@ -164,6 +170,12 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
         cmd += ["--starts", "4"]
     wall, timings, summary = timed_study_run(cmd, out_dir,
                                              label=f"seed {seed}: the study run")
+    return _collect(seed, wall, " ".join(["optdesign"] + cmd[3:]), out_dir, timings, summary)
+
+
+def _collect(seed: int, wall: float, command: str, out_dir: Path, timings: dict,
+             summary: dict) -> dict:
+    """One seed's entry of the benchmark from its finished results folder."""
     robots = {}
     for row in summary["rows"]:
         rec = json.loads((out_dir / f"{row['robot']}.json").read_text())
@@ -182,8 +194,30 @@ def _run_seed(args, study: str, seed: int, out_dir: Path) -> dict:
             # every optimum and start the record keeps: the funnels and the coverage
             "visited": fn.visited(rec),
         }
-    return {"seed": seed, "wall_time": wall, "command": " ".join(["optdesign"] + cmd[3:]),
-            "robots": robots}
+    return {"seed": seed, "wall_time": wall, "command": command, "robots": robots}
+
+
+def collect_run(folder: Path) -> dict:
+    """A seed's entry from a results folder a study run finished (``--from-runs``).
+
+    The seed, the robots and the process wall time (``timings.json`` ``all``) are the
+    folder's own; so is the command (``provenance.json``).
+
+    Raises:
+        ValueError: The folder is not a finished results folder of a study run.
+    """
+    folder = Path(folder)
+    try:
+        timings = json.loads((folder / "timings.json").read_text())
+        summary = json.loads((folder / "summary.json").read_text())
+        provenance = json.loads((folder / "provenance.json").read_text())
+        seed = int(summary.get("seed", provenance.get("seed")))
+    except (OSError, ValueError, TypeError, KeyError) as exc:
+        raise ValueError(f"{folder}: not a finished results folder of optdesign run "
+                         f"({type(exc).__name__}: {exc})") from exc
+    command = provenance.get("command") or f"optdesign run --seed {seed}"
+    return _collect(seed, float(timings.get("all", float("nan"))), command, folder, timings,
+                    summary)
 
 
 def stage_numbers(rec: dict) -> dict:
@@ -250,7 +284,8 @@ def run(args) -> int:
     Without ``--seeds`` (and ``--from-json``) the seeds are drawn afresh (:func:`draw_seeds`).
     """
     args.seeds_drawn = False
-    if not getattr(args, "from_json", None) and getattr(args, "seeds", None) is None:
+    if (not getattr(args, "from_json", None) and not getattr(args, "from_runs", None)
+            and getattr(args, "seeds", None) is None):
         n = getattr(args, "n_seeds", MIN_SEEDS)
         if n < 1:
             sys.stderr.write(f"--n-seeds must be at least 1, got {n}\n")
@@ -262,6 +297,18 @@ def run(args) -> int:
         sys.stderr.write("--seeds must be distinct\n")
         return 2
     runs = []
+    if getattr(args, "from_runs", None):  # tabulate finished run folders (no study is run)
+        try:
+            runs = [collect_run(Path(d)) for d in args.from_runs]
+        except ValueError as exc:
+            sys.stderr.write(f"{exc}\n")
+            return 2
+        args.seeds = [r["seed"] for r in runs]
+        if len(args.seeds) != len(set(args.seeds)):
+            sys.stderr.write("--from-runs: two folders of one seed\n")
+            return 2
+        args.budget = study_budget(args.study)
+        return _tabulate(args, runs)
     if args.from_json:  # re-tabulate stored runs (no study is run)
         try:
             stored = merge_stored([read_stored(p) for p in args.from_json])
@@ -281,16 +328,20 @@ def run(args) -> int:
         ran = list(runs[0]["robots"])
         args.robots = None if ran == list(load_study(args.study).robots) else ran
         return _tabulate(args, runs)
-    with tempfile.TemporaryDirectory() as tmp:
+    # the seeds' results folders: removed when the benchmark ends, kept when it is stopped
+    # (Ctrl-C) or a run fails, so that the seeds it finished can be tabulated (--from-runs)
+    tmp = Path(tempfile.mkdtemp(prefix="optdesign-robustness-"))
+    print(f"run folders: {tmp}", flush=True)
+    try:
         try:
-            study = _study_with(args.study, args.set, Path(tmp))
+            study = _study_with(args.study, args.set, tmp)
         except RuntimeError as exc:
             sys.stderr.write(f"{exc}\n")
             return 2
         args.budget = study_budget(study)
         for s in args.seeds:
             try:
-                runs.append(_run_seed(args, study, s, Path(tmp) / f"seed-{s}"))
+                runs.append(_run_seed(args, study, s, tmp / f"seed-{s}"))
             except RuntimeError as exc:
                 sys.stderr.write(f"{exc}\n")
                 return 1
@@ -298,7 +349,16 @@ def run(args) -> int:
             print(f"seed {s}: " + ", ".join(f"{k} {v['M'] * 1e4:.4f}e-4"
                                             for k, v in r["robots"].items())
                   + f" ({r['wall_time']:.0f} s)", flush=True)
-    return _tabulate(args, runs)
+    except KeyboardInterrupt:
+        done = " ".join(str(tmp / f"seed-{r['seed']}") for r in runs)
+        sys.stderr.write(f"stopped after {len(runs)} of {len(args.seeds)} seeds; their "
+                         f"folders are kept: tabulate them with --study {args.study} "
+                         f"--from-runs {done}\n")
+        return 130
+    else:
+        code = _tabulate(args, runs)
+        shutil.rmtree(tmp, ignore_errors=True)
+        return code
 
 
 def read_stored(spec: str) -> tuple[str, dict]:
@@ -567,7 +627,14 @@ def _tabulate(args, runs: list[dict]) -> int:
     if args.study != "filippeschi2021":
         cmd += f" --study {args.study}"
     cmd += f" --seeds {' '.join(map(str, args.seeds))}"
-    if merged:  # the invocations ran other robots each; --set is named below
+    runs_from = getattr(args, "from_runs", None)
+    if runs_from:  # finished run folders, tabulated
+        robots = f" --robots {' '.join(args.robots)}" if args.robots else ""
+        cmd = (f"optdesign bench robustness --study {args.study} --from-runs "
+               f"{' '.join(Path(d).name for d in runs_from)}{name}`, the results folders of "
+               f"finished runs of `{cmd}{robots}` (a benchmark stopped before its last seeds "
+               "keeps the folders of the seeds it finished)")
+    elif merged:  # the invocations ran other robots each; --set is named below
         cmd = (f"optdesign bench robustness --from-json {' '.join(merged)}{name}`, merging "
                f"per seed the runs of separate invocations of `{cmd}")
     else:
