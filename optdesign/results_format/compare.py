@@ -17,7 +17,10 @@ from optdesign.results_format.files import RecordError, read_json
 
 #: Keys whose values are wall-clock measurements (they differ from run to run).
 WALL_CLOCK_KEYS = ("wall_time", "cost_process_seconds", "elapsed", "check_time", "plan_time",
-                   "elapsed_s", "check_time_s", "plan_time_s")  # the last: collisions.json
+                   "elapsed_s", "check_time_s", "plan_time_s",  # these three: collisions.json
+                   # the stage reports (records' ``stages``) and their details
+                   "cost_s", "wall_s", "cost_with_nested_starts_s", "nested_cost",
+                   "lifted_cost", "hopping_cost", "exchange_cost")
 
 #: Keys naming the code that made a result (its version from git), not the result.
 CODE_KEYS = ("version",)
