@@ -96,6 +96,9 @@ def add_arguments(p) -> None:
                         "(with --study, the study they ran; no study is run), e.g. the "
                         "seeds a stopped benchmark completed: their seed, robots and wall "
                         "time are the folders' own")
+    p.add_argument("--seeds-drawn", dest="seeds_drawn_flag", action="store_true",
+                   help="with --from-runs: the folders' seeds were drawn afresh by the "
+                        "benchmark that ran them (it printed them), not chosen")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
                    help="override settings of the study (a budget point of the trade-off): "
                         "KEY is a [hopping] key, or TABLE.KEY for another table, e.g. "
@@ -304,6 +307,7 @@ def run(args) -> int:
             sys.stderr.write(f"{exc}\n")
             return 2
         args.seeds = [r["seed"] for r in runs]
+        args.seeds_drawn = bool(getattr(args, "seeds_drawn_flag", False))
         if len(args.seeds) != len(set(args.seeds)):
             sys.stderr.write("--from-runs: two folders of one seed\n")
             return 2
@@ -629,11 +633,11 @@ def _tabulate(args, runs: list[dict]) -> int:
     cmd += f" --seeds {' '.join(map(str, args.seeds))}"
     runs_from = getattr(args, "from_runs", None)
     if runs_from:  # finished run folders, tabulated
-        robots = f" --robots {' '.join(args.robots)}" if args.robots else ""
+        robot_flag = f" --robots {' '.join(args.robots)}" if args.robots else ""
+        drawn_flag = " --seeds-drawn" if data["seeds_drawn"] else ""
         cmd = (f"optdesign bench robustness --study {args.study} --from-runs "
-               f"{' '.join(Path(d).name for d in runs_from)}{name}`, the results folders of "
-               f"finished runs of `{cmd}{robots}` (a benchmark stopped before its last seeds "
-               "keeps the folders of the seeds it finished)")
+               f"{' '.join(Path(d).name for d in runs_from)}{drawn_flag}{name}`, tabulating "
+               f"the results folders that finished runs of `{cmd}{robot_flag}")
     elif merged:  # the invocations ran other robots each; --set is named below
         cmd = (f"optdesign bench robustness --from-json {' '.join(merged)}{name}`, merging "
                f"per seed the runs of separate invocations of `{cmd}")
