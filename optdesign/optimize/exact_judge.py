@@ -397,8 +397,9 @@ def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: 
 
     At the end the best design's configurations are chosen on the fine candidate set
     (:func:`finest_choice`). While the best design does not pass every point, up to
-    ``settings.restarts`` further searches follow: the first from ``unconstrained`` (the study without the clearance
-    requirement; skipped when None), then from the best design so far, each with the
+    ``settings.restarts`` further searches follow: the first from ``unconstrained`` (the
+    study without the clearance requirement; skipped when None), then from the best design
+    so far, each with the
     initial step narrowed by ``settings.restart_shrink``. Every search's best is judged with
     the lift check; the lowest M of those is ``best``.
 
