@@ -75,25 +75,75 @@ def test_clearances_beyond_enough_are_skipped_but_never_below_it(ur5p1):
 
 
 def test_the_exact_check_overrules_the_proxy(ur5p1):
-    """Rule: the proxy's best candidate is rejected when FCL finds contact in it.
+    """Rule: a candidate FCL finds in contact is rejected, whatever its μ̃ or proxy margin.
 
-    P11: the wrist 3 inside the bracket; the next candidate that passes is taken.
+    P11: the lowest-μ̃ κ-feasible candidate folds the wrist 3 into the forearm; the point's
+    configuration is a later candidate, of higher μ̃.
     """
+    from optdesign.ik.certify import closed_form_solutions
+    from optdesign.index import mu_kappa_at
+    from optdesign.robots.geometry import chain_geometry
+
     problem, _, judge = ur5p1
     j = judge(UR5P1_DESIGN)
     i = problem.points.names.index("P11")
     assert j.evaluation.feasible[i] and j.checked[i] >= 2
-    first_only = ExactJudge(problem, judge.requirement, ExactSettings(checks=1))(UR5P1_DESIGN)
-    assert not first_only.evaluation.feasible[i]
-    assert "wrist_3_link/bracket" in first_only.reason[i]
+    p_s, design = problem.split(UR5P1_DESIGN)
+    robot = Robot(problem.spec, design)
+    q_all, valid = closed_form_solutions(robot, problem.target_poses(p_s)[i:i + 1],
+                                         judge.grid)
+    Q = q_all[0][valid[0]]
+    mu, kappa = mu_kappa_at(chain_geometry(problem.spec, design), Q, problem.w_t,
+                            problem.w_u, problem.length_scale)
+    ok = np.flatnonzero(kappa < problem.kappa_max)
+    lowest = ok[np.argmin(mu[ok])]
+    checker = CollisionChecker(build_robot_geometry(robot), build_scene(problem.patient, p_s))
+    d, why = judge._shortfall(checker, robot, Q[lowest])
+    assert d > 0.0 and "self contact" in why
+    assert j.evaluation.mu[i] > mu[lowest]
+
+
+def test_candidates_are_checked_by_mu_first_then_by_the_proxy():
+    """Rule: the judge checks the ``checks`` κ-feasible candidates of lowest μ̃ first.
+
+    Whatever the proxy says of them; then at most FALLBACK_CHECKS more, those the proxy
+    passes by μ̃ before the others by margin; κ-infeasible candidates never.
+    """
+    from optdesign.optimize.exact_judge import FALLBACK_CHECKS, check_order
+
+    mu = np.array([5.0, 1.0, 3.0, 2.0, 4.0, 0.5, 6.0, 7.0, 8.0])
+    margin = np.array([0.01, -0.02, 0.0, 0.03, -0.01, 0.02, -0.05, 0.04, -0.001])
+    ok = np.array([True, True, True, True, True, False, True, True, True])
+    order = check_order(mu, margin, ok, checks=3)
+    assert list(order[:3]) == [1, 3, 2]               # lowest μ̃ (index 5 is κ-infeasible)
+    later = list(order[3:])
+    assert later == [0, 7, 8, 4][:FALLBACK_CHECKS]  # proxy-passing by μ̃, then by margin
+    assert 5 not in order and len(order) == 3 + min(FALLBACK_CHECKS, 5)
+
+
+def test_the_judged_M_is_the_M_of_the_lowest_passing_candidates(ur5p1):
+    """Rule: with every candidate checkable, the judge's M is that of the final choice.
+
+    At a passed design the final choice on the search's own grid (no bisection) changes no
+    point: the search minimises the M the design is built with.
+    """
+    from optdesign.optimize.exact_judge import EVERY_CANDIDATE, finest_choice
+
+    problem, req, _ = ur5p1
+    every = ExactJudge(problem, req, ExactSettings(checks=EVERY_CANDIDATE))
+    j = every(UR5P1_DESIGN)
+    f = finest_choice(every, j, None, ExactSettings().grid_points, 0)
+    assert f.judgement.evaluation.M == pytest.approx(j.evaluation.M, rel=1e-9)
+    passed = [problem.points.names[i] for i in np.flatnonzero(j.evaluation.feasible)]
+    assert not set(f.changed) & set(passed)
 
 
 def test_the_search_repeats_with_its_seed(ur5p1):
     """Rule: the same seed gives the same best design and M (CMA-ES is seeded)."""
     problem, req, _ = ur5p1
     s = ExactSettings(evaluations=9, population=4, sigma=0.1)
-    runs = [exact_search((problem, req, s), UR5P1_DESIGN, problem.lower, problem.upper, s,
-                         seed=5) for _ in range(2)]
+    runs = [exact_search((problem, req, s), [("study", UR5P1_DESIGN)], problem.lower,
+                         problem.upper, s, seed=5) for _ in range(2)]
     assert runs[0].evaluations == runs[1].evaluations == 9
     np.testing.assert_array_equal(runs[0].best.evaluation.x, runs[1].best.evaluation.x)
     assert runs[0].best.evaluation.M == runs[1].best.evaluation.M
@@ -140,22 +190,22 @@ def test_with_a_lift_height_every_passed_point_can_be_lifted_off_the_skin(ur5p1)
 PANDA_DESIGN = np.array([0.35002, 0.1447, 0.09204, -0.01667, 0.0037, 0.11168])
 
 
-def test_restarts_follow_while_a_point_fails_and_the_failure_is_checked_exhaustively():
-    """Rule: while the best design fails a point, the search restarts.
+def test_every_start_is_searched_then_narrower_searches_from_the_best():
+    """Rule: one search from each start, then ``restarts`` from the best with a narrower step.
 
-    First from the unconstrained optimum, then from the best so far with a narrower step;
-    the final failing points have every κ-feasible candidate checked on the meshes.
+    The failing points of a final design that is not buildable have every κ-feasible
+    candidate checked on the meshes.
     """
     study = load_study("filippeschi2021")
     problem = design_problem(study, "panda")
     c = study.clearance
     req = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
-    s = ExactSettings(evaluations=4, population=4, sigma=0.03, restarts=2,
+    s = ExactSettings(evaluations=4, population=4, sigma=0.03, restarts=1,
                       restart_evaluations=4, restart_shrink=3.0, final_grid_points=31,
                       final_bisections=0)
     other = PANDA_DESIGN + np.array([0.002, -0.04, -0.07, 0.045, 0.01, 0.0])
-    r = exact_search((problem, req, s), PANDA_DESIGN, problem.lower, problem.upper, s, seed=1,
-                     unconstrained=other)
+    r = exact_search((problem, req, s), [("study", PANDA_DESIGN), ("unconstrained", other)],
+                     problem.lower, problem.upper, s, seed=1)
     assert not r.best.all_free
     assert [x["origin"] for x in r.searches] == ["study", "unconstrained", "best so far"]
     np.testing.assert_allclose([x["sigma"] for x in r.searches], [0.03, 0.03, 0.01])
@@ -169,20 +219,14 @@ def test_restarts_follow_while_a_point_fails_and_the_failure_is_checked_exhausti
                                 for i in failing if full.evaluation.n_solutions[i])
 
 
-def test_no_restart_once_every_point_passes(ur5p1):
-    """Rule: a search whose best passes every point does not restart.
+def test_a_search_without_a_start_is_refused(ur5p1):
+    """Rule: the exact search needs a start design (InputError, not an empty result)."""
+    from optdesign.errors import InputError
 
-    A start that passes every point makes such a search: any design failing a point has a
-    larger, penalised M.
-    """
-    problem, req, judge = ur5p1
-    assert judge(UR5P1_DESIGN).all_free
-    s = ExactSettings(evaluations=4, population=4, sigma=0.05, restarts=2,
-                      restart_evaluations=4)
-    r = exact_search((problem, req, s), UR5P1_DESIGN, problem.lower, problem.upper, s, seed=1,
-                     unconstrained=UR5P1_DESIGN)
-    assert r.best.all_free
-    assert len(r.searches) == 1 and r.exhaustive is None and r.evaluations == 4
+    problem, req, _ = ur5p1
+    s = ExactSettings(evaluations=4, population=4)
+    with pytest.raises(InputError, match="start design"):
+        exact_search((problem, req, s), [], problem.lower, problem.upper, s, seed=1)
 
 
 def test_each_failing_point_of_a_design_that_cannot_be_built_is_drawn(tmp_path):
@@ -247,3 +291,43 @@ def test_the_finest_choice_takes_the_lowest_buildable_candidate_and_is_certified
 
     cert = certify_buildable(problem, record, Clearance, grid_points=91, bisections=8)
     assert all(p.best_rival_mu is None for p in cert.points), [p.name for p in cert.failing]
+
+
+def test_the_search_starts_from_the_nested_minima_the_judge_ranks_best():
+    """Rule: after the study's best design, the starts are nested minima in the judge's order.
+
+    Each distinct minimum (merged by the nested tolerances) is judged once; minima within
+    SAME_START of a start already chosen are not starts; at most ``starts`` in all.
+    """
+    from types import SimpleNamespace
+
+    from optdesign.optimize.executor import InProcessExecutor
+    from optdesign.optimize.multistart import LocalRun
+    from optdesign.study.stages.exact import SAME_START, start_designs
+
+    study = load_study("filippeschi2021")
+    problem = design_problem(study, "ur5")
+    c = study.clearance
+    req = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
+    built = np.array([0.4987, 0.1, -0.192, 0.15, -0.15, 0.05, 1.2213])
+    other = np.array([0.3869, 0.1005, -0.1353, -0.1018, -0.0909, 0.0805, 0.6483])
+    far = np.array([0.8, 0.5, 0.0, 0.0, 0.1, 0.25, -2.0])
+    twin = built + SAME_START / 2 * (problem.upper - problem.lower)
+
+    def run(k, x, f):
+        return LocalRun(k, x, x, f, 1, "", 0.0)
+
+    runs = [run(0, built, 3.0), run(1, twin, 1.0), run(2, far, 2.0), run(3, other, 4.0)]
+    context = SimpleNamespace(lower=problem.lower, upper=problem.upper, problem=problem,
+                              requirement=req, executor=InProcessExecutor(),
+                              compare_with=None, robot="ur5", log=print)
+    archive = SimpleNamespace(best=SimpleNamespace(x=built), runs=runs)
+    starts, judged = start_designs(context, archive, ExactSettings(starts=3),
+                                   study.multistart)
+    assert judged == 2  # the twin of the study's design and that design itself are not judged
+    assert [o for o, _ in starts] == ["study", "nested minimum", "nested minimum"]
+    judge = ExactJudge(problem, req, ExactSettings())
+    Ms = [judge(x).evaluation.M for _, x in starts[1:]]
+    assert Ms == sorted(Ms)
+    one, _ = start_designs(context, archive, ExactSettings(starts=1), study.multistart)
+    assert len(one) == 1 and one[0][0] == "study"

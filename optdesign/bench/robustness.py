@@ -43,6 +43,16 @@ KNOWN_BEST = {"ur5": 1.634e-4, "ur5p1": 0.585e-4, "panda": 5.587e-4}
 SEED_BOUND = 2**31
 
 
+def _nested_range(values) -> str:
+    """The nested MultiStart's best M over the seeds [1e-4]; a penalised M (≥ 1) as such."""
+    lo, hi = min(values), max(values)
+    if lo >= 1.0:
+        return f"every seed penalised ({lo:.3g}–{hi:.3g})"
+    if hi >= 1.0:
+        return f"{lo * 1e4:.3f}–(penalised {hi:.3g})"
+    return f"{lo * 1e4:.3f}–{hi * 1e4:.3f}"
+
+
 def draw_seeds(n: int) -> list[int]:
     """``n`` distinct seeds drawn from the operating system's entropy (:mod:`secrets`)."""
     seeds: list[int] = []
@@ -675,8 +685,7 @@ def _tabulate(args, runs: list[dict]) -> int:
                  + f" | {t['spread']:.2%} | {max(t['M']) / min(t['M']):.3f} | "
                  f"{t['best_known'] * 1e4:.4f} ({t['best_known_source']}) | "
                  f"{t['worst_vs_best_known']:.3f} | "
-                 f"{verdict} | {min(t['M_nested']) * 1e4:.3f}–"
-                 f"{max(t['M_nested']) * 1e4:.3f} |")
+                 f"{verdict} | {_nested_range(t['M_nested'])} |")
     L += _funnel_lines(table, data)
     exchanged = any(any(t.get("wall_exchange", [])) for t in table.values())
     exact = any(m is not None for t in table.values() for m in t["M_exact_start"])

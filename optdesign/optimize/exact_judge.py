@@ -8,10 +8,11 @@ wrist 3 against the bracket), which it cannot judge. Here the exact check is the
 
 For a design ``x`` every target's closed-form IK candidates — every branch, and for 7-joint
 chains every value of the redundancy grid (:func:`optdesign.ik.certify.closed_form_solutions`)
-— with κ < κ̃ are ranked: first those the proxy passes, by μ̃ (paper 001, eq. 8), then the
-others by proxy margin, largest first. The first ``checks`` of them are checked on the exact
-meshes (FCL, :class:`optdesign.collision.CollisionChecker`, the same model as
-``optdesign collide``) against the study's requirement: no contact of the arm, bracket or
+— with κ < κ̃ are checked in the order of :func:`check_order`: the ``checks`` of lowest μ̃
+(paper 001, eq. 8) first, then, should none of them pass, a few that the proxy prefers.
+They are checked on the exact meshes (FCL, :class:`optdesign.collision.CollisionChecker`,
+the same model as ``optdesign collide``) against the study's requirement: no contact of
+the arm, bracket or
 added joint with chest or table, no contact between non-adjacent bodies, arm links at least
 ``min_clearance`` and the bracket at least ``bracket_clearance`` from the obstacles. The
 first that passes is the point's configuration. A point that none passes gets the graded
@@ -20,14 +21,16 @@ among its checked candidates (2 L with no κ-feasible candidate, 3 L with no IK 
 that ``M = Σ λ_i μ̃_i`` (eq. 9) ranks infeasible designs by how far they are from passing.
 
 The search (:func:`exact_search`) is CMA-ES (pycma, Hansen's implementation) over the design
-scaled to the unit box, from the best design of the study's other methods; each generation is
-judged through the study's executor. Its best design is judged once more with every chosen
-configuration also required to be liftable off the skin (the start of every transition,
+scaled to the unit box, from several start designs in turn (each search ends in the funnel
+of its start), then narrower from the best; each generation is judged through the study's
+executor. Each search's best design is judged once more with every chosen configuration
+also required to be liftable off the skin (the start of every transition,
 :func:`optdesign.collision.verify.usable_lift`): too dear inside the search, decisive at the
 end.
 
-The search's judge sees a coarse grid of the 7th joint and at most ``checks`` candidates
-per point, so its choice at a point need not be the best buildable one there. The final
+The search's judge sees a coarse grid of the 7th joint and at most ``checks`` +
+:data:`FALLBACK_CHECKS` candidates per point, so its choice at a point need not be the best
+buildable one there. The final
 design's configurations are therefore chosen once more (:func:`finest_choice`) on the
 certificate's candidate set — every branch, for 7-joint chains a fine grid of the 7th joint
 with every κ̃ boundary bisected — checked on the meshes in order of μ̃, the first that
@@ -56,6 +59,10 @@ from optdesign.problem import DesignProblem, Evaluation
 from optdesign.robots import Robot
 from optdesign.robots.geometry import chain_geometry
 
+#: Candidates of a point checked after its ``checks`` of lowest μ̃ all failed: the proxy's
+#: preferred ones (:func:`check_order`). Few, because at a design far from buildable every
+#: point's checks are spent in vain, and each costs an FCL query of the whole chain.
+FALLBACK_CHECKS = 4
 #: Shortfalls [in units of L] of points without a κ-feasible candidate and without any IK.
 NO_KAPPA_FEASIBLE, NO_IK = 2.0, 3.0
 
@@ -154,12 +161,8 @@ class ExactJudge:
                 reason[i] = f"no κ-feasible candidate (smallest κ {k.min():.1f})"
                 continue
             marg = pb.clearance.evaluate(design, p_s, Q, geometry=geometry).margin
-            good = np.flatnonzero(ok & (marg >= 0.0))
-            rest = np.flatnonzero(ok & (marg < 0.0))
-            order = np.concatenate([good[order_with_ties(m[good])],
-                                    rest[np.argsort(-marg[rest], kind="stable")]])
             best_d, why = math.inf, ""
-            for j in order[: st.checks]:
+            for j in check_order(m, marg, ok, st.checks):
                 checked[i] += 1
                 d, what = self._shortfall(checker, robot, Q[j])
                 if d == 0.0 and lift is not None and not self._liftable(checker, robot, Q[j],
@@ -212,6 +215,32 @@ class ExactJudge:
                 d += need - max(have, 0.0)
                 what.append(f"{name} {have * 1e3:.1f} mm < {need * 1e3:.0f} mm")
         return d, "; ".join(what)
+
+
+def check_order(mu: np.ndarray, margin: np.ndarray, ok: np.ndarray, checks: int
+                ) -> np.ndarray:
+    """Which candidates of a point the judge checks on the meshes, in order.
+
+    The objective decides first: the ``checks`` κ-feasible candidates of lowest μ̃
+    (paper 001, eq. 8), whatever the proxy says of them, so that the judged M is the one
+    the design would be built with. Should none of them pass, up to
+    :data:`FALLBACK_CHECKS` more follow, the proxy's choice: those it passes by μ̃, then
+    the others by proxy margin, largest first (the proxy contains the meshes, so a
+    candidate it passes nearly always passes them; the others only grade the shortfall).
+
+    Args:
+        mu: (K,) μ̃ of the candidates.
+        margin: (K,) proxy clearance margin of the candidates [m] (≥ 0: the proxy passes).
+        ok: (K,) whether each candidate has κ < κ̃.
+        checks: Candidates checked in the first round.
+    """
+    feasible = np.flatnonzero(ok)
+    by_mu = feasible[order_with_ties(mu[feasible])]
+    first, later = by_mu[:checks], by_mu[checks:]
+    good = later[margin[later] >= 0.0]
+    rest = later[margin[later] < 0.0]
+    fallback = np.concatenate([good, rest[np.argsort(-margin[rest], kind="stable")]])
+    return np.concatenate([first, fallback[:FALLBACK_CHECKS]]).astype(int)
 
 
 def first_passing(passes, mu: np.ndarray, below: float = math.inf) -> tuple[int | None, int]:
@@ -389,23 +418,25 @@ def _cma(judge_all, x0, lower, upper, sigma: float, budget: int, population: int
     return start, best, n, history
 
 
-def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                 settings: ExactSettings, seed: int, executor: Executor | None = None,
-                 progress=None, lift: float | None = None,
-                 unconstrained: np.ndarray | None = None) -> ExactSearch:
-    """CMA-ES over the design from ``x0``, each design judged by :class:`ExactJudge`.
+def exact_search(factory_args: tuple, starts: list[tuple[str, np.ndarray]],
+                 lower: np.ndarray, upper: np.ndarray, settings: ExactSettings, seed: int,
+                 executor: Executor | None = None, progress=None,
+                 lift: float | None = None) -> ExactSearch:
+    """CMA-ES over the design from each start, each design judged by :class:`ExactJudge`.
 
-    At the end the best design's configurations are chosen on the fine candidate set
-    (:func:`finest_choice`). While the best design does not pass every point, up to
-    ``settings.restarts`` further searches follow: the first from ``unconstrained`` (the
-    study without the clearance requirement; skipped when None), then from the best design
-    so far, each with the
-    initial step narrowed by ``settings.restart_shrink``. Every search's best is judged with
-    the lift check; the lowest M of those is ``best``.
+    One search of ``settings.evaluations`` designs from each of ``starts`` (in turn), then
+    ``settings.restarts`` searches of ``settings.restart_evaluations`` designs from the best
+    design so far, each with the initial step narrowed by ``settings.restart_shrink``. The
+    buildable designs lie in many separate funnels, so which one a single search ends in
+    depends on its start; the searches from several starts are what makes the answer
+    depend less on where one began. Every search's best is judged with the lift check; the
+    lowest M of those is ``best``, and its configurations are chosen at the end on the fine
+    candidate set (:func:`finest_choice`).
 
     Args:
         factory_args: ``(problem, requirement, settings)`` for :func:`make_judge`.
-        x0: Start design (inside the bounds).
+        starts: ``(origin, x)`` of every start: where it comes from (e.g. ``"study"``,
+            ``"unconstrained"``, ``"nested minimum"``) and its design (clipped to the bounds).
         lower: Lower bounds of the design [m] / [rad].
         upper: Upper bounds of the design [m] / [rad].
         settings: Budget and CMA-ES settings.
@@ -415,8 +446,9 @@ def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: 
         lift: Lift height [m]: each search's best design is judged once more with each
             point's candidate required to be liftable off the skin (``best``; ``searched``
             is the search's own best). None: no lift check.
-        unconstrained: Start of the first further search (inside the bounds), or None.
     """
+    if not starts:
+        raise InputError("the exact search needs at least one start design")
     executor = executor if executor is not None else InProcessExecutor()
 
     def judge_all(X):
@@ -429,28 +461,25 @@ def exact_search(factory_args: tuple, x0: np.ndarray, lower: np.ndarray, upper: 
             return j
         return executor.map(make_judge, factory_args, [(j.evaluation.x, lift)])[0]
 
-    origin, x_start = "study", np.asarray(x0, dtype=float)
-    step, budget = settings.sigma, settings.evaluations
+    plan = [(origin, np.clip(np.asarray(x, dtype=float), lower, upper), settings.sigma,
+             settings.evaluations) for origin, x in starts]
     first = best = searched = None
     n_total, history, searches = 0, [], []
-    for k in range(1 + settings.restarts):
-        if k > 0:
-            if best.all_free:
-                break
-            budget = settings.restart_evaluations
-            if k == 1 and unconstrained is not None:
-                origin, step = "unconstrained", settings.sigma
-                x_start = np.clip(np.asarray(unconstrained, dtype=float), lower, upper)
-            else:
-                origin, x_start = "best so far", best.evaluation.x
-                step = step / settings.restart_shrink
-        start, found, n, hist = _cma(judge_all, x_start, lower, upper, step, budget,
+    step = settings.sigma
+    for k in range(len(plan) + settings.restarts):
+        if k < len(plan):
+            origin, x_start, sigma, budget = plan[k]
+        else:
+            step = step / settings.restart_shrink
+            origin, x_start, sigma, budget = ("best so far", best.evaluation.x, step,
+                                              settings.restart_evaluations)
+        start, found, n, hist = _cma(judge_all, x_start, lower, upper, sigma, budget,
                                      settings.population, seed + k)
         first = start if first is None else first
         checked = lift_checked(found)
         n_total += n
         history += hist
-        searches.append({"origin": origin, "sigma": step, "evaluations": n,
+        searches.append({"origin": origin, "sigma": sigma, "evaluations": n,
                          "start_M": start.evaluation.M, "start_passed": _passed(start),
                          "best_M": checked.evaluation.M, "best_passed": _passed(checked)})
         if best is None or checked.evaluation.M < best.evaluation.M:

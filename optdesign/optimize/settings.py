@@ -39,12 +39,14 @@ class ExactSettings:
     Attributes:
         grid_points: Values of the 7th joint's sweep for 7-joint chains [-].
         checks: Candidates checked exactly per point, best first [-].
-        evaluations: Designs judged by the search (CMA-ES budget) [-].
+        starts: Designs the search starts from, one CMA-ES search each: the best design of
+            the study's other methods, the unconstrained optimum (when the study names
+            one), then the nested minima the judge ranks best [-].
+        evaluations: Designs judged by the search from each start (CMA-ES budget) [-].
         sigma: Initial CMA-ES step, as a fraction of each variable's range [-].
         population: CMA-ES population per generation [-].
-        restarts: Further searches while the best design does not pass every point: the
-            first from the unconstrained optimum (when the study names one), the next from
-            the best design so far with the step divided by ``restart_shrink`` each time [-].
+        restarts: Further searches after those, each from the best design so far with the
+            step divided by ``restart_shrink`` once more [-].
         restart_evaluations: Designs judged by each further search [-].
         restart_shrink: Factor by which each further search from the best design so far
             narrows the initial step [-].
@@ -56,6 +58,7 @@ class ExactSettings:
 
     grid_points: int = 31
     checks: int = 8
+    starts: int = 1
     evaluations: int = 400
     sigma: float = 0.25
     population: int = 12
@@ -66,7 +69,7 @@ class ExactSettings:
     final_bisections: int = 40
 
     def __post_init__(self):
-        for name, low in (("grid_points", 2), ("checks", 1), ("evaluations", 1),
+        for name, low in (("grid_points", 2), ("checks", 1), ("starts", 1), ("evaluations", 1),
                           ("population", 2), ("restarts", 0), ("restart_evaluations", 1),
                           ("final_grid_points", 2), ("final_bisections", 0)):
             v = getattr(self, name)

@@ -3,7 +3,7 @@
 The global search's settings depend on one another — the lifted NLP starts from the minima
 of the first ``lifted.from_starts`` nested starts, each hopping chain lifts the minima of its
 own ``from_starts`` starts (so ``chains · from_starts ≤ multistart.starts``), the exact
-judge's further searches judge ``restart_evaluations`` designs each — so a smaller or larger
+judge searches from ``starts`` designs, ``evaluations`` each — so a smaller or larger
 search means changing several keys together. A preset does that:
 
 * ``default`` — the study's own settings, unchanged;
@@ -39,7 +39,7 @@ QUICK_CAPS = {
     "lifted": {"starts": 2, "from_starts": 6, "rounds": 3},
     "hopping": {"generations": 3, "patience": 2, "per_elite": 4, "coordinate_moves": 2,
                 "polish_generations": 3, "polish_patience": 2, "chains": 1},
-    "exact": {"evaluations": 120, "restarts": 1, "restart_evaluations": 240,
+    "exact": {"starts": 2, "evaluations": 120, "restarts": 1, "restart_evaluations": 120,
               "final_grid_points": 181, "final_bisections": 20},
     "descent": {"cma_evaluations": 500, "swap_solves": 4, "kick_passes": 1,
                 "settle_solves": 2},
@@ -51,7 +51,7 @@ THOROUGH_DOUBLED = {
     "multistart": ("starts",),
     "lifted": ("starts", "from_starts"),
     "hopping": ("generations", "patience", "polish_generations", "polish_patience"),
-    "exact": ("evaluations", "restart_evaluations"),
+    "exact": ("starts", "evaluations", "restart_evaluations"),
     "descent": ("cma_evaluations",),
 }
 

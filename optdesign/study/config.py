@@ -75,7 +75,7 @@ LIMITS: dict[str, tuple[float, float]] = {
                      ("coordinate_moves", 1_000))},
     "exchange.elites": (1, 100), "exchange.candidates": (1, 10_000),
     "exchange.max_exchanges": (1, 10_000),
-    "exact.grid_points": (2, 100_000), "exact.checks": (1, 1_000),
+    "exact.grid_points": (2, 100_000), "exact.checks": (1, 1_000), "exact.starts": (1, 100),
     "exact.evaluations": (1, 1_000_000), "exact.population": (2, 10_000),
     "exact.restarts": (0, 100), "exact.restart_evaluations": (1, 1_000_000),
     "exact.restart_shrink": (1.0, 1e3), "exact.final_grid_points": (2, 100_000),
@@ -380,7 +380,8 @@ def expected_solves(study: Study) -> int:
         if "exchange" in study.methods:
             n += study.exchange.elites * study.exchange.max_exchanges
         if "exact" in study.methods:
-            n += study.exact.evaluations + study.exact.restarts * study.exact.restart_evaluations
+            e = study.exact
+            n += e.starts * e.evaluations + e.restarts * e.restart_evaluations
         if study.robust is not None:
             n *= len(study.robust.patients)
         total += n
@@ -419,7 +420,7 @@ def _exact(t: Table) -> ExactSettings:
     d = ExactSettings()
     t.unknown_keys(EXACT_KEYS.names)
     kw = {k: t.integer(k, getattr(d, k), minimum=low)
-          for k, low in (("grid_points", 2), ("checks", 1), ("evaluations", 1),
+          for k, low in (("grid_points", 2), ("checks", 1), ("starts", 1), ("evaluations", 1),
                          ("population", 2), ("restarts", 0), ("restart_evaluations", 1),
                          ("final_grid_points", 2), ("final_bisections", 0))}
     sigma = t.number("sigma", d.sigma, positive=True)

@@ -293,15 +293,23 @@ def _exact_section(records: dict[str, dict]) -> list[str]:
         L += [f"| {name} | {m_fine(f['M_before'])} | {m_fine(f['M_after'])} | "
               f"{len(f['changed'])} | {f['candidates_checked']} | "
               f"{_g(f['wall_time'], '{:.1f}')} |" for name, f in fine]
-    for name, r in records.items():
-        e = r.get("exact")
-        if e and len(e.get("searches", [])) > 1:
-            L += ["", f"{name}: the search restarted while no design passed every point "
-                  "(`[exact] restarts`); each search's best is judged with the lift check:", ""]
+    searched = [(name, r["exact"]) for name, r in records.items()
+                if r.get("exact") and r["exact"].get("searches")]
+    if searched:
+        L += ["", "The exact judge's searches (`[exact] starts`, then `restarts` from the best "
+              "so far); each search's best is judged with the lift check:", "",
+              "| robot | search | from | σ | designs | start M [1e-4] (points passing) | "
+              "best M [1e-4] (points passing) |", "|---|---|---|---|---|---|---|"]
+        for name, e in searched:
             n = len(e["best"]["points"])
-            L += [f"- search {k + 1} from the {s['origin']} design (σ {s['sigma']:.3f}, "
-                  f"{s['evaluations']} designs): start {s['start_passed']}/{n} points passing"
-                  f" → best {s['best_passed']}/{n}" for k, s in enumerate(e["searches"])]
+
+            def m_of(v):
+                return "–" if v is None else f"{v:.3g} (penalised)" if v >= 1.0 \
+                    else f"{v * 1e4:.4f}"
+            L += [f"| {name} | {k + 1} | {s['origin']} | {s['sigma']:.3f} | "
+                  f"{s['evaluations']} | {m_of(s['start_M'])} ({s['start_passed']}/{n}) | "
+                  f"{m_of(s['best_M'])} ({s['best_passed']}/{n}) |"
+                  for k, s in enumerate(e["searches"])]
     for name, r in records.items():
         e = r.get("exact")
         if e and not e["all_free"]:
