@@ -18,8 +18,7 @@ from optdesign.study.config import load_study
 from optdesign.study.pipeline import with_overrides
 
 STUDIES = sorted(p.stem for p in (REPO_ROOT / "studies").glob("*.toml"))
-TABLES = ("ik", "multistart", "lifted", "hopping", "hopping_robots", "exact", "descent",
-          "exchange")
+TABLES = ("ik", "multistart", "lifted", "hopping", "hopping_robots", "exact", "descent")
 
 
 def _settings(study):

@@ -100,10 +100,7 @@ def checked_sets(monkeypatch, tmp_path):
     (tmp_path / "budgeted.toml").write_text(
         (REPO_ROOT / "studies" / "ur10_example.toml").read_text()
         + '\n[budget]\npreset = "quick"\n')
-    (tmp_path / "exchanging.toml").write_text(
-        (REPO_ROOT / "studies" / "ur10_example.toml").read_text() + "\n[exchange]\nelites = 2\n")
-    for f in [*glob.glob(str(REPO_ROOT / "studies" / "*.toml")), tmp_path / "budgeted.toml",
-              tmp_path / "exchanging.toml"]:
+    for f in [*glob.glob(str(REPO_ROOT / "studies" / "*.toml")), tmp_path / "budgeted.toml"]:
         load_study(f)
     for f in [*glob.glob(str(REPO_ROOT / "studies" / "sweeps" / "*.toml")),
               tmp_path / "zipped.toml"]:
@@ -121,7 +118,7 @@ def test_reference_lists_exactly_the_keys_the_loaders_accept(checked_sets):
     """Rule: each table a loader checks is a declared table; each declared table is checked.
 
     Loading every shipped robot, patient, study, sweep and scenario file (torque-control
-    and admittance; and four files with the tables none of them has), every set of keys
+    and admittance; and three files with the tables none of them has), every set of keys
     passed to ``unknown_keys`` is the key set of a declared table (so the reference has
     every key a loader accepts), and every declared table's key set is one of them (so it
     lists no key a loader rejects).

@@ -102,6 +102,7 @@ def test_any_stage_subclass_is_reported_by_the_one_interface():
 
 @pytest.mark.parametrize("methods", [
     '["nested", "annealing"]',
+    '["nested", "lifted", "exchange"]',
     '["lifted", "nested"]',
     '["nested", "hopping", "lifted"]',
     '["nested", "lifted", "lifted"]',
@@ -118,12 +119,31 @@ def test_an_unknown_or_misplaced_stage_is_a_config_error_naming_file_and_key(tmp
 
 def test_the_registry_names_every_stage_and_refuses_others():
     """Rule: each stage of the registry is found by its name; another name is a ConfigError."""
-    assert list(STAGES) == ["nested", "lifted", "hopping", "exchange", "exact"]
+    assert list(STAGES) == ["nested", "lifted", "hopping", "exact"]
     assert all(stage_class(n, "s.toml").name == n for n in STAGES)
+    for name in ("annealing", "exchange"):
+        with pytest.raises(ConfigError) as err:
+            stage_class(name, "s.toml")
+        assert (err.value.path, err.value.key) == ("s.toml", "methods")
+        assert f"'{name}'" in str(err.value) and "nested" in err.value.expected
+
+
+def test_exchange_in_methods_or_an_exchange_table_is_refused_like_any_unknown_one(tmp_path):
+    """Rule: ``exchange`` in ``methods`` or an ``exchange`` table is a ConfigError.
+
+    The stage is not registered and the table is not a key of a study file, so both get the
+    package's error naming the file and the key, as any other unknown stage or table does.
+    """
+    p = tmp_path / "bad.toml"
+    p.write_text(PAPER.read_text().replace(METHODS, 'methods = ["nested", "lifted", "exchange"]'))
     with pytest.raises(ConfigError) as err:
-        stage_class("annealing", "s.toml")
-    assert (err.value.path, err.value.key) == ("s.toml", "methods")
-    assert "'annealing'" in str(err.value) and "nested" in err.value.expected
+        load_study(p)
+    assert err.value.key == "methods" and str(p) in str(err.value)
+    assert "'exchange'" in str(err.value)
+    p.write_text("exchange = { elites = 2 }\n" + PAPER.read_text())  # a top-level table
+    with pytest.raises(ConfigError) as err:
+        load_study(p)
+    assert err.value.key == "exchange" and str(p) in str(err.value)
 
 
 def test_an_unknown_stage_on_the_cli_is_one_line_exit_2(tmp_path):

@@ -601,8 +601,6 @@ def _tabulate(args, runs: list[dict]) -> int:
                               or r["robots"][name].get("M_after_hopping") for r in runs],
             "M_before_settle": [r["robots"][name].get("M_before_settle") for r in runs],
             "settle_cost": [r["robots"][name].get("settle_cost", 0.0) for r in runs],
-            "wall_exchange": [r["robots"][name]["wall_time"].get("exchange", 0.0)
-                              for r in runs],
             "design_spread": _design_spread([r["robots"][name]["x"] for r in runs], variables),
             "methods": [r["robots"][name]["method"] for r in runs],
             "M_exact_start": [r["robots"][name].get("M_exact_start") for r in runs],
@@ -678,28 +676,19 @@ def _tabulate(args, runs: list[dict]) -> int:
                  f"{verdict} | {min(t['M_nested']) * 1e4:.3f}–"
                  f"{max(t['M_nested']) * 1e4:.3f} |")
     L += _funnel_lines(table, data)
-    exchanged = any(any(t.get("wall_exchange", [])) for t in table.values())
     exact = any(m is not None for t in table.values() for m in t["M_exact_start"])
     glob = "the exact judge's search" if exact else "basin hopping"
     L += ["", "The trade-off, from the same runs: the study without its global phase (nested "
-          f"MultiStart + lifted NLP), after {glob}"
-          + (", and the full study (branch exchanges added)" if exchanged else
-             " (the full study)")
-          + ". Spread of M over the seeds and median wall time up to that phase:", "",
-          f"| robot | spread without {glob} | wall [s] | spread with it | wall [s] |"
-          + (" spread with exchanges | wall [s] |" if exchanged else ""),
-          "|---|---|---|---|---|" + ("---|---|" if exchanged else "")]
+          f"MultiStart + lifted NLP), after {glob} (the full study). Spread of M over the "
+          "seeds and median wall time up to that phase:", "",
+          f"| robot | spread without {glob} | wall [s] | spread with it | wall [s] |",
+          "|---|---|---|---|---|"]
     for name, t in table.items():
         b = t["M_before_hopping"]
         to_hop = np.add(t["wall_before_hopping"], t["wall_hopping"])
-        h = [m for m in t.get("M_after_hopping") or [] if m is not None] if exchanged else []
-        hop = (f"{max(h) / min(h) - 1:.1%}" if h else "–") if exchanged else f"{t['spread']:.1%}"
-        row = (f"| {name} | {max(b) / min(b) - 1:.1%} | {np.median(t['wall_before_hopping']):.0f}"
-               f" | {hop} | {np.median(to_hop):.0f} |")
-        if exchanged:
-            row += (f" {t['spread']:.1%} | "
-                    f"{np.median(np.add(to_hop, t['wall_exchange'])):.0f} |")
-        L.append(row)
+        L.append(f"| {name} | {max(b) / min(b) - 1:.1%} | "
+                 f"{np.median(t['wall_before_hopping']):.0f} | {t['spread']:.1%} | "
+                 f"{np.median(to_hop):.0f} |")
     polished = _stage_rows(table, "M_before_polish", _after_fine_stage, "polish_cost")
     L += _stage_table("The fine stage of the hopping (`polish_steps`), from the same runs: best "
                       "M [1e-4] per seed before it and after it, and its median cost in "

@@ -134,7 +134,7 @@ def _run(args) -> int:
         lines[-1] += (f" Warm: {warm['wall_time']:.1f} s (ratio "
                       f"{warm['wall_time'] / TARGET_S:.2f}). Cold and warm M "
                       f"{'identical' if same else 'DIFFER'}.")
-    phases = [k for k in ("nested", "lifted", "hopping", "exchange", "exact")
+    phases = [k for k in ("nested", "lifted", "hopping", "exact")
               if any(isinstance(t, dict) and k in t for t in cold["timings"].values())]
     lines += ["", "Cold run, per robot (wall time of each method):", "",
               "| robot | " + " | ".join(f"{k} [s]" for k in phases) + " | total [s] | M |",

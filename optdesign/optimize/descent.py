@@ -55,8 +55,7 @@ from optdesign.robots import Robot
 NO_BRANCH = 3.0
 
 #: A window candidate within this many radians of a point's joints (every joint, wrapped)
-#: is the window the point already has; it is not tried as a swap [rad] (the branch
-#: exchange's default ``min_joint_change`` for "another branch").
+#: is the window the point already has; it is not tried as a swap [rad].
 SAME_WINDOW = 0.3
 
 

@@ -20,7 +20,7 @@ WALL_CLOCK_KEYS = ("wall_time", "cost_process_seconds", "elapsed", "check_time",
                    "elapsed_s", "check_time_s", "plan_time_s",  # these three: collisions.json
                    # the stage reports (records' ``stages``) and their details
                    "cost_s", "wall_s", "cost_with_nested_starts_s", "nested_cost",
-                   "lifted_cost", "hopping_cost", "exchange_cost")
+                   "lifted_cost", "hopping_cost")
 
 #: Keys naming the code that made a result (its version from git), not the result.
 CODE_KEYS = ("version",)

@@ -43,7 +43,6 @@ QUICK_CAPS = {
               "final_grid_points": 181, "final_bisections": 20},
     "descent": {"cma_evaluations": 500, "swap_solves": 4, "kick_passes": 1,
                 "settle_solves": 2},
-    "exchange": {"max_exchanges": 2},
 }
 
 #: ``thorough``: table → keys doubled.

@@ -26,7 +26,6 @@ from optdesign.config import (
 from optdesign.errors import ConfigError
 from optdesign.index import PENALTY, wrench_weights
 from optdesign.keyschema import Key, dataclass_keys, declare
-from optdesign.optimize.exchange import ExchangeSettings
 from optdesign.optimize.hopping import HoppingSettings
 from optdesign.optimize.robust import AGGREGATES
 from optdesign.optimize.settings import (
@@ -73,8 +72,6 @@ LIMITS: dict[str, tuple[float, float]] = {
                      ("patience", 10_000), ("polish_generations", 10_000),
                      ("polish_patience", 10_000), ("chains", 1_000),
                      ("coordinate_moves", 1_000))},
-    "exchange.elites": (1, 100), "exchange.candidates": (1, 10_000),
-    "exchange.max_exchanges": (1, 10_000),
     "exact.grid_points": (2, 100_000), "exact.checks": (1, 1_000),
     "exact.evaluations": (1, 1_000_000), "exact.population": (2, 10_000),
     "exact.restarts": (0, 100), "exact.restart_evaluations": (1, 1_000_000),
@@ -172,8 +169,6 @@ HOPPING_KEYS = declare("study", "hopping", (
     *dataclass_keys(HoppingSettings),
     Key("<robot>", "table", "A robot's own settings (see [hopping.<robot>]).", default={})),
     "Basin hopping from the lifted optima.")
-EXCHANGE_KEYS = declare("study", "exchange", dataclass_keys(ExchangeSettings),
-                        "Branch exchanges from the lifted optima.")
 EXACT_KEYS = declare("study", "exact", dataclass_keys(ExactSettings),
                      "The exact-judge search (collision-free requirement).")
 DESCENT_KEYS = declare("study", "descent", dataclass_keys(DescentSettings),
@@ -197,7 +192,6 @@ class Study:
         hopping: Basin-hopping settings (``[hopping]``, method ``hopping``).
         hopping_robots: Per robot with a ``[hopping.<robot>]`` sub-table, its own settings
             (the sub-table's keys over ``[hopping]``'s); use :meth:`hopping_for`.
-        exchange: Branch-exchange settings (``[exchange]``, method ``exchange``).
         exact: Exact-judge search settings (``[exact]``, method ``exact``).
         descent: Closed-form descent after the hopping (``[descent]``).
         bases: The study files this one inherits from (``base = ...``), nearest first;
@@ -234,7 +228,6 @@ class Study:
     clearance: ClearanceSettings | None = None
     hopping: HoppingSettings = field(default_factory=HoppingSettings)
     hopping_robots: Mapping[str, HoppingSettings] = field(default_factory=dict)
-    exchange: ExchangeSettings = field(default_factory=ExchangeSettings)
     exact: ExactSettings = field(default_factory=ExactSettings)
     descent: DescentSettings = field(default_factory=DescentSettings)
     robot_files: Mapping[str, Path] = field(default_factory=dict)
@@ -365,9 +358,8 @@ def expected_solves(study: Study) -> int:
     Per robot: the nested MultiStart's local solves (``multistart.starts``); with
     ``lifted``, ``lifted.starts × lifted.rounds`` IPOPT solves; with ``hopping``, per chain
     ``elite × per_elite`` solves per generation of the coarse and the fine stage; with
-    ``exchange``, ``elites × max_exchanges``; with ``exact``, its evaluations and those of
-    its restarts; with ``[robust]``, the starts once per patient. Compared with
-    :data:`NOTICE_SOLVES` by ``optdesign run``.
+    ``exact``, its evaluations and those of its restarts; with ``[robust]``, the starts once
+    per patient. Compared with :data:`NOTICE_SOLVES` by ``optdesign run``.
     """
     total = 0
     for r in study.robots:
@@ -377,8 +369,6 @@ def expected_solves(study: Study) -> int:
         if "hopping" in study.methods:
             h = study.hopping_for(r)
             n += h.chains * h.elite * h.per_elite * (h.generations + h.polish_generations)
-        if "exchange" in study.methods:
-            n += study.exchange.elites * study.exchange.max_exchanges
         if "exact" in study.methods:
             n += study.exact.evaluations + study.exact.restarts * study.exact.restart_evaluations
         if study.robust is not None:
@@ -483,25 +473,6 @@ def _hopping_settings(t: Table, d: HoppingSettings) -> HoppingSettings:
     if kw["abandon"] <= 1.0:
         raise t.error("abandon", "a number > 1 (a factor on the best M)", kw["abandon"])
     return HoppingSettings(steps=tuple(float(v) for v in steps), **kw)
-
-
-def _exchange(t: Table) -> ExchangeSettings:
-    """The ``[exchange]`` table (:class:`~optdesign.optimize.exchange.ExchangeSettings`)."""
-    d = ExchangeSettings()
-    t.unknown_keys(EXCHANGE_KEYS.names)
-    kw = {k: t.integer(k, getattr(d, k), minimum=1)
-          for k in ("elites", "candidates", "max_exchanges")}
-    kw.update({k: t.number(k, getattr(d, k), positive=True)
-               for k in ("min_joint_change", "kappa_relax", "rtol")})
-    kw["elite_distance"] = t.number("elite_distance", d.elite_distance)
-    kw["rebranch_within"] = t.number("rebranch_within", d.rebranch_within)
-    if kw["rebranch_within"] < 0.0:
-        raise t.error("rebranch_within", "a number ≥ 0 (relative to M)", kw["rebranch_within"])
-    if kw["kappa_relax"] < 1.0:
-        raise t.error("kappa_relax", "a factor ≥ 1 on κ̃", kw["kappa_relax"])
-    if not 0.0 <= kw["elite_distance"] <= 1.0:
-        raise t.error("elite_distance", "a scaled distance in [0, 1]", kw["elite_distance"])
-    return ExchangeSettings(**kw)
 
 
 def _descent(t: Table) -> DescentSettings:
@@ -684,8 +655,6 @@ def load_study(name_or_path: str | Path, budget: str | None = None) -> Study:
         clearance=parse_clearance(root.table("clearance")) if root.has("clearance") else None,
         hopping=hopping,
         hopping_robots=hopping_robots,
-        exchange=(_exchange(root.table("exchange")) if root.has("exchange")
-                  else ExchangeSettings()),
         exact=_exact(root.table("exact")) if root.has("exact") else ExactSettings(),
         descent=_descent(root.table("descent")) if root.has("descent") else DescentSettings(),
         robot_files=robot_files,

@@ -1,7 +1,7 @@
 """The keys of a study file (``studies/<name>.toml``), as :mod:`.config` reads them.
 
 The tables of settings held in dataclasses (``[ik]``, ``[multistart]``, ``[lifted]``,
-``[hopping]``, ``[exchange]``, ``[exact]``, ``[descent]``, ``[robust]``) are declared in
+``[hopping]``, ``[exact]``, ``[descent]``, ``[robust]``) are declared in
 :mod:`.config` from those dataclasses (:func:`optdesign.keyschema.dataclass_keys`);
 ``[clearance]`` in :mod:`optdesign.clearance.settings`.
 """
@@ -21,8 +21,8 @@ TOP = declare("study", "", (
         "to robot files."),
     Key("methods", "list of strings", 'The search stages, run in this order on one archive '
         'of optima, drawn from the registered stages "nested", "lifted", "hopping", '
-        '"exchange", "exact" (optdesign.study.stages; "nested" first, each at most once; '
-        '"hopping" and "exchange" after "lifted"; "exact" needs [clearance]).',
+        '"exact" (optdesign.study.stages; "nested" first, each at most once; "hopping" '
+        'after "lifted"; "exact" needs [clearance]).',
         default=["nested"]),
     Key("seed", "integer", "Random seed of the MultiStart start points and of every later "
         "stage.", default=0),
@@ -39,7 +39,6 @@ TOP = declare("study", "", (
     Key("clearance", "table", "The minimum-clearance requirement (see [clearance]).",
         default=ABSENT),
     Key("hopping", "table", "Basin-hopping settings (see [hopping]).", default={}),
-    Key("exchange", "table", "Branch-exchange settings (see [exchange]).", default={}),
     Key("exact", "table", "Exact-judge search settings (see [exact]).", default={}),
     Key("robust", "table", "Robust design over patient variants (see [robust]).",
         default=ABSENT),

@@ -168,8 +168,6 @@ def robot_record(study: Study, out) -> dict:
                    "from_starts": study.lifted.from_starts,
                    "cost_process_seconds": out.wall_time.get("lifted_cost")},
         "hopping": hopping,
-        **({"exchange": exchange_record(study, ev, out.exchange, out.wall_time)}
-           if out.exchange is not None else {}),
         **({"exact": exact_record(ev, out.exact, out.wall_time)} if out.exact is not None
            else {}),
         "stages": stages_record(getattr(out, "stages", None) or []),
@@ -330,24 +328,6 @@ def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict, robot: str)
         "wall_time": wall.get("hopping"),
         "cost_process_seconds": wall.get("hopping_cost"),
     }
-
-
-def exchange_record(study: Study, ev: NestedEvaluator, runs: list[dict], wall: dict) -> dict:
-    """The branch exchanges: settings, and per start its M before and after, every kept one."""
-    starts = []
-    for r in runs:
-        o = r["outcome"]
-        starts.append({"start_x": json_list(r["start_x"]), "M_start": json_float(o.M_start),
-                       "M": json_float(r.get("M_reverified", float("nan"))),
-                       "x": json_list(r["result"].x),
-                       "design": ev.named(r["result"].x), "stopped": o.stopped,
-                       "solves": o.solves, "wall_time": o.wall_time,
-                       "exchanges": [{"point": ev.points.names[e.point],
-                                      "M_before": e.M_before, "M_after": e.M_after,
-                                      "solves": e.solves} for e in o.exchanges]})
-    return {"settings": asdict(study.exchange), "starts": starts,
-            "wall_time": wall.get("exchange"),
-            "cost_process_seconds": wall.get("exchange_cost")}
 
 
 def exact_record(ev: NestedEvaluator, e, wall: dict) -> dict:

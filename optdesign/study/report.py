@@ -227,27 +227,6 @@ def _m4(M: float | None) -> str:
     return _g(M * 1e4 if M is not None else None, "{:.4f}")
 
 
-def _exchange_section(records: dict[str, dict]) -> list[str]:
-    """Branch exchanges: M before and after, per start."""
-    if not any(r.get("exchange") for r in records.values()):
-        return []
-    L = ["", "## Branch exchanges from the best optima", "",
-         "From the best distinct optima of the hopping archive, one point at a time is moved "
-         "to another closed-form IK branch and the lifted NLP solved from there; an exchange "
-         "is kept when it lowers the re-verified M, and the search ends when none of the "
-         "cheapest candidates does (`optdesign.optimize.exchange`; settings in the study's "
-         "`[exchange]` table).", "",
-         "| robot | start M [1e-4] | after exchanges [1e-4] | kept exchanges | NLP solves | "
-         "stopped | wall [s] |", "|---|---|---|---|---|---|---|"]
-    for name, r in records.items():
-        x = r.get("exchange")
-        for s in (x or {}).get("starts", []):
-            L.append(f"| {name} | {_m4(s['M_start'])} | {_m4(s['M'])} | "
-                     f"{len(s['exchanges'])} | {s['solves']} | {s['stopped']} | "
-                     f"{s['wall_time']:.1f} |")
-    return L
-
-
 def _exact_section(records: dict[str, dict]) -> list[str]:
     """The exact-judge search: designs judged on the FCL meshes."""
     if not any(r.get("exact") for r in records.values()):
@@ -460,7 +439,6 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
                  f"{lifted} | {paper_seeds} | "
                  f"{_g(lw, '{:.1f}')} | {cmp} |")
     L += _hopping_section(records)
-    L += _exchange_section(records)
     L += _exact_section(records)
     from optdesign.study.buildable_certificate import folder_certificates, markdown
 

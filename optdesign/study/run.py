@@ -19,8 +19,7 @@ optima, each from its own settings and the robot's search context:
    closed-form descent (``[descent]``, :mod:`optdesign.optimize.descent`) from its best
    distinct optima with its design kicks, and the settling solves (``settle_solves``) of
    the best.
-4. ``exchange``: branch exchanges from the best distinct optima.
-5. ``exact`` (studies with ``[clearance]``): CMA-ES from the best design so far,
+4. ``exact`` (studies with ``[clearance]``): CMA-ES from the best design so far,
    every design judged on the exact meshes (:mod:`optdesign.optimize.exact_judge`); its
    design is final when every point passes and its M is lower.
 
@@ -43,7 +42,6 @@ from optdesign.study.config import Study
 from optdesign.study.evaluator import Evaluation, NestedEvaluator
 from optdesign.study.solvers import (  # noqa: F401 - the names run.py has always offered
     DescentSolver,
-    ExchangeSolver,
     KickSolver,
     LiftedSolver,
     Progress,
@@ -78,7 +76,6 @@ class RobotOutcome:
     wall_time: dict
     hopping: object | None = None
     exact: object | None = None
-    exchange: list | None = None
     stages: list[StageReport] = field(default_factory=list)
 
 
@@ -139,7 +136,7 @@ def run_robot(study: Study, robot_name: str, *, executor: Executor | None = None
         log(f"[{robot_name}] {resume_line(stored)}")
     return RobotOutcome(robot_name, ev, archive.runs, archive.minima, archive.lifted,
                         archive.best_stage, final, grid, cert, published, archive.wall,
-                        archive.hopping, archive.exact, archive.exchange, archive.reports)
+                        archive.hopping, archive.exact, archive.reports)
 
 
 def resume_line(stored: CheckpointingExecutor) -> str:

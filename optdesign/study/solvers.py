@@ -3,9 +3,9 @@
 Each worker object (``LiftedSolver``, ``DescentSolver``, …) is built once per worker
 process from the arguments ``(study, robot_name)`` (:func:`make_evaluator`) and solves one
 item of a stage: a lifted solve from a start design, a closed-form descent, a design kick,
-a settling solve, a branch exchange. The stages (:mod:`optdesign.study.stages`) hand these
-objects to their :class:`~optdesign.optimize.executor.Executor`; :class:`Progress` is their
-progress bar and :func:`robot_index` derives a robot's seeds.
+a settling solve. The stages (:mod:`optdesign.study.stages`) hand these objects to their
+:class:`~optdesign.optimize.executor.Executor`; :class:`Progress` is their progress bar and
+:func:`robot_index` derives a robot's seeds.
 """
 
 from __future__ import annotations
@@ -129,36 +129,6 @@ def lifted_optima(lifted: list[dict]) -> list:
 
     return [Optimum(r["result"].x, r.get("M_reverified", float("inf")), ("start", k),
                     r["start_x"], r) for k, r in enumerate(lifted)]
-
-
-class ExchangeSolver(_StageSolver):
-    """Branch exchanges (:mod:`optdesign.optimize.exchange`) from one lifted optimum.
-
-    ``solver(result)`` runs :func:`~optdesign.optimize.exchange.exchange_descent` from a
-    converged :class:`~optdesign.optimize.lifted.LiftedResult` and returns a record like
-    :class:`LiftedSolver`'s (``result``, ``M_reverified``, ``evaluation``) with the
-    ``outcome`` (:class:`~optdesign.optimize.exchange.ExchangeOutcome` without its result).
-    """
-
-    def __call__(self, start) -> dict:
-        """The record of the exchange descent from the lifted result ``start``."""
-        from optdesign.optimize.exchange import exchange_descent
-
-        ev = self.evaluator
-        # every re-verification, by result object (the returned result is among them and
-        # alive, so its id is its own): the final record reuses it instead of evaluating again
-        seen: dict[int, Evaluation] = {}
-
-        def reverify(r) -> float:
-            seen[id(r)] = with_lifted_seeds(ev, r)
-            return seen[id(r)].M
-
-        out = exchange_descent(ev, self.problem, start, reverify, self.study.exchange,
-                               rounds=self.study.lifted.rounds)
-        rec = {"start_x": np.asarray(start.x, float), "result": out.result,
-               "outcome": replace(out, result=None)}
-        rec.update(reverified(ev, out.result, seen.get(id(out.result))))
-        return rec
 
 
 class DescentSolver(_StageSolver):

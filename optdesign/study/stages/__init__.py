@@ -8,7 +8,6 @@ here, a :class:`~optdesign.study.stages.base.Stage` registered by name in :data:
 * ``lifted`` (:mod:`.lifted`): the best distinct nested minima lifted into one NLP each;
 * ``hopping`` (:mod:`.hopping`): basin hopping from the lifted optima, its fine stage,
   closed-form descent, design kicks and settling solves;
-* ``exchange`` (:mod:`.exchange`): branch exchanges from the best distinct optima;
 * ``exact`` (:mod:`.exact`): the design search judged on the exact meshes.
 
 Every stage returns a :class:`~optdesign.study.stages.base.StageReport` (name, M before and
@@ -30,7 +29,6 @@ from optdesign.study.stages.base import (
     finite_or_none,
 )
 from optdesign.study.stages.exact import ExactStage
-from optdesign.study.stages.exchange import ExchangeStage
 from optdesign.study.stages.hopping import HoppingStage
 from optdesign.study.stages.lifted import LiftedStage
 from optdesign.study.stages.nested import NestedStage
@@ -40,7 +38,7 @@ __all__ = ["STAGES", "SearchArchive", "SearchContext", "Stage", "StageReport", "
 
 #: The registered stages by name, in the order a full search runs them.
 STAGES: dict[str, type[Stage]] = {cls.name: cls for cls in (
-    NestedStage, LiftedStage, HoppingStage, ExchangeStage, ExactStage)}
+    NestedStage, LiftedStage, HoppingStage, ExactStage)}
 
 #: The stage every search starts with (it fills the archive the others start from).
 FIRST = "nested"

@@ -116,7 +116,6 @@ class SearchArchive:
         minima: Their merged minima, best first.
         lifted: The lifted records of the lifted stage (one per lifted start).
         hopping: The basin hopping's result, or None.
-        exchange: The branch exchanges' records, or None.
         exact: The exact-judge search, or None.
         best: The best design so far (its re-verified nested evaluation), or None.
         best_stage: The stage that found ``best``.
@@ -129,7 +128,6 @@ class SearchArchive:
     minima: list = field(default_factory=list)
     lifted: list = field(default_factory=list)
     hopping: Any = None
-    exchange: list | None = None
     exact: Any = None
     best: Evaluation | None = None
     best_stage: str = ""
