@@ -100,6 +100,46 @@ def test_any_stage_subclass_is_reported_by_the_one_interface():
     assert archive.best_stage == "halve" and archive.reports == [report]
 
 
+@pytest.mark.parametrize("robot", ["ur5", "ur5p1", "panda"])
+def test_every_stage_is_built_by_the_one_from_study_with_only_its_declared_tables(robot):
+    """Rule: a registered stage declares its study tables; the base builds it from them.
+
+    No stage defines its own constructor or ``from_study``; the stage the base's
+    ``from_study`` builds holds exactly its declared tables, each the study's own object
+    for the robot (``hopping``: the robot's ``[hopping.<robot>]`` settings, which differ
+    from ``[hopping]``'s in the paper study), and nothing else of the study.
+    """
+    study = load_study("filippeschi2021_paper")
+    assert study.hopping_for(robot) != study.hopping
+
+    def table(name):
+        return study.hopping_for(robot) if name == "hopping" else getattr(study, name)
+
+    for name, cls in STAGES.items():
+        assert "__init__" not in vars(cls) and "from_study" not in vars(cls)
+        assert cls.from_study.__func__ is Stage.from_study.__func__
+        assert cls.tables and all(t in study.__dataclass_fields__ for t in cls.tables)
+        stage = cls.from_study(study, robot)
+        assert set(vars(stage)) == set(cls.tables), name
+        assert all(getattr(stage, t) is table(t) for t in cls.tables), name
+    assert STAGES["hopping"].tables == ("hopping", "descent", "lifted", "multistart")
+    assert STAGES["exact"].tables == ("exact", "multistart")
+
+
+def test_the_one_constructor_takes_exactly_the_declared_tables():
+    """Rule: a stage takes its declared tables, by position or name; anything else is refused."""
+    study = load_study("filippeschi2021_paper")
+    by_name = LiftedStage(multistart=study.multistart, lifted=study.lifted)
+    assert (by_name.lifted, by_name.multistart) == (study.lifted, study.multistart)
+    for args, kw in [((study.lifted,), {}), ((study.lifted, study.multistart, None), {}),
+                     ((study.lifted,), {"lifted": study.lifted, "multistart": None}),
+                     ((study.lifted, study.multistart), {"exact": study.exact})]:
+        with pytest.raises(TypeError):
+            LiftedStage(*args, **kw)
+    with pytest.raises(TypeError):
+        type("Bad", (Stage,), {"name": "bad", "tables": ("run",)})
+
+
 @pytest.mark.parametrize("methods", [
     '["nested", "annealing"]',
     '["nested", "lifted", "exchange"]',

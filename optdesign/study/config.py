@@ -238,6 +238,20 @@ class Study:
         """The basin-hopping settings of one robot: its sub-table's, else ``[hopping]``'s."""
         return self.hopping_robots.get(robot_name, self.hopping)
 
+    def table_for(self, name: str, robot_name: str):
+        """The settings of the study attribute ``name`` for one robot.
+
+        ``hopping``: :meth:`hopping_for` (its sub-table's, else ``[hopping]``'s); any other
+        name (``multistart``, ``lifted``, ``descent``, ``exact``, …): the study's, the same
+        for every robot.
+
+        Raises:
+            AttributeError: The study has no attribute ``name``.
+        """
+        if name == "hopping":
+            return self.hopping_for(robot_name)
+        return getattr(self, name)
+
     def robot_file(self, robot_name: str) -> str | Path:
         """The robot file of one of the study's robots (``robot_files``), else the name."""
         return self.robot_files.get(robot_name, robot_name)

@@ -18,6 +18,7 @@ import numpy as np
 
 from optdesign.results_format import read_json, record_path
 from optdesign.study.config import Study
+from optdesign.study.records import failing_points
 
 
 def failing_point_figures(study: Study, folder: str | Path) -> list[dict]:
@@ -58,10 +59,10 @@ def failing_point_figures(study: Study, folder: str | Path) -> list[dict]:
         checker = CollisionChecker(build_robot_geometry(robot), build_scene(problem.patient,
                                                                             p_s))
         # the record's final choice (on the fine candidate set) may pass points that the
-        # judge's own grid fails: those are not drawn
-        passed = {p["name"] for p in rec.get("points", []) if p.get("feasible")}
+        # judge's own grid fails: only the points the record fails are drawn
+        failing = set(failing_points(rec))
         for i in np.flatnonzero(~j.evaluation.feasible):
-            if problem.points.names[i] in passed:
+            if problem.points.names[i] not in failing:
                 continue
             q = j.nearest[i]
             if not np.isfinite(q).all():

@@ -28,8 +28,9 @@ from optdesign.study.evaluator import Evaluation, NestedEvaluator
 from optdesign.study.stages import StageReport, finite_or_none
 
 __all__ = ["ON_BOUND_TOLERANCE", "SHARED_OPTIMUM_BAND", "evaluation_record", "exact_record",
-           "hopping_record", "hopping_steps", "patient_record", "robot_record", "stage_record",
-           "stage_report", "stage_reports", "stages_record", "write_json", "write_summary"]
+           "failing_points", "hopping_record", "hopping_steps", "patient_record", "robot_record",
+           "stage_record", "stage_report", "stage_reports", "stages_record", "write_json",
+           "write_summary"]
 
 #: A variable is on a bound within this fraction of its range (or absolutely, below 1).
 ON_BOUND_TOLERANCE = 1e-6
@@ -358,6 +359,16 @@ def exact_record(ev: NestedEvaluator, e, wall: dict) -> dict:
                 "grid_points": e.finest.grid_points, "bisections": e.finest.bisections,
                 "wall_time": e.finest.wall_time},
             "wall_time": wall.get("exact")}
+
+
+def failing_points(rec: dict) -> list[str]:
+    """The points the record's final design fails: its own ``points`` not ``feasible``.
+
+    The verdict of the record; a judgement kept beside it (the exact judge's ``exhaustive``,
+    made before the final choice of configurations, ``exact.finest``) may fail points that
+    this passes, so the reports name a point as failing only when it is in this list.
+    """
+    return [p["name"] for p in rec.get("points", []) if not p.get("feasible")]
 
 
 def write_summary(study: Study, records: dict[str, dict], out_dir: Path,

@@ -11,7 +11,13 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from optdesign.study.config import Study
-from optdesign.study.records import ON_BOUND_TOLERANCE, hopping_steps, stage_report, stage_reports
+from optdesign.study.records import (
+    ON_BOUND_TOLERANCE,
+    failing_points,
+    hopping_steps,
+    stage_report,
+    stage_reports,
+)
 
 
 def _g(v, fmt="{:.4g}"):
@@ -296,14 +302,18 @@ def _exact_section(records: dict[str, dict]) -> list[str]:
             L.append("")
             L.append(f"{name}: no design found with every point passing; best design's "
                      "failing points: " + "; ".join(bad))
-            full = e.get("exhaustive")
-            if full:
-                bad = [f"{p['name']}: {p['candidates_checked']} of "
-                       f"{p['kappa_feasible_candidates']} κ-feasible candidates checked, none "
-                       f"passes (nearest: {p['reason']})"
-                       for p in full["points"] if not p["passed"]]
+            # the exhaustive judgement uses the search's grid; a point that the final choice
+            # of configurations passes is not failing (the record's points are the verdict)
+            full, failing = e.get("exhaustive"), set(failing_points(r))
+            bad = [f"{p['name']}: {p['candidates_checked']} of "
+                   f"{p['kappa_feasible_candidates']} κ-feasible candidates checked, none "
+                   f"passes (nearest: {p['reason']})"
+                   for p in (full or {}).get("points", [])
+                   if not p["passed"] and p["name"] in failing]
+            if bad:
                 L += ["", f"{name}, the best design with every κ-feasible closed-form "
-                      "candidate checked on the meshes (not only the first `checks`):", ""]
+                      "candidate checked on the meshes (not only the first `checks`), at the "
+                      "points its final design fails:", ""]
                 L += [f"- {b}" for b in bad]
     return L
 

@@ -88,12 +88,12 @@ def check_stage_names(names, path: str | Path, tables: Iterable[str],
             if r not in names[:k]:
                 raise ConfigError(path, key, f"'{r}' before '{n}' ({n} starts from the {r} "
                                   "optima)", repr(names))
-        if cls.table is not None and cls.table not in tables:
-            raise ConfigError(path, key, f"a [{cls.table}] table beside '{n}' (the {n} stage "
-                              f"reads it)", repr(names))
+        if cls.file_table is not None and cls.file_table not in tables:
+            raise ConfigError(path, key, f"a [{cls.file_table}] table beside '{n}' (the {n} "
+                              "stage reads it)", repr(names))
     return tuple(names)
 
 
 def build_stages(study, robot: str) -> list[Stage]:
-    """The study's stages for ``robot``, each built from its own settings."""
+    """The study's stages for ``robot``, each built from the study tables it declares."""
     return [STAGES[n].from_study(study, robot) for n in study.methods]

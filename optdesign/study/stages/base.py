@@ -1,11 +1,12 @@
 """The one interface of a search stage: context, archive of optima, stage report.
 
 A study's search is the list of stages its ``methods`` key names, run in that order on one
-:class:`SearchArchive`. Every stage is a :class:`Stage`: built from its own settings
-(:meth:`Stage.from_study` reads its tables of the study file, and nothing else of the
-study reaches the stage), then :meth:`Stage.run` on the robot's :class:`SearchContext` and
-the archive returns a :class:`StageReport`: its name, the best M of the archive before and
-after it, its NLP solves and its cost.
+:class:`SearchArchive`. Every stage is a :class:`Stage`: built from its own settings, the
+study tables its :attr:`Stage.tables` names (:meth:`Stage.from_study` takes those of the
+study for the robot, and nothing else of the study reaches the stage), then
+:meth:`Stage.run` on the robot's :class:`SearchContext` and the archive returns a
+:class:`StageReport`: its name, the best M of the archive before and after it, its NLP
+solves and its cost.
 
 Free of CasADi and FCL (a stage imports its solvers when it runs), so that loading a study,
 which checks its stage names against the registry, imports neither.
@@ -161,24 +162,62 @@ class StageWork:
 class Stage:
     """One stage of the search: built from its own settings, run on the archive.
 
-    Subclasses set :attr:`name`, implement :meth:`from_study` (which settings of the study
-    file the stage takes) and :meth:`search` (the stage's work on the archive); :meth:`run`
-    is the one interface the study calls.
+    Subclasses set :attr:`name`, :attr:`tables` (which settings of the study the stage
+    takes) and implement :meth:`search` (the stage's work on the archive); the one
+    constructor keeps each declared table's settings as the attribute of that name
+    (``stage.multistart``, …), :meth:`from_study` takes them from the study, and
+    :meth:`run` is the one interface the study calls.
+
+    Args:
+        *settings: The settings of :attr:`tables`, in that order.
+        **named: The same by table name (``multistart=…``).
+
+    Raises:
+        TypeError: A declared table is missing, given twice or not declared.
 
     Attributes:
         name: The stage's entry in a study's ``methods`` list.
         requires: Stages that must be listed before this one (it starts from their optima).
-        table: A table the study file must have for this stage (None: none).
+        tables: The study's settings the stage takes, by attribute name of the study
+            (:class:`~optdesign.study.config.Study`, e.g. ``("exact", "multistart")``);
+            :meth:`from_study` takes the robot's own of each
+            (:meth:`~optdesign.study.config.Study.table_for`: for ``hopping``, the robot's
+            ``[hopping.<robot>]`` sub-table's keys over ``[hopping]``'s).
+        file_table: A table the study file must have for this stage (None: none).
     """
 
     name: ClassVar[str] = ""
     requires: ClassVar[tuple[str, ...]] = ()
-    table: ClassVar[str | None] = None
+    tables: ClassVar[tuple[str, ...]] = ()
+    file_table: ClassVar[str | None] = None
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        clash = [t for t in cls.tables if hasattr(Stage, t)]
+        if len(set(cls.tables)) != len(cls.tables) or clash:
+            raise TypeError(f"{cls.__name__}.tables {cls.tables!r}: each table once, none "
+                            f"named like an attribute of Stage ({clash})")
+
+    def __init__(self, *settings, **named):
+        if len(settings) > len(self.tables):
+            raise TypeError(f"{type(self).__name__} takes the settings of {self.tables!r}, "
+                            f"got {len(settings)} positional")
+        given = dict(zip(self.tables, settings))
+        twice = set(given) & set(named)
+        unknown = set(named) - set(self.tables)
+        missing = set(self.tables) - set(given) - set(named)
+        if twice or unknown or missing:
+            raise TypeError(f"{type(self).__name__} takes the settings of {self.tables!r}: "
+                            f"given twice {sorted(twice)}, not declared {sorted(unknown)}, "
+                            f"missing {sorted(missing)}")
+        given.update(named)
+        for t in self.tables:
+            setattr(self, t, given[t])
 
     @classmethod
     def from_study(cls, study, robot: str) -> Stage:
-        """The stage with its own settings taken from ``study`` for ``robot``."""
-        raise NotImplementedError
+        """The stage with the settings of its :attr:`tables` taken from ``study`` for ``robot``."""
+        return cls(*(study.table_for(t, robot) for t in cls.tables))
 
     def search(self, context: SearchContext, archive: SearchArchive) -> StageWork:
         """The stage's work: add its optima to ``archive``, take a better best design."""

@@ -87,22 +87,16 @@ def start_designs(context: SearchContext, archive: SearchArchive, settings, merg
 class ExactStage(Stage):
     """CMA-ES over the design, every design judged on the exact meshes.
 
-    Args:
-        settings: The ``[exact]`` table (:class:`~optdesign.optimize.settings.ExactSettings`).
-        merge: The ``[multistart]`` table (its tolerances merge the nested minima).
+    Tables: ``exact``, the ``[exact]`` table (:class:`~optdesign.optimize.settings.
+    ExactSettings`); ``multistart``, the ``[multistart]`` table (its tolerances merge the
+    nested minima). The study file must have a ``[clearance]`` table (its requirement
+    reaches the stage through the context).
     """
 
     name = "exact"
     requires = ("nested",)
-    table = "clearance"
-
-    def __init__(self, settings, merge):
-        self.settings, self.merge = settings, merge
-
-    @classmethod
-    def from_study(cls, study, robot: str) -> ExactStage:
-        """The stage with the study's ``[exact]`` and ``[multistart]`` settings."""
-        return cls(study.exact, study.multistart)
+    tables = ("exact", "multistart")
+    file_table = "clearance"
 
     def search(self, context: SearchContext, archive: SearchArchive) -> StageWork:
         """Search from the best design so far; take its best design (class docstring)."""
@@ -111,12 +105,12 @@ class ExactStage(Stage):
         from optdesign.optimize.exact_judge import exact_search
         from optdesign.study.solvers import Progress
 
-        s, final = self.settings, archive.best
+        s, final = self.exact, archive.best
         most = s.starts * s.evaluations + s.restarts * s.restart_evaluations
         bar = Progress(f"[{context.robot}] exact", most,
                        enabled=context.progress)  # shrunk at the end
         try:
-            starts, judged = start_designs(context, archive, s, self.merge)
+            starts, judged = start_designs(context, archive, s, self.multistart)
             result = exact_search((context.problem, context.requirement, s), starts,
                                   context.lower, context.upper, s, context.seed + 13,
                                   context.executor, progress=bar.step, lift=DEFAULT_LIFT)

@@ -94,35 +94,27 @@ def hopping_steps(result, M_start: float | None) -> list[dict]:
 class HoppingStage(Stage):
     """Basin hopping from the lifted optima, its fine stage, descent, kicks and settling.
 
-    Args:
-        settings: The robot's ``[hopping]`` settings
-            (:class:`~optdesign.optimize.hopping.HoppingSettings`, its sub-table's if any).
-        descent: The ``[descent]`` table (:class:`~optdesign.optimize.settings.
-            DescentSettings`).
-        lifted: The ``[lifted]`` table (chains 1… lift their own nested minima).
-        merge: The ``[multistart]`` table (its merge tolerances).
+    Tables: ``hopping``, the robot's ``[hopping]`` settings
+    (:class:`~optdesign.optimize.hopping.HoppingSettings`, its ``[hopping.<robot>]``
+    sub-table's keys over ``[hopping]``'s); ``descent``, the ``[descent]`` table
+    (:class:`~optdesign.optimize.settings.DescentSettings`); ``lifted``, the ``[lifted]``
+    table (chains 1… lift their own nested minima); ``multistart``, the ``[multistart]``
+    table (its merge tolerances).
     """
 
     name = "hopping"
     requires = ("lifted",)
-
-    def __init__(self, settings, descent, lifted, merge):
-        self.settings, self.descent = settings, descent
-        self.lifted, self.merge = lifted, merge
-
-    @classmethod
-    def from_study(cls, study, robot: str) -> HoppingStage:
-        """The stage with the robot's hopping, descent, lifted and multistart settings."""
-        return cls(study.hopping_for(robot), study.descent, study.lifted, study.multistart)
+    tables = ("hopping", "descent", "lifted", "multistart")
 
     def search(self, context: SearchContext, archive: SearchArchive) -> StageWork:
         """Hop from the lifted optima; take the best hopping design when it is lower."""
         if not archive.lifted:
             return StageWork(details={"skipped": "no lifted optimum to start from"},
                              ran=False)
-        hs, runs = self.settings, archive.runs
+        hs, runs = self.hopping, archive.runs
         chain_lifted = [archive.lifted] + [
-            lift_minima(context, self.lifted, self.merge, runs, c) for c in range(1, hs.chains)]
+            lift_minima(context, self.lifted, self.multistart, runs, c)
+            for c in range(1, hs.chains)]
         M_start = archive.best_M
         result = self._hop(context, chain_lifted)
         archive.hopping = result
@@ -157,7 +149,7 @@ class HoppingStage(Stage):
             lifted_optima,
         )
 
-        hs, ds, ev, executor = self.settings, self.descent, context.evaluator, context.executor
+        hs, ds, ev, executor = self.hopping, self.descent, context.evaluator, context.executor
         worker, on = context.worker, context.progress
         most = (len(chain_lifted) * hs.generations
                 + (hs.polish_generations if hs.polish_steps else 0))

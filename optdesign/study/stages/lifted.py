@@ -66,29 +66,20 @@ def lift_minima(context: SearchContext, settings, merge, runs, chain: int = 0) -
 class LiftedStage(Stage):
     """Lifted NLP solves from the best distinct nested minima.
 
-    Args:
-        settings: The ``[lifted]`` table (:class:`~optdesign.optimize.settings.
-            LiftedSettings`).
-        merge: The ``[multistart]`` table (its merge tolerances).
+    Tables: ``lifted``, the ``[lifted]`` table (:class:`~optdesign.optimize.settings.
+    LiftedSettings`); ``multistart``, the ``[multistart]`` table (its merge tolerances).
     """
 
     name = "lifted"
     requires = ("nested",)
-
-    def __init__(self, settings, merge):
-        self.settings, self.merge = settings, merge
-
-    @classmethod
-    def from_study(cls, study, robot: str) -> LiftedStage:
-        """The stage with the study's ``[lifted]`` and ``[multistart]`` settings."""
-        return cls(study.lifted, study.multistart)
+    tables = ("lifted", "multistart")
 
     def search(self, context: SearchContext, archive: SearchArchive) -> StageWork:
         """Lift, re-verify, and take the best re-verified design when it is lower."""
         runs = archive.runs
-        lifted = lift_minima(context, self.settings, self.merge, runs)
+        lifted = lift_minima(context, self.lifted, self.multistart, runs)
         archive.lifted = lifted
-        n_from = min(self.settings.from_starts, len(runs))
+        n_from = min(self.lifted.from_starts, len(runs))
         own = sum(r["result"].wall_time for r in lifted)
         archive.wall["lifted_cost"] = sum(r.wall_time for r in runs[:n_from]) + own
         ok = [r for r in lifted if "evaluation" in r]

@@ -14,27 +14,19 @@ from optdesign.study.stages.base import SearchArchive, SearchContext, Stage, Sta
 class NestedStage(Stage):
     """MultiStart of the local solver on the nested evaluator.
 
-    Args:
-        settings: The study's ``[multistart]`` table
-            (:class:`~optdesign.study.config.MultistartSettings`).
+    Tables: ``multistart``, the study's ``[multistart]`` table
+    (:class:`~optdesign.study.config.MultistartSettings`).
     """
 
     name = "nested"
-
-    def __init__(self, settings):
-        self.settings = settings
-
-    @classmethod
-    def from_study(cls, study, robot: str) -> NestedStage:
-        """The stage with the study's ``[multistart]`` settings."""
-        return cls(study.multistart)
+    tables = ("multistart",)
 
     def search(self, context: SearchContext, archive: SearchArchive) -> StageWork:
         """Run the MultiStart; fill ``runs`` and ``minima``; take the best minimum."""
         from optdesign.optimize.multistart import merge_minima, multistart, start_points
         from optdesign.study.solvers import Progress, make_evaluator
 
-        ms, ev = self.settings, context.evaluator
+        ms, ev = self.multistart, context.evaluator
         starts = start_points(ev.lower, ev.upper, ms.starts, context.seed)
         bar = Progress(f"[{context.robot}] nested", len(starts), enabled=context.progress)
         runs = multistart(make_evaluator, context.worker, starts, ev.lower, ev.upper,
