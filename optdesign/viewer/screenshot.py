@@ -35,7 +35,7 @@ class ChromiumTimeout(OptdesignError):
 
 def screenshot(results_dir: str | Path, robot_name: str, out: str | Path,
                target: str | None = None, size: tuple[int, int] = (1280, 800),
-               budget_ms: int = 15000, timeout: float = 120.0) -> Path:
+               budget_ms: int = 60000, timeout: float = 300.0) -> Path:
     """Write a PNG of the viewer showing ``robot_name`` at ``target`` (default: the first).
 
     Args:
@@ -44,7 +44,8 @@ def screenshot(results_dir: str | Path, robot_name: str, out: str | Path,
         out: The PNG to write.
         target: Target shown (default: the first stored).
         size: Window size [px].
-        budget_ms: Chromium's virtual time budget for the page to load and render [ms].
+        budget_ms: Chromium's virtual time budget for the page to load and render [ms]; on
+            a busy 2-core machine software WebGL takes over 15 s to draw the robot's meshes.
         timeout: Wall-time limit of the Chromium process [s].
 
     Raises:
