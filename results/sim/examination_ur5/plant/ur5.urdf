@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <robot name="ur5_design">
-  <!-- optdesign export of 'ur5' with design x_G=0.15, y_G=-0.15, z_G=0.05, beta=1.22128. Joints: the DH rows of robots/ur5.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
+  <!-- optdesign export of 'ur5' with design x_G=-0.112705, y_G=-0.0783315, z_G=0.177003, beta=0.12669. Joints: the DH rows of robots/ur5.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
   <link name="link_0">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 -3.1415926535895866" />
@@ -178,21 +178,21 @@
   </joint>
   <link name="flange">
     <visual>
-      <origin xyz="0.074999999999999997 -0.074999999999999997 0.025000000000000001" rpy="-0.75907020926666346 1.2490457723982542 -1.5707963267948966" />
+      <origin xyz="-0.056352256810472401 -0.039165774384189507 0.088501449216364408" rpy="0.5272797675931824 0.41663613819397094 -1.5707963267948966" />
       <geometry>
-        <cylinder radius="0.02" length="0.21794494717703367" />
+        <cylinder radius="0.02" length="0.22398251042564368" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0.074999999999999997 -0.074999999999999997 0.025000000000000001" rpy="-0.75907020926666346 1.2490457723982542 -1.5707963267948966" />
+      <origin xyz="-0.056352256810472401 -0.039165774384189507 0.088501449216364408" rpy="0.5272797675931824 0.41663613819397094 -1.5707963267948966" />
       <geometry>
-        <cylinder radius="0.02" length="0.21794494717703367" />
+        <cylinder radius="0.02" length="0.22398251042564368" />
       </geometry>
     </collision>
     <inertial>
-      <origin xyz="0.074999999999999997 -0.074999999999999997 0.025000000000000001" rpy="-0.75907020926666346 1.2490457723982542 -1.5707963267948966" />
-      <mass value="0.205203" />
-      <inertia ixx="0.000832782" iyy="0.000832782" izz="4.10406e-05" ixy="0" ixz="0" iyz="0" />
+      <origin xyz="-0.056352256810472401 -0.039165774384189507 0.088501449216364408" rpy="0.5272797675931824 0.41663613819397094 -1.5707963267948966" />
+      <mass value="0.210887" />
+      <inertia ixx="0.000902742" iyy="0.000902742" izz="4.21775e-05" ixy="0" ixz="0" iyz="0" />
     </inertial>
   </link>
   <joint name="flange_joint" type="fixed">
@@ -220,7 +220,7 @@
     </inertial>
   </link>
   <joint name="G_joint" type="fixed">
-    <origin xyz="0.14999999999999999 -0.14999999999999999 0.050000000000000003" rpy="1.2212783841491932 -0 0" />
+    <origin xyz="-0.1127045136209448 -0.078331548768379014 0.17700289843272882" rpy="0.12668988543790724 -0 0" />
     <parent link="flange" />
     <child link="G" />
   </joint>

@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <robot name="panda_axis_design">
-  <!-- optdesign export of 'panda_axis' with design x_G=0.0328238, y_G=0.0153158, z_G=0.110652. Joints: the DH rows of robots/panda_axis.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
+  <!-- optdesign export of 'panda_axis' with design x_G=-0.000173297, y_G=0.0113514, z_G=0.101167. Joints: the DH rows of robots/panda_axis.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
   <link name="link_0" />
   <link name="link_1">
     <inertial>
@@ -224,21 +224,21 @@
   </joint>
   <link name="flange">
     <visual>
-      <origin xyz="0.016411875163910655 0.0076579052591277397 0.055325977413721736" rpy="-0.28579421587987142 -0.13754036544875836 -1.5707963267948966" />
+      <origin xyz="-8.6648268875680334e-05 0.0056756756543747677 0.050583744855228083" rpy="0.0017022829672801443 -0.11173620607575563 -1.5707963267948966" />
       <geometry>
-        <cylinder radius="0.02" length="0.11642949688351679" />
+        <cylinder radius="0.02" length="0.10180247630848623" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0.016411875163910655 0.0076579052591277397 0.055325977413721736" rpy="-0.28579421587987142 -0.13754036544875836 -1.5707963267948966" />
+      <origin xyz="-8.6648268875680334e-05 0.0056756756543747677 0.050583744855228083" rpy="0.0017022829672801443 -0.11173620607575563 -1.5707963267948966" />
       <geometry>
-        <cylinder radius="0.02" length="0.11642949688351679" />
+        <cylinder radius="0.02" length="0.10180247630848623" />
       </geometry>
     </collision>
     <inertial>
-      <origin xyz="0.016411875163910655 0.0076579052591277397 0.055325977413721736" rpy="-0.28579421587987142 -0.13754036544875836 -1.5707963267948966" />
-      <mass value="0.109622" />
-      <inertia ixx="0.000134798" iyy="0.000134798" izz="2.19245e-05" ixy="0" ixz="0" iyz="0" />
+      <origin xyz="-8.6648268875680334e-05 0.0056756756543747677 0.050583744855228083" rpy="0.0017022829672801443 -0.11173620607575563 -1.5707963267948966" />
+      <mass value="0.0958506" />
+      <inertia ixx="9.2366e-05" iyy="9.2366e-05" izz="1.91701e-05" ixy="0" ixz="0" iyz="0" />
     </inertial>
   </link>
   <joint name="flange_joint" type="fixed">
@@ -266,7 +266,7 @@
     </inertial>
   </link>
   <joint name="G_joint" type="fixed">
-    <origin xyz="0.032823750327821311 0.015315810518255479 0.11065195482744347" rpy="0 -0 0" />
+    <origin xyz="-0.00017329653775136067 0.011351351308749535 0.10116748971045617" rpy="0 -0 0" />
     <parent link="flange" />
     <child link="G" />
   </joint>

@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <robot name="ur5p1_design">
-  <!-- optdesign export of 'ur5p1' with design x_G=0.149421, y_G=-0.149969, z_G=0.200159. Joints: the DH rows of robots/ur5p1.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
+  <!-- optdesign export of 'ur5p1' with design x_G=0.149988, y_G=-0.138962, z_G=0.230864. Joints: the DH rows of robots/ur5p1.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
   <link name="link_0">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 -3.1415926535895866" />
@@ -10,13 +10,13 @@
     <visual>
       <origin xyz="0 0 0" rpy="0 0 -3.1415926535895866" />
       <geometry>
-        <mesh filename="meshes/base.stl" />
+        <mesh filename="../meshes/base.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 -3.1415926535895866" />
       <geometry>
-        <mesh filename="meshes/base.stl" />
+        <mesh filename="../meshes/base.stl" />
       </geometry>
     </collision>
   </link>
@@ -29,13 +29,13 @@
     <visual>
       <origin xyz="0 0 0.089159000000000002" rpy="0 0 -3.1415926535895866" />
       <geometry>
-        <mesh filename="meshes/shoulder.stl" />
+        <mesh filename="../meshes/shoulder.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 0 0.089159000000000002" rpy="0 0 -3.1415926535895866" />
       <geometry>
-        <mesh filename="meshes/shoulder.stl" />
+        <mesh filename="../meshes/shoulder.stl" />
       </geometry>
     </collision>
   </link>
@@ -48,13 +48,13 @@
     <visual>
       <origin xyz="2.809691910092263e-14 -0.00034100000000000796 0.13585" rpy="1.5707963267946896 0 -1.5707963267997933" />
       <geometry>
-        <mesh filename="meshes/upperarm.stl" />
+        <mesh filename="../meshes/upperarm.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="2.809691910092263e-14 -0.00034100000000000796 0.13585" rpy="1.5707963267946896 0 -1.5707963267997933" />
       <geometry>
-        <mesh filename="meshes/upperarm.stl" />
+        <mesh filename="../meshes/upperarm.stl" />
       </geometry>
     </collision>
   </link>
@@ -67,13 +67,13 @@
     <visual>
       <origin xyz="3.3306690738754696e-15 -0.00034099999791892266 0.016150000000087896" rpy="1.5707963267946896 0 -1.5707963267997933" />
       <geometry>
-        <mesh filename="meshes/forearm.stl" />
+        <mesh filename="../meshes/forearm.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="3.3306690738754696e-15 -0.00034099999791892266 0.016150000000087896" rpy="1.5707963267946896 0 -1.5707963267997933" />
       <geometry>
-        <mesh filename="meshes/forearm.stl" />
+        <mesh filename="../meshes/forearm.stl" />
       </geometry>
     </collision>
   </link>
@@ -86,13 +86,13 @@
     <visual>
       <origin xyz="-4.9999999996774847e-05 -0.00034099999599822295 0.016150000000169022" rpy="1.5707963267948966 2.0650148258027912e-13 -9.7930552556135808e-12" />
       <geometry>
-        <mesh filename="meshes/wrist1.stl" />
+        <mesh filename="../meshes/wrist1.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="-4.9999999996774847e-05 -0.00034099999599822295 0.016150000000169022" rpy="1.5707963267948966 2.0650148258027912e-13 -9.7930552556135808e-12" />
       <geometry>
-        <mesh filename="meshes/wrist1.stl" />
+        <mesh filename="../meshes/wrist1.stl" />
       </geometry>
     </collision>
   </link>
@@ -105,13 +105,13 @@
     <visual>
       <origin xyz="-4.9999999977567988e-05 5.0000000169025949e-05 0.00034099999599822295" rpy="0 -9.7930552556135808e-12 -2.0694557179012918e-13" />
       <geometry>
-        <mesh filename="meshes/wrist2.stl" />
+        <mesh filename="../meshes/wrist2.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="-4.9999999977567988e-05 5.0000000169025949e-05 0.00034099999599822295" rpy="0 -9.7930552556135808e-12 -2.0694557179012918e-13" />
       <geometry>
-        <mesh filename="meshes/wrist2.stl" />
+        <mesh filename="../meshes/wrist2.stl" />
       </geometry>
     </collision>
   </link>
@@ -124,13 +124,13 @@
     <visual>
       <origin xyz="-5.0000000904493191e-05 -0.00039099999599821744 5.0000000169012071e-05" rpy="1.5707963267948966 2.0650148258027912e-13 -9.7930552556135808e-12" />
       <geometry>
-        <mesh filename="meshes/wrist3.stl" />
+        <mesh filename="../meshes/wrist3.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="-5.0000000904493191e-05 -0.00039099999599821744 5.0000000169012071e-05" rpy="1.5707963267948966 2.0650148258027912e-13 -9.7930552556135808e-12" />
       <geometry>
-        <mesh filename="meshes/wrist3.stl" />
+        <mesh filename="../meshes/wrist3.stl" />
       </geometry>
     </collision>
   </link>
@@ -178,7 +178,7 @@
     <limit lower="-6.2831853071795862" upper="6.2831853071795862" effort="28" velocity="2" />
   </joint>
   <joint name="added_joint" type="revolute">
-    <origin xyz="0 0 0.20015905382879817" rpy="-1.5707963267948966 -0 0" />
+    <origin xyz="0 0 0.23086358750840352" rpy="-1.5707963267948966 -0 0" />
     <parent link="link_6" />
     <child link="link_7" />
     <axis xyz="0 0 1" />
@@ -186,21 +186,21 @@
   </joint>
   <link name="flange">
     <visual>
-      <origin xyz="0.074710667972096204 -0.074984591321692023 0" rpy="0.78722803459811574 1.5707963267948966 0" />
+      <origin xyz="0.074994028782235198 -0.069481006242217785 0" rpy="0.74725767067951632 1.5707963267948966 0" />
       <geometry>
-        <cylinder radius="0.02" length="0.21170142034967995" />
+        <cylinder radius="0.02" length="0.20446725489840009" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0.074710667972096204 -0.074984591321692023 0" rpy="0.78722803459811574 1.5707963267948966 0" />
+      <origin xyz="0.074994028782235198 -0.069481006242217785 0" rpy="0.74725767067951632 1.5707963267948966 0" />
       <geometry>
-        <cylinder radius="0.02" length="0.21170142034967995" />
+        <cylinder radius="0.02" length="0.20446725489840009" />
       </geometry>
     </collision>
     <inertial>
-      <origin xyz="0.074710667972096204 -0.074984591321692023 0" rpy="0.78722803459811574 1.5707963267948966 0" />
-      <mass value="0.199324" />
-      <inertia ixx="0.000764367" iyy="0.000764367" izz="3.98649e-05" ixy="0" ixz="0" iyz="0" />
+      <origin xyz="0.074994028782235198 -0.069481006242217785 0" rpy="0.74725767067951632 1.5707963267948966 0" />
+      <mass value="0.192513" />
+      <inertia ixx="0.000689949" iyy="0.000689949" izz="3.85026e-05" ixy="0" ixz="0" iyz="0" />
     </inertial>
   </link>
   <joint name="flange_joint" type="fixed">
@@ -228,7 +228,7 @@
     </inertial>
   </link>
   <joint name="G_joint" type="fixed">
-    <origin xyz="0.14942133594419241 -0.14996918264338405 0" rpy="1.5707963267948966 -0 0" />
+    <origin xyz="0.1499880575644704 -0.13896201248443557 0" rpy="1.5707963267948966 -0 0" />
     <parent link="flange" />
     <child link="G" />
   </joint>
