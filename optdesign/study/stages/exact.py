@@ -35,7 +35,7 @@ def unconstrained_design(context: SearchContext, settings) -> np.ndarray | None:
         design = read_json(path)["design"]
         return problem.vector({k: float(design[k]) for k in problem.variables})
     except (OptdesignError, KeyError, TypeError, ValueError) as exc:
-        context.log(f"[{context.robot}] exact search: no restart from the unconstrained "
+        context.log(f"[{context.robot}] exact search: no start from the unconstrained "
                     f"optimum ({path}: {exc!r})")
         return None
 
@@ -99,7 +99,7 @@ class ExactStage(Stage):
     file_table = "clearance"
 
     def search(self, context: SearchContext, archive: SearchArchive) -> StageWork:
-        """Search from the best design so far; take its best design (class docstring)."""
+        """Search from the start designs; take the best design found (module docstring)."""
         from optdesign.collision.settings import DEFAULT_LIFT
         from optdesign.errors import InputError
         from optdesign.optimize.exact_judge import exact_search
