@@ -238,9 +238,11 @@ def _exact_section(records: dict[str, dict]) -> list[str]:
     if not any(r.get("exact") for r in records.values()):
         return []
     L = ["", "## Exact judge: the design search checked on the FCL meshes", "",
-         "CMA-ES from the best design of the other methods; at every design each target's "
-         "closed-form IK candidates with κ < κ̃ are checked on the FCL meshes best-first and "
-         "the first that meets the clearance requirement is taken "
+         "CMA-ES from several start designs in turn (the best design of the other methods, "
+         "the unconstrained optimum, the nested minima the judge ranks best), then narrower "
+         "from the best so far; at every design each target's closed-form IK candidates with "
+         "κ < κ̃ are checked on the FCL meshes in increasing μ̃ and the first that meets the "
+         "clearance requirement is taken "
          "(`optdesign.optimize.exact_judge`; settings in the study's `[exact]` table). The "
          "search's best design is judged once more with each chosen configuration also "
          "required to be liftable off the skin (the start of every transition); that is the "
