@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from optdesign.errors import ConfigError
 from optdesign.reference_models import example_robot_data_dir, urdf_path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -146,6 +147,9 @@ def test_init_then_a_run_from_the_folder_writes_there_and_nothing_in_the_package
     prov = json.loads((out / "provenance.json").read_text())["robot_files"]["xarm7"]
     assert prov["urdf"]["source"] == "example-robot-data"
     assert prov["srdf"]["value"].startswith("example-robot-data:")
+    # the shipped patient stays a reference: not copied, not named in the record
+    assert not (out / "patient").exists() and "patient_file" not in rec
+    assert "patient_file" not in json.loads((out / "provenance.json").read_text())
     assert package_files() == before
 
 
@@ -237,6 +241,68 @@ def test_a_moved_results_folder_of_a_continuous_urdf_robot_still_checks(tmp_path
     excluded = {(p["a"], p["b"]): p["reason"] for p in rob["excluded_pairs"]}
     link_pairs = {k: v for k, v in excluded.items() if "bracket" not in k and "probe" not in k}
     assert len(link_pairs) == 6 and all(v.startswith("SRDF") for v in link_pairs.values())
+
+
+def test_a_moved_results_folder_keeps_the_projects_own_patient(tmp_path):
+    """Rule: a project's own patient file travels with its results, so a moved folder checks.
+
+    A patient file of the project's ``patient/`` (the shipped average patient with a chest
+    0.01 m wider) is copied byte for byte into ``<out>/patient/``; the record names the copy
+    in ``patient_file``, ``provenance.json`` its source and SHA-256, and ``study.toml`` its
+    path relative to the folder. Moved elsewhere, the project gone, the folder's study
+    loads the copy's patient and ``check`` recomputes the stored optimum on it; a missing or
+    malformed copy is one line naming the file and the key.
+    """
+    import hashlib
+
+    from optdesign.patient import load_patient
+    from optdesign.results_format import read_design_record
+    from optdesign.study.config import load_study
+
+    proj = tmp_path / "proj"
+    text = (ROOT / "patient" / "average.toml").read_text()
+    wide = text.replace('name = "average"', 'name = "wide"').replace(
+        "semi_axis_lateral = 0.26 ", "semi_axis_lateral = 0.27 ")
+    assert wide.count("0.27 ") == 1
+    source = proj / "patient" / "wide.toml"
+    source.parent.mkdir(parents=True)
+    source.write_text(wide)
+    study = _study(proj, "own", '["ur10"]')
+    study.write_text('patient = "wide"\n' + study.read_text())
+    r = cli("run", "own", *QUICK, "--no-collisions", cwd=proj)
+    assert r.returncode == 0, r.stderr
+    out = proj / "results" / "own"
+    assert (out / "patient" / "wide.toml").read_bytes() == source.read_bytes()
+    rec = json.loads((out / "ur10.json").read_text())
+    assert rec["patient_file"] == "patient/wide.toml"
+    assert rec["patient"]["semi_axis_lateral"] == 0.27  # the run read the project's patient
+    prov = json.loads((out / "provenance.json").read_text())["patient_file"]
+    assert prov == {"file": "patient/wide.toml", "source": str(source.resolve()),
+                    "sha256": hashlib.sha256(source.read_bytes()).hexdigest()}
+    assert tomllib.loads((out / "study.toml").read_text())["patient"] == "patient/wide.toml"
+    moved = tmp_path / "elsewhere" / "own"
+    moved.parent.mkdir()
+    shutil.move(out, moved)
+    shutil.rmtree(proj)  # the project and its patient file are gone
+    again = load_study(moved / "study.toml")
+    assert Path(again.patient) == moved / "patient" / "wide.toml"
+    assert load_patient(again.patient).semi_axis_lateral == 0.27
+    # the reader of collide, export and view takes the copy too
+    assert Path(read_design_record(moved / "ur10.json").patient) == moved / "patient" / "wide.toml"
+    r = cli("check", moved, cwd=tmp_path)
+    assert r.returncode == 0 and "ur10: ok" in r.stdout, r.stdout + r.stderr
+    copy = moved / "patient" / "wide.toml"
+    copy.write_text(wide.replace("semi_axis_lateral = 0.27 ", "semi_axis_lateral = -0.27 "))
+    r = cli("check", moved, cwd=tmp_path)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert str(copy) in r.stderr and "key 'chest.semi_axis_lateral'" in r.stderr, r.stderr
+    copy.unlink()
+    r = cli("check", moved, cwd=tmp_path)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "ur10.json" in r.stderr and "key 'patient_file'" in r.stderr, r.stderr
+    with pytest.raises(ConfigError) as exc:
+        load_study(moved / "study.toml")
+    assert exc.value.path == str(moved / "study.toml") and exc.value.key == "patient"
 
 
 @pytest.mark.parametrize(("edit", "flange", "element"), [

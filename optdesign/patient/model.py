@@ -377,3 +377,23 @@ def load_patient(name_or_path: str | Path = "average") -> Patient:
         sample_grid_shape=grids[0][1],
         grid48_shape=grids[1][1],
     )
+
+
+def bundle_patient(path: str | Path, dest: Path) -> dict:
+    """Copy a patient file into ``dest`` (a results folder's ``patient/``) under its own name.
+
+    A patient file names no other file, so the copy, byte for byte the original, reads the
+    same patient wherever the folder goes.
+
+    Returns:
+        The record of the copy: ``file`` (its name in ``dest``), ``source`` (the original,
+        absolute) and ``sha256`` (of its bytes).
+    """
+    import hashlib
+    import shutil
+
+    path = Path(path)
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(path, dest / path.name)
+    return {"file": path.name, "source": str(path.resolve()),
+            "sha256": hashlib.sha256((dest / path.name).read_bytes()).hexdigest()}

@@ -4,8 +4,9 @@ One source for what ``optdesign run`` writes and what ``check``, ``collide``,
 ``clearance`` and ``sensitivity`` read back:
 
 * :mod:`.files` — the files of a folder (:data:`NON_RECORD_STEMS`, :func:`record_path`,
-  :func:`record_candidates`, :func:`record_robot`), the JSON writer (:func:`write_json`)
-  and the JSON values of records (:func:`json_float`, :func:`json_list`, :func:`json_matrix`);
+  :func:`record_candidates`, :func:`record_robot`, :func:`record_patient`), the JSON writer
+  (:func:`write_json`) and the JSON values of records (:func:`json_float`,
+  :func:`json_list`, :func:`json_matrix`);
 * :mod:`.study_record` — a study's ``<robot>.json``, checked key by key
   (:func:`read_study_record`);
 * :mod:`.design_record` — the lenient reading ``optdesign collide`` does of any record
@@ -27,6 +28,7 @@ from optdesign.results_format.design_record import (
 )
 from optdesign.results_format.files import (
     NON_RECORD_STEMS,
+    PATIENT_FOLDER,
     ROBOTS_FOLDER,
     RecordError,
     json_float,
@@ -36,6 +38,7 @@ from optdesign.results_format.files import (
     read_json,
     record_candidates,
     record_path,
+    record_patient,
     record_robot,
     write_json,
 )
@@ -48,8 +51,9 @@ from optdesign.results_format.summary import (
 )
 
 __all__ = [
-    "NON_RECORD_STEMS", "ROBOTS_FOLDER", "SUMMARY_FIELDS", "DesignRecord", "RecordError",
-    "find_records", "json_float", "json_list", "json_matrix", "json_text", "read_design_record",
-    "read_json", "read_study_record", "read_summary", "record_candidates", "record_path",
-    "record_robot", "summary_rows", "validate_study_record", "write_json", "write_summary_files",
+    "NON_RECORD_STEMS", "PATIENT_FOLDER", "ROBOTS_FOLDER", "SUMMARY_FIELDS", "DesignRecord",
+    "RecordError", "find_records", "json_float", "json_list", "json_matrix", "json_text",
+    "read_design_record", "read_json", "read_study_record", "read_summary",
+    "record_candidates", "record_path", "record_patient", "record_robot", "summary_rows",
+    "validate_study_record", "write_json", "write_summary_files",
 ]

@@ -11,9 +11,11 @@ records are read with :mod:`.study_record`. What is read (everything else is ign
 * ``points`` — list of ``{"name": …, "q": [...]}`` (required, non-empty). A point without a
   configuration — ``q`` missing, null or with a null/non-finite entry, or
   ``"feasible": false`` — is reported but not checked;
-* the patient: ``patient`` as a string (name or path), or a mapping with ``file`` (preferred)
-  or ``name``; a relative path is tried against the record's folder first. A command-line
-  override replaces it;
+* the patient: ``patient_file`` (the copy of a patient file that is not shipped, relative
+  to the record's folder), else ``patient`` as a string (name or path), or a mapping with
+  ``file`` (preferred) or ``name``; a relative path is tried against the record's folder
+  first (:func:`~optdesign.results_format.files.record_patient`). A command-line override
+  replaces it;
 * ``p_s`` [m]: top-level ``p_s``, ``patient.p_s`` or ``design.{x_s, y_s, z_s}``; all those
   present must agree to 1e-9 m.
 
@@ -35,6 +37,7 @@ from optdesign.results_format.files import (
     RecordError,
     read_json,
     record_candidates,
+    record_patient,
     record_robot,
 )
 
@@ -103,13 +106,13 @@ def _p_s(path, rec) -> np.ndarray:
 def _patient(path: Path, rec, override: str | None) -> str:
     if override is not None:
         return override
-    pat = rec.get("patient")
-    if isinstance(pat, dict):
-        pat = pat.get("file", pat.get("name"))
-    if not isinstance(pat, str) or not pat:
-        raise RecordError(path, "patient", "expected a patient name or file (or --patient)")
-    local = path.parent / pat
-    return str(local) if pat.endswith(".toml") and local.is_file() else pat
+    try:
+        return record_patient(path, rec)
+    except RecordError as exc:
+        if exc.key != "patient":
+            raise
+        raise RecordError(path, "patient", "expected a patient name or file (or --patient)"
+                          ) from None
 
 
 def read_design_record(path: str | Path, nq: int | None = None, *,

@@ -83,6 +83,45 @@ def record_robot(path: str | Path, rec: dict) -> str:
     return str(full)
 
 
+#: Folder of a results folder holding the study's patient file when it is not one of the
+#: shipped patients (a project's own, a sweep cell's); a record names it in
+#: ``patient_file``, relative to the record's folder.
+PATIENT_FOLDER = "patient"
+
+
+def record_patient(path: str | Path, rec: dict) -> str:
+    """The patient of a record to load: its ``patient_file`` if it has one, else ``patient``.
+
+    ``patient_file`` (written when the study's patient file is not shipped data and was
+    copied into the results folder's :data:`PATIENT_FOLDER`) is relative to the record's
+    folder. Otherwise ``patient`` is a name or a path, or a mapping with ``file``
+    (preferred) or ``name``; a relative path ending in ``.toml`` is tried against the
+    record's folder first, else it is left to the patient loader (a shipped patient is
+    stored as ``patient/<file>.toml`` of the shipped data).
+
+    Raises:
+        RecordError: ``patient_file`` is not a string or names no file, or the record has
+            no patient.
+    """
+    if "patient_file" in rec:
+        f = rec["patient_file"]
+        if not isinstance(f, str) or not f:
+            raise RecordError(path, "patient_file",
+                              f"expected a path to a patient TOML, found {f!r}")
+        full = Path(f) if Path(f).is_absolute() else Path(path).parent / f
+        if not full.is_file():
+            raise RecordError(path, "patient_file", f"expected an existing file, found {f!r} "
+                              f"(no {full})")
+        return str(full)
+    pat = rec.get("patient")
+    if isinstance(pat, dict):
+        pat = pat.get("file", pat.get("name"))
+    if not isinstance(pat, str) or not pat:
+        raise RecordError(path, "patient", f"expected a patient name or file, found {pat!r}")
+    local = Path(path).parent / pat
+    return str(local) if pat.endswith(".toml") and local.is_file() else pat
+
+
 def record_candidates(results_dir: str | Path) -> list[Path]:
     """Every ``*.json`` of a folder except the non-record files, sorted by name.
 

@@ -18,7 +18,9 @@ non-empty list of ``{"name": string, "M_before": number or null, "M_after": numb
 "solves": number, "cost_s": number or null}``, one per search stage in the order they ran.
 
 ``robot_file`` (optional: the robot TOML the study read from its own ``robots/`` folder,
-relative to the record's folder) must name an existing file.
+relative to the record's folder) must name an existing file, and so must ``patient_file``
+(optional: the copy of a patient file that is not shipped, relative to the record's
+folder).
 
 The other keys are written for the reader of the file and are passed through unchecked.
 """
@@ -28,7 +30,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from optdesign.results_format.files import RecordError, read_json, record_robot
+from optdesign.results_format.files import RecordError, read_json, record_patient, record_robot
 
 _NUMBER = "a finite number"
 
@@ -96,6 +98,8 @@ def validate_study_record(path: str | Path, rec: dict) -> dict:
     _check(path, "w_u", _get(path, rec, "w_u"), "numbers", 6)
     if "robot_file" in rec:
         record_robot(path, rec)
+    if "patient_file" in rec:
+        record_patient(path, rec)
     for k, v in rec["design"].items():
         _check(path, f"design.{k}", v, "number")
     pat = rec["patient"]

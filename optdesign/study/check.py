@@ -1,6 +1,7 @@
 """Independent re-computation of stored optima (``optdesign check RESULTS_DIR``).
 
-From each ``<robot>.json`` only the design, the patient file, ``p_s`` and the stored joint
+From each ``<robot>.json`` only the design, the patient file (its copy in the results folder
+when the record names one in ``patient_file``), ``p_s`` and the stored joint
 configurations are taken. Everything else is recomputed without the optimiser, the IK or
 the compiled kernels: target poses from the patient file (eq. 12), FK and Jacobians with
 Pinocchio, μ̃ with NumPy's eigensolver (eq. 8), κ, M (eq. 9) and ε (eq. 16); each is
@@ -24,7 +25,12 @@ from optdesign.index import (
 )
 from optdesign.kinematics.numeric import rotation_angle
 from optdesign.patient import grid_targets, load_patient, optimisation_targets
-from optdesign.results_format import read_study_record, record_candidates, record_robot
+from optdesign.results_format import (
+    read_study_record,
+    record_candidates,
+    record_patient,
+    record_robot,
+)
 from optdesign.robots import load_robot
 from optdesign.study.config import PLACEMENT
 
@@ -63,7 +69,7 @@ def check_record(path: Path) -> CheckReport:
     robot = load_robot(record_robot(path, rec), {k: v for k, v in rec["design"].items()
                                                  if k not in PLACEMENT})
     p_s = np.array(rec["patient"]["p_s"], dtype=float)
-    patient = load_patient(rec["patient"]["file"])
+    patient = load_patient(record_patient(path, rec))
     kappa_max, L = float(rec["kappa_max"]), float(rec["length_scale"])
     w_u = np.array(rec["w_u"], dtype=float)
     penalty = float(rec["penalty"])

@@ -265,6 +265,19 @@ class Study:
         They travel with the study's results (``<out>/robots/<name>.toml``).
         """
         return {n: Path(f) for n, f in self.robot_files.items() if not is_shipped(f)}
+
+    def local_patient(self) -> Path | None:
+        """The study's patient file when it is not shipped data (a project's, a sweep cell's).
+
+        It travels with the study's results (``<out>/patient/<file name>``); None for one
+        of the shipped patients, which the results name instead. The file is the one the
+        patient loader reads for :attr:`patient`.
+
+        Raises:
+            ConfigError: The patient names no file (naming it and what was expected).
+        """
+        f = resolve_data_file(self.patient, "patient")
+        return None if is_shipped(f) else Path(f)
     robust: RobustSettings | None = None
     budget: str = "default"
 

@@ -102,24 +102,31 @@ def study_text(path: str | Path, data: dict[str, Any], bases: tuple[Path, ...]) 
             + tomli_w.dumps(data))
 
 
-def results_study_text(study) -> str:
+def results_study_text(study, patient_copy: str | None = None) -> str:
     """The ``study.toml`` a results folder keeps of a :class:`~optdesign.study.config.Study`.
 
     :func:`study_text`, except that a robot given by path is named by its name (its file is
     copied into the folder's ``robots/``, where the name finds it wherever the folder goes)
-    and a patient given by path by its absolute path; the study is then written merged.
+    and the patient by ``patient_copy`` when given (the path of its copy relative to the
+    folder, ``patient/<file>.toml``: a relative path is looked up beside the study file
+    first), else a patient given by path by its absolute path; the study is then written
+    merged.
     """
     data = dict(study.raw)
     names = list(study.listed_robots)
     if names and data.get("robots") != names:
         data["robots"] = names
-    if data.get("patient", study.patient) != study.patient:
+    if patient_copy is not None:
+        data["patient"] = patient_copy
+    elif data.get("patient", study.patient) != study.patient:
         data["patient"] = study.patient
     if data == dict(study.raw):
         return study_text(study.path, study.raw, study.bases)
     import tomli_w
 
-    return (f"# The study {Path(study.path).stem} with its robots named by their names (their "
-            "files are in robots/\n# beside this file)" + (" and merged with its bases"
-                                                         if study.bases else "")
+    names = ("its robots named by their names (their files are in robots/" if patient_copy
+             is None else "its robots named by their names and its patient by its copy "
+             "(their files are in robots/ and patient/")
+    return (f"# The study {Path(study.path).stem} with {names}\n# beside this file)"
+            + (" and merged with its bases" if study.bases else "")
             + ": every key written out.\n" + tomli_w.dumps(data))

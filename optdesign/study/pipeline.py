@@ -28,8 +28,14 @@ copied into ``<out>/robots/<name>.toml`` with the URDF, SRDF and meshes it reads
 (:func:`optdesign.robots.urdf_files.bundle_robot`; example-robot-data's files stay
 references); its record names that copy in ``robot_file`` (the readers load it,
 :func:`optdesign.results_format.record_robot`) and ``provenance.json`` holds its text and
-where each file came from under ``robot_files``. The copied ``study.toml`` beside it names
-its robots by name, so it resolves them the same way: the folder can be moved.
+where each file came from under ``robot_files``. A patient file that is not one of the
+shipped patients (a project's ``patient/``, a sweep cell's, a path) is copied likewise into
+``<out>/patient/<file name>`` (:func:`optdesign.patient.model.bundle_patient`); every
+record names that copy in ``patient_file`` (:func:`optdesign.results_format.record_patient`)
+and ``provenance.json`` holds its source and SHA-256 under ``patient_file``; a shipped
+patient stays a reference. The copied ``study.toml`` beside it names its robots by name and
+its patient by the copy's path relative to it, so it resolves them the same way: the
+folder can be moved.
 """
 
 from __future__ import annotations
@@ -127,7 +133,7 @@ def _write_study(study: Study, out: Path, tmp: Path, *, executor: Executor, figu
                  collisions: bool, progress: bool, command_line: str,
                  log: Callable[[str], None], resume: bool, fresh: bool) -> Path:
     """The body of :func:`run_study`, its output folder claimed."""
-    from optdesign.results_format import ROBOTS_FOLDER
+    from optdesign.results_format import PATIENT_FOLDER, ROBOTS_FOLDER
     from optdesign.results_format.provenance import FILE, config_hash, provenance
     from optdesign.study.records import robot_record, write_json, write_summary
     from optdesign.study.report import write_summary_md
@@ -135,6 +141,7 @@ def _write_study(study: Study, out: Path, tmp: Path, *, executor: Executor, figu
     _clear_partial(tmp, keep_checkpoints=not fresh)
     tmp.mkdir(parents=True, exist_ok=True)
     store = CheckpointStore(tmp / CHECKPOINTS) if resume else None
+    from optdesign.patient.model import bundle_patient
     from optdesign.robots.urdf_files import bundle_robot
     from optdesign.study.budget import budget_settings
 
@@ -144,8 +151,14 @@ def _write_study(study: Study, out: Path, tmp: Path, *, executor: Executor, figu
         rec = bundle_robot(Path(f), tmp / ROBOTS_FOLDER, name)
         robots[name] = {**rec, "file": f"{ROBOTS_FOLDER}/{rec['file']}",
                         "config_sha256": config_hash(rec["config"])}
-    study_toml = results_study_text(study)
+    patient = study.local_patient()  # so does a patient file that is not shipped
+    patient_copy = None
     extra = {"budget": {"preset": study.budget, "settings": budget_settings(study)}}
+    if patient is not None:
+        copied = bundle_patient(patient, tmp / PATIENT_FOLDER)
+        patient_copy = f"{PATIENT_FOLDER}/{copied['file']}"
+        extra["patient_file"] = {**copied, "file": patient_copy}
+    study_toml = results_study_text(study, patient_copy)
     if robots:
         extra["robot_files"] = robots
     # provenance first: a partial folder holding it is the tool's own (output.is_own)
@@ -172,6 +185,8 @@ def _write_study(study: Study, out: Path, tmp: Path, *, executor: Executor, figu
                 scope.clear(keep=("record",))  # the record stands for its starts now
         if name in local:
             rec["robot_file"] = f"{ROBOTS_FOLDER}/{name}.toml"
+        if patient_copy is not None:
+            rec["patient_file"] = patient_copy
         write_json(tmp / f"{name}.json", rec)  # written at once: nothing lost on a crash
         records[name] = rec
         log(f"[{name}] M = {rec['M']:.6g} ({rec['method']}), ε = {rec['epsilon']}, "

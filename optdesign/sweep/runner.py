@@ -45,10 +45,10 @@ def kept_files(folder: Path, robots: list[str]) -> set[Path]:
 
     Its ``row.json``; in ``results/`` the records ``<robot>.json``, the summary and the
     provenance; and the files the records name (a robot file of a ``robot.<name>.<key>``
-    override, the patient file of a ``patient.*`` override), so that ``optdesign check``
-    still recomputes every stored optimum.
+    override, the copy of a patient file that is not shipped, e.g. a ``patient.*``
+    override's), so that ``optdesign check`` still recomputes every stored optimum.
     """
-    from optdesign.results_format.files import record_robot
+    from optdesign.results_format.files import record_patient, record_robot
 
     results = folder / "results"
     keep = {folder / "row.json", *(results / f for f in KEPT_RESULTS)}
@@ -60,6 +60,9 @@ def kept_files(folder: Path, robots: list[str]) -> set[Path]:
         keep.add(path)
         if "robot_file" in rec:
             keep.add(Path(record_robot(path, rec)))
+        if "patient_file" in rec:  # the copy in results/patient/
+            keep.add(Path(record_patient(path, rec)))
+            continue
         patient = rec.get("patient", {}).get("file")
         if patient:  # stored relative to the repository when it lies inside it
             keep.add(Path(patient) if Path(patient).is_absolute() else REPO_ROOT / patient)
