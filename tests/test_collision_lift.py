@@ -4,17 +4,18 @@ The turn is for configurations where the arm cannot pull the probe back along it
 """
 
 import json
+from pathlib import Path
 
 import numpy as np
-import pytest
 
 from optdesign import load_robot
 from optdesign.collision.paths import LIFT_TURNS, lift_directions, lifts
 from optdesign.collision.settings import CheckSettings
-from optdesign.config import REPO_ROOT
 from optdesign.kinematics.numeric import tip_poses
 
-CLEARANCE_UR5 = REPO_ROOT / "results" / "filippeschi2021" / "ur5.json"
+#: A buildable UR5 design of the default study's problem and its 21 target configurations
+#: (a fixture: the committed results change with the search, this rule does not).
+CLEARANCE_UR5 = Path(__file__).parent / "fixtures" / "ur5_buildable_design.json"
 
 
 def test_lift_directions_turn_from_the_pull_back_to_the_vertical():
@@ -38,11 +39,10 @@ def test_lift_directions_turn_from_the_pull_back_to_the_vertical():
     np.testing.assert_allclose(np.einsum("jnk,nk->jn", D, normal), 0.0, atol=1e-12)
 
 
-@pytest.mark.skipif(not CLEARANCE_UR5.exists(), reason="needs the committed clearance study")
 def test_a_lift_the_arm_cannot_pull_back_along_its_axis_is_turned_towards_the_vertical():
     """Rule: an untrackable −z_p pull-back is turned towards the vertical, and says so.
 
-    P4 of the collision-aware UR5 design sits at κ = κ̃ at the edge of the reach (not even
+    P4 of a buildable UR5 design (the fixture) sits at κ = κ̃ at the edge of the reach (not even
     10 mm of pull-back). C then ends ``lift`` away along the turned direction with the
     orientation unchanged; a lift that −z_p can follow (E1) stays along −z_p.
     """

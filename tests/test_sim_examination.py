@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,13 +23,16 @@ from optdesign.sim.torque.simulate import run
 from optdesign.sim.torque.skin import Chest
 
 SCENARIO = "examination_ur5"
+#: A buildable UR5 design and its target configurations (a fixture: the presses below are
+#: rules of the simulator at one pose, which must not move with the committed results).
+UR5_DESIGN = Path(__file__).parent / "fixtures" / "ur5_buildable_design.json"
 
 
 @pytest.fixture(scope="module")
 def ur5(tmp_path_factory):
-    """The UR5 design of the examination scenario, exported once for the module."""
+    """A buildable UR5 design with the examination scenario's settings, exported once."""
     sc = load_scenario(SCENARIO)
-    rec = read_design_record(sc.record)
+    rec = read_design_record(UR5_DESIGN)
     robot = load_robot(rec.robot, rec.design)
     patient = load_patient(rec.patient)
     configs = {n: q for n, q in zip(rec.names, rec.q, strict=True) if np.isfinite(q).all()}
@@ -183,14 +187,14 @@ def test_unstable_force_gains_stop_with_the_time_and_state_and_exit_2(tmp_path, 
     """Unstable force gains stop with the time and state, and exit 2.
 
     Rule (bad input): an examination whose force loop is unstable (a proportional force
-    gain of 500 on the 1 kN/m skin at 1 kHz) stops with SimulationDiverged naming the time
+    gain of 5000 on the 1 kN/m skin at 1 kHz) stops with SimulationDiverged naming the time
     and the state; the CLI exits with status 2 and writes no trajectory and no plant.
     """
     from optdesign.cli import main
 
     windows = ('windows = ["E1", "E2", "E3", "E4", "E5", "P1", "P2", "P3", "P4", "P5", "P6", '
                '"P7", "P8",\n           "P9", "P10", "P11", "P12", "P13", "P14", "P15", "P16"]')
-    p = _scenario_copy(tmp_path, **{"k_p = 0.5 ": "k_p = 500.0 ",
+    p = _scenario_copy(tmp_path, **{"k_p = 0.5 ": "k_p = 5000.0 ",
                                     windows: 'windows = ["E4", "E2"]'})
     out = tmp_path / "out"
     assert main(["simulate", str(p), "--out", str(out), "--no-progress"]) == 2
