@@ -31,6 +31,7 @@ def test_design_spread_reports_mm_and_degrees():
 
 
 def _stored_run(seed, chains):
+    # M_before_polish and polish_cost: fields of stored runs that the tables ignore
     x = [0.6, 0.1, -0.39, 0.01, 0.12, 0.06, 2.0]
     names = ["x_s", "y_s", "z_s", "x_G", "y_G", "z_G", "beta"]
     rob = {"M": min(chains) * 0.99e-4, "method": "hopping", "design": dict(zip(names, x)),
@@ -64,6 +65,8 @@ def test_chain_table_gives_the_spread_of_the_best_of_the_first_k_chains(tmp_path
     md = (tmp_path / "rb.md").read_text()
     row = next(line for line in md.splitlines() if line.startswith("| ur5 | 15.4%"))
     assert row.split(" | ")[1:4] == ["15.4%", "0.0%", "0.0%"]
+    # the stored runs' M_before_polish and polish_cost are read without a table of their own
+    assert "polish" not in md and "fine stage" not in md
 
 
 def test_stored_runs_of_other_robots_merge_per_seed_and_others_are_refused():
@@ -103,13 +106,15 @@ def test_set_with_a_table_prefix_overrides_that_table_and_bad_values_are_refused
     study lacks, is an error naming the key or the table.
     """
     path = _study_with("filippeschi2021_paper", ["chains=1", "descent.kick_passes=1",
-                                           "polish_steps=[]"], tmp_path)
+                                           "patience=2"], tmp_path)
     base, s = load_study("filippeschi2021_paper"), load_study(path)
-    assert s.hopping.chains == 1 and s.hopping.polish_steps == ()
+    assert s.hopping.chains == 1 and s.hopping.patience == 2
     assert s.descent.kick_passes == 1
     assert s.descent.elites == base.descent.elites and s.lifted == base.lifted
     with pytest.raises(RuntimeError, match="kick_passes"):
         _study_with("filippeschi2021_paper", ["descent.kick_passes=-1"], tmp_path)
+    with pytest.raises(RuntimeError, match="hopping.polish_steps"):
+        _study_with("filippeschi2021_paper", ["polish_steps=[]"], tmp_path)
     with pytest.raises(RuntimeError, match=r"no \[nosuch\] table"):
         _study_with("filippeschi2021_paper", ["nosuch.key=1"], tmp_path)
 

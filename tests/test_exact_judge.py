@@ -247,7 +247,7 @@ def test_each_failing_point_of_a_design_that_cannot_be_built_is_drawn(tmp_path):
     failing = {p["name"] for p in rec["exact"]["best"]["points"] if not p["passed"]}
     for f in ("study.toml", "panda.json"):
         shutil.copy(folder / f, tmp_path / f)
-    study = load_study(tmp_path / "study.toml")
+    study = load_study(tmp_path / "study.toml", recorded=True)
     figures = failing_point_figures(study, tmp_path)
     assert {f["point"] for f in figures} == failing
     for f in figures:

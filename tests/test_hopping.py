@@ -117,71 +117,28 @@ def test_redraw_one_changes_exactly_one_variable_within_bounds():
 
 @pytest.mark.parametrize("kw", [{"elite": 0}, {"steps": ()}, {"steps": (1.5,)},
                                 {"coordinate_moves": 9}, {"abandon": 1.0},
-                                {"polish_steps": (0.0,)}, {"polish_patience": 0},
-                                {"chains": 0}])
+                                {"patience": 0}, {"chains": 0}])
 def test_bad_settings_raise_input_error(kw):
     """Rule: settings outside their domain raise InputError naming the setting."""
     with pytest.raises(InputError):
         HoppingSettings(**kw)
 
 
-CELL = 0.1  # width of the ripples' basins in the funnel below
+def test_the_descent_follows_the_generations_directly():
+    """Rule: after the generations, only the descent's steps join the archive.
 
-
-def funnel(x):
-    """A smooth funnel (minimum 0 at the origin) with ripples of period CELL on it."""
-    x = np.asarray(x)
-    return float(0.1 * np.sum(x ** 2) + 0.05 * np.sum(1 - np.cos(2 * np.pi * x / CELL)))
-
-
-def funnel_batch(xs, abandon_above):
-    """L-BFGS-B inside the ripple cell around each start (its local minimum)."""
-    out = []
-    for x0 in xs:
-        c = np.round(x0 / CELL) * CELL
-        box = list(zip(np.maximum(c - CELL / 2, LOWER), np.minimum(c + CELL / 2, UPPER)))
-        r = minimize(funnel, np.clip(x0, *np.array(box).T), method="L-BFGS-B", bounds=box)
-        out.append((r.x, float(r.fun), None))
-    return out
-
-
-def test_fine_stage_descends_the_funnel_the_coarse_steps_overshoot():
-    """Rule: the fine stage follows the coarse one on the same archive and lowers M.
-
-    On a funnel with ripples of period 0.1 (1 % of the range), coarse steps of 20 % of the
-    range rarely land in a better ripple basin near the bottom; steps of 0.5–2 % walk down
-    the funnel basin by basin. The coarse part of the archive is what the search gives
-    without a fine stage, every fine solve is labelled "polish", and the best never rises.
+    Every optimum is a start or a hop of a generation (the history holds the starts' best
+    and one entry per generation).
     """
-    st = [Optimum(x, M, ("start", 0), np.array([1.2, -1.3]), p)
-          for x, M, p in funnel_batch([np.array([1.2, -1.3])], np.inf)]
-    coarse = HoppingSettings(generations=3, patience=3, steps=(0.2,), coordinate_moves=0)
-    fine = HoppingSettings(generations=3, patience=3, steps=(0.2,), coordinate_moves=0,
-                           polish_steps=(0.005, 0.01, 0.02), polish_generations=40,
-                           polish_patience=4)
-    a = basin_hopping(funnel_batch, st, LOWER, UPPER, coarse, 5)
-    b = basin_hopping(funnel_batch, st, LOWER, UPPER, fine, 5)
-    n = len(a.archive)
-    assert [o.M for o in b.archive[:n]] == [o.M for o in a.archive]
-    assert {o.origin[0] for o in b.archive[n:]} == {"polish"}
-    assert b.polish_generations == len(b.best_history) - 1 - b.generations
-    h = b.best_history
-    assert all(y <= x for x, y in zip(h, h[1:]))
-    assert a.best(LOWER, UPPER).M > 0.02          # the coarse stage stays high on the funnel
-    assert b.best(LOWER, UPPER).M < 0.2 * a.best(LOWER, UPPER).M
-
-
-def test_without_polish_steps_there_is_no_fine_stage():
-    """Rule: empty ``polish_steps`` (the default) runs the coarse stage only."""
     res = basin_hopping(local_batch, starts_from([np.array([3.0, -2.0])]), LOWER, UPPER,
                         HoppingSettings(generations=2, patience=2), 0)
-    assert res.polish_generations == 0 and res.polish_stopped == ""
-    assert all(o.origin[0] != "polish" for o in res.archive)
+    assert {o.origin[0] for o in res.archive} <= {"start", "hop"}
+    assert len(res.best_history) == 1 + res.generations
 
 
 def test_one_chain_is_the_single_search():
     """Rule: pooled hopping with one chain gives exactly basin_hopping's archive."""
-    s = HoppingSettings(generations=3, patience=3, polish_steps=(0.01,), polish_generations=2)
+    s = HoppingSettings(generations=3, patience=3)
     st = starts_from([np.array([2.0, 2.0])])
     a = basin_hopping(local_batch, st, LOWER, UPPER, s, 4)
     b = pooled_basin_hopping(local_batch, [st], LOWER, UPPER, s, [4])
@@ -189,27 +146,23 @@ def test_one_chain_is_the_single_search():
     assert a.best_history == b.best_history and b.chains == []
 
 
-def test_chains_are_independent_searches_pooled_before_the_fine_stage():
-    """Rule: chains are independent coarse searches, pooled before the fine stage.
+def test_chains_are_independent_searches_pooled():
+    """Rule: chains are independent searches, pooled; without a descent the pool is all.
 
-    Each chain is the coarse search from its own starts and seed; the pool holds them all,
-    tagged by chain, its best is the best of the chains, and the fine stage starts from the
-    pool (never above it).
+    Each chain is the search from its own starts and seed; the pool holds them all, tagged
+    by chain, and its best is the best of the chains.
     """
-    s = HoppingSettings(generations=3, patience=3, coordinate_moves=1,
-                        polish_steps=(0.005, 0.01), polish_generations=3, polish_patience=3)
-    coarse = HoppingSettings(generations=3, patience=3, coordinate_moves=1)
+    s = HoppingSettings(generations=3, patience=3, coordinate_moves=1)
     starts = [starts_from([np.array([4.0, 4.0])]), starts_from([np.array([-3.0, 2.0])])]
     res = pooled_basin_hopping(local_batch, starts, LOWER, UPPER, s, [1, 2])
-    alone = [basin_hopping(local_batch, st, LOWER, UPPER, coarse, sd)
+    alone = [basin_hopping(local_batch, st, LOWER, UPPER, s, sd)
              for st, sd in zip(starts, [1, 2])]
     n = [len(a.archive) for a in alone]
-    assert [o.M for o in res.archive[: n[0] + n[1]]] == [o.M for a in alone for o in a.archive]
-    assert [o.chain for o in res.archive[: n[0] + n[1]]] == [0] * n[0] + [1] * n[1]
-    assert {o.origin[0] for o in res.archive[n[0] + n[1]:]} <= {"polish"}
+    assert [o.M for o in res.archive] == [o.M for a in alone for o in a.archive]
+    assert [o.chain for o in res.archive] == [0] * n[0] + [1] * n[1]
     pooled = min(a.best(LOWER, UPPER).M for a in alone)
-    assert res.best_history[len(alone[0].best_history)] == pooled
-    assert res.best(LOWER, UPPER).M <= pooled
+    assert res.best_history == alone[0].best_history + [pooled]
+    assert res.best(LOWER, UPPER).M == pooled
     assert [c.best(LOWER, UPPER).M for c in res.chains] == [a.best(LOWER, UPPER).M
                                                             for a in alone]
 

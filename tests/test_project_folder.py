@@ -163,9 +163,8 @@ def test_a_robot_given_by_path_runs_nested_lifted_and_hopping(tmp_path):
     _ur10_robot(tmp_path, "arm")
     hopping = ("[lifted]\nstarts = 1\nrounds = 1\nfrom_starts = 1\nmax_iter = 60\n"
                "[hopping]\nelite = 1\nper_elite = 1\ncoordinate_moves = 0\ngenerations = 1\n"
-               "patience = 1\npolish_generations = 1\npolish_patience = 1\npolish_steps = []\n"
-               "chains = 1\n[descent]\nelites = 1\ncma_evaluations = 20\nkick_passes = 0\n"
-               "settle_solves = 0\nswap_solves = 1\n")
+               "patience = 1\nchains = 1\n[descent]\nelites = 1\ncma_evaluations = 20\n"
+               "kick_passes = 0\nsettle_solves = 0\nswap_solves = 1\n")
     _study(tmp_path, "nlh", '["../robots/arm.toml"]',
            methods='["nested", "lifted", "hopping"]', extra=hopping)
     r = cli("run", "nlh", *QUICK, "--no-collisions", cwd=tmp_path)

@@ -184,7 +184,7 @@ def test_reading_and_rewriting_a_committed_file_gives_the_same_bytes(path, tmp_p
 def test_summary_is_a_function_of_the_records_and_the_published_table():
     """Rule: summary.json's rows are summary_rows(records, study [published]), byte for byte."""
     for folder in FOLDERS:
-        study = load_study(folder / "study.toml")
+        study = load_study(folder / "study.toml", recorded=True)
         stored = read_summary(folder)
         records = {r["robot"]: read_study_record(folder / f"{r['robot']}.json")
                    for r in stored["rows"]}

@@ -106,11 +106,12 @@ def test_every_stage_is_built_by_the_one_from_study_with_only_its_declared_table
 
     No stage defines its own constructor or ``from_study``; the stage the base's
     ``from_study`` builds holds exactly its declared tables, each the study's own object
-    for the robot (``hopping``: the robot's ``[hopping.<robot>]`` settings, which differ
-    from ``[hopping]``'s in the paper study), and nothing else of the study.
+    for the robot (``hopping``: the robot's ``[hopping.<robot>]`` settings where it has that
+    sub-table, as the Panda has in the paper study, else ``[hopping]``'s), and nothing else
+    of the study.
     """
     study = load_study("filippeschi2021_paper")
-    assert study.hopping_for(robot) != study.hopping
+    assert (study.hopping_for(robot) != study.hopping) == (robot == "panda")
 
     def table(name):
         return study.hopping_for(robot) if name == "hopping" else getattr(study, name)
@@ -236,7 +237,7 @@ def test_a_malformed_stage_report_names_the_file_and_the_key(tmp_path):
 def test_a_record_without_stage_reports_gives_the_steps_of_its_hopping_fields():
     """Rule: a committed record written without ``stages`` still yields the hopping's steps.
 
-    From its ``best_M_before_*`` fields: the coarse step ends at M before the fine stage,
+    From its ``best_M_before_*`` fields: the coarse step ends at M before the descent,
     the settling starts at M before the settling and ends at the hopping's best; and bench
     robustness reads the same M before and after from both forms of the record.
     """
@@ -246,7 +247,8 @@ def test_a_record_without_stage_reports_gives_the_steps_of_its_hopping_fields():
     assert stage_reports(old) is None
     h = old["hopping"]
     steps = {s["name"]: s for s in hopping_steps(old)}
-    assert steps["coarse"]["M_after"] == h["best_M_before_polish"]
+    assert steps["coarse"]["M_after"] == h["best_M_before_descent"]
+    assert steps["descent"]["M_before"] == h["best_M_before_descent"]
     assert steps["settle"]["M_before"] == h["best_M_before_settle"]
     assert steps["settle"]["M_after"] == h["best_M"] == old["M"]
     names = list(steps)
@@ -262,3 +264,50 @@ def test_a_record_without_stage_reports_gives_the_steps_of_its_hopping_fields():
     assert {k: v for k, v in first.items() if k.startswith("M_")} == \
         {k: v for k, v in second.items() if k.startswith("M_")}
     assert math.isclose(first["settle_cost"], second["settle_cost"])
+
+
+def test_a_record_with_fine_stage_solves_counts_them_in_the_coarse_step():
+    """Rule: a stored hopping's solves before the descent are its coarse step, whatever tag.
+
+    The coarse step ends at ``best_M_before_descent``, then the descent and the settling.
+    Its ``best_M_before_polish``, ``polish_generations_run`` and ``polish_stopped`` are
+    ignored; the solves tagged ``polish`` are part of the coarse step's solves and cost.
+    """
+    old = read_study_record(COMMITTED / "ur5.json")
+    h = old["hopping"]
+    plain = {s["name"]: s for s in hopping_steps(old)}
+    h["solves"].append({**next(s for s in h["solves"] if s["origin"][0] == "hop"),
+                        "origin": ["polish", 0, 0], "wall_time": 2.5})
+    h.update(polish_generations_run=1, polish_stopped="patience",
+             best_M_before_polish=h["best_M_before_descent"] * 1.5)
+    steps = {s["name"]: s for s in hopping_steps(old)}
+    assert list(steps) == list(plain) and "fine" not in steps
+    assert steps["coarse"]["solves"] == plain["coarse"]["solves"] + 1
+    assert math.isclose(steps["coarse"]["cost_s"], plain["coarse"]["cost_s"] + 2.5)
+    assert steps["coarse"]["M_after"] == h["best_M_before_descent"]
+
+
+def test_a_results_folders_study_loads_without_its_fine_stage_keys(tmp_path):
+    """Rule: a results folder's study loads with ``recorded=True``, without its polish keys.
+
+    ``load_study(..., recorded=True)`` drops ``[hopping]``'s ``polish_*`` keys (and those of
+    its robot sub-tables); a study file with them is refused with ConfigError naming the
+    file and the key.
+    """
+    stored = ROOT / "results" / "filippeschi2021" / "study.toml"
+    assert "polish_steps" in stored.read_text()
+    with pytest.raises(ConfigError) as err:
+        load_study(stored)
+    assert err.value.key.startswith("hopping.polish_") and str(stored) in str(err.value)
+    study = load_study(stored, recorded=True)
+    shipped = load_study("filippeschi2021")
+    assert all(study.hopping_for(r) == shipped.hopping_for(r) for r in shipped.robots)
+    assert study.descent == shipped.descent
+    p = tmp_path / "sub.toml"
+    p.write_text((ROOT / "studies" / "filippeschi2021_paper.toml").read_text()
+                 + "\n[hopping.ur5]\npolish_steps = []\n")
+    with pytest.raises(ConfigError) as err:
+        load_study(p)
+    assert err.value.key == "hopping.ur5.polish_steps" and str(p) in str(err.value)
+    assert load_study(p, recorded=True).hopping_for("ur5") == load_study(
+        "filippeschi2021_paper").hopping_for("ur5")

@@ -28,10 +28,10 @@ def tiny_study(tmp_path, name="tiny", robots='["ur5p1"]', methods='["nested"]', 
     text = text.replace("starts = 64", "starts = 3")
     text = text.replace("max_local_evaluations = 400", "max_local_evaluations = 40")
     text = text.replace("starts = 6\n", "starts = 1\n").replace("starts = 3\n", "starts = 1\n")
-    # basin hopping: one chain, one generation of two perturbations of one elite, one fine
-    # generation; the descent from one optimum, a short CMA-ES, a coarse sweep
+    # basin hopping: one chain, one generation of two perturbations of one elite; the
+    # descent from one optimum, a short CMA-ES, a coarse sweep
     for k, v in [("elite", 1), ("per_elite", 2), ("coordinate_moves", 1), ("generations", 1),
-                 ("polish_generations", 1), ("polish_patience", 1), ("chains", 1),
+                 ("chains", 1),
                  ("elites", 1), ("cma_evaluations", 200), ("grid_points", 91),
                  ("swap_solves", 20), ("kick_passes", 1), ("settle_solves", 1)]:
         text = re.sub(rf"^{k} = \d+", f"{k} = {v}", text, flags=re.M)
@@ -73,9 +73,11 @@ def test_default_study_is_the_papers_setting():
     (lambda t: t.replace("coordinate_moves = 3", "coordinate_moves = 7"),
      "hopping.coordinate_moves"),
     (lambda t: t.replace("steps = [0.02, 0.05, 0.1]", "steps = [0.02, 2.0]"), "hopping.steps"),
-    (lambda t: t.replace("polish_steps = [0.002,", "polish_steps = [-0.002,"),
+    (lambda t: t.replace("rtol = 1e-6\n", "rtol = 1e-6\npolish_steps = [0.01]\n", 1),
      "hopping.polish_steps"),
-    (lambda t: t.replace("polish_patience = 5", "polish_patience = 0"), "hopping.polish_patience"),
+    (lambda t: t.replace("rtol = 1e-6\n", "rtol = 1e-6\npolish_patience = 5\n", 1),
+     "hopping.polish_patience"),
+    (lambda t: with_sub_table(t, "ur5", "polish_steps = []\n"), "hopping.ur5.polish_steps"),
     (lambda t: t.replace("chains = 3", "chains = 5"), "hopping.chains"),
     (lambda t: t.replace("starts = 64", 'starts = "many"'), "multistart.starts"),
     (lambda t: t + "\n[hopping.ur5q]\nchains = 1\n", "hopping.ur5q"),
@@ -100,10 +102,10 @@ def test_a_hopping_sub_table_sets_the_budget_of_its_robot_only(tmp_path):
     ``[hopping]``; a study cut down to other robots still loads with the sub-table.
     """
     p = tmp_path / "per_robot.toml"
-    p.write_text(with_sub_table(DEFAULT, "ur5", "chains = 1\npolish_steps = []\n"))
+    p.write_text(with_sub_table(DEFAULT, "ur5", "chains = 1\npatience = 2\n"))
     study, default = load_study(p), load_study("filippeschi2021_paper")
     ur5, base = study.hopping_for("ur5"), default.hopping
-    assert (ur5.chains, ur5.polish_steps) == (1, ())
+    assert (ur5.chains, ur5.patience) == (1, 2)
     assert ur5.generations == base.generations and ur5.steps == base.steps
     assert study.hopping == base
     assert all(study.hopping_for(r) == default.hopping_for(r)
@@ -284,7 +286,7 @@ def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
 
     Chain c lifts the minima of its own nested starts and hops independently; the record
     lists every chain, its solves carry their chain, and the final M is at most every
-    chain's best (the pool's best, then the fine stage).
+    chain's best (the pool's best, then the descent's).
     """
     study = tiny_study(tmp_path, robots='["ur5"]', methods='["nested", "lifted", "hopping"]')
     text = re.sub(r"^starts = \d+", "starts = 4", study.read_text(), count=1, flags=re.M)
@@ -306,7 +308,7 @@ def test_pooled_chains_each_lift_their_own_nested_starts(tmp_path):
     assert starts_1 and all(s["start_x"] in own for s in starts_1)
     finite = [c["best_M"] for c in h["chains"] if c["best_M"] is not None]
     assert finite and rec["M"] <= min(finite) * (1 + 1e-12)
-    # the closed-form descent (one elite here) ran on the pool, after the fine stage, and
+    # the closed-form descent (one elite here) ran on the pool, and
     # then one pass of design kicks (kick_passes = 1) from the best: one per variable and
     # sign, less those a bound leaves in place
     d = h["descent"]

@@ -239,10 +239,10 @@ def stage_numbers(rec: dict) -> dict:
     From the record's stage reports (``stages``; :func:`~optdesign.study.records.
     hopping_steps` for the hopping's steps), or from the fields of a record written before
     them. Keys: ``M_before_hopping`` (the best of the nested and lifted stages),
-    ``M_after_hopping``, ``M_before_polish``, ``M_before_descent``, ``M_before_kicks``,
-    ``M_before_settle`` (None where the step did not run, except the first two) and the
-    process-seconds ``polish_cost``, ``descent_cost`` (its kicks included), ``kick_cost``,
-    ``settle_cost``.
+    ``M_after_hopping``, ``M_before_descent`` (M before the step that follows the
+    generations), ``M_before_kicks``, ``M_before_settle`` (None where the step did not run,
+    except the first two) and the process-seconds ``descent_cost`` (its kicks included),
+    ``kick_cost``, ``settle_cost``.
     """
     reports = stage_reports(rec)
     if reports is not None:
@@ -256,7 +256,7 @@ def stage_numbers(rec: dict) -> dict:
             s["M_reverified"] for s in rec["lifted"]["starts"] if s["M_reverified"] is not None])
         after = (rec.get("hopping") or {}).get("best_M")
     steps = {s["name"]: s for s in hopping_steps(rec)}
-    coarse, fine = steps.get("coarse"), steps.get("fine")
+    coarse = steps.get("coarse")
 
     def cost(*names):
         return sum(steps[n]["cost_s"] or 0.0 for n in names if n in steps)
@@ -264,9 +264,8 @@ def stage_numbers(rec: dict) -> dict:
     last = list(steps.values())[-1]["M_after"] if steps else None
     return {
         "M_before_hopping": before, "M_after_hopping": after,
-        "M_before_polish": coarse["M_after"] if coarse else None,
-        "polish_cost": cost("fine"),
-        "M_before_descent": (fine or coarse or {}).get("M_after"),
+        "M_before_descent": (steps["descent"]["M_before"] if "descent" in steps
+                             else (coarse or {}).get("M_after")),
         # the design kicks are the descent's last step
         "M_before_kicks": steps["kicks"]["M_before"] if "kicks" in steps else None,
         "kick_cost": cost("kicks"),
@@ -599,9 +598,7 @@ def _tabulate(args, runs: list[dict]) -> int:
                              + r["robots"][name]["wall_time"].get("exact", 0.0)
                              for r in runs],
             "M_after_hopping": [r["robots"][name].get("M_after_hopping") for r in runs],
-            "M_before_polish": [r["robots"][name].get("M_before_polish") for r in runs],
             "M_chains": [r["robots"][name].get("M_chains") or [] for r in runs],
-            "polish_cost": [r["robots"][name].get("polish_cost", 0.0) for r in runs],
             "M_before_descent": [r["robots"][name].get("M_before_descent") for r in runs],
             "descent_cost": [r["robots"][name].get("descent_cost", 0.0) for r in runs],
             "M_before_kicks": [r["robots"][name].get("M_before_kicks") for r in runs],
@@ -698,17 +695,13 @@ def _tabulate(args, runs: list[dict]) -> int:
         L.append(f"| {name} | {max(b) / min(b) - 1:.1%} | "
                  f"{np.median(t['wall_before_hopping']):.0f} | {t['spread']:.1%} | "
                  f"{np.median(to_hop):.0f} |")
-    polished = _stage_rows(table, "M_before_polish", _after_fine_stage, "polish_cost")
-    L += _stage_table("The fine stage of the hopping (`polish_steps`), from the same runs: best "
-                      "M [1e-4] per seed before it and after it, and its median cost in "
-                      "process-seconds (the sum over its NLP solves, independent of the number "
-                      "of workers):", "the fine stage", polished)
     descended = _stage_rows(table, "M_before_descent", "M_after_kicks", "descent_cost")
     kicks_ran = any(m is not None for t in table.values() for m in t["M_before_kicks"])
     L += _stage_table("The closed-form descent after the hopping (`[descent]`"
                       + (", its design kicks included" if kicks_ran else "") + "), from the same "
                       "runs: best M [1e-4] per seed before it and after it, and its median "
-                      "cost in process-seconds:", "the descent", descended)
+                      "cost in process-seconds (the sum over its NLP solves, independent of "
+                      "the number of workers):", "the descent", descended)
     kicked = _stage_rows(table, "M_before_kicks", "M_after_kicks", "kick_cost",
                          costed=False)
     L += _stage_table("The design kicks, last step of the descent (`kick_passes`, "
@@ -726,7 +719,7 @@ def _tabulate(args, runs: list[dict]) -> int:
     if chained:
         k_max = min(len(c) for _, t in chained for c in t["M_chains"])
         L += ["", "Independent coarse searches (`chains`), from the same runs: the spread over "
-              "the seeds of the best M of the first k chains alone, before the fine stage "
+              "the seeds of the best M of the first k chains alone, before the descent "
               "(each chain's best M per seed in brackets):", "",
               "| robot | " + " | ".join(f"k = {k}" for k in range(1, k_max + 1))
               + " | chains per seed [1e-4] |",
@@ -791,14 +784,6 @@ def _funnel_lines(table: dict, data: dict) -> list[str]:
                  f"{f['reach_best']}/{len(f['final_funnels'])} | {f['distinct_final']} | "
                  f"{vis} | {cov} |")
     return L
-
-
-def _after_fine_stage(t: dict) -> list:
-    """Best M per seed after the fine stage: before the descent where one ran."""
-    before = t.get("M_before_descent") or []
-    if any(m is not None for m in before) and any(t.get("descent_cost") or []):
-        return before
-    return t["M_after_hopping"]
 
 
 def _stage_rows(table: dict, before: str, after, cost: str, costed: bool = True) -> list:

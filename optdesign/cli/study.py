@@ -298,7 +298,7 @@ def _figures(args) -> int:
         for path in written:
             print(f"wrote {path}")
         return 0
-    study = load_study(folder / "study.toml")
+    study = load_study(folder / "study.toml", recorded=True)
     paths, _ = find_records(folder)
     records = _study_records(folder, [p.stem for p in paths if p.stem in study.robots])
     if not records:
@@ -339,7 +339,7 @@ def _report(args) -> int:
         raise RecordError(folder / "provenance.json", "command",
                           f"expected the command line (a string), found {command!r}"[:200])
     budget = (prov.get("budget") or {}).get("preset")  # the run's, --budget included
-    study = load_study(folder / "study.toml", budget=budget)
+    study = load_study(folder / "study.toml", budget=budget, recorded=True)
     with _record_layout(folder):
         write_summary_md(study, rows, records, folder, timings, command)
     print(f"wrote {folder / 'summary.md'}")

@@ -17,31 +17,27 @@ basin hopping"):
    and solves the local NLP from every perturbed design (in parallel);
 3. it stops after ``patience`` generations without an improvement of the best M by more
    than ``rtol`` (relative), or after ``generations``;
-4. with ``chains`` K > 1 (:func:`pooled_basin_hopping`), K such coarse searches run
+4. with ``chains`` K > 1 (:func:`pooled_basin_hopping`), K such searches run
    independently, each from its own start archive and seed, and their archives are pooled:
    one search ends in one funnel, and K draw K funnels;
-5. with ``polish_steps``, a fine stage follows on the (pooled) archive: the same
-   generations with only small Gaussian steps (no coordinate moves) around the ``elite``
-   best distinct optima, however close to each other, until ``polish_patience``
-   generations bring no improvement (or ``polish_generations``). The coarse stage finds
-   the funnel; within it the landscape is rough on the scale of millimetres (the κ̃
-   boundaries of many points meet there), and steps of 1–10 % of the range rarely land in
-   a better neighbouring basin;
-6. with a ``descend`` callable (the study's closed-form descent,
+5. with a ``descend`` callable (the study's closed-form descent,
    :mod:`optdesign.optimize.descent`), the ``descend_elites`` best distinct optima of the
    final archive are each descended from once, and the outcomes join the archive;
-7. with a ``kick`` callable (the descent's design kicks,
+6. with a ``kick`` callable (the descent's design kicks,
    :func:`optdesign.optimize.descent.kick_designs`), the best optimum of the archive is
    kicked and every kick solved; the outcomes join the archive, and while a pass lowers
    the best M (by ``rtol``), the new best is kicked again, at most ``kick_passes`` times;
-8. with a ``settle`` callable, the best optimum is solved once more from its own design
+7. with a ``settle`` callable, the best optimum is solved once more from its own design
    and joints, and again from the outcome while that lowers the best M (by ``rtol``), at
    most ``settle_solves`` times: the answer is then a fixed point of the local solve.
    Added because an optimum can end where one more solve from it still descends (the
-   UR5+1 without the fine stage, seed 2021: 0.2870e-4, one more solve 0.2857e-4).
+   UR5+1's seed 2021: 0.2870e-4, one more solve 0.2857e-4).
 
-The perturbations of generation g come from ``numpy.random.default_rng([seed, g])`` (of
-the fine stage: ``[seed, 1, g]``) and
+The descent follows the generations directly, with no generations of smaller steps in
+between: with the settling solves the five seeds of ``results/bench/robustness.md`` end
+within 0.11 % (UR5) and 0.01 % (UR5+1, Panda) without them.
+
+The perturbations of generation g come from ``numpy.random.default_rng([seed, g])`` and
 the local solves are deterministic, so the result depends neither on the executor nor on
 the number of workers. Selection compares M with the relative tolerance ``rtol``, so that
 round-off differences between machines cannot swap two optima of equal M.
@@ -77,11 +73,7 @@ class HoppingSettings:
         abandon: A hop stops re-branching once its objective exceeds ``abandon`` × the best
             M (its basin is not a contender; it is still recorded).
         rtol: Relative improvement of M that counts as an improvement.
-        polish_steps: Step sizes σ of the fine stage (fractions of each range, cycled);
-            empty: no fine stage.
-        polish_generations: Maximum number of fine generations.
-        polish_patience: Fine generations without improvement before stopping.
-        chains: Independent coarse searches pooled before the fine stage
+        chains: Independent searches pooled before the descent
             (:func:`pooled_basin_hopping`; the study gives each its own lifted starts).
     """
 
@@ -95,14 +87,10 @@ class HoppingSettings:
     elite_distance: float = 0.1
     abandon: float = 1.25
     rtol: float = 1e-6
-    polish_steps: tuple[float, ...] = ()
-    polish_generations: int = 12
-    polish_patience: int = 4
     chains: int = 1
 
     def __post_init__(self):
-        for k in ("elite", "per_elite", "generations", "patience", "polish_generations",
-                  "polish_patience", "chains"):
+        for k in ("elite", "per_elite", "generations", "patience", "chains"):
             if int(getattr(self, k)) < 1:
                 raise InputError(f"hopping {k} must be >= 1, got {getattr(self, k)}")
         if not 0 <= self.coordinate_moves <= self.per_elite:
@@ -112,9 +100,6 @@ class HoppingSettings:
             raise InputError(f"hopping abandon must be > 1, got {self.abandon}")
         if not self.steps or any(not 0.0 < s <= 1.0 for s in self.steps):
             raise InputError(f"hopping steps must be fractions in (0, 1], got {self.steps}")
-        if any(not 0.0 < s <= 1.0 for s in self.polish_steps):
-            raise InputError(f"hopping polish_steps must be fractions in (0, 1], got "
-                             f"{self.polish_steps}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,14 +109,14 @@ class Optimum:
     Attributes:
         x: Design vector.
         M: Objective (inf for a failed solve).
-        origin: Where it came from: ``("start", k)``, ``("hop", generation, k)``, in the
-            fine stage ``("polish", generation, k)``, of the descent ``("descent", 0, k)``,
+        origin: Where it came from: ``("start", k)``, ``("hop", generation, k)``, of the
+            descent ``("descent", 0, k)``,
             of kick pass p ``("descent", p, k)``, of the s-th settling solve
             ``("settle", s, 0)``.
         start_x: The design the local solve started from.
         payload: Whatever the local solver returned beside x and M (kept for the records).
-        chain: The coarse search (of :func:`pooled_basin_hopping`) that found it; 0 for
-            the fine stage and for a single search.
+        chain: The search (of :func:`pooled_basin_hopping`) that found it; 0 for the
+            steps on the pool (descent, kicks, settling) and for a single search.
     """
 
     x: np.ndarray
@@ -148,12 +133,11 @@ class HoppingResult:
 
     Attributes:
         archive: Every optimum, in the order found (starts first).
-        best_history: Best M after the starts and after each generation (coarse, then fine).
-        generations: Coarse generations run.
-        stopped: Why the coarse stage stopped: ``"patience"`` or ``"generations"``.
-        polish_generations: Fine generations run (0 without a fine stage).
-        polish_stopped: Why the fine stage stopped (``""`` without one).
-        chains: For pooled searches, each chain's own coarse result (its archive, history,
+        best_history: Best M after the starts, after each generation and after each step
+            of the descent, kicks and settling.
+        generations: Generations run.
+        stopped: Why the generations stopped: ``"patience"`` or ``"generations"``.
+        chains: For pooled searches, each chain's own result (its archive, history,
             generations, stop); empty for a single search. ``generations`` and ``stopped``
             are then chain 0's.
     """
@@ -162,8 +146,6 @@ class HoppingResult:
     best_history: list[float] = field(default_factory=list)
     generations: int = 0
     stopped: str = ""
-    polish_generations: int = 0
-    polish_stopped: str = ""
     chains: list["HoppingResult"] = field(default_factory=list)
 
     def best(self, lower, upper, rtol: float = 1e-6) -> Optimum:
@@ -241,7 +223,7 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
                   descend_distance: float = 0.0, kick: Callable | None = None,
                   kick_passes: int = 0, settle: Callable | None = None,
                   settle_solves: int = 0) -> HoppingResult:
-    """Monotonic basin hopping from ``starts``, the fine stage, the descent (module doc).
+    """Monotonic basin hopping from ``starts``, then the descent (module doc).
 
     Args:
         solve_batch: ``solve_batch(designs, abandon_above)`` solves the local problem from
@@ -254,14 +236,14 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
         seed: Seed of the perturbations.
         progress: Called with (generation, best M) after each generation.
         descend: ``descend(optima)`` returns ``(x, M, payload)`` per optimum of a list,
-            in order (step 6 of the module docstring); None: no descent.
+            in order (step 5 of the module docstring); None: no descent.
         descend_elites: How many of the best distinct optima it descends from.
         descend_distance: Scaled distance within which two optima count as one there.
         kick: ``kick(optimum)`` returns ``(x, M, payload)`` per design kick from it
-            (step 7 of the module docstring); None: no kicks.
+            (step 6 of the module docstring); None: no kicks.
         kick_passes: At most this many passes of kicks.
         settle: ``settle(optimum)`` returns ``(x, M, payload)`` of the local solve from
-            the optimum's own design and joints (step 8); None: no settling.
+            the optimum's own design and joints (step 7); None: no settling.
         settle_solves: At most this many settling solves.
     """
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
@@ -274,7 +256,6 @@ def basin_hopping(solve_batch: Callable[[list[np.ndarray], float],
     out.generations, out.stopped = _stage(
         out, solve_batch, lower, upper, s, "hop", s.steps, s.coordinate_moves,
         s.elite_distance, s.generations, s.patience, lambda g: [seed, g], progress)
-    _fine_stage(out, solve_batch, lower, upper, s, seed, progress)
     _descent_stage(out, descend, descend_elites, descend_distance, lower, upper, s.rtol)
     _kick_stage(out, kick, kick_passes, lower, upper, s.rtol)
     _settle_stage(out, settle, settle_solves, lower, upper, s.rtol)
@@ -289,14 +270,14 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
                          descend_distance: float = 0.0, kick: Callable | None = None,
                          kick_passes: int = 0, settle: Callable | None = None,
                          settle_solves: int = 0) -> HoppingResult:
-    """``len(chain_starts)`` independent coarse searches, pooled, then one fine stage.
+    """``len(chain_starts)`` independent searches, pooled, then one descent.
 
-    Chain c runs the coarse stage of :func:`basin_hopping` from ``chain_starts[c]`` with
+    Chain c runs the generations of :func:`basin_hopping` from ``chain_starts[c]`` with
     seed ``seeds[c]``; the pooled archive is chain 0's, then chain 1's, … (so that ties of
-    equal M go to the lower chain), every optimum tagged with its chain; the fine stage
-    (seed ``seeds[0]``) runs on the pooled archive. One chain gives exactly
+    equal M go to the lower chain), every optimum tagged with its chain; the descent, kicks
+    and settling solves run on the pooled archive. One chain gives exactly
     :func:`basin_hopping`'s result. ``best_history`` is chain 0's, then (for several chains)
-    the pooled best, then the fine generations', then the descent's. ``descend``,
+    the pooled best, then the descent's, kicks' and settling's. ``descend``,
     ``descend_elites``, ``descend_distance``, ``kick``, ``kick_passes``, ``settle`` and
     ``settle_solves`` as for :func:`basin_hopping`, on the pool.
     """
@@ -309,8 +290,7 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
     if len(chain_starts) == 1:
         return basin_hopping(solve_batch, chain_starts[0], lower, upper, settings, seeds[0],
                              progress, **descent)
-    coarse = replace(settings, polish_steps=())
-    chains = [basin_hopping(solve_batch, st, lower, upper, coarse, sd, progress)
+    chains = [basin_hopping(solve_batch, st, lower, upper, settings, sd, progress)
               for st, sd in zip(chain_starts, seeds)]
     out = HoppingResult(
         archive=[replace(o, chain=c) for c, r in enumerate(chains) for o in r.archive],
@@ -319,7 +299,6 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
     if not any(np.isfinite(o.M) for o in out.archive):
         return out
     out.best_history.append(out.best(lower, upper, settings.rtol).M)
-    _fine_stage(out, solve_batch, lower, upper, settings, seeds[0], progress)
     _descent_stage(out, descend, descend_elites, descend_distance, lower, upper,
                    settings.rtol)
     _kick_stage(out, kick, kick_passes, lower, upper, settings.rtol)
@@ -329,7 +308,7 @@ def pooled_basin_hopping(solve_batch, chain_starts: Sequence[Sequence[Optimum]],
 
 def _descent_stage(out: HoppingResult, descend, elites: int, x_tolerance: float, lower,
                    upper, rtol: float) -> None:
-    """Step 6 of the module docstring on ``out``'s archive, if ``descend`` and ``elites``."""
+    """Step 5 of the module docstring on ``out``'s archive, if ``descend`` and ``elites``."""
     if descend is None or elites < 1 or not any(np.isfinite(o.M) for o in out.archive):
         return
     starts = distinct(out.archive, lower, upper, x_tolerance, rtol)[:elites]
@@ -340,7 +319,7 @@ def _descent_stage(out: HoppingResult, descend, elites: int, x_tolerance: float,
 
 
 def _kick_stage(out: HoppingResult, kick, passes: int, lower, upper, rtol: float) -> None:
-    """Step 7 of the module docstring: kicks from the best optimum while a pass improves it.
+    """Step 6 of the module docstring: kicks from the best optimum while a pass improves it.
 
     Pass p's optima are tagged ``("descent", p, k)`` (p ≥ 1; the descent's own are pass 0),
     so that they count as the descent's in the records.
@@ -350,14 +329,14 @@ def _kick_stage(out: HoppingResult, kick, passes: int, lower, upper, rtol: float
 
 
 def _settle_stage(out: HoppingResult, settle, solves: int, lower, upper, rtol: float) -> None:
-    """Step 8 of the module docstring: re-solve the best optimum while that lowers M."""
+    """Step 7 of the module docstring: re-solve the best optimum while that lowers M."""
     _from_best_while_better(out, None if settle is None else lambda best: [settle(best)],
                             solves, lambda s, _: ("settle", s, 0), lower, upper, rtol)
 
 
 def _from_best_while_better(out: HoppingResult, step, passes: int, tag, lower, upper,
                             rtol: float) -> None:
-    """Steps from the best optimum while a pass lowers M (steps 7 and 8 of the module doc).
+    """Steps from the best optimum while a pass lowers M (steps 6 and 7 of the module doc).
 
     Pass p = 1, 2, …: ``step(best)`` gives ``(x, M, payload)`` per new optimum, tagged
     ``tag(p, k)``; repeated from the new best while a pass lowers the best M by ``rtol``,
@@ -375,15 +354,6 @@ def _from_best_while_better(out: HoppingResult, step, passes: int, tag, lower, u
         if not new.M < best.M * (1.0 - rtol):
             return
         best = new
-
-
-def _fine_stage(out: HoppingResult, solve_batch, lower, upper, s: HoppingSettings, seed: int,
-                progress) -> None:
-    """The fine stage (module docstring, step 5) on ``out``'s archive, if ``polish_steps``."""
-    if s.polish_steps:
-        out.polish_generations, out.polish_stopped = _stage(
-            out, solve_batch, lower, upper, s, "polish", s.polish_steps, 0, 0.0,
-            s.polish_generations, s.polish_patience, lambda g: [seed, 1, g], progress)
 
 
 def _stage(out: HoppingResult, solve_batch, lower, upper, settings: HoppingSettings,

@@ -38,7 +38,7 @@ QUICK_CAPS = {
     "multistart": {"starts": 12},
     "lifted": {"starts": 2, "from_starts": 6, "rounds": 3},
     "hopping": {"generations": 3, "patience": 2, "per_elite": 4, "coordinate_moves": 2,
-                "polish_generations": 3, "polish_patience": 2, "chains": 1},
+                "chains": 1},
     "exact": {"starts": 2, "evaluations": 120, "restarts": 1, "restart_evaluations": 120,
               "final_grid_points": 181, "final_bisections": 20},
     "descent": {"cma_evaluations": 500, "swap_solves": 4, "kick_passes": 1,
@@ -49,7 +49,7 @@ QUICK_CAPS = {
 THOROUGH_DOUBLED = {
     "multistart": ("starts",),
     "lifted": ("starts", "from_starts"),
-    "hopping": ("generations", "patience", "polish_generations", "polish_patience"),
+    "hopping": ("generations", "patience"),
     "exact": ("starts", "evaluations", "restart_evaluations"),
     "descent": ("cma_evaluations",),
 }

@@ -113,7 +113,7 @@ def check_folder(folder: Path) -> dict[str, dict | None]:
     from optdesign.results_format import read_json, record_candidates
     from optdesign.study.config import load_study
 
-    study = load_study(Path(folder) / "study.toml")
+    study = load_study(Path(folder) / "study.toml", recorded=True)
     if not applies(study):
         return {}
     records = {}

@@ -240,7 +240,7 @@ def clearance_rows(folder: Path) -> tuple[object, list[dict]]:
     """The study of ``folder`` and one row per robot (see module docstring)."""
     from optdesign.study.config import load_study
 
-    study = load_study(folder / "study.toml")
+    study = load_study(folder / "study.toml", recorded=True)
     cs = study.clearance
     if cs is None:
         raise InputError(f"{folder}/study.toml has no [clearance] table")

@@ -69,8 +69,7 @@ LIMITS: dict[str, tuple[float, float]] = {
     "lifted.rounds": (1, 100), "lifted.from_starts": (1, 10_000),
     **{f"hopping{sub}.{k}": (0 if k == "coordinate_moves" else 1, hi) for sub in ("", ".*")
        for k, hi in (("elite", 100), ("per_elite", 1_000), ("generations", 10_000),
-                     ("patience", 10_000), ("polish_generations", 10_000),
-                     ("polish_patience", 10_000), ("chains", 1_000),
+                     ("patience", 10_000), ("chains", 1_000),
                      ("coordinate_moves", 1_000))},
     "exact.grid_points": (2, 100_000), "exact.checks": (1, 1_000), "exact.starts": (1, 100),
     "exact.evaluations": (1, 1_000_000), "exact.population": (2, 10_000),
@@ -89,6 +88,11 @@ LIMITS: dict[str, tuple[float, float]] = {
 #: A study expected to need more NLP solves than this (:func:`expected_solves`) is announced
 #: by ``optdesign run`` before it starts (the default study needs ~3·10³: hours on 2 cores).
 NOTICE_SOLVES = 20_000
+
+#: Keys of ``[hopping]`` and its ``[hopping.<robot>]`` sub-tables that a results folder's
+#: copy of its study may hold and that select no setting: :func:`load_study` with
+#: ``recorded=True`` drops them; in a study file they are unknown keys.
+RECORDED_ONLY_HOPPING_KEYS = ("polish_steps", "polish_generations", "polish_patience")
 
 #: The names of the search stages a study may list in ``methods`` (the registry's).
 METHODS = tuple(STAGES)
@@ -384,7 +388,7 @@ def expected_solves(study: Study) -> int:
 
     Per robot: the nested MultiStart's local solves (``multistart.starts``); with
     ``lifted``, ``lifted.starts × lifted.rounds`` IPOPT solves; with ``hopping``, per chain
-    ``elite × per_elite`` solves per generation of the coarse and the fine stage; with
+    ``elite × per_elite`` solves per generation; with
     ``exact``, its evaluations and those of its restarts; with ``[robust]``, the starts once
     per patient. Compared with :data:`NOTICE_SOLVES` by ``optdesign run``.
     """
@@ -395,7 +399,7 @@ def expected_solves(study: Study) -> int:
             n += study.lifted.starts * study.lifted.rounds
         if "hopping" in study.methods:
             h = study.hopping_for(r)
-            n += h.chains * h.elite * h.per_elite * (h.generations + h.polish_generations)
+            n += h.chains * h.elite * h.per_elite * h.generations
         if "exact" in study.methods:
             e = study.exact
             n += e.starts * e.evaluations + e.restarts * e.restart_evaluations
@@ -449,6 +453,22 @@ def _exact(t: Table) -> ExactSettings:
     return ExactSettings(sigma=sigma, restart_shrink=shrink, **kw)
 
 
+def _without_recorded_only_keys(data: dict) -> dict:
+    """``data`` without the recorded-only keys of its ``[hopping]`` table and sub-tables.
+
+    The keys are those of :data:`RECORDED_ONLY_HOPPING_KEYS`; the other tables stay as they are.
+    """
+    hop = data.get("hopping")
+    if not isinstance(hop, dict):
+        return data
+
+    def keep(table: dict) -> dict:
+        return {k: (keep(v) if isinstance(v, dict) else v) for k, v in table.items()
+                if k not in RECORDED_ONLY_HOPPING_KEYS}
+
+    return {**data, "hopping": keep(hop)}
+
+
 def _hopping(t: Table, robots: tuple[str, ...]
              ) -> tuple[HoppingSettings, dict[str, HoppingSettings]]:
     """The ``[hopping]`` table and its ``[hopping.<robot>]`` sub-tables.
@@ -480,8 +500,7 @@ def _hopping_settings(t: Table, d: HoppingSettings) -> HoppingSettings:
     """Hopping settings from the keys of ``t``, the others from ``d``."""
     t.unknown_keys(HOPPING_KEYS.names)
     kw = {k: t.integer(k, getattr(d, k), minimum=1)
-          for k in ("elite", "per_elite", "generations", "patience", "polish_generations",
-                    "polish_patience", "chains")}
+          for k in ("elite", "per_elite", "generations", "patience", "chains")}
     kw["coordinate_moves"] = t.integer("coordinate_moves", d.coordinate_moves, minimum=0)
     kw.update({k: t.number(k, getattr(d, k), positive=True)
                for k in ("x_tolerance", "elite_distance", "abandon", "rtol")})
@@ -489,12 +508,6 @@ def _hopping_settings(t: Table, d: HoppingSettings) -> HoppingSettings:
     if (not isinstance(steps, list) or not steps
             or not all(isinstance(v, (int, float)) and 0 < v <= 1 for v in steps)):
         raise t.error("steps", "a non-empty list of fractions in (0, 1]", repr(steps))
-    polish = t.raw("polish_steps", list(d.polish_steps))
-    if (not isinstance(polish, list)
-            or not all(isinstance(v, (int, float)) and 0 < v <= 1 for v in polish)):
-        raise t.error("polish_steps", "a list of fractions in (0, 1] (empty: no fine stage)",
-                      repr(polish))
-    kw["polish_steps"] = tuple(float(v) for v in polish)
     if kw["coordinate_moves"] > kw["per_elite"]:
         raise t.error("coordinate_moves", f"an integer in [0, per_elite = {kw['per_elite']}]",
                       kw["coordinate_moves"])
@@ -578,7 +591,8 @@ def _patient_entry(root: Table, path: Path) -> str:
         raise root.error("patient", f"a patient name or file ({exc})", repr(entry)) from None
 
 
-def load_study(name_or_path: str | Path, budget: str | None = None) -> Study:
+def load_study(name_or_path: str | Path, budget: str | None = None,
+               recorded: bool = False) -> Study:
     """Read and validate a study file (``studies/<name>.toml`` or a path).
 
     A study name is looked up in the current folder's ``studies/``, then in the shipped
@@ -592,12 +606,16 @@ def load_study(name_or_path: str | Path, budget: str | None = None) -> Study:
         name_or_path: A study name in ``studies/`` or a path to a TOML file.
         budget: The search budget preset (:data:`optdesign.study.budget.PRESETS`); None:
             the file's ``[budget] preset``, else ``"default"`` (the file's own settings).
+        recorded: The file is a results folder's ``study.toml`` (the study as it ran): the
+            keys of :data:`RECORDED_ONLY_HOPPING_KEYS` are dropped before validation.
 
     Raises:
         ConfigError: Naming the file, the key, what was expected and what was found.
     """
     path = resolve_data_file(name_or_path, "studies")
     data, chain = study_data(path)
+    if recorded:
+        data = _without_recorded_only_keys(data)
     root = Table(data, path)
     check_limits(path, root.data, LIMITS)
     root.unknown_keys(declared.TOP.names)

@@ -206,7 +206,7 @@ def investigate(folder: Path, robot_name: str, *, samples: int, slice_vars, n: i
 
     if not (folder / "study.toml").exists():
         raise InputError(f"{folder}: no study.toml (not a results folder of optdesign run)")
-    study = load_study(folder / "study.toml")
+    study = load_study(folder / "study.toml", recorded=True)
     if study.clearance is None:
         raise InputError(f"{folder}: the study has no [clearance] requirement")
     if robot_name not in study.robots:

@@ -220,13 +220,14 @@ def stage_report(rec: dict, name: str) -> StageReport | None:
 
 
 def hopping_steps(rec: dict) -> list[dict]:
-    """The steps of a record's hopping stage (coarse, fine, descent, kicks, settle).
+    """The steps of a record's hopping stage (coarse, descent, kicks, settle).
 
     Each step that ran, in order, as ``{"name", "M_before", "M_after", "solves",
     "cost_s"}``; [] for a record without a hopping stage. From the hopping stage's report
     (``stages``) when the record has one; a record without ``stages`` gives the same
-    steps from the hopping record's ``best_M_before_polish``, ``best_M_before_descent``
-    and ``best_M_before_settle`` and its listed solves.
+    steps from the hopping record's ``best_M_before_descent`` and ``best_M_before_settle``
+    and its listed solves: the coarse step holds every solve of its generations, whatever
+    their tag, and ends at ``best_M_before_descent``.
     """
     reports = stage_reports(rec)
     if reports is not None:
@@ -247,22 +248,17 @@ def hopping_steps(rec: dict) -> list[dict]:
     lifted = [s["M_reverified"] for s in (rec.get("lifted") or {}).get("starts", [])
               if s.get("M_reverified") is not None]
     start = min([rec["nested"]["best_M"]] + lifted) if "nested" in rec else None
-    coarse = hop.get("best_M_before_polish")
-    fine = hop.get("best_M_before_descent")
+    coarse = hop.get("best_M_before_descent")
     settle = hop.get("best_M_before_settle")
     starts = (hop.get("descent") or {}).get("starts") or []
     descents = [d for d in starts if d.get("kick_pass", 0) == 0]
     kicks = [d for d in starts if d.get("kick_pass", 0) >= 1]
     before_kicks = min([d["M_reverified"] for d in descents if d["M_reverified"] is not None]
-                       + [fine if fine is not None else math.inf])
-    hops = tagged("hop", "start")
+                       + [coarse if coarse is not None else math.inf])
+    hops = [s for s in solves if s["origin"][0] not in ("descent", "settle")]
     steps = [step("coarse", start, coarse, len(hops), sum(s["wall_time"] for s in hops))]
-    if hop.get("polish_generations_run"):
-        polish = tagged("polish")
-        steps.append(step("fine", coarse, fine, len(polish),
-                          sum(s["wall_time"] for s in polish)))
     if descents:
-        steps.append(step("descent", fine, before_kicks if kicks else settle,
+        steps.append(step("descent", coarse, before_kicks if kicks else settle,
                           sum(d.get("solves", 0) for d in descents),
                           sum(d["wall_time"] for d in descents)))
     if kicks:
@@ -308,10 +304,8 @@ def hopping_record(study: Study, ev: NestedEvaluator, h, wall: dict, robot: str)
     near = [o for o in distinct(h.archive, ev.lower, ev.upper, hs.x_tolerance, hs.rtol)
             if o.M <= best.M * (1 + SHARED_OPTIMUM_BAND)]
     return {
-        "settings": {**asdict(hs), "steps": list(hs.steps),
-                     "polish_steps": list(hs.polish_steps)},
+        "settings": {**asdict(hs), "steps": list(hs.steps)},
         "generations_run": h.generations, "stopped": h.stopped,
-        "polish_generations_run": h.polish_generations, "polish_stopped": h.polish_stopped,
         "descent": descent_record(study, h),
         "best_history": json_list(h.best_history),
         "best_M": json_float(best.M), "best_origin": list(best.origin),

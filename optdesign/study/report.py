@@ -102,16 +102,13 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
          "perturbed design (`optdesign.optimize.hopping`; settings in the study's "
          f"`[hopping]` table). Designs {within} of the best M that lie apart (scaled "
          "distance above the merge tolerance) are listed: they share the optimum.", "",
-         "With `polish_steps` a fine stage follows (small steps around the best optima "
-         "only); its columns show M before it and its generations. With `[descent]` the "
-         "closed-form descent follows from the best distinct optima "
+         "With `[descent]` the closed-form descent follows from the best distinct optima "
          "(`optdesign.optimize.descent`); its column shows M before it.", "",
          "| robot | lifted best M [1e-4] | after hopping [1e-4] | generations (stopped) | "
-         "before the fine stage [1e-4] | fine generations (stopped) | "
          "before the descent [1e-4] | "
          f"NLP solves (the descent's inner ones included) | cost [process-s] | "
          f"distinct designs {within} |",
-         "|---|---|---|---|---|---|---|---|---|---|"]
+         "|---|---|---|---|---|---|---|---|"]
     for name, r in records.items():
         h = r.get("hopping")
         if not h:
@@ -122,8 +119,6 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
         L.append(f"| {name} | {_g(min(ok) * 1e4 if ok else None, '{:.4f}')} | "
                  f"{_g(h['best_M'] * 1e4 if h['best_M'] is not None else None, '{:.4f}')} | "
                  f"{h['generations_run']} ({h['stopped']}) | "
-                 f"{_m4(steps['fine']['M_before']) if 'fine' in steps else '–'}"
-                 f" | {h.get('polish_generations_run', 0)} ({h.get('polish_stopped') or '–'}) | "
                  f"{_m4(steps['descent']['M_before']) if 'descent' in steps else '–'} | "
                  f"{_nlp_solves(r)} | "
                  f"{_g(h['cost_process_seconds'], '{:.1f}')} | {len(near)} |")
@@ -131,9 +126,9 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
         chains = (r.get("hopping") or {}).get("chains") or []
         if chains:
             L.append("")
-            L.append(f"{name}: {len(chains)} independent coarse searches (`chains`), each from "
-                     "the lifted optima of its own nested starts, pooled (before the fine "
-                     "stage, where there is one); best M [1e-4] per chain: "
+            L.append(f"{name}: {len(chains)} independent searches (`chains`), each from "
+                     "the lifted optima of its own nested starts, pooled; best M [1e-4] per "
+                     "chain: "
                      + ", ".join(_m4(c["best_M"]) for c in chains))
     for name, r in records.items():
         for line in (_kick_line(name, r), _settle_line(name, r)):
@@ -154,9 +149,9 @@ def _hopping_section(records: dict[str, dict]) -> list[str]:
 def _nlp_solves(rec: dict) -> int:
     """Lifted NLP solves of a record's hopping (a machine-independent measure of its cost).
 
-    The hopping stage's report's solves (every IPOPT solve of its hops, fine stage,
-    descents, kicks and settling solves); a record without stage reports: its hops, fine
-    stage and settling solves, and every solve inside its descent starts and design kicks.
+    The hopping stage's report's solves (every IPOPT solve of its hops, descents, kicks
+    and settling solves); a record without stage reports: its hops and settling solves,
+    and every solve inside its descent starts and design kicks.
     """
     report = stage_report(rec, "hopping")
     if report is not None:

@@ -15,10 +15,9 @@ optima, each from its own settings and the robot's search context:
    (:mod:`optdesign.optimize.hopping`): perturbed designs lifted in parallel, generation by
    generation, until the best M stops improving; with ``[hopping] chains`` K, K such
    searches, chain c from the lifted minima of nested runs ``c·from_starts`` … (chain 0 is
-   the lifted method's), pooled; then the fine stage (``polish_steps``) on the pool, the
-   closed-form descent (``[descent]``, :mod:`optdesign.optimize.descent`) from its best
-   distinct optima with its design kicks, and the settling solves (``settle_solves``) of
-   the best.
+   the lifted method's), pooled; then, on the pool, the closed-form descent
+   (``[descent]``, :mod:`optdesign.optimize.descent`) from its best distinct optima with
+   its design kicks, and the settling solves (``settle_solves``) of the best.
 4. ``exact`` (studies with ``[clearance]``): CMA-ES from the best design so far,
    every design judged on the exact meshes (:mod:`optdesign.optimize.exact_judge`); its
    design is final when every point passes and its M is lower.

@@ -17,7 +17,7 @@ def write_sensitivity(folder: Path, kappas, command_line: str) -> str:
     from optdesign.study.evaluator import NestedEvaluator
 
     folder = Path(folder)
-    study = load_study(folder / "study.toml")
+    study = load_study(folder / "study.toml", recorded=True)
     lines = ["# κ̃ sensitivity of the stored optima", "",
              f"Produced by `{command_line}`: each robot's stored design "
              "is re-evaluated by the nested evaluator (paper seeds plus the stored joints) with "

@@ -6,8 +6,8 @@ here, a :class:`~optdesign.study.stages.base.Stage` registered by name in :data:
 
 * ``nested`` (:mod:`.nested`): the paper's MultiStart of a local solver;
 * ``lifted`` (:mod:`.lifted`): the best distinct nested minima lifted into one NLP each;
-* ``hopping`` (:mod:`.hopping`): basin hopping from the lifted optima, its fine stage,
-  closed-form descent, design kicks and settling solves;
+* ``hopping`` (:mod:`.hopping`): basin hopping from the lifted optima, its closed-form
+  descent, design kicks and settling solves;
 * ``exact`` (:mod:`.exact`): the design search judged on the exact meshes.
 
 Every stage returns a :class:`~optdesign.study.stages.base.StageReport` (name, M before and

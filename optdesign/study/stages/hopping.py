@@ -4,12 +4,12 @@
 parallel, generation by generation, until the best M stops improving; with ``[hopping]
 chains`` K, K such searches, chain c from the lifted minima of nested runs
 ``c·from_starts`` … (chain 0 starts from the lifted stage's optima), pooled. Then, on the
-pool, the fine stage (``polish_steps``), the closed-form descent (``[descent]``,
-:mod:`optdesign.optimize.descent`) from its best distinct optima with its design kicks,
-and the settling solves (``settle_solves``) of the best.
+pool, the closed-form descent (``[descent]``, :mod:`optdesign.optimize.descent`) from its
+best distinct optima with its design kicks, and the settling solves (``settle_solves``) of
+the best.
 
-Its report lists these steps (``details["steps"]``: coarse, fine, descent, kicks, settle,
-those that ran), each with the best M before and after it, its NLP solves and its cost.
+Its report lists these steps (``details["steps"]``: coarse, descent, kicks, settle, those
+that ran), each with the best M before and after it, its NLP solves and its cost.
 """
 
 from __future__ import annotations
@@ -47,8 +47,8 @@ def hopping_steps(result, M_start: float | None) -> list[dict]:
     """The steps of a hopping result, from the origins of its archive's optima.
 
     Steps (those that ran): ``coarse`` (the generations of every chain, and the lifted
-    starts of chains 1…), ``fine`` (``polish``), ``descent`` (pass 0), ``kicks`` (the
-    descent's passes ≥ 1), ``settle``. Each: ``{"name", "M_before", "M_after", "solves",
+    starts of chains 1…), ``descent`` (pass 0), ``kicks`` (the descent's passes ≥ 1),
+    ``settle``. Each: ``{"name", "M_before", "M_after", "solves",
     "cost_s"}``, M the best of the archive up to the step's end (None: not finite).
 
     Args:
@@ -64,22 +64,20 @@ def hopping_steps(result, M_start: float | None) -> list[dict]:
         return tag(o) == "descent" and int(o.origin[1]) >= 1
 
     groups = {
-        "coarse": [o for o in arc if tag(o) not in ("start", "polish", "descent", "settle")
+        "coarse": [o for o in arc if tag(o) not in ("start", "descent", "settle")
                    or (tag(o) == "start" and o.chain > 0)],
-        "fine": [o for o in arc if tag(o) == "polish"],
         "descent": [o for o in arc if tag(o) == "descent" and not kick(o)],
         "kicks": [o for o in arc if kick(o)],
         "settle": [o for o in arc if tag(o) == "settle"],
     }
     after = {
-        "coarse": _lowest(o for o in arc if tag(o) not in ("polish", "descent", "settle")),
-        "fine": _lowest(o for o in arc if tag(o) not in ("descent", "settle")),
+        "coarse": _lowest(o for o in arc if tag(o) not in ("descent", "settle")),
         "kicks": _lowest(o for o in arc if tag(o) != "settle"),
         "settle": _lowest(arc),
     }
-    after["descent"] = min([after["fine"]] + [o.M for o in groups["descent"]])
+    after["descent"] = min([after["coarse"]] + [o.M for o in groups["descent"]])
     steps, before = [], M_start
-    for name in ("coarse", "fine", "descent", "kicks", "settle"):
+    for name in ("coarse", "descent", "kicks", "settle"):
         members = groups[name]
         if name != "coarse" and not members:
             continue
@@ -92,7 +90,7 @@ def hopping_steps(result, M_start: float | None) -> list[dict]:
 
 
 class HoppingStage(Stage):
-    """Basin hopping from the lifted optima, its fine stage, descent, kicks and settling.
+    """Basin hopping from the lifted optima, then its descent, kicks and settling.
 
     Tables: ``hopping``, the robot's ``[hopping]`` settings
     (:class:`~optdesign.optimize.hopping.HoppingSettings`, its ``[hopping.<robot>]``
@@ -151,8 +149,7 @@ class HoppingStage(Stage):
 
         hs, ds, ev, executor = self.hopping, self.descent, context.evaluator, context.executor
         worker, on = context.worker, context.progress
-        most = (len(chain_lifted) * hs.generations
-                + (hs.polish_generations if hs.polish_steps else 0))
+        most = len(chain_lifted) * hs.generations
         bar = Progress(f"[{ev.spec.name}] hopping", most * hs.elite * hs.per_elite,
                        enabled=on)  # shrunk to the solves run at the end
 
