@@ -243,6 +243,32 @@ def _infeasibility(args) -> int:
     return 0
 
 
+def _relax_args(p: argparse.ArgumentParser) -> None:
+    add_results_dir(p, "results folder of a collision-aware study (a [clearance] table)")
+    add_robots(p, help="only these robots (default: every robot whose design fails a target)")
+    add_workers(p, what="processes for the exact judgements")
+    p.add_argument("--force", action="store_true",
+                   help="replace the relaxation files and relaxed/ a run made before")
+    p.add_argument("--no-collisions", action="store_true",
+                   help="leave out the collision verification of the relaxed designs")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _relax(args) -> int:
+    from optdesign.optimize.executor import make_executor
+    from optdesign.study.relaxation import relax_folder
+
+    command = f"optdesign relax {args.results_dir}" + (
+        f" --robots {' '.join(args.robots)}" if args.robots else "")
+    with make_executor(args.workers, None) as executor:
+        out = relax_folder(Path(args.results_dir), executor=executor, robots=args.robots,
+                           force=args.force, collisions=not args.no_collisions,
+                           progress=not args.no_progress, command_line=command)
+    for rec in out.values():
+        print(rec["verdict"])
+    return 0
+
+
 @contextmanager
 def _record_layout(folder: Path):
     """Turn a record the validators passed but a writer cannot use into a one-line error.
@@ -362,6 +388,9 @@ COMMANDS = (
             "clearances", _clearance_args, _clearance),
     Command("infeasibility", "infeasibility.md: global scan, slice, finer grid and depth of "
             "a robot whose design fails the exact check", _infeasibility_args, _infeasibility),
+    Command("relax", "relaxation.md and relaxed/: the smallest relaxation of the design box "
+            "that admits a buildable design, for each robot whose design fails a target",
+            _relax_args, _relax),
     Command("figures", "redraw a results folder's figures from its records (not re-run)",
             _figures_args, _figures),
     Command("report", "re-write a results folder's summary.md from its records (not re-run), "

@@ -392,13 +392,20 @@ def _passed(j: Judgement) -> int:
     return int(j.evaluation.feasible.sum())
 
 
-def _cma(judge_all, x0, lower, upper, sigma: float, budget: int, population: int, seed: int):
-    """One CMA-ES search of ``budget`` judgements from ``x0``: (start, best, n, history)."""
+def cma_search(judge_all, x0, lower, upper, sigma: float, budget: int, population: int, seed: int,
+         done=None):
+    """One CMA-ES search of ``budget`` judgements from ``x0``: (start, best, n, history).
+
+    ``done(best) -> bool``: stop after the generation in which it first holds (None: the
+    whole budget).
+    """
     import cma
 
     span = upper - lower
     start = judge_all([np.asarray(x0, dtype=float)])[0]
     best, n, history = start, 1, []
+    if done is not None and done(best):
+        return start, best, n, history
     es = cma.CMAEvolutionStrategy(np.clip((x0 - lower) / span, 0.0, 1.0), sigma,
                                   {"bounds": [0.0, 1.0], "popsize": population,
                                    "seed": int(seed) % (2**31 - 1) + 1, "verbose": -9,
@@ -412,6 +419,8 @@ def _cma(judge_all, x0, lower, upper, sigma: float, budget: int, population: int
             if j.evaluation.M < best.evaluation.M:
                 best = j
         history.append(best.evaluation.M)
+        if done is not None and done(best):
+            break
         if len(U) < population:
             break  # budget spent mid-generation: the partial generation is judged, not told
         es.tell(U, [np.log(j.evaluation.M) for j in J])
@@ -473,7 +482,7 @@ def exact_search(factory_args: tuple, starts: list[tuple[str, np.ndarray]],
             step = step / settings.restart_shrink
             origin, x_start, sigma, budget = ("best so far", best.evaluation.x, step,
                                               settings.restart_evaluations)
-        start, found, n, hist = _cma(judge_all, x_start, lower, upper, sigma, budget,
+        start, found, n, hist = cma_search(judge_all, x_start, lower, upper, sigma, budget,
                                      settings.population, seed + k)
         first = start if first is None else first
         checked = lift_checked(found)

@@ -82,6 +82,57 @@ class ExactSettings:
                              f"{self.restart_shrink!r}")
 
 
+@dataclass(frozen=True)
+class RelaxationSettings:
+    """The ``[relaxation]`` table of a study (:mod:`optdesign.optimize.relaxation`).
+
+    Attributes:
+        length_step: Step by which a bound of a length (x_s, y_s, z_s, x_G, y_G, z_G) moves
+            outwards [m].
+        angle_step_deg: Step by which a bound of an angle (β) moves outwards [deg].
+        max_steps: Steps a bound may move at most; 0 turns the relaxation off [-].
+        bounds_tried: Bounds tried one at a time, those the best design lies nearest first,
+            of those it lies within one step of [-].
+        evaluations: Designs judged by each CMA-ES search for a buildable design [-].
+        sigmas: Initial CMA-ES steps of the searches for a buildable design, one search
+            each, each from the best design of the one before, as fractions of each
+            variable's range [-].
+        optimise_evaluations: Designs judged by the search for the lowest M in the relaxed
+            box, from the buildable design found [-].
+        optimise_sigma: Initial CMA-ES step of that search, fraction of each range [-].
+    """
+
+    length_step: float = 0.025
+    angle_step_deg: float = 5.0
+    max_steps: int = 4
+    bounds_tried: int = 2
+    evaluations: int = 144
+    sigmas: tuple[float, ...] = (0.05, 0.02)
+    optimise_evaluations: int = 120
+    optimise_sigma: float = 0.02
+
+    def __post_init__(self):
+        for name, low in (("max_steps", 0), ("bounds_tried", 1), ("evaluations", 1),
+                          ("optimise_evaluations", 1)):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < low:
+                raise InputError(f"[relaxation] {name}: expected an integer ≥ {low}, "
+                                 f"found {v!r}")
+        for name in ("length_step", "angle_step_deg"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0):
+                raise InputError(f"[relaxation] {name}: expected a positive number, "
+                                 f"found {v!r}")
+        steps = tuple(self.sigmas)
+        if not steps or not all(isinstance(v, (int, float)) and 0 < v <= 1 for v in steps):
+            raise InputError("[relaxation] sigmas: expected a non-empty list of numbers in "
+                             f"(0, 1], found {self.sigmas!r}")
+        object.__setattr__(self, "sigmas", tuple(float(v) for v in steps))
+        if not (isinstance(self.optimise_sigma, (int, float)) and 0 < self.optimise_sigma <= 1):
+            raise InputError("[relaxation] optimise_sigma: expected a number in (0, 1], "
+                             f"found {self.optimise_sigma!r}")
+
+
 #: The ``[descent]`` integers and their least values.
 DESCENT_INTEGERS = (("elites", 0), ("grid_points", 2), ("bisections", 0), ("rounds", 0),
                     ("cma_evaluations", 0), ("cma_popsize", 2), ("swap_solves", 0),

@@ -34,6 +34,7 @@ from optdesign.optimize.settings import (
     DescentSettings,
     ExactSettings,
     LiftedSettings,
+    RelaxationSettings,
 )
 from optdesign.patient import load_patient
 from optdesign.results_format.output import contained_path, plain_name
@@ -76,6 +77,9 @@ LIMITS: dict[str, tuple[float, float]] = {
     "exact.restarts": (0, 100), "exact.restart_evaluations": (1, 1_000_000),
     "exact.restart_shrink": (1.0, 1e3), "exact.final_grid_points": (2, 100_000),
     "exact.final_bisections": (0, 200),
+    "relaxation.length_step": (1e-4, 1.0), "relaxation.angle_step_deg": (0.01, 90.0),
+    "relaxation.max_steps": (0, 100), "relaxation.bounds_tried": (1, 100),
+    "relaxation.evaluations": (1, 1_000_000), "relaxation.optimise_evaluations": (1, 1_000_000),
     "descent.elites": (0, 100), "descent.grid_points": (2, 100_000),
     "descent.bisections": (0, 200), "descent.rounds": (0, 1_000),
     "descent.cma_evaluations": (0, 1_000_000), "descent.cma_popsize": (2, 10_000),
@@ -175,6 +179,9 @@ HOPPING_KEYS = declare("study", "hopping", (
     "Basin hopping from the lifted optima.")
 EXACT_KEYS = declare("study", "exact", dataclass_keys(ExactSettings),
                      "The exact-judge search (collision-free requirement).")
+RELAXATION_KEYS = declare("study", "relaxation", dataclass_keys(
+    RelaxationSettings, types={"sigmas": "list of numbers"}),
+    "The relaxation of the design box for a robot with no buildable design.")
 DESCENT_KEYS = declare("study", "descent", dataclass_keys(DescentSettings),
                        "The closed-form descent after the hopping.")
 ROBUST_KEYS = declare("study", "robust", dataclass_keys(RobustSettings),
@@ -197,6 +204,8 @@ class Study:
         hopping_robots: Per robot with a ``[hopping.<robot>]`` sub-table, its own settings
             (the sub-table's keys over ``[hopping]``'s); use :meth:`hopping_for`.
         exact: Exact-judge search settings (``[exact]``, method ``exact``).
+        relaxation: The relaxation of the design box for a robot whose best design fails a
+            target (``[relaxation]``; :mod:`optdesign.study.relaxation`).
         descent: Closed-form descent after the hopping (``[descent]``).
         bases: The study files this one inherits from (``base = ...``), nearest first;
             empty for a study written out in full (:mod:`optdesign.study.inherit`).
@@ -233,6 +242,7 @@ class Study:
     hopping: HoppingSettings = field(default_factory=HoppingSettings)
     hopping_robots: Mapping[str, HoppingSettings] = field(default_factory=dict)
     exact: ExactSettings = field(default_factory=ExactSettings)
+    relaxation: RelaxationSettings = field(default_factory=RelaxationSettings)
     descent: DescentSettings = field(default_factory=DescentSettings)
     robot_files: Mapping[str, Path] = field(default_factory=dict)
     bases: tuple[Path, ...] = ()
@@ -434,6 +444,28 @@ def _settings(t: Table | None, cls, ints=(), strings=None):
         else:
             kw[k] = t.number(k, positive=True)
     return cls(**kw)
+
+
+def _relaxation(t: Table) -> RelaxationSettings:
+    """The ``[relaxation]`` table (:class:`~optdesign.optimize.settings.RelaxationSettings`)."""
+    d = RelaxationSettings()
+    t.unknown_keys(RELAXATION_KEYS.names)
+    kw = {k: t.integer(k, getattr(d, k), minimum=low)
+          for k, low in (("max_steps", 0), ("bounds_tried", 1), ("evaluations", 1),
+                         ("optimise_evaluations", 1))}
+    for k in ("length_step", "angle_step_deg"):
+        kw[k] = t.number(k, getattr(d, k), positive=True)
+    for k in ("optimise_sigma",):
+        kw[k] = t.number(k, getattr(d, k), positive=True)
+        if kw[k] > 1.0:
+            raise t.error(k, "a fraction of each variable's range in (0, 1]", kw[k])
+    sigmas = t.raw("sigmas", list(d.sigmas))
+    if (not isinstance(sigmas, list) or not sigmas
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v <= 1
+                       for v in sigmas)):
+        raise t.error("sigmas", "a non-empty list of fractions of each range in (0, 1]",
+                      sigmas)
+    return RelaxationSettings(sigmas=tuple(float(v) for v in sigmas), **kw)
 
 
 def _exact(t: Table) -> ExactSettings:
@@ -702,6 +734,8 @@ def load_study(name_or_path: str | Path, budget: str | None = None,
         hopping=hopping,
         hopping_robots=hopping_robots,
         exact=_exact(root.table("exact")) if root.has("exact") else ExactSettings(),
+        relaxation=(_relaxation(root.table("relaxation")) if root.has("relaxation")
+                    else RelaxationSettings()),
         descent=_descent(root.table("descent")) if root.has("descent") else DescentSettings(),
         robot_files=robot_files,
         bases=chain[1:],

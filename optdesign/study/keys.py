@@ -40,6 +40,8 @@ TOP = declare("study", "", (
         default=ABSENT),
     Key("hopping", "table", "Basin-hopping settings (see [hopping]).", default={}),
     Key("exact", "table", "Exact-judge search settings (see [exact]).", default={}),
+    Key("relaxation", "table", "The relaxation of the design box for a robot with no "
+        "buildable design (see [relaxation]).", default={}),
     Key("robust", "table", "Robust design over patient variants (see [robust]).",
         default=ABSENT),
     Key("descent", "table", "Closed-form descent settings (see [descent]).", default={}),
