@@ -178,8 +178,11 @@ def steps_used(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, step: np.nda
 
 def relax(factory_args: tuple, x_best: np.ndarray, names, lower: np.ndarray,
           upper: np.ndarray, settings: RelaxationSettings, seed: int, lift: float | None,
-          executor: Executor | None = None, progress=None, factory=make_judge) -> Relaxation:
-    """Search the smallest relaxation of the box that admits a buildable design (module docstring).
+          executor: Executor | None = None, progress=None) -> Relaxation:
+    """The smallest relaxation of the box that admits a buildable design, and its design.
+
+    :func:`find_relaxation`, then in the relaxed box the design of lowest M searched for
+    from the buildable design found (module docstring).
 
     Args:
         factory_args: ``(problem, requirement, exact settings)`` of the study's judge.
@@ -193,16 +196,47 @@ def relax(factory_args: tuple, x_best: np.ndarray, names, lower: np.ndarray,
             no lift check).
         executor: Where the judgements run (default: this process).
         progress: Called with each judgement's M.
-        factory: Builds the judge from ``factory_args`` (a module-level callable).
     """
     executor = executor if executor is not None else InProcessExecutor()
+    out, chosen, next_seed = find_relaxation(factory_args, x_best, names, lower, upper,
+                                             settings, seed, lift, executor, progress)
+    if chosen is None:
+        return out
+    problem, requirement, exact = factory_args
+    search = replace(exact, starts=1, evaluations=settings.optimise_evaluations,
+                     sigma=settings.optimise_sigma, restarts=0)
+    start = [("relaxation", chosen.best.evaluation.x)]
+    out.search = exact_search((problem, requirement, search), start, out.relaxed_lower,
+                              out.relaxed_upper, search, next_seed, executor,
+                              progress=progress, lift=lift)
+    if not out.search.best.all_free:  # its best does not lift off the skin: keep the start
+        keep = replace(search, evaluations=1)
+        out.search = exact_search((problem, requirement, keep), start, out.relaxed_lower,
+                                  out.relaxed_upper, keep, next_seed, executor, lift=lift)
+    return out
+
+
+def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.ndarray,
+                    upper: np.ndarray, settings: RelaxationSettings, seed: int,
+                    lift: float | None, executor: Executor, progress=None,
+                    factory=make_judge) -> tuple[Relaxation, Attempt | None, int]:
+    """The searches for a buildable design in relaxed boxes (module docstring).
+
+    Arguments as :func:`relax`; ``factory`` builds the judge from ``factory_args`` (a
+    module-level callable; its judgement of ``(x, lift)`` decides).
+
+    Returns:
+        ``(relaxation, attempt, seed)``: the relaxation (its ``moves`` and relaxed box set
+        when one was found, no ``search`` yet), the attempt whose design is buildable in
+        that box (None when none was found), and the next unused CMA-ES seed.
+    """
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
     x_best = np.clip(np.asarray(x_best, dtype=float), lower, upper)
     step = bound_steps(names, settings)
     exact: ExactSettings = factory_args[2]
     out = Relaxation(lower, upper, step, [], settings=settings)
     if settings.max_steps == 0:
-        return out
+        return out, None, seed
     out.tried = bounds_to_try(x_best, lower, upper, step, names, settings.bounds_tried)
     counter = [seed]
 
@@ -244,25 +278,12 @@ def relax(factory_args: tuple, x_best: np.ndarray, names, lower: np.ndarray,
             if a.buildable:
                 found.append(a)
     if not found:
-        return out
+        return out, None, counter[0]
     out.moves = min((_used_moves(a, lower, upper, step) for a in found),
                     key=lambda m: (sum(k for _, k in m), len(m)))
     chosen = next(a for a in found if _used_moves(a, lower, upper, step) == out.moves)
     out.relaxed_lower, out.relaxed_upper = relaxed_box(lower, upper, step, out.moves)
-    problem, requirement, _ = factory_args
-    search = replace(exact, starts=1, evaluations=settings.optimise_evaluations,
-                     sigma=settings.optimise_sigma, restarts=0)
-    out.search = exact_search((problem, requirement, search),
-                              [("relaxation", chosen.best.evaluation.x)], out.relaxed_lower,
-                              out.relaxed_upper, search, counter[0], executor,
-                              progress=progress, lift=lift)
-    if not out.search.best.all_free:  # its best does not lift off the skin: keep the start
-        keep = replace(search, evaluations=1)
-        out.search = exact_search((problem, requirement, keep),
-                                  [("relaxation", chosen.best.evaluation.x)],
-                                  out.relaxed_lower, out.relaxed_upper, keep, counter[0],
-                                  executor, lift=lift)
-    return out
+    return out, chosen, counter[0]
 
 
 def _used_moves(a: Attempt, lower, upper, step) -> tuple[tuple[Bound, int], ...]:

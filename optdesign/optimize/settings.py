@@ -107,7 +107,7 @@ class RelaxationSettings:
     max_steps: int = 4
     bounds_tried: int = 2
     evaluations: int = 144
-    sigmas: tuple[float, ...] = (0.05, 0.02)
+    sigmas: tuple[float, ...] = (0.05, 0.02, 0.01)
     optimise_evaluations: int = 120
     optimise_sigma: float = 0.02
 

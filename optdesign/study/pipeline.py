@@ -192,6 +192,14 @@ def _write_study(study: Study, out: Path, tmp: Path, *, executor: Executor, figu
         log(f"[{name}] M = {rec['M']:.6g} ({rec['method']}), ε = {rec['epsilon']}, "
             f"design {format_design(rec['design'])}")
     timings["all"] = time.perf_counter() - t0
+    from optdesign.study import relaxation
+
+    if collisions and relaxation.applies(study):
+        t = time.perf_counter()
+        relaxation.relax_results(tmp, study, records, executor=executor,
+                                 command_line=f"optdesign run {study.name} (relaxation step)",
+                                 progress=progress, log=log)
+        timings["relaxation"] = time.perf_counter() - t
     rows = write_summary(study, records, tmp, timings)
     write_summary_md(study, rows, records, tmp, timings, command_line,
                      certificate=collisions)

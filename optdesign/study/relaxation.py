@@ -341,6 +341,8 @@ def relax_folder(folder: Path, *, executor, robots=None, force: bool = False,
                if (folder / f"{r}.json").is_file()}
     with claim_output(folder, force=force, whole=False,
                       outputs=(JSON_FILE, MD_FILE, FOLDER)):
+        if (folder / FOLDER).exists():  # refused before any search, not after it
+            check_output(folder / FOLDER, force=force)
         scratch = scratch_folder(folder / FOLDER)
         if scratch.exists():
             check_output(scratch, force=True)

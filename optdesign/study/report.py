@@ -6,6 +6,7 @@ The claims of paper 001 are checked only for the paper's robots, those with a
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -89,6 +90,25 @@ def _infeasible_section(records: dict[str, dict]) -> list[str]:
     return ["", "## Infeasible points of the chosen designs", "",
             "Each infeasible point with the first requirement it fails over all its IK runs "
             "(`optdesign.study.reasons`): joint limit, no IK, κ above κ̃, contact.", "", *L]
+
+
+def _relaxation_section(out_dir: Path) -> list[str]:
+    """The verdict of the relaxation step per robot (``relaxation.json``), if it ran."""
+    from optdesign.study.relaxation import FOLDER, JSON_FILE, MD_FILE
+
+    try:
+        robots = json.loads((Path(out_dir) / JSON_FILE).read_text())["robots"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    L = ["", "## Relaxation of the design box", "",
+         "For each robot whose design fails a target, the smallest relaxation of the design "
+         f"box that admits a buildable design (every search made: `{MD_FILE}`; the relaxed "
+         f"designs are study records in `{FOLDER}/`, checked like any other):", ""]
+    if not robots:
+        L.append("- none needed: every robot's design passes every target.")
+    for rec in robots.values():
+        L.append(f"- {rec['verdict']}.")
+    return L
 
 
 def _hopping_section(records: dict[str, dict]) -> list[str]:
@@ -407,6 +427,7 @@ def write_summary_md(study: Study, rows: list[dict], records: dict[str, dict], o
                      f"{pub['z_s']:.2f} | {pub['x_G']:.3f} | {pub['y_G']:.3f} | {pub['z_G']:.3f} | "
                      f"{beta} | {pub['M'] * 1e4:.2f} | {pub['epsilon']:.3g} | – |")
     L += _infeasible_section(records)
+    L += _relaxation_section(out_dir)
     L += _stages_section(records)
     if any(name in study.published for name in records):
         L += ["", "## Headline claims of paper 001", ""] + _claims(by, records, study.published)
