@@ -86,8 +86,9 @@ def test_from_json_remakes_the_table_from_the_stored_points_alone(tmp_path, caps
     """Rule: ``--from-json`` re-makes tradeoff.md and .json from tradeoff.json alone.
 
     The robustness files the table was first made from are deleted before; the re-made
-    files equal the first ones byte for byte, the rejected point included. Neither or both
-    of --point and --from-json is refused.
+    JSON equals the first byte for byte, the table too but for its first line, which names
+    the command that re-made it (the one that runs now; the first is quoted after it).
+    Neither or both of --point and --from-json is refused.
     """
     a = _write(tmp_path, "a.json", _stored({"ur5": [1.2650] * 5}, 500.0, []))
     b = _write(tmp_path, "b.json", _stored({"ur5": [1.30, 1.365, 1.3, 1.3, 1.3]}, 100.0,
@@ -101,11 +102,19 @@ def test_from_json_remakes_the_table_from_the_stored_points_alone(tmp_path, caps
     args = Namespace(point=None, from_json=str(first / "to.json"), out=str(again), name="to",
                      quick=False, reject=[])
     assert run(args) == 0
-    for f in ("to.md", "to.json"):
-        assert (again / f).read_text() == (first / f).read_text(), f
+    assert (again / "to.json").read_text() == (first / "to.json").read_text()
+    md_first, md_again = ((d / "to.md").read_text().split("\n") for d in (first, again))
+    assert md_again[1:] != [] and _without_command(md_again) == _without_command(md_first)
+    assert f"Re-made by `optdesign bench tradeoff --from-json {first / 'to.json'}`" in \
+        md_again[2], "the table names the command that re-makes it"
     assert "**rejected**: not converged" in (again / "to.md").read_text()
     args.point = [[str(first / "to.json")]]
     assert run(args) == 2
     args.point, args.from_json = None, None
     assert run(args) == 2
     assert "either --point" in capsys.readouterr().err
+
+
+def _without_command(lines: list[str]) -> list[str]:
+    """The table's lines with the sentence naming its command cut from the third line."""
+    return lines[:2] + [lines[2].split(" from the stored runs")[-1]] + lines[3:]

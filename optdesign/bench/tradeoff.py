@@ -240,10 +240,13 @@ def run(args) -> int:
     _figure(rows, robots, out / f"{args.name}.png")
     cmd = command or _command(points, args)
     data["command"] = cmd
+    made = (f"Re-made by `optdesign bench tradeoff --from-json {args.from_json}` from the "
+            f"runs stored there, first tabulated by `{cmd}`" if command is not None
+            else f"Produced by `{cmd}`")
     (out / f"{args.name}.json").write_text(json.dumps(data, indent=1) + "\n")
     L = ["# Benchmark: reproducibility of the optimum against the search budget", "",
-         f"Produced by `{cmd}` from the stored runs of `optdesign bench robustness` (no study "
-         "is run here). A point meets the goal when, per robot, every seed's best M lies "
+         f"{made} from the stored runs of `optdesign bench robustness` (no study is run "
+         "here). A point meets the goal when, per robot, every seed's best M lies "
          f"within {SPREAD_GOAL:.0%} of every other seed's and within 1.01 × the best M known "
          "(the smallest over every run here and of the reference runs: "
          + ", ".join(f"{k} {v * 1e4:.4f}e-4" for k, v in known.items() if k in robots)
