@@ -245,9 +245,9 @@ def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.nd
                             progress=(lambda j: progress(j.evaluation.M)) if progress
                             else None)
 
-    def attempt(moves, x0) -> Attempt:
-        lo, hi = relaxed_box(lower, upper, step, moves)
-        x, n, best = np.clip(x0, lo, hi), 0, None
+    def chain(lo, hi, x):
+        """The searches of narrowing step from x: (best judgement, designs judged)."""
+        n, best = 0, None
         for sigma in settings.sigmas:
             _, found, k, _ = cma_search(judge_all, x, lo, hi, sigma, settings.evaluations,
                                         exact.population, counter[0],
@@ -259,22 +259,44 @@ def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.nd
             x = best.evaluation.x
             if best.all_free:
                 break
+        return best, n
+
+    def attempt(moves, starts) -> Attempt:
+        lo, hi = relaxed_box(lower, upper, step, moves)
+        n, best = 0, None
+        for x0 in starts:
+            found, k = chain(lo, hi, np.clip(x0, lo, hi))
+            n += k
+            if best is None or found.evaluation.M < best.evaluation.M:
+                best = found
+            if best.all_free:
+                break
         a = Attempt(tuple(moves), n, best)
         out.attempts.append(a)
         return a
 
+    def into_slab(moves) -> np.ndarray:
+        """The best design with each moved variable in the middle of its new slab."""
+        x = x_best.copy()
+        for b, k in moves:
+            i = b.index
+            x[i] = (upper[i] + 0.5 * k * step[i]) if b.upper else (lower[i] - 0.5 * k * step[i])
+        return x
+
     found: list[Attempt] = []
     for b in out.tried:  # each bound alone, then fewer steps while a design is found
-        a = attempt([(b, settings.max_steps)], x_best)
+        moves = [(b, settings.max_steps)]
+        a = attempt(moves, [x_best, into_slab(moves)])
         while a.buildable:
             found.append(a)
             k = steps_used(a.best.evaluation.x, lower, upper, step, b)
             if k <= 1:
                 break
-            a = attempt([(b, k - 1)], a.best.evaluation.x)
+            a = attempt([(b, k - 1)], [a.best.evaluation.x])
     if not found:  # no bound alone: the pairs
         for b, c in combinations(out.tried, 2):
-            a = attempt([(b, settings.max_steps), (c, settings.max_steps)], x_best)
+            moves = [(b, settings.max_steps), (c, settings.max_steps)]
+            a = attempt(moves, [x_best, into_slab(moves)])
             if a.buildable:
                 found.append(a)
     if not found:
