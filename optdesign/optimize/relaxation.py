@@ -8,7 +8,10 @@ bound stands in the way, and by how much. Each bound is moved outwards alone, in
 is searched for by the exact judge itself, every candidate also required to lift off the
 skin (the start of every transition): CMA-ES from the best design found within the bounds,
 one search per entry of ``sigmas`` (each from the best of the one before, the step
-narrowing), stopping at the first design that passes every point.
+narrowing), stopping at the first design that passes every point; then the same from that
+design with the moved variable in the middle of the new slab. A search from the best design
+alone stays in its funnel, next to the old bound (for the Panda it ended 1.2 mm beyond it,
+with a self contact of 0.1 mm left).
 
 *Which bounds.* The best design within the bounds is a minimum of the graded penalty (the
 requirement shortfalls, :class:`~optdesign.optimize.exact_judge.ExactJudge`); a bound it
