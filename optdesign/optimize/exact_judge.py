@@ -160,22 +160,27 @@ class ExactJudge:
                 deficit[i] = NO_KAPPA_FEASIBLE * L
                 reason[i] = f"no κ-feasible candidate (smallest κ {k.min():.1f})"
                 continue
-            marg = pb.clearance.evaluate(design, p_s, Q, geometry=geometry).margin
+            def margins(idx, Q=Q):  # the proxy's margins, only of candidates that need one
+                return pb.clearance.evaluate(design, p_s, Q[idx], geometry=geometry).margin
+
             best_d, why = math.inf, ""
-            for j in check_order(m, marg, ok, st.checks):
+            for j in candidate_order(m, margins, ok, st.checks):
                 checked[i] += 1
                 d, what = self._shortfall(checker, robot, Q[j])
                 if d == 0.0 and lift is not None and not self._liftable(checker, robot, Q[j],
                                                                         lift):
                     d, what = NO_LIFT, f"no usable lift of {lift * 1e3:.0f} mm"
                 if d == 0.0:
-                    mu[i], kappa[i], q[i], margin[i] = m[j], k[j], Q[j], marg[j]
+                    mu[i], kappa[i], q[i] = m[j], k[j], Q[j]
                     break
                 if d < best_d:
                     best_d, why, nearest[i] = d, what, Q[j]
             else:
                 deficit[i], reason[i] = best_d, why
         passed = np.isfinite(mu)
+        if passed.any():  # the proxy margins of the chosen configurations, in one batch
+            margin[passed] = pb.clearance.evaluate(design, p_s, q[passed],
+                                                   geometry=geometry).margin
         mu_i = np.where(passed, mu, pb.penalty * (1.0 + deficit / L))
         pose_err = np.full((N, 2), np.nan)
         if passed.any():
@@ -234,13 +239,28 @@ def check_order(mu: np.ndarray, margin: np.ndarray, ok: np.ndarray, checks: int
         ok: (K,) whether each candidate has κ < κ̃.
         checks: Candidates checked in the first round.
     """
+    return np.array(list(candidate_order(mu, lambda idx: margin[idx], ok, checks)),
+                    dtype=int)
+
+
+def candidate_order(mu: np.ndarray, margins, ok: np.ndarray, checks: int):
+    """The candidates of :func:`check_order`, in its order, one at a time.
+
+    ``margins(idx)`` gives the proxy margins [m] of candidates ``idx``; it is called only
+    when the ``checks`` of lowest μ̃ have all been taken, for the candidates after them (a
+    point whose candidate passes among the first needs no proxy at all).
+    """
     feasible = np.flatnonzero(ok)
     by_mu = feasible[order_with_ties(mu[feasible])]
-    first, later = by_mu[:checks], by_mu[checks:]
-    good = later[margin[later] >= 0.0]
-    rest = later[margin[later] < 0.0]
-    fallback = np.concatenate([good, rest[np.argsort(-margin[rest], kind="stable")]])
-    return np.concatenate([first, fallback[:FALLBACK_CHECKS]]).astype(int)
+    yield from (int(j) for j in by_mu[:checks])
+    later = by_mu[checks:]
+    if not later.size:
+        return
+    marg = np.asarray(margins(later), dtype=float)
+    good = later[marg >= 0.0]
+    rest, rest_margin = later[marg < 0.0], marg[marg < 0.0]
+    fallback = np.concatenate([good, rest[np.argsort(-rest_margin, kind="stable")]])
+    yield from (int(j) for j in fallback[:FALLBACK_CHECKS])
 
 
 def first_passing(passes, mu: np.ndarray, below: float = math.inf) -> tuple[int | None, int]:
