@@ -11,6 +11,12 @@ A fresh machine has no Numba cache, so the study is run twice in the same benchm
 run, as on a fresh clone) and then *warm* (the same folder, now filled). The target is
 judged on the cold run; ``--cold-only`` skips the warm run (the cold run is then the one
 ``--keep`` keeps).
+
+``--budget quick`` (or ``thorough``) times the preset instead, one robot per run
+(``--robots``, default the UR5 and the UR5+1: a 6- and a 7-joint arm), each cold in its own
+empty Numba cache, as a user's first ``optdesign run STUDY --robots R --budget quick`` on a
+fresh clone; ``quick`` is judged per robot against :data:`QUICK_TARGET_S`. It writes
+``study_<budget>.md`` / ``.json``, beside the default study's ``study.md``.
 """
 
 from __future__ import annotations
@@ -27,6 +33,11 @@ from pathlib import Path
 from optdesign.cli.arguments import add_workers
 
 TARGET_S = 600.0
+#: What ``--budget quick`` promises a user trying a new arm: one 6- or 7-joint robot,
+#: search, collision verification and figures, within two minutes on two cores.
+QUICK_TARGET_S = 120.0
+#: The robots timed one by one under a preset when ``--robots`` is not given.
+PRESET_ROBOTS = ("ur5", "ur5p1")
 
 
 def add_arguments(p) -> None:
@@ -40,6 +51,13 @@ def add_arguments(p) -> None:
                    help="replace the results folder already at DIR (--keep)")
     p.add_argument("--cold-only", action="store_true",
                    help="run the study once, cold (no warm run)")
+    p.add_argument("--budget", choices=("default", "quick", "thorough"), default="default",
+                   help="time this search budget (`optdesign run --budget`): 'quick' and "
+                        "'thorough' run one robot at a time, cold, and write "
+                        "study_<budget>.md (default: the study's own, all robots together)")
+    p.add_argument("--robots", nargs="+", metavar="R",
+                   help="with --budget quick|thorough: the robots to time, one run each "
+                        f"(default {' '.join(PRESET_ROBOTS)})")
     add_workers(p)
 
 
@@ -77,8 +95,76 @@ def run(args) -> int:
     from optdesign.results_format.output import claim_output
 
     keep = getattr(args, "keep", None)
+    if getattr(args, "budget", "default") != "default":
+        if keep:
+            from optdesign.errors import InputError
+
+            raise InputError("--keep: only with the default budget (a preset times one run "
+                             "per robot)")
+        return _run_preset(args)
     with claim_output(keep, force=getattr(args, "force", False)) if keep else nullcontext():
         return _run(args)
+
+
+def _run_preset(args) -> int:
+    """``--budget quick|thorough``: one cold run per robot; ``study_<budget>.md`` / ``.json``."""
+    robots = list(args.robots or PRESET_ROBOTS)
+    target = QUICK_TARGET_S if args.budget == "quick" else None
+    runs = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for robot in robots:
+            cache = Path(tmp) / f"numba-cache-{robot}"
+            cache.mkdir()
+            out_dir = Path(tmp) / f"run-{robot}"
+            cmd = [sys.executable, "-m", "optdesign", "run", args.study, "--robots", robot,
+                   "--budget", args.budget, "--out", str(out_dir), "--workers",
+                   str(args.workers), "--no-progress"]
+            if args.quick:
+                cmd += ["--no-figures", "--no-collisions"]
+            try:
+                wall, timings, m = _timed_run(cmd, out_dir, cache)
+            except RuntimeError as exc:
+                sys.stderr.write(f"{exc}\n")
+                return 1
+            runs[robot] = {"command": " ".join(["optdesign", *cmd[3:]]), "wall_time": wall,
+                           "timings": timings.get(robot), "M": m.get(robot)}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"study_{args.budget}"
+    data = {"command": f"optdesign bench study --budget {args.budget} --robots "
+                       + " ".join(robots), "study": args.study, "budget": args.budget,
+            "target_s_per_robot": target, "runs": runs, "cpu_count": os.cpu_count(),
+            "quick": bool(args.quick), "load_average_end": os.getloadavg()}
+    (out / f"{stem}.json").write_text(json.dumps(data, indent=1) + "\n")
+    lines = [f"# Benchmark: the `{args.budget}` search budget, one robot at a time", "",
+             f"Produced by `{data['command']}`{' --quick' if args.quick else ''}, which runs "
+             f"`python -m optdesign run {args.study} --robots R --budget {args.budget} "
+             f"--workers {args.workers}` in a subprocess once per robot, *cold* (each with "
+             "an empty Numba cache, so that every kernel is compiled in the run as on a "
+             f"fresh clone; {os.cpu_count()} CPUs, shared machine; load average at the end "
+             f"{os.getloadavg()[0]:.2f}). Process wall time, including imports, compilation, "
+             "collision verification and figures.", ""]
+    if target is not None:
+        met = sum(r["wall_time"] <= target for r in runs.values())
+        lines += [f"Target: each robot within {target:.0f} s; met for {met}/{len(runs)}.", ""]
+    phases = [k for k in ("nested", "lifted", "hopping", "exact")
+              if any(isinstance(r["timings"], dict) and k in r["timings"]
+                     for r in runs.values())]
+    lines += ["| robot | wall [s] | " + " | ".join(f"{k} [s]" for k in phases)
+              + (" | ratio to target | verdict" if target else "") + " | M |",
+              "|---|---|" + "---|" * len(phases) + ("---|---|" if target else "") + "---|"]
+    for robot, r in runs.items():
+        t = r["timings"] if isinstance(r["timings"], dict) else {}
+        row = f"| {robot} | {r['wall_time']:.1f} | " + " | ".join(
+            f"{t.get(k, 0):.1f}" for k in phases)
+        if target:
+            ratio = r["wall_time"] / target
+            row += f" | {ratio:.2f} | {'met' if ratio <= 1 else 'NOT met'}"
+        lines.append(row + f" | {r['M'] if r['M'] is not None else float('nan'):.5g} |")
+    lines.append("")
+    (out / f"{stem}.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+    return 0
 
 
 def _run(args) -> int:
