@@ -99,7 +99,7 @@ def checked_sets(monkeypatch, tmp_path):
         load_patient(f)
     (tmp_path / "budgeted.toml").write_text(
         (REPO_ROOT / "studies" / "ur10_example.toml").read_text()
-        + '\n[budget]\npreset = "quick"\n')
+        + '\n[budget]\npreset = "quick"\n\n[relaxation]\nmax_steps = 2\n')
     for f in [*glob.glob(str(REPO_ROOT / "studies" / "*.toml")), tmp_path / "budgeted.toml"]:
         load_study(f)
     for f in [*glob.glob(str(REPO_ROOT / "studies" / "sweeps" / "*.toml")),

@@ -23,6 +23,7 @@ RECORD = "results/filippeschi2021/panda.json"
 K_P = np.array([500, 200, 500, 40, 40, 40.0])
 K_P_NULL = np.array([100, 7, 4, 4, 5, 4, 3, 4.0])
 K_D_NULL = np.r_[26 * 10.0, 0.9 * np.sqrt(K_P_NULL[1:])]
+SINGULAR = np.array([kernels.SINGULAR_SIGMA, kernels.SINGULAR_DAMPING])
 
 
 @pytest.fixture(scope="module")
@@ -93,12 +94,12 @@ def test_null_space_torque_makes_no_task_force(design, rng):
         Jp = laws.pseudo_inverse(J)
         zero = 1e-12 * np.linalg.norm(Jp) ** 2 * np.linalg.norm(tau)  # rounding scale
         assert np.abs(Jp.T @ (N @ tau)).max() < zero
-        assert np.allclose(kernels.projected(np.ascontiguousarray(J), tau), N @ tau,
+        assert np.allclose(kernels.projected(np.ascontiguousarray(J), tau, SINGULAR), N @ tau,
                            atol=1e-10)
         Ja = np.ascontiguousarray(J[:, 1:])
         Jpa = laws.pseudo_inverse(Ja)
         zero = 1e-12 * np.linalg.norm(Jpa) ** 2 * np.linalg.norm(tau)
-        assert np.abs(Jpa.T @ kernels.projected(Ja, tau[1:])).max() < zero
+        assert np.abs(Jpa.T @ kernels.projected(Ja, tau[1:], SINGULAR)).max() < zero
 
 
 def test_projector_at_a_singularity_is_finite_and_passes_the_lost_direction(rng):
@@ -111,7 +112,7 @@ def test_projector_at_a_singularity_is_finite_and_passes_the_lost_direction(rng)
     J = rng.normal(size=(6, 6))
     J[5] = J[4]
     tau = rng.normal(size=6)
-    out = kernels.projected(J, tau)
+    out = kernels.projected(J, tau, SINGULAR)
     lost = np.linalg.svd(J)[2][-1]  # J lost = 0
     assert np.isfinite(out).all()
     assert abs(lost @ out - lost @ tau) < 1e-9

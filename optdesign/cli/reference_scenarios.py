@@ -78,6 +78,11 @@ CONTROLLER = declare(_F, "controller", (
     Key("K_d_null_factor", "list of numbers", "Null-space damping = factor · "
         "sqrt(K_p_null) (as many as K_p_null)."),
     Key("damping", "string", '"velocity" or "velocity_error".', default="velocity"),
+    Key("singular_sigma", "number", "Below this σ_min(J) the null-space projector of eq. 5 "
+        "turns into the damped least-squares one (the singularity-robust projector).", "m, rad",
+        0.01),
+    Key("singular_damping", "number", "The projector's damping λ at a singularity (λ grows "
+        "from 0 at singular_sigma).", "m, rad", 0.01),
 ), "The torque controller (paper 000's gains).")
 
 AXIS = declare(_F, "axis", (

@@ -43,7 +43,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from optdesign.sim.torque import laws
-from optdesign.sim.torque.kernels import projected, redundant_torque
+from optdesign.sim.torque.kernels import (
+    SINGULAR_DAMPING,
+    SINGULAR_SIGMA,
+    projected,
+    redundant_torque,
+)
 
 MODES = ("redundant", "decoupled")
 FORCE_LAWS = ("setpoint", "explicit")
@@ -60,6 +65,8 @@ class Gains:
     K_p_null: np.ndarray
     K_d_null: np.ndarray
     damping: str = "velocity"  # eq. 3: −K_d ẋ; "velocity_error": K_d (ẋ_d − ẋ)
+    #: The singularity-robust projector's (ε, λ_max) (:func:`.kernels.projected`).
+    singular: tuple[float, float] = (SINGULAR_SIGMA, SINGULAR_DAMPING)
 
 
 @dataclass(frozen=True)
@@ -168,7 +175,8 @@ class Controller:
         if self.mode == "redundant":  # compiled: the benchmarked 8-DoF loop
             tau, self.last_null = redundant_torque(
                 st.J, st.p, st.R, q, dq, st.tau_comp, p_d, R_d, v_d, q_ref, g.K_p, g.K_d,
-                g.K_p_null, g.K_d_null, self.depth, g.damping == "velocity_error")
+                g.K_p_null, g.K_d_null, self.depth, g.damping == "velocity_error",
+                np.asarray(g.singular, dtype=float))
             return tau
         error = np.empty(6)
         error[:3] = p_d + self.depth * st.R[:, 2] - st.p
@@ -203,7 +211,7 @@ class Controller:
             self.last_k_jla = K
             null = laws.jla_torque(np.sqrt(j.scale) * K if j.units == "sqrt" else j.scale * K,
                                    j.D, qa, dqa, lo, hi, j.units)
-        tau_null = projected(Ja, null)
+        tau_null = projected(Ja, null, np.asarray(g.singular, dtype=float))
         self.last_null = tau_null
         tau = np.empty_like(q)
         tau[0] = ax.K_v * (v_cmd - ds) + st.tau_comp[0]

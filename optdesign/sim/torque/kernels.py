@@ -14,12 +14,15 @@ from optdesign.sim.torque.skin import skin_kernel
 
 #: Near a singularity ``J Jᵀ`` loses its inverse and ℵ is not defined; the projector then
 #: uses ``(J Jᵀ + λ² I)⁻¹`` (damped least squares with variable damping): λ² grows from 0
-#: at the smallest Cholesky pivot ``SINGULAR_PIVOT`` to ``SINGULAR_DAMPING²`` at 0. Away
-#: from the singularities ℵ is eq. 5's exactly; near one it passes the null-space torque
-#: in the direction the task has lost (the joint motion that does not move the probe),
-#: which the task's stiffness no longer holds.
-SINGULAR_PIVOT = 1e-4     # [m² or rad²]: σ_min of J about 0.01
-SINGULAR_DAMPING = 0.01   # λ at the singularity [m or rad]
+#: at the smallest Cholesky pivot ``ε²`` (``SINGULAR_SIGMA²`` by default) to ``λ_max²``
+#: (``SINGULAR_DAMPING²``) at 0. The smallest pivot is at least σ_min(J)², so the
+#: projector turns robust only where σ_min < ε; how far below depends on the lost task
+#: direction's share of J's last rows (a lost translation, J's first rows, leaves the pivot
+#: at tens of σ_min²). Away from the singularities ℵ is eq. 5's exactly; near one it passes
+#: the null-space torque in the direction the task has lost (the joint motion that does not
+#: move the probe), which the task's stiffness no longer holds.
+SINGULAR_SIGMA = 0.01     # ε [m or rad] (the default; a scenario may set its own)
+SINGULAR_DAMPING = 0.01   # λ_max [m or rad] (the default)
 
 
 @nb.njit(cache=True)
@@ -42,13 +45,13 @@ def _cholesky(A, lam2):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
-def projected(J, tau):  # pragma: no cover - compiled
-    """``ℵ(q) τ = τ − Jᵀ (J Jᵀ)⁻¹ J τ`` (paper 000 eq. 5).
+def projected(J, tau, singular):  # pragma: no cover - compiled
+    """``ℵ(q) τ = τ − Jᵀ (J Jᵀ)⁻¹ J τ`` (paper 000 eq. 5); ``singular = (ε, λ_max)``.
 
     Written out for the small sizes of the loop (J is m×n, m ≤ 6): ``J Jᵀ`` by loops and
     solved by Cholesky (it is symmetric positive definite for a J of full row rank); BLAS
-    and LAPACK calls cost more than the arithmetic here. Near a singularity (a pivot below
-    :data:`SINGULAR_PIVOT`) ``J Jᵀ + λ² I`` is solved instead (:data:`SINGULAR_DAMPING`).
+    and LAPACK calls cost more than the arithmetic here. Near a singularity (σ_min(J) below
+    ε, :data:`SINGULAR_SIGMA` by default) ``J Jᵀ + λ² I`` is solved instead.
     """
     m, n = J.shape
     A = np.empty((m, m))
@@ -64,8 +67,9 @@ def projected(J, tau):  # pragma: no cover - compiled
                 acc += J[r, k] * J[c, k]
             A[r, c] = acc
     L, low = _cholesky(A, 0.0)
-    if low < SINGULAR_PIVOT:
-        lam2 = SINGULAR_DAMPING ** 2 * (1.0 - max(low, 0.0) / SINGULAR_PIVOT)
+    eps2 = singular[0] * singular[0]
+    if low < eps2:
+        lam2 = singular[1] * singular[1] * (1.0 - max(low, 0.0) / eps2)
         L, low = _cholesky(A, lam2)
     y = np.empty(m)
     for r in range(m):  # L z = b
@@ -107,7 +111,8 @@ def rotation_error(R_d, R):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
-def _with_null_space(J, F, q, dq, tau_comp, q_ref, K_p_null, K_d_null):  # pragma: no cover
+def _with_null_space(J, F, q, dq, tau_comp, q_ref, K_p_null, K_d_null,
+                     singular):  # pragma: no cover - compiled
     """``(τ, τ_ℵ)``: ``τ = Jᵀ F + τ_ℵ + τ_comp`` with the null-space torque of eq. 5.
 
     ``τ_ℵ`` is the projection (:func:`projected`) of the joint impedance
@@ -118,7 +123,7 @@ def _with_null_space(J, F, q, dq, tau_comp, q_ref, K_p_null, K_d_null):  # pragm
     null = np.empty(n)
     for k in range(n):
         null[k] = K_p_null[k] * (q_ref[k] - q[k]) - K_d_null[k] * dq[k]
-    tau_null = projected(J, null)
+    tau_null = projected(J, null, singular)
     tau = np.empty(n)
     for k in range(n):
         acc = 0.0
@@ -130,12 +135,12 @@ def _with_null_space(J, F, q, dq, tau_comp, q_ref, K_p_null, K_d_null):  # pragm
 
 @nb.njit(cache=True)
 def redundant_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K_p_null,
-                     K_d_null, depth, velocity_error):  # pragma: no cover - compiled
+                     K_d_null, depth, velocity_error, singular):  # pragma: no cover
     """``τ = Jᵀ F + ℵ [K_p,null (q_ref − q) − K_d,null q̇] + τ_comp`` (paper 000 eqs. 3–5).
 
     The set-point is ``p_d + depth z_p`` (the force loop's offset along the probe axis);
-    ``velocity_error`` switches eq. 3's damping from ``−K_d ẋ`` to ``K_d (ẋ_d − ẋ)``.
-    Returns ``(τ, τ_ℵ)``.
+    ``velocity_error`` switches eq. 3's damping from ``−K_d ẋ`` to ``K_d (ẋ_d − ẋ)``;
+    ``singular`` is the projector's ``(ε, λ_max)`` (:func:`projected`). Returns ``(τ, τ_ℵ)``.
     """
     m, n = J.shape
     e = np.empty(6)
@@ -150,12 +155,12 @@ def redundant_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K
         F[r] = K_p[r] * e[r] - K_d[r] * xdot
         if velocity_error:
             F[r] += K_d[r] * v_d[r]
-    return _with_null_space(J, F, q, dq, tau_comp, q_ref, K_p_null, K_d_null)
+    return _with_null_space(J, F, q, dq, tau_comp, q_ref, K_p_null, K_d_null, singular)
 
 
 @nb.njit(cache=True)
 def hybrid_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K_p_null,
-                  K_d_null, f_cmd, D_f, velocity_error):  # pragma: no cover - compiled
+                  K_d_null, f_cmd, D_f, velocity_error, singular):  # pragma: no cover
     """:func:`redundant_torque` with explicit force control along the probe axis ``z_p``.
 
     The translational part of eq. 3, ``K_p (p_d − p) − K_d v``, is projected off ``z_p``
@@ -181,7 +186,7 @@ def hybrid_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K_p_
     vz = xd[0] * R[0, 2] + xd[1] * R[1, 2] + xd[2] * R[2, 2]
     for i in range(3):
         F[i] += (f_cmd - D_f * vz - fz) * R[i, 2]
-    return _with_null_space(J, F, q, dq, tau_comp, q_ref, K_p_null, K_d_null)
+    return _with_null_space(J, F, q, dq, tau_comp, q_ref, K_p_null, K_d_null, singular)
 
 
 #: Entries of the force loop's state in :func:`redundant_step`: offset d [m], measured push
@@ -192,16 +197,19 @@ STATE_SIZE = 7
 
 def pack_step_parameters(gains: np.ndarray, velocity_error: bool, force_loop: np.ndarray,
                          skin: np.ndarray, chest: np.ndarray, ctrl_range: np.ndarray,
-                         explicit: np.ndarray | None = None) -> np.ndarray:
+                         explicit: np.ndarray | None = None,
+                         singular: tuple[float, float] = (SINGULAR_SIGMA, SINGULAR_DAMPING)
+                         ) -> np.ndarray:
     """The constant inputs of :func:`redundant_step` in one array (fewer arguments to pass).
 
     ``(K_p 6, K_d 6, K_p,null n, K_d,null n, velocity_error, force loop 4, skin 5, chest 7,
-    ctrl_range n×2, explicit force law 8)`` (the last from
+    ctrl_range n×2, explicit force law 8, projector's (ε, λ_max) 2)`` (the explicit law from
     :meth:`.controller.ForceLoop.explicit_parameters`; zeros: the setpoint law).
     """
     ex = np.zeros(8) if explicit is None else np.asarray(explicit, dtype=float)
     return np.concatenate([gains, [1.0 if velocity_error else 0.0], force_loop, skin, chest,
-                           np.asarray(ctrl_range, dtype=float).ravel(), ex])
+                           np.asarray(ctrl_range, dtype=float).ravel(), ex,
+                           np.asarray(singular, dtype=float)])
 
 
 @nb.njit(cache=True)
@@ -232,6 +240,7 @@ def redundant_step(J, H, q, dq, tau_comp, refs, i, par, state, site_pos, site_ma
     ctrl_range = par[o + 17:o + 17 + 2 * n]
     x = o + 17 + 2 * n
     explicit = par[x] > 0.5
+    singular = par[x + 8:x + 10]
     f_d = r[18 + n]
     d = state[0]
     R = np.empty((3, 3))
@@ -285,11 +294,12 @@ def redundant_step(J, H, q, dq, tau_comp, refs, i, par, state, site_pos, site_ma
         tau, tau_null = hybrid_torque(
             J, p, R, q, dq, tau_comp, p_d, r[3:12].reshape(3, 3), r[12:18], r[18:18 + n],
             par[0:6], par[6:12], par[12:12 + n], par[12 + n:12 + 2 * n], f_cmd,
-            par[x + 3], velocity_error)
+            par[x + 3], velocity_error, singular)
     else:
         tau, tau_null = redundant_torque(
             J, p, R, q, dq, tau_comp, p_d, r[3:12].reshape(3, 3), r[12:18], r[18:18 + n],
-            par[0:6], par[6:12], par[12:12 + n], par[12 + n:12 + 2 * n], d, velocity_error)
+            par[0:6], par[6:12], par[12:12 + n], par[12 + n:12 + 2 * n], d, velocity_error,
+            singular)
     vel = np.empty(6)  # (ω, v) of the site, as mj_objectVelocity gives it
     w0, w1, w2 = cvel[0], cvel[1], cvel[2]
     rx, ry, rz = (site_pos[0] - root_com[0], site_pos[1] - root_com[1],

@@ -203,7 +203,8 @@ class Setup:
     def controller(self, case: TorqueCase) -> Controller:
         """The controller of ``case`` with the scenario's gains."""
         sc = self.scenario
-        gains = Gains(sc.K_p, sc.K_d, sc.K_p_null, sc.K_d_null, case.damping or sc.damping)
+        gains = Gains(sc.K_p, sc.K_d, sc.K_p_null, sc.K_d_null, case.damping or sc.damping,
+                      sc.singular)
         ax = sc.axis
         axis = AxisServo(ax["mode"], self.speed_limit, case.x_lim or ax["x_lim"], ax["K_v"],
                          ax["K_pos"])

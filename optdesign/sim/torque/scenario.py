@@ -22,6 +22,7 @@ import numpy as np
 from optdesign.config import REPO_ROOT, Table, check_limits
 from optdesign.sim.scenario import Case, Scenario, case_keys, read_cases
 from optdesign.sim.torque.controller import AXIS_MODES, FORCE_LAWS, JLA_MODES, MODES
+from optdesign.sim.torque.kernels import SINGULAR_DAMPING, SINGULAR_SIGMA
 from optdesign.sim.torque.plant import INTEGRATORS
 from optdesign.sim.torque.skin import SkinModel
 
@@ -73,6 +74,7 @@ class TorqueScenario(Scenario):
     reflex_margin: float | None = None
     record_every: int = 1
     link_contacts: bool = False
+    singular: tuple[float, float] = (SINGULAR_SIGMA, SINGULAR_DAMPING)  # projector's (ε, λ_max)
 
 
 def _positive_vector(t: Table, key: str, n: int | None) -> np.ndarray:
@@ -185,7 +187,8 @@ def read_scenario(root: Table, shared: dict) -> TorqueScenario:
     if skin.friction < 0:
         raise st.error("friction", "a non-negative number", skin.friction)
     ct = root.table("controller")
-    ct.unknown_keys({"mode", "K_p", "K_d_factor", "K_p_null", "K_d_null_factor", "damping"})
+    ct.unknown_keys({"mode", "K_p", "K_d_factor", "K_p_null", "K_d_null_factor", "damping",
+                     "singular_sigma", "singular_damping"})
     K_p = _positive_vector(ct, "K_p", 6)
     K_d = ct.number("K_d_factor", positive=True) * np.sqrt(K_p)
     K_p_null = _positive_vector(ct, "K_p_null", None)  # one per joint: checked at the set-up
@@ -194,6 +197,8 @@ def read_scenario(root: Table, shared: dict) -> TorqueScenario:
         raise ct.error("K_d_null_factor", f"{len(K_p_null)} numbers (as K_p_null)",
                        K_d_null_factor.tolist())
     K_d_null = K_d_null_factor * np.sqrt(K_p_null)
+    singular = (ct.number("singular_sigma", SINGULAR_SIGMA, positive=True),
+                ct.number("singular_damping", SINGULAR_DAMPING, positive=True))
     mode = ct.string("mode", choices=MODES)
     at = root.table("axis", {})
     at.unknown_keys({"mode", "x_lim", "K_v", "K_pos"})
@@ -241,4 +246,4 @@ def read_scenario(root: Table, shared: dict) -> TorqueScenario:
         skin=skin, K_p=K_p, K_d=K_d, K_p_null=K_p_null, K_d_null=K_d_null,
         damping=ct.string("damping", "velocity", choices=DAMPINGS), axis=axis, force=force,
         jla=jla, reference=reference, reflex_margin=reflex, record_every=record_every,
-        link_contacts=pt.boolean("link_contacts", False))
+        link_contacts=pt.boolean("link_contacts", False), singular=singular)

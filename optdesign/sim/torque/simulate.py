@@ -123,7 +123,8 @@ def _redundant_loop(plant, model, controller, reference, max_speed, progress, ar
     chest = plant._chest if plant.skin_on else np.ones(7)
     par = pack_step_parameters(controller.packed_gains(), g.damping == "velocity_error",
                                np.array([fl.k_f, fl.max_depth, fl.release_time, dt]), skin,
-                               chest, m.actuator_ctrlrange, fl.explicit_parameters())
+                               chest, m.actuator_ctrlrange, fl.explicit_parameters(),
+                               g.singular)
     state = np.zeros(STATE_SIZE)
     state[0] = controller.depth
     rec = np.zeros((N, 4 * n + 18))
