@@ -107,6 +107,7 @@ def test_the_smallest_relaxation_found_is_the_one_the_buildable_designs_need():
     assert steps[0] == SMALL.max_steps, "the first search relaxes by the steps allowed"
     assert steps[-1] == 1 and not out.attempts[-1].buildable, \
         "fewer steps are tried until one admits no buildable design"
+    assert out.open_box is None, "the open box is searched only when a third start is needed"
 
 
 def test_no_buildable_design_within_the_steps_allowed_is_reported_as_such():
@@ -117,6 +118,12 @@ def test_no_buildable_design_within_the_steps_allowed_is_reported_as_such():
     assert [a.moves for a in out.attempts] == [((Bound(0, "x_s", False), 4),)], \
         "one bound tried, at the steps allowed; no pairs from a single bound"
     assert "no relaxation found within 4 steps" in verdict("arm", out)
+    box = out.open_box
+    assert box is not None, "both starts failed: the open box gave a third"
+    assert {(b.label, k) for b, k in box.moves} == {
+        (f"{n} {side}", 4) for n in NAMES for side in ("≥", "≤")}, \
+        "the open box moves every bound by the steps allowed"
+    assert out.evaluations == box.evaluations + sum(a.evaluations for a in out.attempts)
 
 
 def test_max_steps_zero_turns_the_relaxation_off():

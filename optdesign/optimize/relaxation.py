@@ -11,7 +11,12 @@ one search per entry of ``sigmas`` (each from the best of the one before, the st
 narrowing), stopping at the first design that passes every point; then the same from that
 design with the moved variable in the middle of the new slab. A search from the best design
 alone stays in its funnel, next to the old bound (for the Panda it ended 1.2 mm beyond it,
-with a self contact of 0.1 mm left).
+with a self contact of 0.1 mm left). Should both fail, a third start comes by continuation
+from an easier problem: the same searches in the *open box* (every bound moved outwards by
+``max_steps``) from the best design, whose best design, brought into the relaxed box, is
+searched from as well. In the open box the search may cross the designs that a single
+moved bound walls off; the funnel it ends in is then followed into the box that one bound
+allows. The open box is searched once per robot, and only when a third start is needed.
 
 *Which bounds.* The best design within the bounds is a minimum of the graded penalty (the
 requirement shortfalls, :class:`~optdesign.optimize.exact_judge.ExactJudge`); a bound it
@@ -108,6 +113,8 @@ class Relaxation:
         step: (n_x,) step of each variable's bounds [m] / [rad].
         tried: The bounds tried, nearest the best design first.
         attempts: Every search for a buildable design, in order.
+        open_box: The search in the open box (every bound moved by ``max_steps``), whose
+            best design is a start of the searches after it; None when no search needed it.
         moves: ``(bound, steps)`` of the smallest relaxation found; None when none was.
         relaxed_lower: Lower bounds of the relaxed box (None without a relaxation).
         relaxed_upper: Upper bounds of the relaxed box (None without a relaxation).
@@ -120,6 +127,7 @@ class Relaxation:
     step: np.ndarray
     tried: list[Bound]
     attempts: list[Attempt] = field(default_factory=list)
+    open_box: Attempt | None = None
     moves: tuple[tuple[Bound, int], ...] | None = None
     relaxed_lower: np.ndarray | None = None
     relaxed_upper: np.ndarray | None = None
@@ -129,8 +137,9 @@ class Relaxation:
     @property
     def evaluations(self) -> int:
         """Designs judged by every search, the search for the lowest M included."""
-        return sum(a.evaluations for a in self.attempts) + (
-            self.search.evaluations if self.search is not None else 0)
+        return (sum(a.evaluations for a in self.attempts)
+                + (self.open_box.evaluations if self.open_box is not None else 0)
+                + (self.search.evaluations if self.search is not None else 0))
 
     @property
     def best(self) -> Judgement | None:
@@ -264,10 +273,21 @@ def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.nd
                 break
         return best, n
 
+    def open_start() -> np.ndarray:
+        """The best design of the open box (searched on the first call)."""
+        if out.open_box is None:
+            every = tuple((Bound(i, nm, side), settings.max_steps)
+                          for i, nm in enumerate(names) for side in (False, True))
+            lo, hi = relaxed_box(lower, upper, step, every)
+            found, k = chain(lo, hi, x_best)
+            out.open_box = Attempt(every, k, found)
+        return out.open_box.best.evaluation.x
+
     def attempt(moves, starts) -> Attempt:
         lo, hi = relaxed_box(lower, upper, step, moves)
         n, best = 0, None
         for x0 in starts:
+            x0 = x0() if callable(x0) else x0
             found, k = chain(lo, hi, np.clip(x0, lo, hi))
             n += k
             if best is None or found.evaluation.M < best.evaluation.M:
@@ -289,7 +309,7 @@ def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.nd
     found: list[Attempt] = []
     for b in out.tried:  # each bound alone, then fewer steps while a design is found
         moves = [(b, settings.max_steps)]
-        a = attempt(moves, [x_best, into_slab(moves)])
+        a = attempt(moves, [x_best, into_slab(moves), open_start])
         while a.buildable:
             found.append(a)
             k = steps_used(a.best.evaluation.x, lower, upper, step, b)
@@ -299,7 +319,7 @@ def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.nd
     if not found:  # no bound alone: the pairs
         for b, c in combinations(out.tried, 2):
             moves = [(b, settings.max_steps), (c, settings.max_steps)]
-            a = attempt(moves, [x_best, into_slab(moves)])
+            a = attempt(moves, [x_best, into_slab(moves), open_start])
             if a.buildable:
                 found.append(a)
     if not found:

@@ -184,20 +184,27 @@ def relaxation_record(robot: str, relaxation, names, point_names) -> dict:
             n: [float(lo), float(hi)] for n, lo, hi in zip(names, r.relaxed_lower,
                                                            r.relaxed_upper)},
         "tried": [b.label for b in r.tried],
-        "attempts": [{"moves": moves_record(a.moves), "evaluations": a.evaluations,
-                      "best_M": json_float(a.best.evaluation.M),
-                      "points_passed": int(a.best.evaluation.feasible.sum()),
-                      "buildable": a.buildable,
-                      "design": dict(zip(names, json_list(a.best.evaluation.x))),
-                      "failing": {n: why for n, why in zip(point_names, a.best.reason)
-                                  if why}}
-                     for a in r.attempts],
+        "attempts": [_attempt_record(a, names, point_names) for a in r.attempts],
+        "open_box": None if r.open_box is None else _attempt_record(r.open_box, names,
+                                                                    point_names),
         "evaluations": r.evaluations,
         "M": None if r.best is None else json_float(r.best.evaluation.M),
         "design": None if r.best is None else dict(zip(names,
                                                        json_list(r.best.evaluation.x))),
         "record": None if r.moves is None else f"{FOLDER}/{robot}.json",
     }
+
+
+def _attempt_record(a, names, point_names) -> dict:
+    """The JSON form of one search of a relaxed box."""
+    from optdesign.results_format import json_float, json_list
+
+    return {"moves": moves_record(a.moves), "evaluations": a.evaluations,
+            "best_M": json_float(a.best.evaluation.M),
+            "points_passed": int(a.best.evaluation.feasible.sum()),
+            "buildable": a.buildable,
+            "design": dict(zip(names, json_list(a.best.evaluation.x))),
+            "failing": {n: why for n, why in zip(point_names, a.best.reason) if why}}
 
 
 def markdown(records: dict[str, dict], command_line: str) -> str:
@@ -221,8 +228,14 @@ def markdown(records: dict[str, dict], command_line: str) -> str:
                   f"{rec['evaluations']}.", "",
                   "| bounds moved | designs judged | points passed | best M | buildable |",
                   "|---|---|---|---|---|"]
-        for a in rec["attempts"]:
-            moved = ", ".join(f"{m['bound']} by {m['steps']}" for m in a["moves"])
+        box = rec.get("open_box")
+        rows = [(", ".join(f"{m['bound']} by {m['steps']}" for m in a["moves"]), a)
+                for a in rec["attempts"]]
+        if box is not None:
+            steps = box["moves"][0]["steps"]
+            rows.insert(0, (f"every bound by {steps} (the open box: a start for the others)",
+                            box))
+        for moved, a in rows:
             M = a["best_M"]
             lines.append(f"| {moved} | {a['evaluations']} | {a['points_passed']} | "
                          f"{'–' if M is None else f'{M:.4g}'} | "
