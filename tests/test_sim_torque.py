@@ -386,10 +386,6 @@ def test_unreachable_line_is_a_clear_error(tmp_path):
 
 #: Scenarios of the shipped designs whose run does not finish, so no results are committed:
 #: the reason, as `optdesign simulate` reports it (docs/simulators.md).
-UNFINISHED = {"examination_ur5p1": "the run diverges on the UR5+1's design (joint 4 above "
-                                   "10 rad/s near a wrist singularity of a transition)"}
-
-
 @pytest.mark.parametrize("scenario", ["line_redundant", "line_decoupled", "self_rotation",
                                       "examination", "examination_ur5", "examination_ur5p1"])
 def test_committed_torque_results_follow_the_format(scenario):
@@ -406,8 +402,6 @@ def test_committed_torque_results_follow_the_format(scenario):
     from optdesign.sim.trajectory import read_trajectory
 
     folder = REPO_ROOT / "results" / "sim" / scenario
-    if scenario in UNFINISHED and not folder.exists():
-        pytest.skip(f"{scenario}: {UNFINISHED[scenario]}")
     tr = read_trajectory(folder / "trajectory.npz")
     N, n = tr["q"].shape
     assert tr["t"].shape == (N,) and np.all(np.diff(tr["t"]) > 0)
