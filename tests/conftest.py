@@ -1,9 +1,16 @@
-"""Shared fixtures: seeded generators and the robot names."""
+"""Shared fixtures: seeded generators, the robot names and the fixture results folders."""
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 ROBOTS = ["ur5", "ur5p1", "panda", "panda_axis", "pa10"]
+
+#: Small copies of committed results folders that the unit tests read as their input
+#: (``tests/fixtures/README.md``); the tests of the committed results themselves are the
+#: ``test_reproduced_*.py`` modules (marker ``reproduced``).
+FIXTURE_RESULTS = Path(__file__).resolve().parent / "fixtures" / "results"
 
 
 @pytest.fixture

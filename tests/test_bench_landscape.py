@@ -3,9 +3,9 @@
 import json
 
 import numpy as np
+from conftest import FIXTURE_RESULTS
 
 from optdesign.bench.landscape import closed_form_objective
-from optdesign.config import REPO_ROOT
 from optdesign.results_format import read_json
 from optdesign.study.config import load_study
 from optdesign.study.problem import design_problem
@@ -17,7 +17,7 @@ def test_the_closed_form_objective_equals_the_committed_optimum():
     The record is certified: every point uses the best κ-feasible closed-form branch.
     """
     problem = design_problem(load_study("filippeschi2021_paper"), "ur5")
-    rec = read_json(REPO_ROOT / "results" / "filippeschi2021_paper" / "ur5.json")
+    rec = read_json(FIXTURE_RESULTS / "filippeschi2021_paper" / "ur5.json")
     x = problem.vector(rec["design"])
     assert abs(closed_form_objective(problem)(x) - rec["M"]) <= 1e-9 * rec["M"]
 

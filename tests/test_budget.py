@@ -6,6 +6,7 @@ import json
 import shutil
 
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.bench import BENCHMARKS
 from optdesign.cli import main
@@ -99,7 +100,7 @@ def test_unknown_preset_is_a_config_error(tmp_path):
 def test_summary_names_the_budget_of_the_run(tmp_path):
     """Rule: summary.md names the preset the run's provenance.json records."""
     folder = tmp_path / "ur10_example"
-    shutil.copytree(REPO_ROOT / "results" / "ur10_example", folder,
+    shutil.copytree(FIXTURE_RESULTS / "ur10_example", folder,
                     ignore=shutil.ignore_patterns("*.png"))
     (folder / "provenance.json").write_text(json.dumps(
         {"command": "optdesign run ur10_example --budget quick", "budget": {"preset": "quick"}}))

@@ -8,6 +8,7 @@ import casadi as ca
 import fcl
 import numpy as np
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.clearance.distance import chest_roots, chest_signed_distance
 from optdesign.clearance.settings import ClearanceSettings
@@ -41,7 +42,7 @@ P_S = np.array([0.5, 0.3, -0.1])
 
 
 def _stored(robot):
-    rec = json.loads((ROOT / "results" / "filippeschi2021_paper" / f"{robot}.json").read_text())
+    rec = json.loads((FIXTURE_RESULTS / "filippeschi2021_paper" / f"{robot}.json").read_text())
     q = np.array([[np.nan if v is None else v for v in p["q"]] for p in rec["points"]])
     return rec, q
 
@@ -338,9 +339,10 @@ def test_clearance_table_is_validated(tmp_path, body, key, expected):
 def test_clearance_table_is_read(tmp_path):
     """Rule: the values of the table arrive in SI units; the default study has none."""
     s = load_study(_study(tmp_path, "min_clearance = 0.025\nobstacles = ['chest']\n"
-                                    "compare_with = 'results/filippeschi2021_paper'\n"))
+                                    "compare_with = 'tests/fixtures/results/"
+                                    "filippeschi2021_paper'\n"))
     assert s.clearance.min_clearance == 0.025 and s.clearance.obstacles == ("chest",)
-    assert s.clearance.compare_with == ROOT / "results" / "filippeschi2021_paper"
+    assert s.clearance.compare_with == FIXTURE_RESULTS / "filippeschi2021_paper"
     assert load_study("filippeschi2021_paper").clearance is None
     assert load_study("filippeschi2021").clearance.min_clearance == 0.03
     assert s.clearance.self_clearance == 0.005 and s.clearance.bracket_free_length == 0.0

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.config import REPO_ROOT
 from optdesign.errors import ConfigError, InputError
@@ -29,7 +30,7 @@ from optdesign.robots import Robot
 from optdesign.study.config import load_study
 from optdesign.study.problem import design_problem
 
-RESULTS = REPO_ROOT / "results" / "filippeschi2021_paper"
+RESULTS = FIXTURE_RESULTS / "filippeschi2021_paper"
 
 
 def committed(robot_name):

@@ -5,6 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import trimesh
+from conftest import FIXTURE_RESULTS
 
 from optdesign.study.infeasibility import (
     _contact_links,
@@ -68,7 +69,7 @@ def test_cli_rejects_a_robot_or_slice_variable_the_study_does_not_have(capsys):
     """Rule: bad input gives the package's one-line error and exit code 2, nothing written."""
     from optdesign.cli import main
 
-    folder = "results/filippeschi2021"
+    folder = str(FIXTURE_RESULTS / "filippeschi2021")
     assert main(["infeasibility", folder, "--robot", "pa10", "--samples", "1"]) == 2
     assert "no robot 'pa10'" in capsys.readouterr().err
     assert main(["infeasibility", folder, "--robot", "panda", "--slice", "x_s", "beta",

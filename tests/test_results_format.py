@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.cli import main
 from optdesign.results_format import (
@@ -20,7 +21,7 @@ from optdesign.results_format import (
 from optdesign.study.check import check_results
 
 ROOT = Path(__file__).resolve().parents[1]
-FOLDERS = [ROOT / "results" / "filippeschi2021_paper", ROOT / "results" / "filippeschi2021"]
+FOLDERS = [FIXTURE_RESULTS / "filippeschi2021_paper", FIXTURE_RESULTS / "filippeschi2021"]
 
 
 def test_writer_layout_is_sorted_keys_indent_one_shortest_floats(tmp_path):
@@ -111,9 +112,7 @@ def test_design_record_reader_names_the_file_and_the_key(tmp_path):
 
 def test_compare_finds_a_changed_number_and_ignores_wall_clock_fields(tmp_path):
     """Rule: `optdesign compare` exits 1 on a changed result, 0 when only wall clocks differ."""
-    from optdesign.config import REPO_ROOT
-
-    src = REPO_ROOT / "results" / "filippeschi2021_paper"
+    src = FIXTURE_RESULTS / "filippeschi2021_paper"
     a, b = tmp_path / "a", tmp_path / "b"
     for d in (a, b):
         d.mkdir()

@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.errors import ConfigError
 from optdesign.optimize.executor import InProcessExecutor
@@ -27,7 +28,7 @@ from optdesign.study.stages.lifted import LiftedStage
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "studies" / "filippeschi2021_paper.toml"
-COMMITTED = ROOT / "results" / "filippeschi2021_paper"
+COMMITTED = FIXTURE_RESULTS / "filippeschi2021_paper"
 METHODS = 'methods = ["nested", "lifted", "hopping"]'
 
 
@@ -294,7 +295,7 @@ def test_a_results_folders_study_loads_without_its_fine_stage_keys(tmp_path):
     its robot sub-tables); a study file with them is refused with ConfigError naming the
     file and the key.
     """
-    stored = ROOT / "results" / "filippeschi2021" / "study.toml"
+    stored = FIXTURE_RESULTS / "filippeschi2021" / "study.toml"
     assert "polish_steps" in stored.read_text()
     with pytest.raises(ConfigError) as err:
         load_study(stored)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.errors import ConfigError
 from optdesign.optimize.multistart import LocalRun, merge_minima, start_points
@@ -163,8 +164,7 @@ def test_one_infeasible_low_weight_point_is_infeasible_although_m_is_below_the_p
 
     s = replace(load_study("filippeschi2021_paper"), penalty_mode="flat")   # graded only adds more
     ev = NestedEvaluator(s, "ur5")
-    rec = json.loads((Path(__file__).parents[1] / "results" / "filippeschi2021_paper" /
-                      "ur5.json").read_text())
+    rec = json.loads((FIXTURE_RESULTS / "filippeschi2021_paper" / "ur5.json").read_text())
     x = ev.vector(rec["design"])
     lam = ev.points.lam
     i_far, i_ok = int(np.argmin(lam)), int(np.argmax(lam))
