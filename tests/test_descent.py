@@ -30,6 +30,7 @@ from optdesign.robots import Robot
 from optdesign.study.config import load_study
 from optdesign.study.problem import design_problem
 
+#: The paper study's records: the fixture copies of the committed optima.
 RESULTS = FIXTURE_RESULTS / "filippeschi2021_paper"
 
 

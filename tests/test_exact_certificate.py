@@ -4,6 +4,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
 from optdesign.errors import InputError
@@ -149,7 +150,7 @@ def test_check_certificate_on_a_study_without_the_mesh_requirement_says_so():
 
     root = Path(__file__).resolve().parents[1]
     r = subprocess.run([sys.executable, "-m", "optdesign", "check",
-                        str(root / "results" / "filippeschi2021_paper"), "--certificate"],
+                        str(FIXTURE_RESULTS / "filippeschi2021_paper"), "--certificate"],
                        capture_output=True, text=True, cwd=root)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "certificate: the study has no collision-free requirement" in r.stdout

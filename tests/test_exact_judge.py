@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
 from optdesign.collision.verify import body_clearances
@@ -238,10 +239,9 @@ def test_each_failing_point_of_a_design_that_cannot_be_built_is_drawn(tmp_path):
     import json
     import shutil
 
-    from optdesign.config import REPO_ROOT
     from optdesign.study.failing_figures import failing_point_figures
 
-    folder = REPO_ROOT / "results" / "filippeschi2021"
+    folder = FIXTURE_RESULTS / "filippeschi2021"
     rec = json.loads((folder / "panda.json").read_text())
     assert rec["method"] == "exact" and not rec["exact"]["all_free"]
     failing = {p["name"] for p in rec["exact"]["best"]["points"] if not p["passed"]}

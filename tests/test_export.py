@@ -7,9 +7,9 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.cli import main
-from optdesign.config import REPO_ROOT
 from optdesign.errors import InputError
 from optdesign.export import export_record
 from optdesign.export.urdf import BRACKET_LINEAR_DENSITY, PROBE_MASS
@@ -27,7 +27,7 @@ def test_exported_urdf_puts_probe_tip_at_every_stored_target(tmp_path, study, ro
     To 1e-9, at the stored configurations written to configurations.json, in the joints
     named as in robots/<robot>.toml (the study's own kinematics, not the reference URDF's).
     """
-    folder = REPO_ROOT / "results" / study
+    folder = FIXTURE_RESULTS / study
     urdf, configs = export_record(folder, robot, tmp_path)
     model = pin.buildModelFromUrdf(str(urdf))
     data = model.createData()
@@ -56,7 +56,7 @@ def test_exported_limits_meshes_and_masses(tmp_path):
     the collision geometry from the copied meshes; the probe and the bracket carry the
     stated mass estimates, and the model's mass is the sum of the links' masses.
     """
-    urdf, _ = export_record(REPO_ROOT / "results" / "filippeschi2021", "ur5p1",
+    urdf, _ = export_record(FIXTURE_RESULTS / "filippeschi2021", "ur5p1",
                             tmp_path)
     root = ET.parse(urdf).getroot()
     spec = read_chain_spec("ur5p1")
@@ -82,8 +82,8 @@ def test_exported_limits_meshes_and_masses(tmp_path):
 def test_export_of_a_missing_record_is_a_clear_error(tmp_path):
     """Rule: no such record → InputError naming the file; the CLI prints it, exit 2."""
     with pytest.raises(InputError, match=r"nosuch\.json"):
-        export_record(REPO_ROOT / "results" / "filippeschi2021_paper", "nosuch", tmp_path)
-    assert main(["export", str(REPO_ROOT / "results" / "filippeschi2021_paper"), "--robot",
+        export_record(FIXTURE_RESULTS / "filippeschi2021_paper", "nosuch", tmp_path)
+    assert main(["export", str(FIXTURE_RESULTS / "filippeschi2021_paper"), "--robot",
                  "nosuch", "--out", str(tmp_path)]) == 2
 
 
@@ -98,7 +98,7 @@ def test_mjcf_scene_puts_probe_tip_at_every_keyframe_target(tmp_path, study, rob
     """
     import mujoco
 
-    folder = REPO_ROOT / "results" / study
+    folder = FIXTURE_RESULTS / study
     files = export_record(folder, robot, tmp_path, ("mjcf",))
     model = mujoco.MjModel.from_xml_path(str(files[0]))
     data = mujoco.MjData(model)
@@ -134,7 +134,7 @@ def test_mjcf_dynamics_equal_pinocchio_on_the_exported_urdf(tmp_path, study, rob
     """
     import mujoco
 
-    folder = REPO_ROOT / "results" / study
+    folder = FIXTURE_RESULTS / study
     urdf, mjcf, _ = export_record(folder, robot, tmp_path, ("urdf", "mjcf"))
     model = pin.buildModelFromUrdf(str(urdf))
     data = model.createData()
@@ -168,7 +168,7 @@ def test_default_exports_of_a_study_share_one_copy_of_the_meshes(tmp_path):
     folder = tmp_path / "results"
     folder.mkdir()
     for f in ("ur5.json", "ur5p1.json"):
-        shutil.copy(REPO_ROOT / "results" / "filippeschi2021" / f, folder / f)
+        shutil.copy(FIXTURE_RESULTS / "filippeschi2021" / f, folder / f)
     for robot in ("ur5", "ur5p1"):
         urdf, mjcf, _ = export_record(folder, robot, formats=("urdf", "mjcf"))
         assert urdf.parent == folder / f"export_{robot}"

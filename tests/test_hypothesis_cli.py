@@ -31,6 +31,7 @@ from pathlib import Path
 
 import pytest
 import tomli_w
+from conftest import FIXTURE_RESULTS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -161,7 +162,7 @@ JSON_VALUES = st.one_of(VALUES, EXTREMES, st.none(),
 @pytest.fixture(scope="module")
 def results(tmp_path_factory) -> Path:
     """A one-robot results folder (the UR5 of the default study's stored results)."""
-    src = REPO_ROOT / "results" / "filippeschi2021"
+    src = FIXTURE_RESULTS / "filippeschi2021"
     d = tmp_path_factory.mktemp("results") / "one"
     d.mkdir()
     (d / "study.toml").write_text((src / "study.toml").read_text().replace(

@@ -5,9 +5,9 @@ import shutil
 
 import numpy as np
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.cli import main
-from optdesign.config import REPO_ROOT
 from optdesign.ik.kernels import STATUS_CONVERGED, STATUS_LIMIT_BOUND, STATUS_NO_CONVERGENCE
 from optdesign.study.config import load_study
 from optdesign.study.evaluator import NestedEvaluator
@@ -68,7 +68,7 @@ def test_evaluate_command_prints_the_reason(capsys):
 
 def _copy(tmp_path, study):
     folder = tmp_path / study
-    shutil.copytree(REPO_ROOT / "results" / study, folder,
+    shutil.copytree(FIXTURE_RESULTS / study, folder,
                     ignore=shutil.ignore_patterns("*.png", "export_*"))
     prov = folder / "provenance.json"
     if not prov.exists():  # a folder kept without one: the command is all `report` reads

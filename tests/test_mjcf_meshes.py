@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 import trimesh
+from conftest import FIXTURE_RESULTS
 
 from optdesign.cli import main
 from optdesign.collision.meshes import MeshError
-from optdesign.config import REPO_ROOT
 from optdesign.errors import InputError
 from optdesign.export import export_record, mesh_formats
 from optdesign.export.mjcf import scene_mjcf
@@ -120,9 +120,9 @@ def test_failed_export_leaves_no_half_written_folder(tmp_path, monkeypatch):
     monkeypatch.setattr("optdesign.export.mjcf.write_mujoco_mesh", unreadable)
     out = tmp_path / "out"
     with pytest.raises(InputError, match="cannot be read"):
-        export_record(REPO_ROOT / "results" / "ur10_example", "ur10", out, ("urdf", "mjcf"))
+        export_record(FIXTURE_RESULTS / "ur10_example", "ur10", out, ("urdf", "mjcf"))
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
-    code = main(["export", str(REPO_ROOT / "results" / "ur10_example"), "--robot", "ur10",
+    code = main(["export", str(FIXTURE_RESULTS / "ur10_example"), "--robot", "ur10",
                  "--out", str(out)])
     assert code == 2 and not out.exists()

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.cli import main
 from optdesign.config import REPO_ROOT, load_toml
@@ -37,7 +38,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from test_study import DEFAULT, tiny_study  # noqa: E402
 from test_urdf_robot import UR10_URDF, _robot_file  # noqa: E402
 
-RESULTS = REPO_ROOT / "results" / "filippeschi2021"
+RESULTS = FIXTURE_RESULTS / "filippeschi2021"
 
 
 def _user_folder(path: Path) -> dict:
@@ -171,7 +172,8 @@ def test_an_existing_file_as_out_is_one_line(tmp_path, capsys):
 def test_a_results_folder_is_replaced_with_force_and_kept_without(tmp_path):
     """Rule: a folder holding provenance.json is kept without force, replaced with it.
 
-    Results folders without one are recognised by the files their command always writes.
+    Results folders without one are recognised by the files their command always writes:
+    a study's results (the UR10 example's, kept without one) and a control scenario's.
     """
     own = tmp_path / "own"
     own.mkdir()
@@ -179,9 +181,13 @@ def test_a_results_folder_is_replaced_with_force_and_kept_without(tmp_path):
     with pytest.raises(OutputError, match="pass --force"):
         check_output(own)
     assert check_output(own, force=True) == own
-    for legacy in ("ur10_example", "sim/cooperative_circle"):
-        assert is_own(REPO_ROOT / "results" / legacy), legacy
-    assert not is_own(REPO_ROOT / "studies") and not is_own(REPO_ROOT / "results")
+    scenario = tmp_path / "scenario"
+    scenario.mkdir()
+    for name in ("metrics.json", "report.md", "trajectory.npz"):
+        (scenario / name).write_text("")
+    for legacy in (FIXTURE_RESULTS / "ur10_example", scenario):
+        assert is_own(legacy), legacy
+    assert not is_own(REPO_ROOT / "studies") and not is_own(FIXTURE_RESULTS)
 
 
 # --- goal: one writer per output folder ----------------------------------------------------

@@ -28,7 +28,7 @@ from optdesign.study.stages.lifted import LiftedStage
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "studies" / "filippeschi2021_paper.toml"
-COMMITTED = FIXTURE_RESULTS / "filippeschi2021_paper"
+PAPER_RESULTS = FIXTURE_RESULTS / "filippeschi2021_paper"
 METHODS = 'methods = ["nested", "lifted", "hopping"]'
 
 
@@ -213,7 +213,7 @@ def _reports() -> list[StageReport]:
 
 def test_the_stage_reports_round_trip_through_the_record_writer_and_reader(tmp_path):
     """Rule: a record's ``stages`` list reads back as the reports it was written from."""
-    rec = json.loads((COMMITTED / "ur5.json").read_text())
+    rec = json.loads((PAPER_RESULTS / "ur5.json").read_text())
     rec["stages"] = stages_record(_reports())
     path = tmp_path / "ur5.json"
     write_json(path, rec)
@@ -225,7 +225,7 @@ def test_the_stage_reports_round_trip_through_the_record_writer_and_reader(tmp_p
 
 def test_a_malformed_stage_report_names_the_file_and_the_key(tmp_path):
     """Rule: the record reader checks ``stages``: a wrong entry names file and key."""
-    rec = json.loads((COMMITTED / "ur5.json").read_text())
+    rec = json.loads((PAPER_RESULTS / "ur5.json").read_text())
     rec["stages"] = stages_record(_reports())
     rec["stages"][1]["M_before"] = "low"
     path = tmp_path / "ur5.json"
@@ -236,7 +236,7 @@ def test_a_malformed_stage_report_names_the_file_and_the_key(tmp_path):
 
 
 def test_a_record_without_stage_reports_gives_the_steps_of_its_hopping_fields():
-    """Rule: a committed record written without ``stages`` still yields the hopping's steps.
+    """Rule: a stored record written without ``stages`` still yields the hopping's steps.
 
     From its ``best_M_before_*`` fields: the coarse step ends at M before the descent,
     the settling starts at M before the settling and ends at the hopping's best; and bench
@@ -244,7 +244,7 @@ def test_a_record_without_stage_reports_gives_the_steps_of_its_hopping_fields():
     """
     from optdesign.bench.robustness import stage_numbers
 
-    old = read_study_record(COMMITTED / "ur5.json")
+    old = read_study_record(PAPER_RESULTS / "ur5.json")
     assert stage_reports(old) is None
     h = old["hopping"]
     steps = {s["name"]: s for s in hopping_steps(old)}
@@ -274,7 +274,7 @@ def test_a_record_with_fine_stage_solves_counts_them_in_the_coarse_step():
     Its ``best_M_before_polish``, ``polish_generations_run`` and ``polish_stopped`` are
     ignored; the solves tagged ``polish`` are part of the coarse step's solves and cost.
     """
-    old = read_study_record(COMMITTED / "ur5.json")
+    old = read_study_record(PAPER_RESULTS / "ur5.json")
     h = old["hopping"]
     plain = {s["name"]: s for s in hopping_steps(old)}
     h["solves"].append({**next(s for s in h["solves"] if s["origin"][0] == "hop"),

@@ -5,8 +5,8 @@ import urllib.request
 
 import numpy as np
 import pytest
+from conftest import FIXTURE_RESULTS
 
-from optdesign.config import REPO_ROOT
 from optdesign.errors import InputError
 
 viser = pytest.importorskip("viser")
@@ -14,7 +14,7 @@ viser = pytest.importorskip("viser")
 from optdesign.viewer import DesignViewer  # noqa: E402
 from optdesign.viewer.screenshot import free_port  # noqa: E402
 
-FOLDER = REPO_ROOT / "results" / "filippeschi2021"
+FOLDER = FIXTURE_RESULTS / "filippeschi2021"
 
 
 @pytest.fixture(scope="module")
