@@ -1,11 +1,10 @@
-"""The shared simulator package: scenario loading, the family registry, unchanged numbers."""
+"""The shared simulator package: scenario loading and the family registry.
+
+That both families still give the committed numbers is checked in test_reproduced_sim.py.
+"""
 
 from __future__ import annotations
 
-import dataclasses
-import json
-
-import numpy as np
 import pytest
 
 from optdesign.config import REPO_ROOT, load_toml
@@ -14,8 +13,6 @@ from optdesign.sim.families import Family, families, register
 from optdesign.sim.scenario import load_scenario
 
 STUDIES = REPO_ROOT / "studies" / "sim"
-RESULTS = REPO_ROOT / "results" / "sim"
-
 #: One shipped scenario of each family.
 ONE_OF_EACH = {"torque": "line_redundant", "admittance": "cooperative_sing_near"}
 
@@ -85,76 +82,3 @@ def test_each_family_is_registered_once_and_every_scenario_names_one():
         declared = load_toml(p)["family"]
         sc = load_scenario(p.stem)
         assert sc.family == declared and sc.kind in registry[declared].kinds, p.name
-
-
-def _assert_close(ours, committed, path=""):
-    """Every number within 1e-9 (relative above 1), every string and key the same."""
-    if isinstance(committed, dict):
-        assert set(ours) == set(committed), path
-        for k in committed:
-            _assert_close(ours[k], committed[k], f"{path}/{k}")
-    elif isinstance(committed, list):
-        assert len(ours) == len(committed), path
-        for i, (a, b) in enumerate(zip(ours, committed, strict=True)):
-            _assert_close(a, b, f"{path}[{i}]")
-    elif isinstance(committed, float) and not isinstance(ours, bool):
-        assert abs(ours - committed) <= 1e-9 * max(1.0, abs(committed)), (path, ours, committed)
-    else:
-        assert ours == committed, (path, ours, committed)
-
-
-def test_torque_family_gives_the_committed_numbers(tmp_path):
-    """The torque family gives the committed numbers.
-
-    Rule (unchanged results): the torque family, run from ``optdesign.sim``, gives the
-    committed trajectory and metrics of line_redundant's main case to 1e-9 (the other,
-    costlier cases are left out).
-    """
-    from optdesign.sim.results import repo_relative
-    from optdesign.sim.torque import claims
-    from optdesign.sim.torque.runner import Setup
-    from optdesign.sim.torque.simulate import run
-
-    sc = load_scenario("line_redundant")
-    sc = dataclasses.replace(sc, cases=sc.cases[:1])
-    case = sc.cases[0]
-    setup = Setup(sc, tmp_path)
-    tr = run(setup.plant, setup.model, setup.controller(case), setup.reference, setup.q0)
-    with np.load(RESULTS / "line_redundant" / "trajectory.npz") as z:
-        for k in ("t", "q", "dq", "tau", "x", "x_des", "f_contact", "tau_null", "depth"):
-            stored = getattr(tr, k)[::sc.record_every]
-            assert stored.shape == z[k].shape and np.abs(stored - z[k]).max() <= 1e-9, k
-    committed = json.loads((RESULTS / "line_redundant" / "metrics.json").read_text())
-    ours = claims.evaluate(setup, {case.name: (case, tr, 0.0)})
-    _assert_close(ours["cases"][case.name], committed["cases"][case.name])
-    assert committed["scenario"]["file"] == repo_relative(sc.path)
-
-
-def test_admittance_family_gives_the_committed_numbers(tmp_path):
-    """The admittance family gives the committed numbers.
-
-    Rule (unchanged results): ``cooperative_sing_near`` run through the shared runner writes
-    the committed metrics.json (every number to 1e-9 but the wall times, every text the
-    same) and the committed trajectories to 1e-9.
-    """
-    from optdesign.sim.runner import run_scenario
-
-    name = "cooperative_sing_near"
-    run_scenario(name, tmp_path)
-    ours = json.loads((tmp_path / "metrics.json").read_text())
-    committed = json.loads((RESULTS / name / "metrics.json").read_text())
-    for m in (ours, committed):
-        m.pop("jit_or_cache_load_s")
-        for case in m["cases"].values():
-            case.pop("wall_time_s")
-    _assert_close(ours, committed)
-    files = sorted(p.relative_to(RESULTS / name) for p in (RESULTS / name).rglob("*.npz"))
-    assert files == sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*.npz"))
-    for f in files:
-        with np.load(RESULTS / name / f) as a, np.load(tmp_path / f) as b:
-            assert sorted(a.files) == sorted(b.files)
-            for k in a.files:
-                if a[k].dtype.kind == "f":
-                    assert np.abs(a[k].astype(float) - b[k].astype(float)).max() <= 1e-9, k
-                else:
-                    assert np.array_equal(a[k], b[k]), k

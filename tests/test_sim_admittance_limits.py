@@ -1,22 +1,17 @@
 """Joint position limits in the admittance simulator: mechanical stops."""
 
-import json
 import math
 
 import numpy as np
 import pytest
 
-from optdesign.config import REPO_ROOT, load_toml
+from optdesign.config import REPO_ROOT
 from optdesign.robots import load_robot
 from optdesign.sim.admittance import fixtures as fx
-from optdesign.sim.admittance.runner import setup
 from optdesign.sim.admittance.simulate import Inversion, Law, Operator, limit_hits, simulate
 from optdesign.sim.runner import run_scenario
-from optdesign.sim.scenario import load_scenario
 
 VLIM = np.radians([57.0, 57.0, 114.0, 360.0, 360.0, 360.0])
-SHIPPED = sorted(p for p in (REPO_ROOT / "studies" / "sim").glob("*.toml")
-                 if load_toml(p).get("family") == "admittance")
 
 
 def _spin_into_w3_stop(sign):
@@ -77,27 +72,3 @@ def test_claims_resting_on_a_stopped_run_are_not_reproduced(tmp_path):
     table = [c for c in m["claims"] if "Table 5.2" in c["claim"]]
     assert table and all(c["verdict"] == "not reproduced" and "joint limit" in c["why"]
                          and "W3" in c["why"] for c in table)
-
-
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
-def test_shipped_results_stay_inside_the_joint_limits(path):
-    """Rule (physical validity): shipped cooperative results stay inside the joint limits.
-
-    Every case's committed metrics.json reports no joint-limit violation and its stored q
-    lies inside the limits; a case that hit a stop has its claims void (none of the shipped
-    ones does).
-    """
-    folder = REPO_ROOT / "results" / "sim" / path.stem
-    m = json.loads((folder / "metrics.json").read_text())
-    robot = setup(load_scenario(path.stem))[0]
-    for name, case in m["cases"].items():
-        assert case["joint_limit_violation_deg"] == 0.0, name
-        assert "joint_limit_hits" in case, f"{name}: results older than the joint stops"
-        for h in case["joint_limit_hits"]:
-            assert any(name in c["why"] and h["joint"] in c["why"]
-                       and c["verdict"] == "not reproduced" for c in m["claims"]), name
-    for f in [folder / "trajectory.npz", *sorted(folder.glob("cases/*/trajectory.npz"))]:
-        with np.load(f) as z:
-            q = z["q"].astype(float)
-        tol = 1e-6                                      # float32 storage
-        assert np.all(q >= robot.lower - tol) and np.all(q <= robot.upper + tol), f

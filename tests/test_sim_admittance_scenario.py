@@ -1,4 +1,4 @@
-"""Admittance scenario files: validation and the shipped results."""
+"""Admittance scenario files: validation and the results format of a run."""
 
 import json
 from pathlib import Path
@@ -59,11 +59,3 @@ def test_run_writes_the_results_format(tmp_path):
     assert {"claim", "paper", "ours", "verdict", "why"} <= set(m["claims"][0])
     assert json.loads(Path(tmp_path / "out" / "metrics.json").read_text())["claims"]
     assert (tmp_path / "out" / "report.md").is_file()
-
-
-def test_shipped_results_state_the_thesis_findings():
-    """Rule: the shipped results hold the Table 5.1 and 6.1/6.2 claims with verdicts."""
-    for name in ("cooperative_translational", "cooperative_sing_through", "cooperative_sing_near"):
-        m = json.loads((REPO_ROOT / "results/sim" / name / "metrics.json").read_text())
-        assert m["claims"] and all(c["verdict"] in ("reproduced", "not reproduced")
-                                   for c in m["claims"])

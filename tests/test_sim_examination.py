@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import FIXTURE_RESULTS
 
-from optdesign.config import REPO_ROOT
 from optdesign.errors import ConfigError
 from optdesign.patient import load_patient
 from optdesign.results_format import read_design_record
@@ -160,7 +160,7 @@ def test_a_record_without_a_buildable_verdict_is_refused_before_anything_is_writ
 
     lone = tmp_path / "study" / "ur5.json"
     lone.parent.mkdir()
-    shutil.copy(REPO_ROOT / "results" / "filippeschi2021" / "ur5.json", lone)
+    shutil.copy(FIXTURE_RESULTS / "filippeschi2021" / "ur5.json", lone)
     p = _scenario_copy(tmp_path, **{'record = "results/filippeschi2021/ur5.json"':
                                     f'record = "{lone}"'})
     out = tmp_path / "out"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import FIXTURE_RESULTS
 
 from optdesign.errors import ConfigError
 from optdesign.kinematics.rotations import quaternion_matrices, quaternions
@@ -19,7 +20,7 @@ from optdesign.sim.torque.references import line, self_rotation
 from optdesign.sim.torque.simulate import SimulationDiverged, run
 from optdesign.sim.torque.skin import Chest, SkinModel, contact_force
 
-RECORD = "results/filippeschi2021/panda.json"
+RECORD = FIXTURE_RESULTS / "filippeschi2021" / "panda.json"
 K_P = np.array([500, 200, 500, 40, 40, 40.0])
 K_P_NULL = np.array([100, 7, 4, 4, 5, 4, 3, 4.0])
 K_D_NULL = np.r_[26 * 10.0, 0.9 * np.sqrt(K_P_NULL[1:])]
@@ -28,9 +29,7 @@ K_D_NULL = np.r_[26 * 10.0, 0.9 * np.sqrt(K_P_NULL[1:])]
 @pytest.fixture(scope="module")
 def design(tmp_path_factory):
     """The chosen Panda design on the axis, exported (URDF + MJCF) once for the module."""
-    from optdesign.config import REPO_ROOT
-
-    rec = read_design_record(REPO_ROOT / RECORD)
+    rec = read_design_record(RECORD)
     robot = load_robot("panda_axis", rec.design)
     patient = load_patient(rec.patient)
     configs = {n: np.r_[0.0, q] for n, q in zip(rec.names, rec.q, strict=True)
@@ -381,50 +380,6 @@ def test_unreachable_line_is_a_clear_error(tmp_path):
     p.write_text(src)
     with pytest.raises(InputError, match="outside the reachable space"):
         Setup(load_scenario(p), tmp_path / "out")
-
-
-#: Scenarios of the shipped designs whose run does not finish, so no results are committed:
-#: the reason, as `optdesign simulate` reports it (docs/simulators.md).
-UNFINISHED = {"examination_ur5p1": "the run diverges on the UR5+1's design (joint 4 above "
-                                   "10 rad/s near a wrist singularity of a transition)"}
-
-
-@pytest.mark.parametrize("scenario", ["line_redundant", "line_decoupled", "self_rotation",
-                                      "examination", "examination_ur5", "examination_ur5p1"])
-def test_committed_torque_results_follow_the_format(scenario):
-    """Committed torque results follow the format.
-
-    Rule (results format): every committed results/sim/<scenario>/ of the torque family has a
-    trajectory.npz with t (N,), q, dq, tau (N, n), x, x_des (N, 7) with unit quaternions,
-    f_contact (N, 3), joint_names, all finite; and metrics.json whose claims carry claim,
-    paper, ours, verdict ∈ {reproduced, not reproduced} and why.
-    """
-    import json
-
-    from optdesign.config import REPO_ROOT
-    from optdesign.sim.trajectory import read_trajectory
-
-    folder = REPO_ROOT / "results" / "sim" / scenario
-    if scenario in UNFINISHED and not folder.exists():
-        pytest.skip(f"{scenario}: {UNFINISHED[scenario]}")
-    tr = read_trajectory(folder / "trajectory.npz")
-    N, n = tr["q"].shape
-    assert tr["t"].shape == (N,) and np.all(np.diff(tr["t"]) > 0)
-    for k in ("dq", "tau"):
-        assert tr[k].shape == (N, n)
-    for k in ("x", "x_des"):
-        assert tr[k].shape == (N, 7)
-        assert np.allclose(np.linalg.norm(tr[k][:, 3:], axis=1), 1.0)
-    assert tr["f_contact"].shape == (N, 3) and len(tr["joint_names"]) == n
-    for k, v in tr.items():
-        if v.dtype.kind == "f":
-            assert np.isfinite(v).all(), k
-    metrics = json.loads((folder / "metrics.json").read_text())
-    assert metrics["claims"]
-    for c in metrics["claims"]:
-        assert set(c) == {"claim", "paper", "ours", "verdict", "why"}
-        assert c["verdict"] in ("reproduced", "not reproduced")
-    assert (folder / "report.md").exists()
 
 
 def test_compiled_redundant_loop_equals_the_general_loop(design):
