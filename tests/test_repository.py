@@ -20,6 +20,17 @@ def test_ci_runs_exactly_the_readme_test_command():
     assert ci_command == _readme_command("<!-- test-command -->")
 
 
+#: The README is a user guide a newcomer reads in minutes; the method and the results live
+#: in docs/ and the generated summaries it links to.
+README_MAX_CHARACTERS = 12_000
+
+
+def test_the_readme_is_a_short_user_guide():
+    """Rule: README.md holds at most 12,000 characters."""
+    n = len((ROOT / "README.md").read_text(encoding="utf-8"))
+    assert n <= README_MAX_CHARACTERS, f"README.md has {n} characters"
+
+
 def test_cli_bad_input_prints_one_line_and_exits_2(tmp_path):
     """Rule: a malformed robot file gives exit status 2 and a single stderr line, no traceback."""
     bad = tmp_path / "bad.toml"

@@ -99,8 +99,6 @@ def test_admittance_family_gives_the_committed_numbers(tmp_path):
                     assert np.array_equal(a[k], b[k]), k
 
 
-#: Scenarios of the shipped designs whose run does not finish, so no results are committed:
-#: the reason, as `optdesign simulate` reports it (docs/simulators.md).
 @pytest.mark.parametrize("scenario", ["line_redundant", "line_decoupled", "self_rotation",
                                       "examination", "examination_ur5", "examination_ur5p1"])
 def test_committed_torque_results_follow_the_format(scenario):
