@@ -107,7 +107,8 @@ def test_the_smallest_relaxation_found_is_the_one_the_buildable_designs_need():
     assert steps[0] == SMALL.max_steps, "the first search relaxes by the steps allowed"
     assert steps[-1] == 1 and not out.attempts[-1].buildable, \
         "fewer steps are tried until one admits no buildable design"
-    assert out.open_box is None, "the open box is searched only when a third start is needed"
+    assert out.open_box is not None and out.open_box.buildable, \
+        "the open box is searched first: its design (x_s ≤ 0.305 m) is the first start"
 
 
 def test_no_buildable_design_within_the_steps_allowed_is_reported_as_such():
@@ -119,7 +120,7 @@ def test_no_buildable_design_within_the_steps_allowed_is_reported_as_such():
         "one bound tried, at the steps allowed; no pairs from a single bound"
     assert "no relaxation found within 4 steps" in verdict("arm", out)
     box = out.open_box
-    assert box is not None, "both starts failed: the open box gave a third"
+    assert box is not None, "the open box is searched before the bound's box"
     assert {(b.label, k) for b, k in box.moves} == {
         (f"{n} {side}", 4) for n in NAMES for side in ("≥", "≤")}, \
         "the open box moves every bound by the steps allowed"

@@ -6,17 +6,17 @@ bound stands in the way, and by how much. Each bound is moved outwards alone, in
 (:class:`~optdesign.optimize.settings.RelaxationSettings`: ``length_step`` for the lengths,
 ``angle_step_deg`` for β) up to ``max_steps``, and in the box so relaxed a buildable design
 is searched for by the exact judge itself, every candidate also required to lift off the
-skin (the start of every transition): CMA-ES from the best design found within the bounds,
-one search per entry of ``sigmas`` (each from the best of the one before, the step
-narrowing), stopping at the first design that passes every point; then the same from that
-design with the moved variable in the middle of the new slab. A search from the best design
-alone stays in its funnel, next to the old bound (for the Panda it ended 1.2 mm beyond it,
-with a self contact of 0.1 mm left). Should both fail, a third start comes by continuation
-from an easier problem: the same searches in the *open box* (every bound moved outwards by
-``max_steps``) from the best design, whose best design, brought into the relaxed box, is
-searched from as well. In the open box the search may cross the designs that a single
-moved bound walls off; the funnel it ends in is then followed into the box that one bound
-allows. The open box is searched once per robot, and only when a third start is needed.
+skin (the start of every transition), by continuation from an easier problem: first the
+*open box* (every bound moved outwards by ``max_steps``) is searched from the best design
+found within the bounds — CMA-ES, one search per entry of ``sigmas`` (each from the best of
+the one before, the step narrowing), stopping at the first design that passes every point,
+up to :data:`OPEN_BOX_CHAINS` times with new seeds — and its best design, brought into the
+relaxed box, is the first start there. With every side open the search can pass around
+the designs a single moved bound walls off; the funnel it ends in is then followed into the
+box one bound allows. Should that fail, the same searches start from the best design, then
+from it with the moved variable in the middle of the new slab. A search from the best
+design alone stays in its funnel, next to the old bound (for the Panda it ended 1.2 mm
+beyond it, with a self contact of 0.1 mm left). The open box is searched once per robot.
 
 *Which bounds.* The best design within the bounds is a minimum of the graded penalty (the
 requirement shortfalls, :class:`~optdesign.optimize.exact_judge.ExactJudge`); a bound it
@@ -58,6 +58,12 @@ from optdesign.optimize.settings import ExactSettings, RelaxationSettings
 
 #: Design variables that are angles (their bounds move by ``angle_step_deg``).
 ANGLES = ("beta",)
+
+#: Searches of the open box, each from the best design with its own seed, until one ends at
+#: a buildable design: with every side open a search can end in a funnel that fails a point
+#: by a fraction of a millimetre (the Panda's: a self contact at P9), and another seed's
+#: path may pass it by.
+OPEN_BOX_CHAINS = 3
 
 #: Rounding allowance when counting the steps a design lies beyond a bound [steps].
 STEP_ROUNDING = 1e-9
@@ -114,7 +120,7 @@ class Relaxation:
         tried: The bounds tried, nearest the best design first.
         attempts: Every search for a buildable design, in order.
         open_box: The search in the open box (every bound moved by ``max_steps``), whose
-            best design is a start of the searches after it; None when no search needed it.
+            best design is the first start of the searches after it (None: no bound tried).
         moves: ``(bound, steps)`` of the smallest relaxation found; None when none was.
         relaxed_lower: Lower bounds of the relaxed box (None without a relaxation).
         relaxed_upper: Upper bounds of the relaxed box (None without a relaxation).
@@ -279,8 +285,15 @@ def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.nd
             every = tuple((Bound(i, nm, side), settings.max_steps)
                           for i, nm in enumerate(names) for side in (False, True))
             lo, hi = relaxed_box(lower, upper, step, every)
-            found, k = chain(lo, hi, x_best)
-            out.open_box = Attempt(every, k, found)
+            n, best = 0, None
+            for _ in range(OPEN_BOX_CHAINS):
+                found, k = chain(lo, hi, x_best)
+                n += k
+                if best is None or found.evaluation.M < best.evaluation.M:
+                    best = found
+                if best.all_free:
+                    break
+            out.open_box = Attempt(every, n, best)
         return out.open_box.best.evaluation.x
 
     def attempt(moves, starts) -> Attempt:
@@ -309,7 +322,7 @@ def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.nd
     found: list[Attempt] = []
     for b in out.tried:  # each bound alone, then fewer steps while a design is found
         moves = [(b, settings.max_steps)]
-        a = attempt(moves, [x_best, into_slab(moves), open_start])
+        a = attempt(moves, [open_start, x_best, into_slab(moves)])
         while a.buildable:
             found.append(a)
             k = steps_used(a.best.evaluation.x, lower, upper, step, b)
@@ -319,7 +332,7 @@ def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.nd
     if not found:  # no bound alone: the pairs
         for b, c in combinations(out.tried, 2):
             moves = [(b, settings.max_steps), (c, settings.max_steps)]
-            a = attempt(moves, [x_best, into_slab(moves), open_start])
+            a = attempt(moves, [open_start, x_best, into_slab(moves)])
             if a.buildable:
                 found.append(a)
     if not found:
