@@ -8,9 +8,11 @@ search means changing several keys together. A preset does that:
 
 * ``default`` — the study's own settings, unchanged;
 * ``quick`` — a first look at a new robot: every count capped at the value below (a study
-  already smaller keeps its own), one hopping chain. Sized so that one 6- or 7-joint robot
-  with the nested, lifted and hopping methods finishes in about two minutes on two cores;
-  the optimum it finds is a good design, not the seed-robust one;
+  already smaller keeps its own), one hopping chain. Meant for one 6- or 7-joint robot in
+  about two minutes on two cores; ``optdesign bench study --budget quick`` measures it
+  (on the buildable default study the exact judge's searches take it past that, and the
+  UR5's may end without a buildable design). The optimum it finds is a design to look
+  at, not the seed-robust one;
 * ``thorough`` — twice the study's counts (starts, lifted starts and the nested starts they
   come from, generations and patience, exact-judge and descent evaluations), for a result
   whose seed spread is to be halved.
