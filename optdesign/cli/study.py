@@ -373,7 +373,7 @@ def _report(args) -> int:
 
 
 COMMANDS = (
-    Command("run", "run a study: MultiStart nested + lifted NLP, verified, results/ written "
+    Command("run", "run a study: the search stages its methods name, verified, results/ written "
             "(a study with [robust]: robust designs over patient variants, robust.md)",
             _run_args, _run),
     Command("evaluate", "evaluate one design with the nested evaluator (Algorithm 1)",
