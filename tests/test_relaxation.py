@@ -206,3 +206,12 @@ def test_relax_never_replaces_a_relaxed_folder_it_did_not_write(tmp_path):
 def test_relax_names_a_robot_the_study_does_not_have(tmp_path):
     r = _relax_cli(_results_folder(tmp_path), "--robots", "kuka")
     assert r.returncode == 2 and "kuka" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_the_relaxation_file_is_not_taken_for_a_robot_record(tmp_path):
+    """Rule: relaxation.json sits beside the records, and check/collide/export skip it."""
+    from optdesign.results_format.files import record_candidates
+
+    for name in ("ur5.json", "relaxation.json", "summary.json"):
+        (tmp_path / name).write_text("{}\n")
+    assert [p.name for p in record_candidates(tmp_path)] == ["ur5.json"]

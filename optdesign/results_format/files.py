@@ -7,6 +7,7 @@ A results folder (``optdesign run`` writes one per study) holds one record
 * ``timings.json`` — wall times per robot and method [s];
 * ``collisions.json`` — ``optdesign collide``'s verification;
 * ``clearance.json`` — ``optdesign clearance``'s report;
+* ``relaxation.json`` — ``optdesign relax``'s diagnosis (:mod:`optdesign.study.relaxation`);
 * ``config.json`` — not written any more; skipped so that older folders still read.
 
 Every JSON file is written by :func:`write_json`: sorted keys, one-space indentation,
@@ -28,7 +29,7 @@ from optdesign.errors import InputError
 
 #: Stems of the JSON files of a results folder that are not ``<robot>.json`` records.
 NON_RECORD_STEMS = ("summary", "timings", "collisions", "clearance", "config", "provenance",
-                    "infeasibility", "robust", "certificate")
+                    "infeasibility", "robust", "certificate", "relaxation")
 
 
 class RecordError(InputError):
