@@ -173,7 +173,8 @@ def test_committed_summary_is_what_its_records_and_the_benchmarks_give(tmp_path)
 @pytest.mark.parametrize("path", WRITTEN, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_reading_and_rewriting_a_committed_file_gives_the_same_bytes(path, tmp_path):
     """Rule: write_json(read_json(f)) gives back every committed record and summary, bytewise."""
-    assert len(WRITTEN) == 2 * 5  # 3 records, summary.json, timings.json per folder
+    # 3 records, summary.json, timings.json per folder; the default study's relaxation.json
+    assert len(WRITTEN) == 2 * 5 + 1
     data = read_json(path)
     out = tmp_path / path.name
     write_json(out, data)
