@@ -215,3 +215,25 @@ def test_the_relaxation_file_is_not_taken_for_a_robot_record(tmp_path):
     for name in ("ur5.json", "relaxation.json", "summary.json"):
         (tmp_path / name).write_text("{}\n")
     assert [p.name for p in record_candidates(tmp_path)] == ["ur5.json"]
+
+
+def test_the_open_box_is_searched_from_the_best_design_then_from_the_other_starts():
+    """Rule: the open box's searches start at x_best, then at ``open_starts`` in order."""
+    seen = []
+
+    def recording(problem, requirement, settings):
+        judge = never_buildable(problem, requirement, settings)
+
+        def call(item):
+            seen.append(np.asarray(item[0]).copy())
+            return judge(item)
+        return call
+
+    other = np.array([0.80, 0.50, 0.5])
+    find_relaxation((None, None, ExactSettings(population=8)), X_BEST, NAMES, LOWER, UPPER,
+                    RelaxationSettings(evaluations=8, sigmas=(0.05,), optimise_evaluations=1,
+                                       max_steps=1),
+                    3, 0.05, InProcessExecutor(), factory=recording, open_starts=[other])
+    first = [seen[0], seen[8]]  # each search's first design is its start (population 8)
+    assert np.allclose(first[0], X_BEST) and np.allclose(first[1], other), \
+        "the second search of the open box starts at the first of the other starts"

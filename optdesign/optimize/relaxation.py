@@ -10,7 +10,8 @@ skin (the start of every transition), by continuation from an easier problem: fi
 *open box* (every bound moved outwards by ``max_steps``) is searched from the best design
 found within the bounds — CMA-ES, one search per entry of ``sigmas`` (each from the best of
 the one before, the step narrowing), stopping at the first design that passes every point,
-up to :data:`OPEN_BOX_CHAINS` times with new seeds — and its best design, brought into the
+up to :data:`OPEN_BOX_CHAINS` times with new seeds and other starts (the nested
+MultiStart's best minima) — and its best design, brought into the
 relaxed box, is the first start there. With every side open the search can pass around
 the designs a single moved bound walls off; the funnel it ends in is then followed into the
 box one bound allows. Should that fail, the same searches start from the best design, then
@@ -59,10 +60,11 @@ from optdesign.optimize.settings import ExactSettings, RelaxationSettings
 #: Design variables that are angles (their bounds move by ``angle_step_deg``).
 ANGLES = ("beta",)
 
-#: Searches of the open box, each from the best design with its own seed, until one ends at
-#: a buildable design: with every side open a search can end in a funnel that fails a point
-#: by a fraction of a millimetre (the Panda's: a self contact at P9), and another seed's
-#: path may pass it by.
+#: Searches of the open box, each with its own seed, until one ends at a buildable design:
+#: from the best design, then from the best minima of the nested MultiStart (``open_starts``,
+#: other funnels of the proxy's problem), then from the best design again. With every side
+#: open a search can still end in a funnel that fails a point by a fraction of a millimetre
+#: (the Panda's: a self contact at P9); another start's path may pass it by.
 OPEN_BOX_CHAINS = 3
 
 #: Rounding allowance when counting the steps a design lies beyond a bound [steps].
@@ -196,7 +198,8 @@ def steps_used(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, step: np.nda
 
 def relax(factory_args: tuple, x_best: np.ndarray, names, lower: np.ndarray,
           upper: np.ndarray, settings: RelaxationSettings, seed: int, lift: float | None,
-          executor: Executor | None = None, progress=None) -> Relaxation:
+          executor: Executor | None = None, progress=None,
+          open_starts=()) -> Relaxation:
     """The smallest relaxation of the box that admits a buildable design, and its design.
 
     :func:`find_relaxation`, then in the relaxed box the design of lowest M searched for
@@ -214,10 +217,13 @@ def relax(factory_args: tuple, x_best: np.ndarray, names, lower: np.ndarray,
             no lift check).
         executor: Where the judgements run (default: this process).
         progress: Called with each judgement's M.
+        open_starts: Further starts of the open box's searches, best first (e.g. the
+            minima of the nested MultiStart), after ``x_best``.
     """
     executor = executor if executor is not None else InProcessExecutor()
     out, chosen, next_seed = find_relaxation(factory_args, x_best, names, lower, upper,
-                                             settings, seed, lift, executor, progress)
+                                             settings, seed, lift, executor, progress,
+                                             open_starts=open_starts)
     if chosen is None:
         return out
     problem, requirement, exact = factory_args
@@ -237,7 +243,8 @@ def relax(factory_args: tuple, x_best: np.ndarray, names, lower: np.ndarray,
 def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.ndarray,
                     upper: np.ndarray, settings: RelaxationSettings, seed: int,
                     lift: float | None, executor: Executor, progress=None,
-                    factory=make_judge) -> tuple[Relaxation, Attempt | None, int]:
+                    factory=make_judge, open_starts=()
+                    ) -> tuple[Relaxation, Attempt | None, int]:
     """The searches for a buildable design in relaxed boxes (module docstring).
 
     Arguments as :func:`relax`; ``factory`` builds the judge from ``factory_args`` (a
@@ -286,8 +293,10 @@ def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.nd
                           for i, nm in enumerate(names) for side in (False, True))
             lo, hi = relaxed_box(lower, upper, step, every)
             n, best = 0, None
-            for _ in range(OPEN_BOX_CHAINS):
-                found, k = chain(lo, hi, x_best)
+            others = [np.asarray(x, dtype=float) for x in open_starts]
+            starts = ([x_best, *others] + [x_best] * OPEN_BOX_CHAINS)[:OPEN_BOX_CHAINS]
+            for x0 in starts:
+                found, k = chain(lo, hi, np.clip(x0, lo, hi))
                 n += k
                 if best is None or found.evaluation.M < best.evaluation.M:
                     best = found

@@ -96,8 +96,11 @@ def relax_robot(study: Study, robot: str, record: dict, executor, progress=None)
     lower, upper = study.bounds_of(robot)
     x = problem.vector({k: float(record["design"][k]) for k in problem.variables})
     seed = study.seed + 1000 * robot_index(study, robot) + 29
+    kept = sorted(record.get("nested", {}).get("minima", []), key=lambda m: m["M"])
+    minima = [m["x"] for m in kept if not np.allclose(m["x"], x)]  # best first
     return relax((problem, requirement_of(study), study.exact), x, problem.variables, lower,
-                 upper, study.relaxation, seed, DEFAULT_LIFT, executor, progress=progress)
+                 upper, study.relaxation, seed, DEFAULT_LIFT, executor, progress=progress,
+                 open_starts=minima)
 
 
 def relaxed_record(study: Study, robot: str, relaxation) -> dict:
