@@ -286,26 +286,12 @@ def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.nd
                 break
         return best, n
 
-    def open_start() -> np.ndarray:
-        """The best design of the open box (searched on the first call)."""
-        if out.open_box is None:
-            every = tuple((Bound(i, nm, side), settings.max_steps)
-                          for i, nm in enumerate(names) for side in (False, True))
-            lo, hi = relaxed_box(lower, upper, step, every)
-            n, best = 0, None
-            others = [np.asarray(x, dtype=float) for x in open_starts]
-            starts = ([x_best, *others] + [x_best] * OPEN_BOX_CHAINS)[:OPEN_BOX_CHAINS]
-            for x0 in starts:
-                found, k = chain(lo, hi, np.clip(x0, lo, hi))
-                n += k
-                if best is None or found.evaluation.M < best.evaluation.M:
-                    best = found
-                if best.all_free:
-                    break
-            out.open_box = Attempt(every, n, best)
-        return out.open_box.best.evaluation.x
+    def from_starts(moves, starts) -> Attempt:
+        """The best of :func:`chain` from each start in the box of ``moves``.
 
-    def attempt(moves, starts) -> Attempt:
+        Starts are taken in turn (a callable is called first) until one ends at a
+        buildable design.
+        """
         lo, hi = relaxed_box(lower, upper, step, moves)
         n, best = 0, None
         for x0 in starts:
@@ -316,7 +302,20 @@ def find_relaxation(factory_args: tuple, x_best: np.ndarray, names, lower: np.nd
                 best = found
             if best.all_free:
                 break
-        a = Attempt(tuple(moves), n, best)
+        return Attempt(tuple(moves), n, best)
+
+    def open_start() -> np.ndarray:
+        """The best design of the open box (searched on the first call)."""
+        if out.open_box is None:
+            every = [(Bound(i, nm, side), settings.max_steps)
+                     for i, nm in enumerate(names) for side in (False, True)]
+            others = [np.asarray(x, dtype=float) for x in open_starts]
+            starts = ([x_best, *others] + [x_best] * OPEN_BOX_CHAINS)[:OPEN_BOX_CHAINS]
+            out.open_box = from_starts(every, starts)
+        return out.open_box.best.evaluation.x
+
+    def attempt(moves, starts) -> Attempt:
+        a = from_starts(moves, starts)
         out.attempts.append(a)
         return a
 
