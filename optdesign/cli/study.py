@@ -251,6 +251,9 @@ def _relax_args(p: argparse.ArgumentParser) -> None:
                    help="replace the relaxation files and relaxed/ a run made before")
     p.add_argument("--no-collisions", action="store_true",
                    help="leave out the collision verification of the relaxed designs")
+    p.add_argument("--seeds", type=int_in(1, 20), default=None, metavar="N",
+                   help="runs of the whole relaxation, each with its own seed, the smallest "
+                        "relaxation kept (default: the study's [relaxation] seeds)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -259,9 +262,11 @@ def _relax(args) -> int:
     from optdesign.study.relaxation import relax_folder
 
     command = f"optdesign relax {args.results_dir}" + (
-        f" --robots {' '.join(args.robots)}" if args.robots else "")
+        f" --robots {' '.join(args.robots)}" if args.robots else "") + (
+        f" --seeds {args.seeds}" if args.seeds else "")
     with make_executor(args.workers, None) as executor:
         out = relax_folder(Path(args.results_dir), executor=executor, robots=args.robots,
+                           seeds=args.seeds,
                            force=args.force, collisions=not args.no_collisions,
                            progress=not args.no_progress, command_line=command)
     for rec in out.values():

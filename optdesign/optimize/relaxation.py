@@ -128,6 +128,8 @@ class Relaxation:
         relaxed_upper: Upper bounds of the relaxed box (None without a relaxation).
         search: The search for the lowest M in the relaxed box (None without one).
         settings: The settings used.
+        runs: ``(seed, moves, M, designs judged)`` of every run of the relaxation made
+            for the robot, this one among them (set by the caller that made them).
     """
 
     lower: np.ndarray
@@ -141,6 +143,7 @@ class Relaxation:
     relaxed_upper: np.ndarray | None = None
     search: ExactSearch | None = None
     settings: RelaxationSettings = field(default_factory=RelaxationSettings)
+    runs: list | None = None
 
     @property
     def evaluations(self) -> int:

@@ -100,6 +100,9 @@ class RelaxationSettings:
         optimise_evaluations: Designs judged by the search for the lowest M in the relaxed
             box, from the buildable design found [-].
         optimise_sigma: Initial CMA-ES step of that search, fraction of each range [-].
+        seeds: Runs of the whole relaxation, each with its own seed; the smallest
+            relaxation found is kept (fewest steps, then the lowest M). Each search ends in
+            the funnel of its start, so whether one is found depends on the seed [-].
     """
 
     length_step: float = 0.025
@@ -110,10 +113,11 @@ class RelaxationSettings:
     sigmas: tuple[float, ...] = (0.05, 0.02, 0.01)
     optimise_evaluations: int = 120
     optimise_sigma: float = 0.02
+    seeds: int = 1
 
     def __post_init__(self):
         for name, low in (("max_steps", 0), ("bounds_tried", 1), ("evaluations", 1),
-                          ("optimise_evaluations", 1)):
+                          ("optimise_evaluations", 1), ("seeds", 1)):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < low:
                 raise InputError(f"[relaxation] {name}: expected an integer ≥ {low}, "

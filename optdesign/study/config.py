@@ -452,7 +452,7 @@ def _relaxation(t: Table) -> RelaxationSettings:
     t.unknown_keys(RELAXATION_KEYS.names)
     kw = {k: t.integer(k, getattr(d, k), minimum=low)
           for k, low in (("max_steps", 0), ("bounds_tried", 1), ("evaluations", 1),
-                         ("optimise_evaluations", 1))}
+                         ("optimise_evaluations", 1), ("seeds", 1))}
     for k in ("length_step", "angle_step_deg"):
         kw[k] = t.number(k, getattr(d, k), positive=True)
     for k in ("optimise_sigma",):

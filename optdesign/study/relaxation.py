@@ -98,9 +98,28 @@ def relax_robot(study: Study, robot: str, record: dict, executor, progress=None)
     seed = study.seed + 1000 * robot_index(study, robot) + 29
     kept = sorted(record.get("nested", {}).get("minima", []), key=lambda m: m["M"])
     minima = [m["x"] for m in kept if not np.allclose(m["x"], x)]  # best first
-    return relax((problem, requirement_of(study), study.exact), x, problem.variables, lower,
-                 upper, study.relaxation, seed, DEFAULT_LIFT, executor, progress=progress,
-                 open_starts=minima)
+    runs = []
+    for k in range(study.relaxation.seeds):
+        r = relax((problem, requirement_of(study), study.exact), x, problem.variables,
+                  lower, upper, study.relaxation, seed + RUN_SEED_STRIDE * k, DEFAULT_LIFT,
+                  executor, progress=progress, open_starts=minima)
+        runs.append((seed + RUN_SEED_STRIDE * k, r))
+    best = min(runs, key=lambda sr: relaxation_rank(sr[1]))[1]
+    best.runs = [(s, r.moves, None if r.best is None else float(r.best.evaluation.M),
+                  r.evaluations) for s, r in runs]
+    return best
+
+
+#: Seeds of consecutive runs of the relaxation lie this far apart: a run's CMA-ES searches
+#: use consecutive seeds from its own (a few hundred at most), so no two runs share one.
+RUN_SEED_STRIDE = 100_003
+
+
+def relaxation_rank(r) -> tuple:
+    """Order of relaxations, best first: found, fewest steps in all, then the lowest M."""
+    if r.moves is None:
+        return (1, 0, 0.0)
+    return (0, sum(k for _, k in r.moves), float(r.best.evaluation.M))
 
 
 def relaxed_record(study: Study, robot: str, relaxation) -> dict:
@@ -191,6 +210,9 @@ def relaxation_record(robot: str, relaxation, names, point_names) -> dict:
         "open_box": None if r.open_box is None else _attempt_record(r.open_box, names,
                                                                     point_names),
         "evaluations": r.evaluations,
+        "runs": [{"seed": int(seed), "moves": None if moves is None else moves_record(moves),
+                  "M": None if M is None else json_float(M), "evaluations": int(n)}
+                 for seed, moves, M, n in (r.runs or [])],
         "M": None if r.best is None else json_float(r.best.evaluation.M),
         "design": None if r.best is None else dict(zip(names,
                                                        json_list(r.best.evaluation.x))),
@@ -244,6 +266,21 @@ def markdown(records: dict[str, dict], command_line: str) -> str:
                          f"{'–' if M is None else f'{M:.4g}'} | "
                          f"{'yes' if a['buildable'] else 'no'} |")
         lines.append("")
+        runs = rec.get("runs") or []
+        if len(runs) > 1:
+            lines += [f"Runs of the whole relaxation, each with its own seed (the table "
+                      "above is the kept run's searches; whether a search reaches a buildable "
+                      "design depends on its seed):", "",
+                      "| seed | relaxation found | M | designs judged |", "|---|---|---|---|"]
+            for run in runs:
+                moved = ("none" if run["moves"] is None else
+                         ", ".join(f"{m['bound']} by {m['steps']}" for m in run["moves"])
+                         or "none needed")
+                M = run["M"]
+                lines.append(f"| {run['seed']} | {moved} | "
+                             f"{'–' if M is None else f'{M * 1e4:.4f}e-4'} | "
+                             f"{run['evaluations']} |")
+            lines.append("")
         if rec["relaxed_bounds"] is not None:
             d = ", ".join(f"{k} = {v:.4f}" for k, v in rec["design"].items())
             lines += [f"Relaxed design ({rec['record']}): {d} (m, rad).", ""]
@@ -287,7 +324,7 @@ def relax_results(folder: Path, study: Study, records: dict[str, dict], *, execu
             continue
         s = study.relaxation
         bar = Progress(f"[{robot}] relaxation", len(s.sigmas) * s.evaluations
-                       * (s.max_steps + 1) * s.bounds_tried, enabled=progress)
+                       * (s.max_steps + 1) * s.bounds_tried * s.seeds, enabled=progress)
         try:
             r = relax_robot(study, robot, rec, executor, progress=bar.step)
         except InputError as exc:  # a chain without a closed form: no candidates to judge
@@ -320,7 +357,8 @@ def relax_results(folder: Path, study: Study, records: dict[str, dict], *, execu
     return out
 
 
-def relax_folder(folder: Path, *, executor, robots=None, force: bool = False,
+def relax_folder(folder: Path, *, executor, robots=None, seeds: int | None = None,
+                 force: bool = False,
                  collisions: bool = True, progress: bool = True, command_line: str,
                  log: Callable[[str], None] = print) -> dict[str, dict]:
     """``optdesign relax``: the relaxation step on a finished results folder.
@@ -328,6 +366,8 @@ def relax_folder(folder: Path, *, executor, robots=None, force: bool = False,
     The folder must be the tool's own results of a study with the step (:func:`applies`);
     the files the step writes are replaced only with ``force``, and ``relaxed/`` only when
     the tool wrote it. ``relaxed/`` is written beside it first and moved in at the end.
+    ``seeds`` replaces the study's ``[relaxation] seeds`` (the record's ``settings`` and
+    ``runs`` say how many runs were made).
 
     Raises:
         InputError: Not a results folder, or a robot named that the study does not have.
@@ -349,6 +389,10 @@ def relax_folder(folder: Path, *, executor, robots=None, force: bool = False,
     if not (folder / "study.toml").is_file():
         raise InputError(f"{folder}: no study.toml (not a results folder of optdesign run)")
     study = load_study(folder / "study.toml", recorded=True)
+    if seeds is not None:  # more runs of the step than the study ran: its record says so
+        from dataclasses import replace as _replace
+
+        study = _replace(study, relaxation=_replace(study.relaxation, seeds=int(seeds)))
     unknown = [r for r in robots or () if r not in study.robots]
     if unknown:
         raise InputError(f"--robots: {unknown[0]!r} is not a robot of the study "
