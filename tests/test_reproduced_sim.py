@@ -57,7 +57,7 @@ def test_torque_family_gives_the_committed_numbers(tmp_path):
     sc = load_scenario("line_redundant")
     sc = dataclasses.replace(sc, cases=sc.cases[:1])
     case = sc.cases[0]
-    setup = Setup(sc, tmp_path)
+    setup = Setup(sc, tmp_path / sc.name)
     tr = run(setup.plant, setup.model, setup.controller(case), setup.reference, setup.q0)
     with np.load(RESULTS / "line_redundant" / "trajectory.npz") as z:
         for k in ("t", "q", "dq", "tau", "x", "x_des", "f_contact", "tau_null", "depth"):
@@ -165,3 +165,23 @@ def test_shipped_results_stay_inside_the_joint_limits(path):
             q = z["q"].astype(float)
         tol = 1e-6                                      # float32 storage
         assert np.all(q >= robot.lower - tol) and np.all(q <= robot.upper + tol), f
+
+
+def test_the_committed_plants_keep_each_mesh_once():
+    """Rule: the torque scenarios' plants read their meshes from one store beside them
+    (``results/sim/meshes``), each file once and named by its content, and every mesh a
+    plant names is there."""
+    import hashlib
+    import re
+
+    store = RESULTS / "meshes"
+    digests = [hashlib.sha256(p.read_bytes()).hexdigest() for p in store.iterdir()]
+    assert len(set(digests)) == len(digests)
+    for p, dig in zip(store.iterdir(), digests, strict=True):
+        assert p.stem.endswith(dig[:12]), p.name
+    for scene in RESULTS.glob("*/plant/*_scene.xml"):
+        assert not (scene.parent / "meshes").exists(), scene.parent
+        text = scene.read_text()
+        assert 'meshdir="../../meshes"' in text, scene
+        for name in re.findall(r'file="([^"]+)"', text):
+            assert (store / name).is_file(), (scene, name)

@@ -404,3 +404,27 @@ def test_compiled_redundant_loop_equals_the_general_loop(design):
     for k in ("q", "dq", "tau", "x", "f_contact", "tau_null", "depth"):
         u, v = getattr(a, k), getattr(b, k)
         assert np.abs(u - v).max() <= 1e-9 * max(1.0, np.abs(v).max()), k
+
+
+def test_plants_beside_each_other_keep_each_mesh_once(design, tmp_path):
+    """Rule: two plants exported with one mesh store hold each mesh file once, named by its
+    content, both load in MuJoCo, and a stored file is never overwritten."""
+    import mujoco
+
+    d = design
+    store = tmp_path / "meshes"
+    a = export_design(d["robot"], d["patient"], d["rec"].p_s, d["configs"], tmp_path / "a" /
+                      "plant", mesh_store=store)
+    names = sorted(p.name for p in store.iterdir())
+    stamp = {p.name: p.stat().st_mtime_ns for p in store.iterdir()}
+    b = export_design(d["robot"], d["patient"], d["rec"].p_s, d["configs"], tmp_path / "b" /
+                      "plant", mesh_store=store)
+    assert sorted(p.name for p in store.iterdir()) == names  # the second adds none
+    assert {p.name: p.stat().st_mtime_ns for p in store.iterdir()} == stamp  # nor rewrites
+    assert not (tmp_path / "a" / "plant" / "meshes").exists()
+    assert not (tmp_path / "b" / "plant" / "meshes").exists()
+    for files in (a, b):
+        m = mujoco.MjModel.from_xml_path(str(files.mjcf))
+        assert m.nmesh >= len(names) // 2
+        assert "../../meshes/" in files.urdf.read_text()
+        ControllerModel(files.urdf, d["armature"])

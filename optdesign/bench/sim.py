@@ -90,7 +90,7 @@ def bench_robot(robot: str, repeats: int, quick: bool) -> dict:
     scenario = load_scenario(SCENARIOS[robot])
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        setup = Setup(scenario, Path(tmp))
+        setup = Setup(scenario, Path(tmp) / scenario.name)  # meshes: tmp/meshes
         setup_s = time.perf_counter() - t0
         case = scenario.cases[0]
         steps = setup.reference.steps

@@ -17,7 +17,9 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
                    "examination_ur5p1; 'admittance', the cooperative_* ones) or a "
                    "path to one")
     p.add_argument("--out", metavar="DIR",
-                   help="output folder (default results/sim/<scenario>)")
+                   help="output folder (default results/sim/<scenario>); a torque "
+                        "scenario keeps its plant's meshes in DIR/../meshes, shared by the "
+                        "scenarios beside it")
     p.add_argument("--force", action="store_true",
                    help="replace the results of an earlier run of the scenario in the folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

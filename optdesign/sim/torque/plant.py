@@ -25,12 +25,19 @@ export``; :class:`Plant` loads the MJCF. Plant settings, stated where a user see
   self-collision is the exact-mesh verification's (``optdesign collide``). Every contact
   MuJoCo finds is recorded (:attr:`Plant.contacts`).
 
+The mesh files of the plant are kept once for every scenario written beside it: with a
+``mesh_store`` (the runner's is ``<scenario folder>/../meshes``) :func:`share_meshes` moves
+them there under names that carry their content's hash, so a file of that name always
+holds those bytes: one is written only when absent, none is ever overwritten or removed.
+
 The step is split (``mj_step1`` → skin force and motor torques → ``mj_step2``), so the skin
 force is computed from the same state the integrator starts from.
 """
 
 from __future__ import annotations
 
+import hashlib
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -60,8 +67,12 @@ class DesignFiles:
 
 
 def export_design(robot, patient, p_s: np.ndarray, keyframes: dict[str, np.ndarray],
-                  out_dir: str | Path) -> DesignFiles:
-    """Write ``<robot>.urdf``, ``<robot>_scene.xml`` and ``meshes/`` into ``out_dir``."""
+                  out_dir: str | Path, mesh_store: str | Path | None = None) -> DesignFiles:
+    """Write ``<robot>.urdf`` and ``<robot>_scene.xml`` into ``out_dir``, with the meshes.
+
+    The meshes go into ``out_dir/meshes``, or with ``mesh_store`` into that shared folder
+    (:func:`share_meshes`).
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     meshes = out / "meshes"
@@ -69,7 +80,51 @@ def export_design(robot, patient, p_s: np.ndarray, keyframes: dict[str, np.ndarr
     urdf.write_text(robot_urdf(robot, mesh_dir=meshes))
     mjcf = out / f"{robot.name}_scene.xml"
     mjcf.write_text(scene_mjcf(robot, patient, p_s, keyframes, meshes))
-    return DesignFiles(urdf, mjcf)
+    files = DesignFiles(urdf, mjcf)
+    if mesh_store is not None:
+        share_meshes(files, meshes, Path(mesh_store))
+    return files
+
+
+def stored_mesh_name(path: Path) -> str:
+    """``<stem>-<first 12 hex digits of its SHA-256><suffix>``: the name in a mesh store."""
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:12]
+    return f"{path.stem}-{digest}{path.suffix}"
+
+
+def share_meshes(files: DesignFiles, meshes: Path, store: Path) -> dict[str, str]:
+    """Move the files of ``meshes`` into ``store``, named by content; point both files there.
+
+    A file already in the store under its name holds the same bytes (the name is its
+    hash), so it is kept and the copy dropped. The URDF's ``filename="meshes/<name>"`` and
+    the MJCF's ``meshdir``/``file`` are rewritten to the store's relative path.
+
+    Returns:
+        ``{original name: stored name}``.
+    """
+    import os
+
+    store.mkdir(parents=True, exist_ok=True)
+    renamed = {}
+    for f in sorted(meshes.iterdir()):
+        name = stored_mesh_name(f)
+        target = store / name
+        if target.exists():
+            f.unlink()
+        else:
+            f.replace(target)
+        renamed[f.name] = name
+    meshes.rmdir()
+    rel = Path(os.path.relpath(store.resolve(), files.urdf.parent.resolve())).as_posix()
+    urdf = files.urdf.read_text()
+    for old, new in renamed.items():
+        urdf = urdf.replace(f'filename="meshes/{old}"', f'filename="{rel}/{new}"')
+    files.urdf.write_text(urdf)
+    xml = files.mjcf.read_text().replace('meshdir="meshes"', f'meshdir="{rel}"', 1)
+    xml = re.sub(r'file="([^"]+)"', lambda m: f'file="{renamed.get(m.group(1), m.group(1))}"',
+                 xml)
+    files.mjcf.write_text(xml)
+    return renamed
 
 
 class Plant:

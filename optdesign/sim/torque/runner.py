@@ -6,7 +6,8 @@ mounted on the linear axis of ``robots/panda_axis.toml`` with the axis at the mi
 stroke (q₀ = 0, where the axis chain equals the Panda's); a record of another robot (the UR5,
 the UR5+1) is simulated as it is, the null space of the fully redundant mode then being that
 of its own chain (empty for six joints). The plant and the controller's model are exported
-into ``OUT/plant/`` (:func:`.plant.export_design`). Per kind (``line`` and ``self_rotation``
+into ``OUT/plant/``, their meshes into the store beside it, ``OUT/../meshes``
+(:func:`.plant.export_design`). Per kind (``line`` and ``self_rotation``
 are paper 000's and need the Panda on its axis):
 
 * ``line``: the start configuration solves the Panda's IK (``optdesign.ik``) for the start
@@ -50,6 +51,10 @@ from optdesign.sim.torque.simulate import run as simulate
 from optdesign.sim.torque.skin import Chest
 from optdesign.sim.trajectory import case_file, write_trajectory
 
+#: The folder beside every scenario's folder that keeps the plants' meshes once
+#: (:func:`.plant.share_meshes`).
+MESH_STORE = "meshes"
+
 #: Records simulated on the linear axis (``robot = "panda_axis"``).
 AXIS_RECORDS = ("panda", "panda_axis")
 
@@ -74,7 +79,7 @@ class Setup:
         if sc.kind == "examination":
             self.collisions = self._check_examination()
         files = export_design(self.robot, self.patient, rec.p_s, self.configurations,
-                              out_dir / "plant")
+                              out_dir / "plant", mesh_store=Path(out_dir).parent / MESH_STORE)
         self.files = files
         dyn = self.robot.spec.extra.get("dynamics", {})
         self.armature = dyn.get("armature")

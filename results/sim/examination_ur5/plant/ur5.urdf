@@ -10,13 +10,13 @@
     <visual>
       <origin xyz="0 0 0" rpy="0 0 -3.1415926535895866" />
       <geometry>
-        <mesh filename="meshes/base.stl" />
+        <mesh filename="../../meshes/base-c7af57d109de.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 -3.1415926535895866" />
       <geometry>
-        <mesh filename="meshes/base.stl" />
+        <mesh filename="../../meshes/base-c7af57d109de.stl" />
       </geometry>
     </collision>
   </link>
@@ -29,13 +29,13 @@
     <visual>
       <origin xyz="0 0 0.089159000000000002" rpy="0 0 -3.1415926535895866" />
       <geometry>
-        <mesh filename="meshes/shoulder.stl" />
+        <mesh filename="../../meshes/shoulder-1d62e23a8c3f.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 0 0.089159000000000002" rpy="0 0 -3.1415926535895866" />
       <geometry>
-        <mesh filename="meshes/shoulder.stl" />
+        <mesh filename="../../meshes/shoulder-1d62e23a8c3f.stl" />
       </geometry>
     </collision>
   </link>
@@ -48,13 +48,13 @@
     <visual>
       <origin xyz="2.809691910092263e-14 -0.00034100000000000796 0.13585" rpy="1.5707963267946896 0 -1.5707963267997933" />
       <geometry>
-        <mesh filename="meshes/upperarm.stl" />
+        <mesh filename="../../meshes/upperarm-55c11ac0ad1e.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="2.809691910092263e-14 -0.00034100000000000796 0.13585" rpy="1.5707963267946896 0 -1.5707963267997933" />
       <geometry>
-        <mesh filename="meshes/upperarm.stl" />
+        <mesh filename="../../meshes/upperarm-55c11ac0ad1e.stl" />
       </geometry>
     </collision>
   </link>
@@ -67,13 +67,13 @@
     <visual>
       <origin xyz="3.3306690738754696e-15 -0.00034099999791892266 0.016150000000087896" rpy="1.5707963267946896 0 -1.5707963267997933" />
       <geometry>
-        <mesh filename="meshes/forearm.stl" />
+        <mesh filename="../../meshes/forearm-8e79aa80a532.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="3.3306690738754696e-15 -0.00034099999791892266 0.016150000000087896" rpy="1.5707963267946896 0 -1.5707963267997933" />
       <geometry>
-        <mesh filename="meshes/forearm.stl" />
+        <mesh filename="../../meshes/forearm-8e79aa80a532.stl" />
       </geometry>
     </collision>
   </link>
@@ -86,13 +86,13 @@
     <visual>
       <origin xyz="-4.9999999996774847e-05 -0.00034099999599822295 0.016150000000169022" rpy="1.5707963267948966 2.0650148258027912e-13 -9.7930552556135808e-12" />
       <geometry>
-        <mesh filename="meshes/wrist1.stl" />
+        <mesh filename="../../meshes/wrist1-0a1fd1215014.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="-4.9999999996774847e-05 -0.00034099999599822295 0.016150000000169022" rpy="1.5707963267948966 2.0650148258027912e-13 -9.7930552556135808e-12" />
       <geometry>
-        <mesh filename="meshes/wrist1.stl" />
+        <mesh filename="../../meshes/wrist1-0a1fd1215014.stl" />
       </geometry>
     </collision>
   </link>
@@ -105,13 +105,13 @@
     <visual>
       <origin xyz="-4.9999999977567988e-05 5.0000000169025949e-05 0.00034099999599822295" rpy="0 -9.7930552556135808e-12 -2.0694557179012918e-13" />
       <geometry>
-        <mesh filename="meshes/wrist2.stl" />
+        <mesh filename="../../meshes/wrist2-c1d9f7843366.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="-4.9999999977567988e-05 5.0000000169025949e-05 0.00034099999599822295" rpy="0 -9.7930552556135808e-12 -2.0694557179012918e-13" />
       <geometry>
-        <mesh filename="meshes/wrist2.stl" />
+        <mesh filename="../../meshes/wrist2-c1d9f7843366.stl" />
       </geometry>
     </collision>
   </link>
@@ -124,13 +124,13 @@
     <visual>
       <origin xyz="-5.0000000904493191e-05 -0.00039099999599821744 5.0000000169012071e-05" rpy="1.5707963267948966 2.0650148258027912e-13 -9.7930552556135808e-12" />
       <geometry>
-        <mesh filename="meshes/wrist3.stl" />
+        <mesh filename="../../meshes/wrist3-cf7220397b56.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="-5.0000000904493191e-05 -0.00039099999599821744 5.0000000169012071e-05" rpy="1.5707963267948966 2.0650148258027912e-13 -9.7930552556135808e-12" />
       <geometry>
-        <mesh filename="meshes/wrist3.stl" />
+        <mesh filename="../../meshes/wrist3-cf7220397b56.stl" />
       </geometry>
     </collision>
   </link>

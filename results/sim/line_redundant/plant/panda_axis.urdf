@@ -11,13 +11,13 @@
     <visual>
       <origin xyz="0 0 0" rpy="1.5707963267948966 -0 0" />
       <geometry>
-        <mesh filename="meshes/link0.stl" />
+        <mesh filename="../../meshes/link0-dfc6d94330de.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="1.5707963267948966 -0 0" />
       <geometry>
-        <mesh filename="meshes/link0.stl" />
+        <mesh filename="../../meshes/link0-dfc6d94330de.stl" />
       </geometry>
     </collision>
   </link>
@@ -30,13 +30,13 @@
     <visual>
       <origin xyz="0 0 0.33300000000000002" rpy="0 -0 0" />
       <geometry>
-        <mesh filename="meshes/link1.stl" />
+        <mesh filename="../../meshes/link1-e41a39a94108.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 0 0.33300000000000002" rpy="0 -0 0" />
       <geometry>
-        <mesh filename="meshes/link1.stl" />
+        <mesh filename="../../meshes/link1-e41a39a94108.stl" />
       </geometry>
     </collision>
   </link>
@@ -49,13 +49,13 @@
     <visual>
       <origin xyz="0 0 0" rpy="1.6081226496766364e-16 -0 0" />
       <geometry>
-        <mesh filename="meshes/link2.stl" />
+        <mesh filename="../../meshes/link2-370f7605a0fa.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="1.6081226496766364e-16 -0 0" />
       <geometry>
-        <mesh filename="meshes/link2.stl" />
+        <mesh filename="../../meshes/link2-370f7605a0fa.stl" />
       </geometry>
     </collision>
   </link>
@@ -68,13 +68,13 @@
     <visual>
       <origin xyz="0 -7.0166095156309894e-17 0.316" rpy="0 -0 0" />
       <geometry>
-        <mesh filename="meshes/link3.stl" />
+        <mesh filename="../../meshes/link3-0a8d638b9349.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 -7.0166095156309894e-17 0.316" rpy="0 -0 0" />
       <geometry>
-        <mesh filename="meshes/link3.stl" />
+        <mesh filename="../../meshes/link3-0a8d638b9349.stl" />
       </geometry>
     </collision>
   </link>
@@ -87,13 +87,13 @@
     <visual>
       <origin xyz="0 0 7.0166095156309906e-17" rpy="-1.6081226496766364e-16 -0 0" />
       <geometry>
-        <mesh filename="meshes/link4.stl" />
+        <mesh filename="../../meshes/link4-0180ebb5772e.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 0 7.0166095156309906e-17" rpy="-1.6081226496766364e-16 -0 0" />
       <geometry>
-        <mesh filename="meshes/link4.stl" />
+        <mesh filename="../../meshes/link4-0180ebb5772e.stl" />
       </geometry>
     </collision>
   </link>
@@ -106,13 +106,13 @@
     <visual>
       <origin xyz="0 1.509903313490213e-17 0.3839999999999999" rpy="0 -0 0" />
       <geometry>
-        <mesh filename="meshes/link5.stl" />
+        <mesh filename="../../meshes/link5-dd17e688c787.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 1.509903313490213e-17 0.3839999999999999" rpy="0 -0 0" />
       <geometry>
-        <mesh filename="meshes/link5.stl" />
+        <mesh filename="../../meshes/link5-dd17e688c787.stl" />
       </geometry>
     </collision>
   </link>
@@ -125,13 +125,13 @@
     <visual>
       <origin xyz="0 0 -1.509903313490213e-17" rpy="-1.6081226496766364e-16 -0 0" />
       <geometry>
-        <mesh filename="meshes/link6.stl" />
+        <mesh filename="../../meshes/link6-20b768e99a0e.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 0 -1.509903313490213e-17" rpy="-1.6081226496766364e-16 -0 0" />
       <geometry>
-        <mesh filename="meshes/link6.stl" />
+        <mesh filename="../../meshes/link6-20b768e99a0e.stl" />
       </geometry>
     </collision>
   </link>
@@ -144,13 +144,13 @@
     <visual>
       <origin xyz="0 -1.5099033134902142e-17 0" rpy="-3.2162452993532727e-16 -0 0" />
       <geometry>
-        <mesh filename="meshes/link7.stl" />
+        <mesh filename="../../meshes/link7-92ac6afcf757.stl" />
       </geometry>
     </visual>
     <collision>
       <origin xyz="0 -1.5099033134902142e-17 0" rpy="-3.2162452993532727e-16 -0 0" />
       <geometry>
-        <mesh filename="meshes/link7.stl" />
+        <mesh filename="../../meshes/link7-92ac6afcf757.stl" />
       </geometry>
     </collision>
   </link>
