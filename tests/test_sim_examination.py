@@ -14,7 +14,7 @@ from optdesign.patient import load_patient
 from optdesign.results_format import read_design_record
 from optdesign.robots import load_robot
 from optdesign.sim.scenario import load_scenario
-from optdesign.sim.torque.claims import press_metrics
+from optdesign.sim.torque.claims import pairs_during, press_metrics
 from optdesign.sim.torque.controller import Controller, ForceLoop, Gains
 from optdesign.sim.torque.model import ControllerModel
 from optdesign.sim.torque.plant import Plant, export_design
@@ -137,6 +137,23 @@ def test_a_link_posed_inside_the_chest_is_reported_and_the_targets_have_none(ur5
     pair, e = next(iter(plant.contacts.items()))
     assert "world/chest" in pair and "G/" not in pair and "probe_tip/" not in pair
     assert e["steps"] == 1 and e["deepest_m"] > 0
+    t0 = plant.time
+    for _ in range(3):  # held there: one run of steps in contact, then a new one
+        plant.step(np.zeros(model.nq))
+    spans = plant.contacts[pair]["spans_s"]
+    assert len(spans) == 1 and spans[0][1] > spans[0][0], spans
+    assert pairs_during(plant.contacts, t0 + 10.0, t0 + 20.0) == {}
+    assert pair in pairs_during(plant.contacts, 0.0, t0 + 1.0)
+
+
+def test_contacts_are_attributed_to_the_presses_they_overlap():
+    """Rule: a pair's seconds in a press are the overlap of its spans with the press; a pair
+    whose spans miss the press is not listed."""
+    contacts = {"a – chest": {"spans_s": [[1.0, 2.0], [5.0, 5.5]]},
+                "b – chest": {"spans_s": [[8.0, 9.0]]}}
+    assert pairs_during(contacts, 1.5, 5.2) == {"a – chest": 0.7}
+    assert pairs_during(contacts, 2.5, 4.0) == {}
+    assert pairs_during(contacts, 0.0, 10.0) == {"a – chest": 1.5, "b – chest": 1.0}
 
 
 def _scenario_copy(tmp_path, **replace):

@@ -303,6 +303,31 @@ def press_metrics(push: np.ndarray, dt: float, f_d: float, touch: float, band: f
     return out
 
 
+def pairs_during(contacts: dict, t0: float, t1: float) -> dict[str, float]:
+    """``{pair: seconds in contact within [t0, t1]}`` from :attr:`Plant.contacts`' spans."""
+    out = {}
+    for pair, c in contacts.items():
+        s = sum(max(0.0, min(b, t1) - max(a, t0)) for a, b in c.get("spans_s", ()))
+        if s > 0 or any(t0 <= a <= t1 for a, _ in c.get("spans_s", ())):
+            out[pair] = round(float(s), 3)
+    return out
+
+
+def target_clearances(collisions: dict | None, window: str) -> dict:
+    """The window's target as ``optdesign collide`` verified it: tilt and clearances.
+
+    ``probe_tilt_deg`` (the probe axis from the skin's normal), ``bracket_clearance_mm``
+    and ``arm_clearance_mm`` (FCL, bracket and links to the chest at the target
+    configuration, before the press); empty without a verification.
+    """
+    for c in (collisions or {}).get("configurations", ()):
+        if c.get("name") == window:
+            return {"probe_tilt_deg": round(math.degrees(c["probe_tilt"]), 1),
+                    "bracket_clearance_mm": round(1e3 * c["bracket_clearance"], 1),
+                    "arm_clearance_mm": round(1e3 * c["arm_clearance"], 1)}
+    return {}
+
+
 def _examination(setup, runs) -> dict:
     model, sc = setup.model, setup.scenario
     r = sc.reference
@@ -320,6 +345,8 @@ def _examination(setup, runs) -> dict:
             hit = np.flatnonzero(tr.link_contacts[a:b + 1] > 0)
             m["link_contact_steps"] = int(len(hit))
             m["push_at_first_link_contact_N"] = float(push[a + hit[0]]) if len(hit) else None
+            m["link_contact_pairs"] = pairs_during(tr.contacts or {}, a * dt, b * dt)
+        m.update(target_clearances(setup.collisions, w))
         m["accepted"] = bool(not m.get("link_contact_steps")
                              and m["settling_time_s"] is not None
                              and m["settling_time_s"] <= r["reach_time"]
@@ -332,7 +359,8 @@ def _examination(setup, runs) -> dict:
     cos = np.clip((np.einsum("nij,nij->n", Rd, Ra) - 1) / 2, -1.0, 1.0)
     ang = np.degrees(np.arccos(cos))
     peak = _peak_torque(tr, model.effort)
-    contacts = tr.contacts or {}
+    contacts = {k: {f: v for f, v in c.items() if f != "spans_s"}
+                for k, c in (tr.contacts or {}).items()}  # the spans are per window above
     n_contacts = int(sum(c["steps"] for c in contacts.values()))
     touched = [w["window"] for w in windows if w.get("link_contact_steps")]
     m = {"windows": windows,
@@ -341,6 +369,7 @@ def _examination(setup, runs) -> dict:
          "orientation_error_max_deg": float(ang[moving].max()),
          "orientation_error_rms_deg": float(np.sqrt((ang[moving] ** 2).mean())),
          "peak_torque_fraction": peak, "legs": setup.info.get("legs"),
+         "skin_depth_at_force_mm": 1e3 * r["force"] / sc.skin.stiffness,
          "link_contacts": {"simulated": bool(sc.link_contacts), "steps": n_contacts,
                            "pairs": contacts}}
     held = all(abs(w["push_mean_N"] - r["force"]) <= 1.0 for w in windows)

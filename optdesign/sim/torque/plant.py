@@ -192,23 +192,30 @@ class Plant:
         """
         c = self.data.contact
         seen = set()
+        gap = 1.5 * float(self.model.opt.timestep)
         for a, b, dist in zip(c.geom1.tolist(), c.geom2.tolist(), c.dist.tolist(),
                               strict=True):
             key = (a, b) if a < b else (b, a)
             e = self._raw_contacts.get(key)
             if e is None:
-                self._raw_contacts[key] = e = [0, t, 0.0]
+                self._raw_contacts[key] = e = [0, t, 0.0, []]
             if key not in seen:
                 e[0] += 1
                 seen.add(key)
+                spans = e[3]
+                if spans and t - spans[-1][1] <= gap:
+                    spans[-1][1] = t
+                else:
+                    spans.append([t, t])
             e[2] = max(e[2], -dist)
 
     @property
     def contacts(self) -> dict:
         """MuJoCo's contacts so far, by named pair.
 
-        ``{"body/geom – body/geom": {"steps", "first_t", "deepest_m"}}``; ``steps`` is the
-        number of steps with the pair in contact.
+        ``{"body/geom – body/geom": {"steps", "first_t", "deepest_m", "spans_s"}}``;
+        ``steps`` is the number of steps with the pair in contact, ``spans_s`` the
+        ``[first, last]`` time of each run of consecutive steps in contact.
         """
         m = self.model
 
@@ -216,8 +223,8 @@ class Plant:
             return f"{m.body(int(m.geom_bodyid[g])).name}/{m.geom(g).name or f'geom {g}'}"
 
         return {" – ".join(sorted((label(a), label(b)))): {
-            "steps": n, "first_t": t, "deepest_m": deep}
-            for (a, b), (n, t, deep) in self._raw_contacts.items()}
+            "steps": n, "first_t": t, "deepest_m": deep, "spans_s": [list(x) for x in spans]}
+            for (a, b), (n, t, deep, spans) in self._raw_contacts.items()}
 
     @property
     def time(self) -> float:

@@ -31,6 +31,31 @@ def _gains(g: dict) -> list[str]:
     return out + [f"| {k} | {_fmt(p)} | {_fmt(o)} |" for k, p, o in rows]
 
 
+def _windows(name: str, m: dict) -> list[str]:
+    """The examination's presses, one row per window, with the target's clearances."""
+    depth = m.get("skin_depth_at_force_mm")
+    lines = [f"### `{name}`: the presses", "",
+             "Tilt and clearances are the target configuration's as `optdesign collide` "
+             "verified it (FCL, before the press). Pressed with the full force the probe "
+             f"sinks {depth:.0f} mm into the skin along its axis, so a bracket closer to the "
+             "chest than that at the target meets it during the press." if depth else "", "",
+             "| window | probe tilt [°] | bracket clearance [mm] | arm clearance [mm] | "
+             "settling [s] | push, last 1 s [N] | push at first contact [N] | "
+             "contacts in the press [s] | accepted |", "|---|---|---|---|---|---|---|---|---|"]
+    for w in m["windows"]:
+        pairs = ", ".join(f"{p} ({t:g})" for p, t in (w.get("link_contact_pairs") or {}).items())
+        first = w.get("push_at_first_link_contact_N")
+        settle = w["settling_time_s"]
+        lines.append(
+            f"| {w['window']} | {_fmt(w.get('probe_tilt_deg', '–'))} | "
+            f"{_fmt(w.get('bracket_clearance_mm', '–'))} | "
+            f"{_fmt(w.get('arm_clearance_mm', '–'))} | "
+            f"{'–' if settle is None else f'{settle:.2f}'} | "
+            f"{w['push_mean_N']:.2f} | {'–' if first is None else f'{first:.1f}'} | "
+            f"{pairs or 'none'} | {'yes' if w['accepted'] else 'no'} |")
+    return lines + [""]
+
+
 def write_report(out: Path, metrics: dict, figures: list[str]) -> Path:
     """Write ``out/report.md`` from ``metrics`` (as in ``metrics.json``)."""
     sc = metrics["scenario"]
@@ -47,6 +72,8 @@ def write_report(out: Path, metrics: dict, figures: list[str]) -> Path:
         lines += _gains(metrics["gains"])
     lines += ["", "## Cases", ""]
     for name, m in metrics["cases"].items():
+        if m.get("windows"):
+            lines += _windows(name, m)
         short = {k: v for k, v in m.items() if k not in ("manipulability",)}
         lines += [f"### `{name}`", "", "```json", json.dumps(short, indent=1, default=str),
                   "```", ""]
