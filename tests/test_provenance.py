@@ -28,8 +28,11 @@ def test_provenance_records_the_commit_the_tree_state_and_the_source_fingerprint
     assert pkg["tree_clean"] == (_git("status", "--porcelain", "--untracked-files=no") == "")
     assert pkg["source_fingerprint"] == checkpoint_fingerprint()
     assert len(pkg["source_fingerprint"]) == 64
-    pytest.importorskip("setuptools_scm")
-    assert f"g{pkg['commit'][:7]}" in pkg["optdesign"] or "+" not in pkg["optdesign"]
+    # setuptools-scm is a dependency, so the version is the checkout's, not the install's
+    # (an editable install's metadata keeps the commit it was installed at)
+    # (at a tagged commit with a clean tree the version is the tag's, without a hash)
+    assert f"g{pkg['commit'][:7]}" in pkg["optdesign"] or "+" not in pkg["optdesign"], \
+        pkg["optdesign"]
 
 
 def test_a_tree_without_git_records_no_commit_and_the_installed_or_fallback_version(
