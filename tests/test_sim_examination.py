@@ -231,3 +231,29 @@ def test_examination_scenarios_load_with_their_robots_gains():
         sc = load_scenario(name)
         assert len(sc.K_p_null) == n, name
         assert sc.force["law"] == "explicit" and sc.link_contacts
+
+
+def test_the_record_s_own_robot_file_is_the_chain_simulated(tmp_path):
+    """Rule: a record whose robot file is not the shipped one of its name (a project's
+    robot, a results folder's copy) is simulated with that file's chain, not the shipped
+    file's: here a copy holding the probe 60 mm from G instead of 40 mm."""
+    import json
+
+    from optdesign.config import REPO_ROOT
+    from optdesign.sim.torque.runner import Setup
+
+    folder = tmp_path / "study"
+    (folder / "robots").mkdir(parents=True)
+    text = (REPO_ROOT / "robots" / "ur5.toml").read_text()
+    assert "contact_offset = 0.04" in text
+    (folder / "robots" / "ur5.toml").write_text(
+        text.replace("contact_offset = 0.04", "contact_offset = 0.06"))
+    rec = json.loads((FIXTURE_RESULTS / "filippeschi2021" / "ur5.json").read_text())
+    rec["robot_file"] = "robots/ur5.toml"
+    (folder / "ur5.json").write_text(json.dumps(rec))
+    p = _scenario_copy(tmp_path, **{'record = "results/filippeschi2021/ur5.json"':
+                                    f'record = "{folder / "ur5.json"}"',
+                                    "require_buildable = true": "require_buildable = false"})
+    setup = Setup(load_scenario(p), tmp_path / "out")
+    assert setup.robot.spec.tool.contact_offset == 0.06
+    assert setup.arm is setup.robot

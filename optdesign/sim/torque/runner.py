@@ -68,8 +68,15 @@ class Setup:
         self.scenario, self.record = scenario, rec
         self.on_axis = rec.robot in AXIS_RECORDS
         self._check_robot()
-        self.robot = load_robot(sc.robot, rec.design)
-        self.arm = load_robot("panda", rec.design) if self.on_axis else self.robot
+        # the record's own chain (its robot file, which may not be the shipped one of that
+        # name); on the axis the Panda of the record rides the axis chain, whose tool must
+        # then be the record's
+        self.arm = load_robot(rec.chain, rec.design)
+        self.robot = load_robot(sc.robot, rec.design) if self.on_axis else self.arm
+        if self.on_axis and self.robot.spec.tool != self.arm.spec.tool:
+            raise ConfigError(sc.path, "robot", f"an axis chain holding the probe as the "
+                              f"record's robot does ({self.arm.spec.tool})",
+                              f"{sc.robot}: {self.robot.spec.tool}")
         self._check_gains()
         self.patient = load_patient(rec.patient)
         axis0 = [0.0] if rec.robot == "panda" else []
