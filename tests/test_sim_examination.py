@@ -257,3 +257,30 @@ def test_the_record_s_own_robot_file_is_the_chain_simulated(tmp_path):
     setup = Setup(load_scenario(p), tmp_path / "out")
     assert setup.robot.spec.tool.contact_offset == 0.06
     assert setup.arm is setup.robot
+
+
+def test_a_panda_record_runs_on_its_fixed_base_or_on_the_axis_as_the_scenario_names(tmp_path):
+    """Rule: a Panda record is mounted on the linear axis only with ``robot = "panda_axis"``;
+    with ``robot = "panda"`` it is its own seven-joint chain (no axis column), and any
+    other chain name is refused naming the key ``robot``."""
+    from optdesign.config import REPO_ROOT
+    from optdesign.sim.torque.runner import Setup
+
+    src = (REPO_ROOT / "studies" / "sim" / "examination.toml").read_text()
+    record = FIXTURE_RESULTS / "filippeschi2021" / "panda.json"
+    src = src.replace('record = "results/filippeschi2021/panda.json"', f'record = "{record}"')
+    fixed = (src.replace('robot = "panda_axis"', 'robot = "panda"')
+             .replace("K_p_null = [100.0, 7.0,", "K_p_null = [7.0,")
+             .replace("K_d_null_factor = [26.0, 0.9,", "K_d_null_factor = [0.9,"))
+    cases = {"axis": (src, True, 8), "fixed": (fixed, False, 7)}
+    for name, (text, on_axis, nq) in cases.items():
+        p = tmp_path / f"{name}.toml"
+        p.write_text(text)
+        setup = Setup(load_scenario(p), tmp_path / name / "out")
+        assert setup.on_axis is on_axis and setup.robot.nq == nq, name
+        assert all(len(q) == nq for q in setup.configurations.values()), name
+    p = tmp_path / "other.toml"
+    p.write_text(src.replace('robot = "panda_axis"', 'robot = "ur5"'))
+    with pytest.raises(ConfigError) as exc:
+        Setup(load_scenario(p), tmp_path / "other" / "out")
+    assert "'robot'" in str(exc.value)

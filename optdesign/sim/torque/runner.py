@@ -1,10 +1,11 @@
 """A torque scenario's run: set up the design, simulate every case, evaluate the claims.
 
 The design comes from a study's record (``record = "results/<study>/<robot>.json"``): the
-end-effector and the base placement ``p_s`` beside the patient. A record of the Panda is
-mounted on the linear axis of ``robots/panda_axis.toml`` with the axis at the middle of its
-stroke (q₀ = 0, where the axis chain equals the Panda's); a record of another robot (the UR5,
-the UR5+1) is simulated as it is, the null space of the fully redundant mode then being that
+end-effector and the base placement ``p_s`` beside the patient. A record of the Panda with
+``robot = "panda_axis"`` is mounted on the linear axis of ``robots/panda_axis.toml`` with the
+axis at the middle of its stroke (q₀ = 0, where the axis chain equals the Panda's); with
+``robot = "panda"``, and a record of another robot (the UR5, the UR5+1), it is simulated as
+it is, the null space of the fully redundant mode then being that
 of its own chain (empty for six joints). The plant and the controller's model are exported
 into ``OUT/plant/``, their meshes into the store beside it, ``OUT/../meshes``
 (:func:`.plant.export_design`). Per kind (``line`` and ``self_rotation``
@@ -55,7 +56,10 @@ from optdesign.sim.trajectory import case_file, write_trajectory
 #: (:func:`.plant.share_meshes`).
 MESH_STORE = "meshes"
 
-#: Records simulated on the linear axis (``robot = "panda_axis"``).
+#: The Panda on its linear axis (paper 000), the chain ``robot = "panda_axis"`` names.
+AXIS_CHAIN = "panda_axis"
+#: Records that may be simulated on the axis: a Panda record is mounted on it with
+#: ``robot = "panda_axis"``, or simulated on its fixed base with ``robot = "panda"``.
 AXIS_RECORDS = ("panda", "panda_axis")
 
 
@@ -66,12 +70,12 @@ class Setup:
         rec = read_design_record(scenario.record)
         sc = scenario
         self.scenario, self.record = scenario, rec
-        self.on_axis = rec.robot in AXIS_RECORDS
+        self.on_axis = rec.robot in AXIS_RECORDS and sc.robot == AXIS_CHAIN
         self._check_robot()
         # the record's own chain (its robot file, which may not be the shipped one of that
         # name); on the axis the Panda of the record rides the axis chain, whose tool must
         # then be the record's
-        self.arm = load_robot(rec.chain, rec.design)
+        self.arm = load_robot("panda" if rec.robot == AXIS_CHAIN else rec.chain, rec.design)
         self.robot = load_robot(sc.robot, rec.design) if self.on_axis else self.arm
         if self.on_axis and self.robot.spec.tool != self.arm.spec.tool:
             raise ConfigError(sc.path, "robot", f"an axis chain holding the probe as the "
@@ -79,7 +83,7 @@ class Setup:
                               f"{sc.robot}: {self.robot.spec.tool}")
         self._check_gains()
         self.patient = load_patient(rec.patient)
-        axis0 = [0.0] if rec.robot == "panda" else []
+        axis0 = [0.0] if self.on_axis and rec.robot == "panda" else []
         self.configurations = {n: np.r_[axis0, q] for n, q in zip(rec.names, rec.q, strict=True)
                                if np.isfinite(q).all()}
         self.collisions = None
@@ -100,10 +104,12 @@ class Setup:
 
     def _check_robot(self) -> None:
         sc, rec = self.scenario, self.record
-        want = "panda_axis" if self.on_axis else rec.robot
-        if sc.robot != want:
-            raise ConfigError(sc.path, "robot", f"{want!r}, the chain of the record's robot "
-                              f"{rec.robot!r} ({repo_relative(sc.record)})", repr(sc.robot))
+        want = ([AXIS_CHAIN, rec.robot] if rec.robot == "panda"
+                else [AXIS_CHAIN] if rec.robot in AXIS_RECORDS else [rec.robot])
+        if sc.robot not in want:
+            raise ConfigError(sc.path, "robot", f"{' or '.join(map(repr, want))}, the chain of "
+                              f"the record's robot {rec.robot!r} ({repo_relative(sc.record)})",
+                              repr(sc.robot))
         if not self.on_axis and sc.kind != "examination":
             raise ConfigError(sc.path, "kind", 'a kind for this robot ("examination"; line '
                               "and self_rotation are paper 000's, of the Panda on its axis)",
