@@ -13,6 +13,26 @@ ROBOTS = ["ur5", "ur5p1", "panda", "panda_axis", "pa10"]
 FIXTURE_RESULTS = Path(__file__).resolve().parent / "fixtures" / "results"
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _robot_variants_in_a_temporary_folder(tmp_path_factory):
+    """Robot variants are written to a temporary folder.
+
+    The robot files a study's ``[robot.<name>]`` table makes go there, not into the user's
+    cache (``optdesign.robots.variants``).
+    """
+    import os
+
+    from optdesign.robots.variants import ROOT_VARIABLE
+
+    old = os.environ.get(ROOT_VARIABLE)
+    os.environ[ROOT_VARIABLE] = str(tmp_path_factory.mktemp("optdesign-cache"))
+    yield
+    if old is None:
+        os.environ.pop(ROOT_VARIABLE, None)
+    else:
+        os.environ[ROOT_VARIABLE] = old
+
+
 @pytest.fixture
 def rng():
     """A seeded generator (seed 20210101), so every test is repeatable."""

@@ -168,9 +168,12 @@ def test_shipped_results_stay_inside_the_joint_limits(path):
 
 
 def test_the_committed_plants_keep_each_mesh_once():
-    """Rule: the torque scenarios' plants read their meshes from one store beside them
+    """The committed plants keep each mesh once.
+
+    Rule: the torque scenarios' plants read their meshes from one store beside them
     (``results/sim/meshes``), each file once and named by its content, and every mesh a
-    plant names is there."""
+    plant names is there.
+    """
     import hashlib
     import re
 

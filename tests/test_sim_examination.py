@@ -147,8 +147,11 @@ def test_a_link_posed_inside_the_chest_is_reported_and_the_targets_have_none(ur5
 
 
 def test_contacts_are_attributed_to_the_presses_they_overlap():
-    """Rule: a pair's seconds in a press are the overlap of its spans with the press; a pair
-    whose spans miss the press is not listed."""
+    """Contacts are attributed to the presses they overlap.
+
+    Rule: a pair's seconds in a press are the overlap of its spans with the press; a pair
+    whose spans miss the press is not listed.
+    """
     contacts = {"a – chest": {"spans_s": [[1.0, 2.0], [5.0, 5.5]]},
                 "b – chest": {"spans_s": [[8.0, 9.0]]}}
     assert pairs_during(contacts, 1.5, 5.2) == {"a – chest": 0.7}
@@ -234,9 +237,12 @@ def test_examination_scenarios_load_with_their_robots_gains():
 
 
 def test_the_record_s_own_robot_file_is_the_chain_simulated(tmp_path):
-    """Rule: a record whose robot file is not the shipped one of its name (a project's
-    robot, a results folder's copy) is simulated with that file's chain, not the shipped
-    file's: here a copy holding the probe 60 mm from G instead of 40 mm."""
+    """The record's own robot file is the chain simulated.
+
+    Rule: a record whose robot file is not the shipped one of its name (a project's robot,
+    a results folder's copy) is simulated with that file's chain, not the shipped file's:
+    here a copy holding the probe 60 mm from G instead of 40 mm.
+    """
     import json
 
     from optdesign.config import REPO_ROOT
@@ -260,9 +266,12 @@ def test_the_record_s_own_robot_file_is_the_chain_simulated(tmp_path):
 
 
 def test_a_panda_record_runs_on_its_fixed_base_or_on_the_axis_as_the_scenario_names(tmp_path):
-    """Rule: a Panda record is mounted on the linear axis only with ``robot = "panda_axis"``;
+    """A Panda record runs on its fixed base or on the axis, as the scenario names.
+
+    Rule: a Panda record is mounted on the linear axis only with ``robot = "panda_axis"``;
     with ``robot = "panda"`` it is its own seven-joint chain (no axis column), and any
-    other chain name is refused naming the key ``robot``."""
+    other chain name is refused naming the key ``robot``.
+    """
     from optdesign.config import REPO_ROOT
     from optdesign.sim.torque.runner import Setup
 

@@ -407,8 +407,11 @@ def test_compiled_redundant_loop_equals_the_general_loop(design):
 
 
 def test_plants_beside_each_other_keep_each_mesh_once(design, tmp_path):
-    """Rule: two plants exported with one mesh store hold each mesh file once, named by its
-    content, both load in MuJoCo, and a stored file is never overwritten."""
+    """Plants beside each other keep each mesh once.
+
+    Rule: two plants exported with one mesh store hold each mesh file once, named by its
+    content, both load in MuJoCo, and a stored file is never overwritten.
+    """
     import mujoco
 
     d = design

@@ -20,6 +20,7 @@ from optdesign.config import (
     Table,
     check_limits,
     is_shipped,
+    load_toml,
     project_dir,
     resolve_data_file,
 )
@@ -607,6 +608,45 @@ def _robust(t: Table, patient: str, methods: list) -> RobustSettings:
                                                       d.polish_iterations, minimum=1))
 
 
+def _robot_variants(root: Table, path: Path, robot_files: dict) -> dict[str, Path]:
+    """``[robot.<name>]``: each named robot's file with the table's entries laid over it.
+
+    Every entry must exist in the robot's file, and the changed file must pass the robot
+    loader; it is written once (:func:`optdesign.robots.variants.robot_variant`).
+
+    Raises:
+        ConfigError: A robot the study does not run, an entry its file lacks, or a value
+            the robot loader refuses (naming ``robot.<name>.<key>``).
+    """
+    from optdesign.robots.variants import flatten, has_entry, robot_variant
+
+    table = root.raw("robot", {})
+    if not isinstance(table, dict):
+        raise root.error("robot", "a table of robot names ([robot.<name>])", repr(table))
+    out = {}
+    for name, entries in table.items():
+        if name not in robot_files:
+            raise root.error(f"robot.{name}", f"a robot of the study {list(robot_files)}",
+                             repr(name))
+        if not isinstance(entries, dict) or not entries:
+            raise root.error(f"robot.{name}", "a table of the robot file's entries to change",
+                             repr(entries))
+        values = flatten(entries)
+        data = load_toml(robot_files[name])
+        for parts in values:
+            if not has_entry(data, parts):
+                raise root.error(f"robot.{name}.{'.'.join(parts)}",
+                                 f"an entry of {Path(robot_files[name]).name}", "no such entry")
+        file = robot_variant(Path(robot_files[name]), values, name)
+        try:
+            read_chain_spec(file)
+        except ConfigError as exc:
+            raise root.error(f"robot.{name}.{exc.key.replace('<root>', '')}", exc.expected,
+                             exc.found) from None
+        out[name] = file
+    return out
+
+
 def _is_name(entry: str) -> bool:
     """Whether a ``robots`` entry is a bare name (``ur5``), not a path to a robot file."""
     return not entry.endswith(".toml") and len(Path(entry).parts) == 1
@@ -669,6 +709,7 @@ def load_study(name_or_path: str | Path, budget: str | None = None,
                              f"{name!r} twice")
         robot_files[name] = file
     robots = list(robot_files)
+    robot_files.update(_robot_variants(root, path, robot_files))
     # the search stages, by name from the registry (optdesign.study.stages)
     methods = list(check_stage_names(root.raw("methods", ["nested"]), path, root.data))
     bt = root.table("bounds")

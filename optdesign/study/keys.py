@@ -28,6 +28,9 @@ TOP = declare("study", "", (
         "stage.", default=0),
     Key("output", "string", "Results folder (relative to the repository).",
         default="results/<name>"),
+    Key("robot", "table", "Entries of a robot's file changed for this study, e.g. "
+        "[robot.ur5.tool] contact_offset = 0.08 (optdesign.robots.variants): each must exist "
+        "in the file; the changed file travels with the results.", default={}),
     Key("bounds", "table", "Bounds of every optimisation variable (see [bounds])."),
     Key("index", "table", "Wrench weights, penalty and κ̃ overrides (see [index]).",
         default={}),

@@ -268,7 +268,7 @@ def markdown(records: dict[str, dict], command_line: str) -> str:
         lines.append("")
         runs = rec.get("runs") or []
         if len(runs) > 1:
-            lines += [f"Runs of the whole relaxation, each with its own seed (the table "
+            lines += ["Runs of the whole relaxation, each with its own seed (the table "
                       "above is the kept run's searches; whether a search reaches a buildable "
                       "design depends on its seed):", "",
                       "| seed | relaxation found | M | designs judged |", "|---|---|---|---|"]

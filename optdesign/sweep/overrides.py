@@ -13,7 +13,6 @@ data file. Keys must name existing entries (:func:`check_keys`).
 from __future__ import annotations
 
 import copy
-import os
 import shutil
 from pathlib import Path
 
@@ -231,20 +230,10 @@ def _write_robot(sweep, name: str, values: dict, robots_dir: Path) -> Path:
     """``robots_dir/<name>.toml``: the base robot file with the cell's values.
 
     A relative ``[urdf] file`` (relative to the robot file) is rewritten relative to the
-    copy, so that it still names the same URDF.
+    copy, so that it still names the same URDF (:func:`optdesign.robots.variants.
+    write_variant`).
     """
-    source, data = robot_base(sweep, name)
-    data = copy.deepcopy(data)
-    for parts, value in values.items():
-        _set(data, list(parts), value)
-    robots_dir.mkdir(parents=True, exist_ok=True)
-    urdf = data.get("urdf")
-    if isinstance(urdf, dict) and isinstance(urdf.get("file"), str):
-        from optdesign.robots.spec import EXAMPLE_ROBOT_DATA
+    from optdesign.robots.variants import write_variant
 
-        f = urdf["file"]
-        if not f.startswith(EXAMPLE_ROBOT_DATA) and not Path(f).is_absolute():
-            urdf["file"] = os.path.relpath((source.parent / f).resolve(), robots_dir.resolve())
-    out = robots_dir / f"{name}.toml"
-    out.write_text(tomli_w.dumps(data))
-    return out
+    source, _ = robot_base(sweep, name)
+    return write_variant(source, values, robots_dir, name)

@@ -1,0 +1,59 @@
+"""A study's ``[robot.<name>]`` table: a robot file with some entries changed."""
+
+import pytest
+
+from optdesign.config import REPO_ROOT
+from optdesign.errors import ConfigError
+from optdesign.robots import read_chain_spec
+from optdesign.study.config import load_study
+
+STUDY = '''base = "filippeschi2021_paper"
+name = "holder"
+robots = ["ur5", "ur5p1"]
+'''
+
+
+def _study(tmp_path, extra: str, name: str = "holder.toml"):
+    p = tmp_path / name
+    p.write_text(STUDY + extra)
+    return p
+
+
+def test_a_study_changes_an_entry_of_a_robot_file_and_only_that(tmp_path):
+    """A study changes an entry of a robot file, and only that.
+
+    Rule: with ``[robot.ur5.tool] contact_offset = 0.08`` the study's UR5 holds the probe
+    80 mm from G and is otherwise the shipped chain; the other robot is the shipped file;
+    the changed file is not shipped data (it travels with the results), and loading the
+    study again reads the same file without writing it again.
+    """
+    study = load_study(_study(tmp_path, "[robot.ur5.tool]\ncontact_offset = 0.08\n"))
+    shipped = read_chain_spec("ur5")
+    ours = read_chain_spec(study.robot_file("ur5"))
+    assert ours.tool.contact_offset == 0.08 and shipped.tool.contact_offset == 0.04
+    assert ours.joints == shipped.joints and ours.name == "ur5"
+    assert set(study.local_robots()) == {"ur5"}
+    assert read_chain_spec(study.robot_file("ur5p1")).path == (REPO_ROOT / "robots" /
+                                                              "ur5p1.toml")
+    f = study.robot_file("ur5")
+    stamp = f.stat().st_mtime_ns
+    assert load_study(_study(tmp_path, "[robot.ur5.tool]\ncontact_offset = 0.08\n",
+                             "again.toml")).robot_file("ur5") == f
+    assert f.stat().st_mtime_ns == stamp
+
+
+@pytest.mark.parametrize("extra, key", [
+    ("[robot.panda.tool]\ncontact_offset = 0.08\n", "robot.panda"),
+    ("[robot.ur5.tool]\ncontact_ofset = 0.08\n", "robot.ur5.tool.contact_ofset"),
+    ("[robot.ur5.tool]\ncontact_offset = -0.01\n", "robot.ur5.tool.contact_offset"),
+])
+def test_a_robot_entry_the_file_lacks_or_refuses_names_the_key(tmp_path, extra, key):
+    """A robot entry the file lacks or refuses names the key.
+
+    Rule (bad input): a robot the study does not run, an entry the robot file does not
+    have, and a value the robot loader refuses each raise ConfigError naming the study
+    file and ``robot.<name>.<key>``.
+    """
+    with pytest.raises(ConfigError) as exc:
+        load_study(_study(tmp_path, extra))
+    assert key in str(exc.value) and "holder.toml" in str(exc.value)
