@@ -26,6 +26,7 @@ are paper 000's and need the Panda on its axis):
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +34,7 @@ import numpy as np
 from optdesign.errors import ConfigError, InputError
 from optdesign.patient import load_patient
 from optdesign.results_format import read_design_record
-from optdesign.robots import load_robot
+from optdesign.robots import Robot, load_robot, read_chain_spec
 from optdesign.sim.families import Outcome
 from optdesign.sim.results import repo_relative
 from optdesign.sim.torque import claims as claims_mod
@@ -73,14 +74,14 @@ class Setup:
         self.on_axis = rec.robot in AXIS_RECORDS and sc.robot == AXIS_CHAIN
         self._check_robot()
         # the record's own chain (its robot file, which may not be the shipped one of that
-        # name); on the axis the Panda of the record rides the axis chain, whose tool must
-        # then be the record's
+        # name); on the axis the record's Panda rides the axis chain with its own tool
+        # (T_p and ‖GC‖: the end-effector the study designed)
         self.arm = load_robot("panda" if rec.robot == AXIS_CHAIN else rec.chain, rec.design)
-        self.robot = load_robot(sc.robot, rec.design) if self.on_axis else self.arm
-        if self.on_axis and self.robot.spec.tool != self.arm.spec.tool:
-            raise ConfigError(sc.path, "robot", f"an axis chain holding the probe as the "
-                              f"record's robot does ({self.arm.spec.tool})",
-                              f"{sc.robot}: {self.robot.spec.tool}")
+        if self.on_axis:
+            axis = read_chain_spec(sc.robot)
+            self.robot = Robot(replace(axis, tool=self.arm.spec.tool), rec.design)
+        else:
+            self.robot = self.arm
         self._check_gains()
         self.patient = load_patient(rec.patient)
         axis0 = [0.0] if self.on_axis and rec.robot == "panda" else []
