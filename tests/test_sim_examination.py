@@ -269,8 +269,9 @@ def test_a_panda_record_runs_on_its_fixed_base_or_on_the_axis_as_the_scenario_na
     """A Panda record runs on its fixed base or on the axis, as the scenario names.
 
     Rule: a Panda record is mounted on the linear axis only with ``robot = "panda_axis"``;
-    with ``robot = "panda"`` it is its own seven-joint chain (no axis column), and any
-    other chain name is refused naming the key ``robot``.
+    with ``robot = "panda"`` it is its own seven-joint chain (no axis column); on the axis
+    the chain holds the probe as the record's robot file does; any other chain name is
+    refused naming the key ``robot``.
     """
     from optdesign.config import REPO_ROOT
     from optdesign.sim.torque.runner import Setup
@@ -288,6 +289,25 @@ def test_a_panda_record_runs_on_its_fixed_base_or_on_the_axis_as_the_scenario_na
         setup = Setup(load_scenario(p), tmp_path / name / "out")
         assert setup.on_axis is on_axis and setup.robot.nq == nq, name
         assert all(len(q) == nq for q in setup.configurations.values()), name
+    # the record's end-effector rides the axis: a Panda record holding the probe 60 mm from
+    # G is simulated on the axis chain with that tool, not the axis file's 40 mm
+    import json
+
+    from optdesign.config import REPO_ROOT as root
+
+    own = tmp_path / "own"
+    (own / "robots").mkdir(parents=True)
+    text = (root / "robots" / "panda.toml").read_text()
+    (own / "robots" / "panda.toml").write_text(
+        text.replace("contact_offset = 0.04", "contact_offset = 0.06"))
+    rec = json.loads(record.read_text())
+    rec["robot_file"] = "robots/panda.toml"
+    (own / "panda.json").write_text(json.dumps(rec))
+    p = tmp_path / "own.toml"
+    p.write_text(src.replace(f'record = "{record}"', f'record = "{own / "panda.json"}"'))
+    setup = Setup(load_scenario(p), tmp_path / "own" / "out")
+    assert setup.on_axis and setup.robot.spec.tool.contact_offset == 0.06
+    assert setup.robot.spec.tool == setup.arm.spec.tool
     p = tmp_path / "other.toml"
     p.write_text(src.replace('robot = "panda_axis"', 'robot = "ur5"'))
     with pytest.raises(ConfigError) as exc:
