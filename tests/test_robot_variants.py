@@ -57,3 +57,21 @@ def test_a_robot_entry_the_file_lacks_or_refuses_names_the_key(tmp_path, extra, 
     with pytest.raises(ConfigError) as exc:
         load_study(_study(tmp_path, extra))
     assert key in str(exc.value) and "holder.toml" in str(exc.value)
+
+
+def test_a_base_study_s_robot_table_for_a_robot_not_run_is_left_out(tmp_path):
+    """A base study's robot table for a robot not run is left out.
+
+    Rule: a study inheriting the default (whose ``[robot.<name>]`` tables name the UR5, the
+    UR5+1 and the Panda) but running only the PA10 loads, with the PA10's shipped file;
+    its own table for a robot it does not run is still an error.
+    """
+    p = tmp_path / "pa.toml"
+    p.write_text('base = "filippeschi2021"\nname = "pa"\nrobots = ["pa10"]\n')
+    study = load_study(p)
+    assert study.robot_files["pa10"] == REPO_ROOT / "robots" / "pa10.toml"
+    p.write_text('base = "filippeschi2021"\nname = "pa"\nrobots = ["pa10"]\n'
+                 '[robot.ur5.tool]\ncontact_offset = 0.06\n')
+    with pytest.raises(ConfigError) as exc:
+        load_study(p)
+    assert "robot.ur5" in str(exc.value)

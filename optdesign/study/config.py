@@ -608,15 +608,18 @@ def _robust(t: Table, patient: str, methods: list) -> RobustSettings:
                                                       d.polish_iterations, minimum=1))
 
 
-def _robot_variants(root: Table, path: Path, robot_files: dict) -> dict[str, Path]:
+def _robot_variants(root: Table, path: Path, robot_files: dict, own: dict
+                    ) -> dict[str, Path]:
     """``[robot.<name>]``: each named robot's file with the table's entries laid over it.
 
     Every entry must exist in the robot's file, and the changed file must pass the robot
-    loader; it is written once (:func:`optdesign.robots.variants.robot_variant`).
+    loader; it is written once (:func:`optdesign.robots.variants.robot_variant`). A table
+    inherited from a base study for a robot this study does not run is left out (``own``,
+    the file's own keys, tells which are the file's).
 
     Raises:
-        ConfigError: A robot the study does not run, an entry its file lacks, or a value
-            the robot loader refuses (naming ``robot.<name>.<key>``).
+        ConfigError: A robot the study does not run named in the file itself, an entry its
+            file lacks, or a value the robot loader refuses (naming ``robot.<name>.<key>``).
     """
     from optdesign.robots.variants import flatten, has_entry, robot_variant
 
@@ -624,8 +627,11 @@ def _robot_variants(root: Table, path: Path, robot_files: dict) -> dict[str, Pat
     if not isinstance(table, dict):
         raise root.error("robot", "a table of robot names ([robot.<name>])", repr(table))
     out = {}
+    own_names = own.get("robot", {}) if isinstance(own.get("robot"), dict) else {}
     for name, entries in table.items():
         if name not in robot_files:
+            if name not in own_names:
+                continue  # the base's robot, not run here
             raise root.error(f"robot.{name}", f"a robot of the study {list(robot_files)}",
                              repr(name))
         if not isinstance(entries, dict) or not entries:
@@ -709,7 +715,13 @@ def load_study(name_or_path: str | Path, budget: str | None = None,
                              f"{name!r} twice")
         robot_files[name] = file
     robots = list(robot_files)
-    robot_files.update(_robot_variants(root, path, robot_files))
+    robot_files.update(_robot_variants(root, path, robot_files, load_toml(path)))
+    if isinstance(data.get("robot"), dict):  # a base's tables for robots not run here go
+        kept = {n: t for n, t in data["robot"].items() if n in robot_files}
+        if kept:
+            data["robot"] = kept
+        else:
+            data.pop("robot")
     # the search stages, by name from the registry (optdesign.study.stages)
     methods = list(check_stage_names(root.raw("methods", ["nested"]), path, root.data))
     bt = root.table("bounds")
