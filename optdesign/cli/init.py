@@ -66,14 +66,12 @@ beta = 0.0
 
 [tool]
 # The probe transform: Rx(beta) and G from the flange; the contact point C is
-# `contact_offset` beyond G along the probe axis. 80 mm, as the default study holds the
-# shipped robots' probe: the bracket must stay 15 mm off the chest while the probe presses
-# at windows tilted up to 62° (docs/method.md, "The probe holder").
+# `contact_offset` beyond G along the probe axis.
 x = "x_G"
 y = "y_G"
 z = "z_G"
 beta = "beta"
-contact_offset = 0.08
+contact_offset = 0.04
 
 [index]
 # κ is computed with the linear Jacobian rows divided by the characteristic length L.
