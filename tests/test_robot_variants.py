@@ -62,15 +62,18 @@ def test_a_robot_entry_the_file_lacks_or_refuses_names_the_key(tmp_path, extra, 
 def test_a_base_study_s_robot_table_for_a_robot_not_run_is_left_out(tmp_path):
     """A base study's robot table for a robot not run is left out.
 
-    Rule: a study inheriting the default (whose ``[robot.<name>]`` tables name the UR5, the
-    UR5+1 and the Panda) but running only the PA10 loads, with the PA10's shipped file;
-    its own table for a robot it does not run is still an error.
+    Rule: a study inheriting one whose ``[robot.ur5]`` table changes the UR5, but running
+    only the PA10, loads with the PA10's shipped file and keeps no table for the UR5 (its
+    results' study.toml names no robot it does not run); its own table for a robot it
+    does not run is still an error.
     """
+    _study(tmp_path, "[robot.ur5.tool]\ncontact_offset = 0.08\n", "holder.toml")
     p = tmp_path / "pa.toml"
-    p.write_text('base = "filippeschi2021"\nname = "pa"\nrobots = ["pa10"]\n')
+    p.write_text('base = "holder"\nname = "pa"\nrobots = ["pa10"]\n')
     study = load_study(p)
     assert study.robot_files["pa10"] == REPO_ROOT / "robots" / "pa10.toml"
-    p.write_text('base = "filippeschi2021"\nname = "pa"\nrobots = ["pa10"]\n'
+    assert "robot" not in study.raw
+    p.write_text('base = "holder"\nname = "pa"\nrobots = ["pa10"]\n'
                  '[robot.ur5.tool]\ncontact_offset = 0.06\n')
     with pytest.raises(ConfigError) as exc:
         load_study(p)
