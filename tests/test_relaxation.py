@@ -136,6 +136,7 @@ def test_max_steps_zero_turns_the_relaxation_off():
     ("[relaxation]\nmax_step = 3\n", "relaxation.max_step"),
     ("[relaxation]\nsigmas = []\n", "relaxation.sigmas"),
     ("[relaxation]\nlength_step = -0.01\n", "relaxation.length_step"),
+    ("[relaxation]\nseeds = 0\n", "relaxation.seeds"),
 ])
 def test_bad_relaxation_settings_get_the_one_line_error(tmp_path, table, key):
     f = tmp_path / "relaxed.toml"
@@ -237,3 +238,35 @@ def test_the_open_box_is_searched_from_the_best_design_then_from_the_other_start
     first = [seen[0], seen[8]]  # each search's first design is its start (population 8)
     assert np.allclose(first[0], X_BEST) and np.allclose(first[1], other), \
         "the second search of the open box starts at the first of the other starts"
+
+
+def test_of_several_runs_the_smallest_relaxation_is_kept_and_every_run_is_listed():
+    """Of several runs the smallest relaxation is kept, and every run is listed.
+
+    Rule: runs are ranked found before none, then by the steps moved in all, then by M;
+    relaxation.md lists each run's seed and outcome when there is more than one.
+    """
+    from types import SimpleNamespace as NS
+
+    from optdesign.study.relaxation import markdown, relaxation_rank
+
+    xs = Bound(0, "x_s", False)
+    ys = Bound(1, "y_s", True)
+
+    def run(moves, M=None):
+        best = None if M is None else NS(evaluation=NS(M=M))
+        return NS(moves=moves, best=best)
+
+    none, two, one_high, one_low = (run(None), run(((xs, 2),), 9e-4),
+                                    run(((ys, 1),), 12e-4), run(((xs, 1),), 11e-4))
+    ranked = sorted([none, two, one_high, one_low], key=relaxation_rank)
+    assert ranked == [one_low, one_high, two, none]
+    rec = {"verdict": "arm: with x_s ≥ …", "tried": ["x_s ≥"], "evaluations": 30,
+           "attempts": [], "open_box": None, "relaxed_bounds": None,
+           "runs": [{"seed": 7, "moves": None, "M": None, "evaluations": 10},
+                    {"seed": 8, "moves": [{"bound": "x_s ≥", "steps": 1}], "M": 11e-4,
+                     "evaluations": 20}]}
+    text = markdown({"arm": rec}, "optdesign relax DIR --seeds 2")
+    assert "| 7 | none | – | 10 |" in text and "| 8 | x_s ≥ by 1 | 11.0000e-4 | 20 |" in text
+    rec["runs"] = rec["runs"][:1]
+    assert "| seed |" not in markdown({"arm": rec}, "optdesign relax DIR")
