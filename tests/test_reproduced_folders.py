@@ -10,13 +10,17 @@ import pytest
 
 from optdesign.config import REPO_ROOT
 from optdesign.results_format.output import is_own
+from optdesign.sim.torque.runner import MESH_STORE
 
 pytestmark = pytest.mark.reproduced
 
 RESULTS = REPO_ROOT / "results"
-#: Every committed output folder: the studies' results, the scenarios' and the sweeps'.
+#: Every committed output folder: the studies' results, the scenarios' and the sweeps'. The
+#: scenarios' mesh store beside them (``results/sim/meshes``) is no command's output folder:
+#: files are only added to it, under names of their content, and none is ever replaced.
 FOLDERS = sorted([p.parent for p in RESULTS.glob("*/study.toml")]
-                 + [p for p in (RESULTS / "sim").iterdir() if p.is_dir()]
+                 + [p for p in (RESULTS / "sim").iterdir() if p.is_dir()
+                    and p.name != MESH_STORE]
                  + [p for p in (RESULTS / "sweeps").iterdir() if p.is_dir()])
 
 
