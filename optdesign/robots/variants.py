@@ -61,7 +61,8 @@ def has_entry(data: Any, parts: tuple[str, ...]) -> bool:
     return True
 
 
-def _set(data: Any, parts: tuple[str, ...], value: Any) -> None:
+def set_entry(data: Any, parts: tuple[str, ...], value: Any) -> None:
+    """Set the entry of ``data`` at ``parts`` (an existing path; a list index as a digit string)."""
     for p in parts[:-1]:
         data = data[int(p)] if isinstance(data, list) else data[p]
     if isinstance(data, list):
@@ -80,7 +81,7 @@ def write_variant(source: Path, values: Mapping[tuple, Any], folder: Path, name:
 
     data = copy.deepcopy(load_toml(source))
     for parts, value in values.items():
-        _set(data, tuple(parts), value)
+        set_entry(data, tuple(parts), value)
     folder.mkdir(parents=True, exist_ok=True)
     urdf = data.get("urdf")
     if isinstance(urdf, dict):

@@ -20,6 +20,7 @@ import tomli_w
 
 from optdesign.config import REPO_ROOT, load_toml, resolve_data_file
 from optdesign.errors import ConfigError
+from optdesign.robots.variants import has_entry, set_entry
 from optdesign.study.inherit import study_data
 
 
@@ -29,27 +30,6 @@ def _split(key: str) -> tuple[str, list[str]]:
     if key.startswith("robot."):
         return "robot", key.split(".")[1:]
     return "study", key.split(".")
-
-
-def _get(data, parts):
-    for p in parts:
-        if isinstance(data, list) and p.isdigit() and int(p) < len(data):
-            data = data[int(p)]
-        elif isinstance(data, dict) and p in data:
-            data = data[p]
-        else:
-            return None, False
-    return data, True
-
-
-def _set(data, parts, value) -> None:
-    for p in parts[:-1]:
-        data = data[int(p)] if isinstance(data, list) else data[p]
-    last = parts[-1]
-    if isinstance(data, list):
-        data[int(last)] = value
-    else:
-        data[last] = value
 
 
 def base_data(sweep) -> tuple[dict, dict, Path]:
@@ -117,10 +97,10 @@ def check_keys(sweep) -> None:
             except ConfigError as exc:
                 raise ConfigError(sweep.path, key, f"robot.<name>.<key> with a robot name: "
                                   f"{exc.expected}", repr(name)) from None
-            if not _get(robot, sub)[1]:
+            if not has_entry(robot, tuple(sub)):
                 raise ConfigError(sweep.path, key, f"a key that exists in {robot_file.name}",
                                   "no such entry")
-        if where == "patient" and not _get(patient, parts)[1]:
+        if where == "patient" and not has_entry(patient, tuple(parts)):
             raise ConfigError(sweep.path, key, f"a key that exists in {Path(patient_file).name}",
                               "no such entry")
     with tempfile.TemporaryDirectory() as tmp:
@@ -183,7 +163,7 @@ def cell_files(sweep, cell, folder: Path) -> Path:
         if where == "robot":
             continue  # written below, one file per robot
         if where == "patient":
-            _set(patient, parts, value)
+            set_entry(patient, tuple(parts), value)
             touched_patient = True
         else:
             target = study
