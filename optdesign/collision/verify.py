@@ -260,8 +260,12 @@ def usable_lift(checker, robot, q: np.ndarray, lift: float, settings: CheckSetti
 
     The first direction of ``turns`` (entries of :data:`~optdesign.collision.paths.LIFT_TURNS`)
     that the tracker follows, at least partly, without contact (:func:`_lift_in_contact`) —
-    the rule of the verification's ends.
+    the rule of the verification's ends, and of the exact judge's lift check. With
+    ``settings.wrap_full_turns`` the lift starts from ``q`` wrapped as the verification's ends
+    are (:func:`wrap_full_turns`), so both track from the same joint values.
     """
+    if settings.wrap_full_turns:
+        q = wrap_full_turns(robot, q[None])[0]
     for turn in turns:
         t = lifts(robot, q[None], lift, settings, turns=(turn,))[0]
         if t.reached <= 0.0:
@@ -273,11 +277,13 @@ def usable_lift(checker, robot, q: np.ndarray, lift: float, settings: CheckSetti
 
 
 def _contact_free_lifts(checker, robot, Q, lift_of: dict, lift: float, settings) -> dict:
-    """Lifts in contact turned further towards the vertical, where that direction is free.
+    """Lifts in contact replaced by the first direction that is followed and free.
 
     A lift in contact (:func:`_lift_in_contact`) from a target configuration that is itself
-    free is replaced by :func:`usable_lift` over the directions turned further than it, with
-    a note saying why; others are left as they are.
+    free is replaced by :func:`usable_lift` over every direction of
+    :data:`~optdesign.collision.paths.LIFT_TURNS` other than its own (a partial lift that is
+    free serves before a full one in contact, as in the exact judge's lift check), with a
+    note saying why; others are left as they are.
     """
     keys = list(lift_of)
     res = checker.check_groups([Q[i][None] for i in keys] + [lift_of[i].Q for i in keys]
@@ -289,14 +295,23 @@ def _contact_free_lifts(checker, robot, Q, lift_of: dict, lift: float, settings)
                 or not _lift_in_contact(lift_of[i], res[n + k], res[2 * n + k])):
             continue
         t = usable_lift(checker, robot, Q[i], lift, settings,
-                        turns=tuple(u for u in LIFT_TURNS if u > lift_of[i].turn))
+                        turns=tuple(u for u in LIFT_TURNS if u != lift_of[i].turn))
         if t is not None:
-            where = "vertically" if t.turn == 1.0 else (f"turned {t.turn:.0%} of the way from "
-                                                        "−z_p to the vertical")
-            why = lift_of[i].note or "the −z_p lift is in contact"
-            out[i] = Lift(t.Q, t.ok, f"lifted {where}: {why}" + (f"; {t.note}" if t.note else ""),
-                          t.reached, t.direction, t.turn)
+            was = lift_of[i]
+            why = f"the {_direction(was.turn)} lift is in contact" + (
+                f" ({was.note})" if was.note else "")
+            where = ("vertically" if t.turn == 1.0 else "along −z_p" if t.turn == 0.0
+                     else f"turned {t.turn:.0%} of the way from −z_p to the vertical")
+            out[i] = Lift(t.Q, t.ok, f"lifted {where}: {why}"
+                          + (f"; {t.note}" if t.note else ""), t.reached, t.direction, t.turn)
     return out
+
+
+def _direction(turn: float) -> str:
+    """A lift direction of :data:`~optdesign.collision.paths.LIFT_TURNS` in words."""
+    if turn == 0.0:
+        return "−z_p"
+    return "vertical" if turn == 1.0 else f"{turn:.0%}-turned"
 
 
 def body_clearances(checker, q, requirement, enough: float = math.inf) -> tuple[float, float]:
