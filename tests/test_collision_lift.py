@@ -62,3 +62,45 @@ def test_a_lift_the_arm_cannot_pull_back_along_its_axis_is_turned_towards_the_ve
     np.testing.assert_allclose(T[3, :3, 3] - T[2, :3, 3], -0.05 * T[2, :3, 2], atol=2e-4)
     for lift in out:  # densified: the check resolution holds on every lift
         assert np.abs(np.diff(lift.Q, axis=0)).max() <= settings.joint_step + 1e-12
+
+
+#: A UR5 design with the probe held 80 mm from its face, where E4's −z_p pull-back cannot be
+#: tracked, its vertical lift is in contact and a lift turned a third of the way is free.
+HOLDER_UR5 = Path(__file__).parent / "fixtures" / "ur5_holder_lift.json"
+
+
+def test_the_verification_lifts_an_end_as_the_exact_judge_does(tmp_path):
+    """Rule: the verification's end and the exact judge's lift check take the same lift.
+
+    At E4 of the fixture the lift followed furthest (vertical) touches the upper arm with the
+    probe; a partial free lift (a third of the way to the vertical) serves before it, in the
+    verification's ends as in :func:`usable_lift`, so a design the judge passes as liftable
+    is not failed by ``optdesign collide``.
+    """
+    from optdesign import load_patient
+    from optdesign.collision.checks import CollisionChecker
+    from optdesign.collision.geometry import build_robot_geometry
+    from optdesign.collision.scene import build_scene
+    from optdesign.collision.verify import usable_lift, verify_design
+    from optdesign.config import resolve_data_file
+
+    rec = json.loads(HOLDER_UR5.read_text())
+    arm = tmp_path / "ur5.toml"
+    text = resolve_data_file("ur5", "robots").read_text()
+    assert "contact_offset = 0.04" in text
+    arm.write_text(text.replace("contact_offset = 0.04",
+                                f"contact_offset = {rec['contact_offset']}"))
+    design = {k: v for k, v in rec["design"].items() if not k.endswith("_s")}
+    p_s = np.array([rec["design"][k] for k in ("x_s", "y_s", "z_s")])
+    robot = load_robot(arm, design)
+    patient = load_patient(rec["patient"])
+    Q = np.array([p["q"] for p in rec["points"]])
+    names = [p["name"] for p in rec["points"]]
+    settings = CheckSettings()
+    checker = CollisionChecker(build_robot_geometry(robot, settings), build_scene(patient, p_s))
+    judged = usable_lift(checker, robot, Q[0], 0.05, settings)
+    assert judged is not None and 0.0 < judged.turn < 1.0
+    report = verify_design(robot, patient, p_s, Q, names, settings=settings, plan=False)
+    e4 = report.ends[0]
+    assert e4.name == "E4" and e4.usable, e4.reason
+    assert "vertical lift is in contact" in e4.reason
