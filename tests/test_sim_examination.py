@@ -78,6 +78,41 @@ def test_press_on_a_flat_skin_settles_within_the_sonographers_goal(ur5):
     assert (tr.force_phase[-100:] == 2).all()  # it ended in force control
 
 
+def _chest_press(ur5, window, force):
+    """A 3 s press at ``window``'s target configuration on the patient's chest; the push [N]."""
+    sc, model = ur5["sc"], ur5["model"]
+    q0 = ur5["configs"][window]
+    p0, R0 = model.pose(q0)
+    plant = Plant(ur5["files"].mjcf, model.joint_names, Chest.of(ur5["patient"], ur5["rec"].p_s),
+                  sc.skin)
+    ctrl = Controller("redundant", Gains(sc.K_p, sc.K_d, sc.K_p_null, sc.K_d_null, sc.damping,
+                                         sc.singular),
+                      model.lower, model.upper, force=ForceLoop(**force))
+    ref = self_rotation(p0, R0, 0.0, 3.0, 0.5, 3.0, q0, 12.0, 3.0, 1e-3)
+    return -run(plant, model, ctrl, ref, q0).f_contact[:, 2]
+
+
+def test_the_ramps_speed_feedforward_lets_a_tilted_probe_travel_to_its_push(ur5):
+    """The ramp's speed feed-forward lets a tilted probe travel to its push.
+
+    Rule: at E3 (probe tilted ~50° from the skin's normal, so the 12 N ask for centimetres
+    of travel along z_p) the shipped examination gains settle within the sonographer's 1 s
+    of the touch; the same gains without the feed-forward (``feedforward_stiffness = 0``)
+    leave the push below the band for longer.
+    """
+    sc, r = ur5["sc"], ur5["sc"].reference
+    assert sc.force["feedforward_stiffness"] > 0
+    out = {}
+    for k_ff in (sc.force["feedforward_stiffness"], 0.0):
+        push = _chest_press(ur5, "E3", {**sc.force, "feedforward_stiffness": k_ff})
+        out[k_ff] = press_metrics(push, 1e-3, 12.0, sc.force["touch_force"], r["band"],
+                                  r["settle_time"])
+    with_ff, without = out[sc.force["feedforward_stiffness"]], out[0.0]
+    assert with_ff["settling_time_s"] is not None and with_ff["settling_time_s"] <= 1.0, with_ff
+    assert without["settling_time_s"] is None or (without["settling_time_s"]
+                                                  > with_ff["settling_time_s"] + 0.1), without
+
+
 def test_a_skin_friction_too_steep_for_the_step_makes_the_push_chatter(ur5):
     """A skin friction too steep for the step makes the push chatter.
 

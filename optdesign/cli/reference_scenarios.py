@@ -118,6 +118,10 @@ FORCE = declare(_F, "force", (
         "before the touch.", "m/s", 0.02),
     Key("integral_limit", "number", "Explicit law: bound on the integral term k_i ∫ (f_r − f) "
         "(anti-windup).", "N", 6.0),
+    Key("feedforward_stiffness", "number", "Explicit law: upper bound of the contact "
+        "stiffness k̂ along the probe axis in the ramp's speed feed-forward D_f ḟ_r / k̂ "
+        "(k̂ the secant stiffness since the touch, at least an eighth of the bound); 0: no "
+        "feed-forward (non-negative).", "N/m", 0.0),
 ), "Force control along the probe axis.")
 
 JLA = declare(_F, "jla", (

@@ -30,7 +30,13 @@ a PI on the force error with feed-forward of the wanted force ``f_r`` — a mini
 over ``ramp_time`` from the push at the touch to ``f_d`` — and the damping ``D_f`` along the
 probe axis; the integral runs once the ramp is done (the feed-forward carries the ramp, so
 the integral does not wind up on the ramp's lag) and is bounded by ``integral_limit``; the
-other five directions keep eq. 3 (the position part projected off ``z_p``).
+other five directions keep eq. 3 (the position part projected off ``z_p``). With
+``feedforward_stiffness`` k̄ > 0, ``D_f ḟ_r / k̂`` is added during the ramp: the probe's speed
+the ramp needs is not damped. k̂ is the contact's secant stiffness along ``z_p`` since the
+touch, ``(f − f_touch) / (z − z_touch)``, held in [k̄/8, k̄] (k̄ before the probe has moved
+1 mm). A probe tilted by θ from the skin's normal meets the skin's stiffness k as about
+``k cos θ (cos θ + μ sin θ)`` along its axis (0.3 k at 60°), so the ramp asks it to travel
+several centimetres, which the damping alone delays by ``D_f / k̂``.
 The set-point's offset ``d`` follows the probe along ``z_p`` during force control, so that
 the impedance takes over without a jump when the press ends (``d`` then relaxes to zero).
 Only the compiled fully redundant loop runs it (:func:`.kernels.redundant_step`).
@@ -109,12 +115,13 @@ class ForceLoop:
     touch_force: float = 1.0    # push that counts as a touch [N]
     approach_speed: float = 0.02  # set-point speed along z_p before the touch [m/s]
     integral_limit: float = 6.0   # |k_i ∫ e_f| bound (anti-windup) [N]
+    feedforward_stiffness: float = 0.0  # k̂ bound of the ramp's speed feed-forward [N/m]; 0: off
 
     def explicit_parameters(self) -> np.ndarray:
-        """``(law, k_p, k_i, D_f, ramp, touch, v_approach, integral limit)`` for the kernel."""
+        """``(law, k_p, k_i, D_f, ramp, touch, v_approach, integral limit, k̂)`` for the kernel."""
         return np.array([1.0 if self.law == "explicit" else 0.0, self.k_p, self.k_i,
                          self.damping, self.ramp_time, self.touch_force, self.approach_speed,
-                         self.integral_limit])
+                         self.integral_limit, self.feedforward_stiffness])
 
 
 @dataclass

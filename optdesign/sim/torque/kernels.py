@@ -191,8 +191,9 @@ def hybrid_torque(J, p, R, q, dq, tau_comp, p_d, R_d, v_d, q_ref, K_p, K_d, K_p_
 
 #: Entries of the force loop's state in :func:`redundant_step`: offset d [m], measured push
 #: [N], phase (0 no force wanted, 1 approach, 2 force control), integral term [N], time since
-#: the touch [s], push at the touch [N], wanted force f_r of the step [N].
-STATE_SIZE = 7
+#: the touch [s], push at the touch [N], wanted force f_r of the step [N], the probe's
+#: position along z_p at the touch [m].
+STATE_SIZE = 8
 
 
 def pack_step_parameters(gains: np.ndarray, velocity_error: bool, force_loop: np.ndarray,
@@ -203,10 +204,10 @@ def pack_step_parameters(gains: np.ndarray, velocity_error: bool, force_loop: np
     """The constant inputs of :func:`redundant_step` in one array (fewer arguments to pass).
 
     ``(K_p 6, K_d 6, K_p,null n, K_d,null n, velocity_error, force loop 4, skin 5, chest 7,
-    ctrl_range n×2, explicit force law 8, projector's (ε, λ_max) 2)`` (the explicit law from
+    ctrl_range n×2, explicit force law 9, projector's (ε, λ_max) 2)`` (the explicit law from
     :meth:`.controller.ForceLoop.explicit_parameters`; zeros: the setpoint law).
     """
-    ex = np.zeros(8) if explicit is None else np.asarray(explicit, dtype=float)
+    ex = np.zeros(9) if explicit is None else np.asarray(explicit, dtype=float)
     return np.concatenate([gains, [1.0 if velocity_error else 0.0], force_loop, skin, chest,
                            np.asarray(ctrl_range, dtype=float).ravel(), ex,
                            np.asarray(singular, dtype=float)])
@@ -240,7 +241,7 @@ def redundant_step(J, H, q, dq, tau_comp, refs, i, par, state, site_pos, site_ma
     ctrl_range = par[o + 17:o + 17 + 2 * n]
     x = o + 17 + 2 * n
     explicit = par[x] > 0.5
-    singular = par[x + 8:x + 10]
+    singular = par[x + 9:x + 11]
     f_d = r[18 + n]
     d = state[0]
     R = np.empty((3, 3))
@@ -260,12 +261,16 @@ def redundant_step(J, H, q, dq, tau_comp, refs, i, par, state, site_pos, site_ma
         state[6] = f_d if f_d == f_d else 0.0
     else:
         k_p, k_i, ramp = par[x + 1], par[x + 2], par[x + 4]
-        touch, v_app, i_lim = par[x + 5], par[x + 6], par[x + 7]
+        touch, v_app, i_lim, k_ff = par[x + 5], par[x + 6], par[x + 7], par[x + 8]
         push = state[1]
+        z = 0.0  # the probe's position along z_p from the press pose
+        for a in range(3):
+            z += R[a, 2] * (p[a] - p_d[a])
         if f_d == f_d:
             if state[2] < 1.5:
                 if push >= touch:  # the touch: switch to force control
                     state[2], state[3], state[4], state[5] = 2.0, 0.0, 0.0, push
+                    state[7] = z
                 else:  # approach: the set-point moves along z_p until the touch
                     state[2] = 1.0
                     d = min(max_depth, d + dt * v_app)
@@ -279,10 +284,16 @@ def redundant_step(J, H, q, dq, tau_comp, refs, i, par, state, site_pos, site_ma
                 if tau_r >= 1.0:  # integrate once the ramp is done (no wind-up on it)
                     state[3] = min(i_lim, max(-i_lim, state[3] + dt * k_i * err))
                 f_cmd = f_r + k_p * err + state[3]
+                if k_ff > 0.0 and tau_r < 1.0:
+                    # the probe's speed the ramp needs, ḟ_r / k̂, is not damped: k̂ the
+                    # contact's secant stiffness along z_p since the touch, in [k_ff / 8, k_ff]
+                    df_r = (f_d - state[5]) * 30.0 * tau_r * tau_r * (1.0 - tau_r) ** 2 / ramp
+                    k_hat = k_ff
+                    if z - state[7] > 1e-3:
+                        k_hat = min(k_ff, max(k_ff / 8.0, (push - state[5]) / (z - state[7])))
+                    f_cmd += par[x + 3] * df_r / k_hat
                 state[6] = f_r
-                d = 0.0  # the set-point follows the probe along z_p
-                for a in range(3):
-                    d += R[a, 2] * (p[a] - p_d[a])
+                d = z  # the set-point follows the probe along z_p
             else:
                 state[6] = 0.0
         else:

@@ -208,12 +208,14 @@ def read_scenario(root: Table, shared: dict) -> TorqueScenario:
             "K_pos": at.number("K_pos", 5.0, positive=True)}
     ft = root.table("force", {})
     ft.unknown_keys({"k_f", "release_time", "max_depth", "law", "k_p", "k_i", "D_f",
-                     "ramp_time", "touch_force", "approach_speed", "integral_limit"})
+                     "ramp_time", "touch_force", "approach_speed", "integral_limit",
+                     "feedforward_stiffness"})
     force = {k: ft.number(k, v, positive=True) for k, v in
              (("k_f", 0.01), ("release_time", 0.3), ("max_depth", 0.08),
               ("ramp_time", 0.5), ("touch_force", 1.0), ("approach_speed", 0.02),
               ("integral_limit", 6.0))}
-    for k, field in (("k_p", "k_p"), ("k_i", "k_i"), ("D_f", "damping")):
+    for k, field in (("k_p", "k_p"), ("k_i", "k_i"), ("D_f", "damping"),
+                     ("feedforward_stiffness", "feedforward_stiffness")):
         force[field] = ft.number(k, 0.0)
         if force[field] < 0:
             raise ft.error(k, "a non-negative number", force[field])
