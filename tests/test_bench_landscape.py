@@ -23,7 +23,11 @@ def test_the_closed_form_objective_equals_the_committed_optimum():
 
 
 def test_bench_landscape_quick_writes_its_table(tmp_path):
-    """Rule: the quick benchmark writes a table with one M per seed and the spread."""
+    """Rule: the quick benchmark writes a table with one M per seed and the spread.
+
+    Re-tabulated with ``--from-json`` (no search run) it gives the same table and names both
+    commands.
+    """
     import subprocess
     import sys
 
@@ -33,3 +37,14 @@ def test_bench_landscape_quick_writes_its_table(tmp_path):
     d = json.loads((tmp_path / "landscape.json").read_text())
     assert len(d["runs"]) == 2 and all(np.isfinite(x["M"]) for x in d["runs"])
     assert "spread" in (tmp_path / "landscape.md").read_text()
+    first = (tmp_path / "landscape.md").read_text()
+    assert "--study filippeschi2021_paper" in first
+
+    again = tmp_path / "again"
+    r = subprocess.run([sys.executable, "-m", "optdesign", "bench", "landscape", "--from-json",
+                        str(tmp_path / "landscape.json"), "--out", str(again)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    text = (again / "landscape.md").read_text()
+    assert "--from-json" in text and not (again / "landscape.json").exists()
+    assert text.split("\n", 3)[3] == first.split("\n", 3)[3]  # the same table

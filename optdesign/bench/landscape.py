@@ -35,6 +35,8 @@ def add_arguments(p) -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     p.add_argument("--budgets", type=int, nargs="+", default=[5000, 20000, 60000],
                    help="objective evaluations per search")
+    p.add_argument("--from-json", metavar="PATH",
+                   help="re-tabulate the searches stored in a landscape JSON (none is run)")
 
 
 def closed_form_objective(problem):
@@ -91,6 +93,13 @@ def run(args) -> int:
     from optdesign.study.config import load_study
     from optdesign.study.problem import design_problem
 
+    if args.from_json:
+        data = json.loads(Path(args.from_json).read_text())
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "landscape.md").write_text(_report(data, out, Path(args.from_json)))
+        print(f"wrote {out / 'landscape.md'}")
+        return 0
     study = load_study(args.study)
     problem = design_problem(study, "ur5")
     f = closed_form_objective(problem)
@@ -115,12 +124,16 @@ def run(args) -> int:
     return 0
 
 
-def _report(d: dict, out: Path) -> str:
+def _report(d: dict, out: Path, source: Path | None = None) -> str:
     seeds = d["seeds"]
-    cmd = (f"optdesign bench landscape --seeds {' '.join(map(str, seeds))} --budgets "
-           f"{' '.join(map(str, d['budgets']))}" + (" --quick" if d["quick"] else ""))
+    cmd = (f"optdesign bench landscape --study {d['study']} --seeds "
+           f"{' '.join(map(str, seeds))} --budgets {' '.join(map(str, d['budgets']))}"
+           + (" --quick" if d["quick"] else ""))
+    if source is not None:
+        cmd = (f"optdesign bench landscape --from-json {source}` from the searches stored "
+               f"there, made by `{cmd}")
     L = ["# Benchmark: a larger global search of the UR5's exact objective", "",
-         f"Produced by `{cmd}` (study `{d['study']}`). The objective is M*(x) = Σ λ_i min_b "
+         f"Produced by `{cmd}`. The objective is M*(x) = Σ λ_i min_b "
          "μ̃_ib(x) with every target's κ-feasible closed-form IK branch (exact for the UR5, "
          "no IK seed involved); the search is CMA-ES with restarts (random starts in the "
          "bounds, population doubled every second restart). Best M [1e-4] per seed and its "

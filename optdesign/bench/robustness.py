@@ -652,6 +652,9 @@ def _tabulate(args, runs: list[dict]) -> int:
         if args.set:
             cmd += f" --set {' '.join(args.set)}"
         cmd += name
+        if getattr(args, "from_json", None):  # stored runs re-tabulated: both commands
+            cmd = (f"optdesign bench robustness --from-json {' '.join(args.from_json)}"
+                   f"{name}` from the runs stored there, made by `{cmd}")
     drawn = ("drawn afresh from the OS entropy when the runs were made"
              if data["seeds_drawn"] else "given with --seeds")
     L = [f"# Benchmark: reproducibility of the optimum over seeds (`{args.study}`)", "",
