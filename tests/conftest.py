@@ -12,6 +12,11 @@ ROBOTS = ["ur5", "ur5p1", "panda", "panda_axis", "pa10"]
 #: ``test_reproduced_*.py`` modules (marker ``reproduced``).
 FIXTURE_RESULTS = Path(__file__).resolve().parent / "fixtures" / "results"
 
+#: The default study's collision-free problem with paper 001's 40 mm probe holder (a fixture
+#: study file): the problem the tests' fixture designs were found on.
+COLLISION_FREE_40MM = Path(__file__).resolve().parent / "fixtures" / "studies" / \
+    "collision_free_40mm.toml"
+
 
 @pytest.fixture(autouse=True, scope="session")
 def _robot_variants_in_a_temporary_folder(tmp_path_factory):

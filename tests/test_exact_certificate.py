@@ -4,7 +4,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import FIXTURE_RESULTS
+from conftest import COLLISION_FREE_40MM, FIXTURE_RESULTS
 
 from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
 from optdesign.errors import InputError
@@ -26,7 +26,7 @@ DESIGN = {"x_s": 0.4503075613120807, "y_s": 0.10000000000032427, "z_s": -0.39999
 @pytest.fixture(scope="module")
 def case():
     """The UR5 problem on the points E1 and E2, and each point's passing candidates by μ̃."""
-    study = load_study("filippeschi2021")
+    study = load_study(COLLISION_FREE_40MM)
     full = design_problem(study, "ur5")
     problem = replace(full, points=full.points.take([0, 1]))
     x = problem.vector(DESIGN)
@@ -127,7 +127,7 @@ def test_a_folder_keeps_its_certificates_until_a_record_changes(tmp_path, monkey
     calls = []
     monkeypatch.setattr(bc, "robot_certificate",
                         lambda study, name, rec: calls.append(name) or _cert())
-    study = load_study("filippeschi2021")
+    study = load_study(COLLISION_FREE_40MM)
     records = {"ur5": {"M": 1e-3, "design": DESIGN}, "ur5p1": {"M": 2e-4, "design": DESIGN}}
     first = bc.folder_certificates(study, records, tmp_path)
     assert calls == ["ur5", "ur5p1"] and (tmp_path / bc.FILE).exists()

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import FIXTURE_RESULTS
+from conftest import COLLISION_FREE_40MM, FIXTURE_RESULTS
 
 from optdesign.collision import CollisionChecker, build_robot_geometry, build_scene
 from optdesign.collision.verify import body_clearances
@@ -20,7 +20,7 @@ UR5P1_DESIGN = np.array([0.4922, 0.1127, -0.1172, 0.0316, -0.15, 0.2624])
 
 @pytest.fixture(scope="module")
 def ur5p1():
-    study = load_study("filippeschi2021")
+    study = load_study(COLLISION_FREE_40MM)
     problem = design_problem(study, "ur5p1")
     c = study.clearance
     requirement = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
@@ -197,7 +197,7 @@ def test_every_start_is_searched_then_narrower_searches_from_the_best():
     The failing points of a final design that is not buildable have every κ-feasible
     candidate checked on the meshes.
     """
-    study = load_study("filippeschi2021")
+    study = load_study(COLLISION_FREE_40MM)
     problem = design_problem(study, "panda")
     c = study.clearance
     req = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
@@ -305,7 +305,7 @@ def test_the_search_starts_from_the_nested_minima_the_judge_ranks_best():
     from optdesign.optimize.multistart import LocalRun
     from optdesign.study.stages.exact import SAME_START, start_designs
 
-    study = load_study("filippeschi2021")
+    study = load_study(COLLISION_FREE_40MM)
     problem = design_problem(study, "ur5")
     c = study.clearance
     req = {"arm": c.min_clearance, "bracket": c.bracket_clearance}
