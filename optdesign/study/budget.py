@@ -34,15 +34,19 @@ PRESETS = ("quick", "default", "thorough")
 #: ``quick``: table → key → cap. The nested starts: 12 uniform starts find the main basins
 #: of a 7-variable design space often enough for a first look (the paper uses 64); the
 #: lifted NLP from the best 2 of the first 6 minima, 3 re-branching rounds; 3 hopping
-#: generations of 4 perturbations per elite; the final choice of configurations on a
-#: 181-value grid of the 7th joint (2° apart over ±180°).
+#: generations of 4 perturbations per elite; the exact judge on a 16-value grid of the 7th
+#: joint (24° apart over ±180°: a design costs half the default's 31 values) with 12
+#: candidates checked per point, and its final choice of configurations on a 181-value grid
+#: (2° apart); one relaxation run of 48 designs per search for a robot left unbuildable.
 QUICK_CAPS = {
     "multistart": {"starts": 12},
     "lifted": {"starts": 2, "from_starts": 6, "rounds": 3},
     "hopping": {"generations": 3, "patience": 2, "per_elite": 4, "coordinate_moves": 2,
                 "chains": 1},
     "exact": {"starts": 2, "evaluations": 120, "restarts": 1, "restart_evaluations": 120,
-              "final_grid_points": 181, "final_bisections": 20},
+              "grid_points": 16, "checks": 12, "final_grid_points": 181,
+              "final_bisections": 20},
+    "relaxation": {"seeds": 1, "evaluations": 48, "optimise_evaluations": 40},
     "descent": {"cma_evaluations": 500, "swap_solves": 4, "kick_passes": 1,
                 "settle_solves": 2},
 }
