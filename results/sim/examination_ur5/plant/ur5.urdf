@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <robot name="ur5_design">
-  <!-- optdesign export of 'ur5' with design x_G=-0.112705, y_G=-0.0783315, z_G=0.177003, beta=0.12669. Joints: the DH rows of robots/ur5.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
+  <!-- optdesign export of 'ur5' with design x_G=-0.14961, y_G=-0.0672111, z_G=0.0919777, beta=0.394638. Joints: the DH rows of robots/ur5.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
   <link name="link_0">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 -3.1415926535895866" />
@@ -178,21 +178,21 @@
   </joint>
   <link name="flange">
     <visual>
-      <origin xyz="-0.056352256810472401 -0.039165774384189507 0.088501449216364408" rpy="0.5272797675931824 0.41663613819397094 -1.5707963267948966" />
+      <origin xyz="-0.07480482651966204 -0.033605553773329605 0.045988862900967736" rpy="0.92001841300285614 0.63105540064925503 -1.5707963267948966" />
       <geometry>
-        <cylinder radius="0.02" length="0.22398251042564368" />
+        <cylinder radius="0.02" length="0.18804330167249125" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="-0.056352256810472401 -0.039165774384189507 0.088501449216364408" rpy="0.5272797675931824 0.41663613819397094 -1.5707963267948966" />
+      <origin xyz="-0.07480482651966204 -0.033605553773329605 0.045988862900967736" rpy="0.92001841300285614 0.63105540064925503 -1.5707963267948966" />
       <geometry>
-        <cylinder radius="0.02" length="0.22398251042564368" />
+        <cylinder radius="0.02" length="0.18804330167249125" />
       </geometry>
     </collision>
     <inertial>
-      <origin xyz="-0.056352256810472401 -0.039165774384189507 0.088501449216364408" rpy="0.5272797675931824 0.41663613819397094 -1.5707963267948966" />
-      <mass value="0.210887" />
-      <inertia ixx="0.000902742" iyy="0.000902742" izz="4.21775e-05" ixy="0" ixz="0" iyz="0" />
+      <origin xyz="-0.07480482651966204 -0.033605553773329605 0.045988862900967736" rpy="0.92001841300285614 0.63105540064925503 -1.5707963267948966" />
+      <mass value="0.177049" />
+      <inertia ixx="0.000539415" iyy="0.000539415" izz="3.54099e-05" ixy="0" ixz="0" iyz="0" />
     </inertial>
   </link>
   <joint name="flange_joint" type="fixed">
@@ -202,31 +202,31 @@
   </joint>
   <link name="G">
     <visual>
-      <origin xyz="0 0 0.02" rpy="0 -0 0" />
+      <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
       <geometry>
-        <cylinder radius="0.025" length="0.040000000000000001" />
+        <cylinder radius="0.025" length="0.080000000000000002" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 0.02" rpy="0 -0 0" />
+      <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
       <geometry>
-        <cylinder radius="0.025" length="0.040000000000000001" />
+        <cylinder radius="0.025" length="0.080000000000000002" />
       </geometry>
     </collision>
     <inertial>
-      <origin xyz="0 0 0.02" rpy="0 -0 0" />
+      <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
       <mass value="0.2" />
-      <inertia ixx="5.79167e-05" iyy="5.79167e-05" izz="6.25e-05" ixy="0" ixz="0" iyz="0" />
+      <inertia ixx="0.000137917" iyy="0.000137917" izz="6.25e-05" ixy="0" ixz="0" iyz="0" />
     </inertial>
   </link>
   <joint name="G_joint" type="fixed">
-    <origin xyz="-0.1127045136209448 -0.078331548768379014 0.17700289843272882" rpy="0.12668988543790724 -0 0" />
+    <origin xyz="-0.14960965303932408 -0.06721110754665921 0.091977725801935473" rpy="0.39463760054215857 -0 0" />
     <parent link="flange" />
     <child link="G" />
   </joint>
   <link name="probe_tip" />
   <joint name="probe_tip_joint" type="fixed">
-    <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
+    <origin xyz="0 0 0.080000000000000002" rpy="0 -0 0" />
     <parent link="G" />
     <child link="probe_tip" />
   </joint>

@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <robot name="ur5p1_design">
-  <!-- optdesign export of 'ur5p1' with design x_G=0.149988, y_G=-0.138962, z_G=0.230864. Joints: the DH rows of robots/ur5p1.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
+  <!-- optdesign export of 'ur5p1' with design x_G=0.149275, y_G=-0.10087, z_G=0.239877. Joints: the DH rows of robots/ur5p1.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
   <link name="link_0">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 -3.1415926535895866" />
@@ -178,7 +178,7 @@
     <limit lower="-6.2831853071795862" upper="6.2831853071795862" effort="28" velocity="2" />
   </joint>
   <joint name="added_joint" type="revolute">
-    <origin xyz="0 0 0.23086358750840352" rpy="-1.5707963267948966 -0 0" />
+    <origin xyz="0 0 0.23987749407773901" rpy="-1.5707963267948966 -0 0" />
     <parent link="link_6" />
     <child link="link_7" />
     <axis xyz="0 0 1" />
@@ -186,21 +186,21 @@
   </joint>
   <link name="flange">
     <visual>
-      <origin xyz="0.074994028782235198 -0.069481006242217785 0" rpy="0.74725767067951632 1.5707963267948966 0" />
+      <origin xyz="0.07463765900389048 -0.050435089060341096 0" rpy="0.59425268982432244 1.5707963267948966 0" />
       <geometry>
-        <cylinder radius="0.02" length="0.20446725489840009" />
+        <cylinder radius="0.02" length="0.18016079873385965" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0.074994028782235198 -0.069481006242217785 0" rpy="0.74725767067951632 1.5707963267948966 0" />
+      <origin xyz="0.07463765900389048 -0.050435089060341096 0" rpy="0.59425268982432244 1.5707963267948966 0" />
       <geometry>
-        <cylinder radius="0.02" length="0.20446725489840009" />
+        <cylinder radius="0.02" length="0.18016079873385965" />
       </geometry>
     </collision>
     <inertial>
-      <origin xyz="0.074994028782235198 -0.069481006242217785 0" rpy="0.74725767067951632 1.5707963267948966 0" />
-      <mass value="0.192513" />
-      <inertia ixx="0.000689949" iyy="0.000689949" izz="3.85026e-05" ixy="0" ixz="0" iyz="0" />
+      <origin xyz="0.07463765900389048 -0.050435089060341096 0" rpy="0.59425268982432244 1.5707963267948966 0" />
+      <mass value="0.169628" />
+      <inertia ixx="0.000475776" iyy="0.000475776" izz="3.39256e-05" ixy="0" ixz="0" iyz="0" />
     </inertial>
   </link>
   <joint name="flange_joint" type="fixed">
@@ -210,31 +210,31 @@
   </joint>
   <link name="G">
     <visual>
-      <origin xyz="0 0 0.02" rpy="0 -0 0" />
+      <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
       <geometry>
-        <cylinder radius="0.025" length="0.040000000000000001" />
+        <cylinder radius="0.025" length="0.080000000000000002" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 0.02" rpy="0 -0 0" />
+      <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
       <geometry>
-        <cylinder radius="0.025" length="0.040000000000000001" />
+        <cylinder radius="0.025" length="0.080000000000000002" />
       </geometry>
     </collision>
     <inertial>
-      <origin xyz="0 0 0.02" rpy="0 -0 0" />
+      <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
       <mass value="0.2" />
-      <inertia ixx="5.79167e-05" iyy="5.79167e-05" izz="6.25e-05" ixy="0" ixz="0" iyz="0" />
+      <inertia ixx="0.000137917" iyy="0.000137917" izz="6.25e-05" ixy="0" ixz="0" iyz="0" />
     </inertial>
   </link>
   <joint name="G_joint" type="fixed">
-    <origin xyz="0.1499880575644704 -0.13896201248443557 0" rpy="1.5707963267948966 -0 0" />
+    <origin xyz="0.14927531800778096 -0.10087017812068219 0" rpy="1.5707963267948966 -0 0" />
     <parent link="flange" />
     <child link="G" />
   </joint>
   <link name="probe_tip" />
   <joint name="probe_tip_joint" type="fixed">
-    <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
+    <origin xyz="0 0 0.080000000000000002" rpy="0 -0 0" />
     <parent link="G" />
     <child link="probe_tip" />
   </joint>

@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <robot name="panda_axis_design">
-  <!-- optdesign export of 'panda_axis' with design x_G=-0.000173297, y_G=0.0113514, z_G=0.101167. Joints: the DH rows of robots/panda_axis.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
+  <!-- optdesign export of 'panda_axis' with design x_G=-0.0405471, y_G=0.00862433, z_G=0.0563675. Joints: the DH rows of robots/panda_axis.toml (the study's kinematics). Link meshes and inertias: example-robot-data, attached through the URDF-to-DH transforms of optdesign.collision.urdf_links. Bracket and probe: cylinders; probe mass 0.2 kg (cardiac phased-array probes: 0.15-0.25 kg), bracket 0.942 kg/m (aluminium tube estimate). Velocity limits are placeholders (the study uses none). -->
   <link name="link_0" />
   <link name="link_1">
     <inertial>
@@ -224,21 +224,21 @@
   </joint>
   <link name="flange">
     <visual>
-      <origin xyz="-8.6648268875680334e-05 0.0056756756543747677 0.050583744855228083" rpy="0.0017022829672801443 -0.11173620607575563 -1.5707963267948966" />
+      <origin xyz="-0.020273565741835073 0.0043121658264625162 0.028183728866428819" rpy="0.61811103603982565 -0.15182455144630369 -1.5707963267948966" />
       <geometry>
-        <cylinder radius="0.02" length="0.10180247630848623" />
+        <cylinder radius="0.02" length="0.069969559518973476" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="-8.6648268875680334e-05 0.0056756756543747677 0.050583744855228083" rpy="0.0017022829672801443 -0.11173620607575563 -1.5707963267948966" />
+      <origin xyz="-0.020273565741835073 0.0043121658264625162 0.028183728866428819" rpy="0.61811103603982565 -0.15182455144630369 -1.5707963267948966" />
       <geometry>
-        <cylinder radius="0.02" length="0.10180247630848623" />
+        <cylinder radius="0.02" length="0.069969559518973476" />
       </geometry>
     </collision>
     <inertial>
-      <origin xyz="-8.6648268875680334e-05 0.0056756756543747677 0.050583744855228083" rpy="0.0017022829672801443 -0.11173620607575563 -1.5707963267948966" />
-      <mass value="0.0958506" />
-      <inertia ixx="9.2366e-05" iyy="9.2366e-05" izz="1.91701e-05" ixy="0" ixz="0" iyz="0" />
+      <origin xyz="-0.020273565741835073 0.0043121658264625162 0.028183728866428819" rpy="0.61811103603982565 -0.15182455144630369 -1.5707963267948966" />
+      <mass value="0.0658788" />
+      <inertia ixx="3.3465e-05" iyy="3.3465e-05" izz="1.31758e-05" ixy="0" ixz="0" iyz="0" />
     </inertial>
   </link>
   <joint name="flange_joint" type="fixed">
@@ -248,31 +248,31 @@
   </joint>
   <link name="G">
     <visual>
-      <origin xyz="0 0 0.02" rpy="0 -0 0" />
+      <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
       <geometry>
-        <cylinder radius="0.025" length="0.040000000000000001" />
+        <cylinder radius="0.025" length="0.080000000000000002" />
       </geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 0.02" rpy="0 -0 0" />
+      <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
       <geometry>
-        <cylinder radius="0.025" length="0.040000000000000001" />
+        <cylinder radius="0.025" length="0.080000000000000002" />
       </geometry>
     </collision>
     <inertial>
-      <origin xyz="0 0 0.02" rpy="0 -0 0" />
+      <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
       <mass value="0.2" />
-      <inertia ixx="5.79167e-05" iyy="5.79167e-05" izz="6.25e-05" ixy="0" ixz="0" iyz="0" />
+      <inertia ixx="0.000137917" iyy="0.000137917" izz="6.25e-05" ixy="0" ixz="0" iyz="0" />
     </inertial>
   </link>
   <joint name="G_joint" type="fixed">
-    <origin xyz="-0.00017329653775136067 0.011351351308749535 0.10116748971045617" rpy="0 -0 0" />
+    <origin xyz="-0.040547131483670146 0.0086243316529250325 0.056367457732857638" rpy="0 -0 0" />
     <parent link="flange" />
     <child link="G" />
   </joint>
   <link name="probe_tip" />
   <joint name="probe_tip_joint" type="fixed">
-    <origin xyz="0 0 0.040000000000000001" rpy="0 -0 0" />
+    <origin xyz="0 0 0.080000000000000002" rpy="0 -0 0" />
     <parent link="G" />
     <child link="probe_tip" />
   </joint>
