@@ -10,9 +10,9 @@ search means changing several keys together. A preset does that:
 * ``quick`` — a first look at a new robot: every count capped at the value below (a study
   already smaller keeps its own), one hopping chain. Meant for one 6- or 7-joint robot in
   about two minutes on two cores; ``optdesign bench study --budget quick`` measures it
-  (on the buildable default study the exact judge's searches take it past that, and the
-  UR5's may end without a buildable design). The optimum it finds is a design to look
-  at, not the seed-robust one;
+  (on the default study the UR5 finishes within that with a buildable design, the UR5+1's
+  exact judge takes it past). The optimum it finds is a design to look at, not the
+  seed-robust one;
 * ``thorough`` — twice the study's counts (starts, lifted starts and the nested starts they
   come from, generations and patience, exact-judge and descent evaluations), for a result
   whose seed spread is to be halved.
@@ -34,17 +34,19 @@ PRESETS = ("quick", "default", "thorough")
 #: ``quick``: table → key → cap. The nested starts: 12 uniform starts find the main basins
 #: of a 7-variable design space often enough for a first look (the paper uses 64); the
 #: lifted NLP from the best 2 of the first 6 minima, 3 re-branching rounds; 3 hopping
-#: generations of 4 perturbations per elite; the exact judge on a 16-value grid of the 7th
-#: joint (24° apart over ±180°: a design costs half the default's 31 values) with 12
-#: candidates checked per point, and its final choice of configurations on a 181-value grid
-#: (2° apart); one relaxation run of 48 designs per search for a robot left unbuildable.
+#: generations of 4 perturbations per elite; the exact judge from 2 starts of 120 designs
+#: and one narrower search of 120 (with fewer, the UR5's search ended on a design that
+#: fails a target), on a 12-value grid of the 7th joint with 8 candidates checked per
+#: point (the UR5+1's judge cost the same as with 16 values and 12 checks), and its final
+#: choice of configurations on a 181-value grid (2° apart); one relaxation run of 48
+#: designs per search for a robot left unbuildable.
 QUICK_CAPS = {
     "multistart": {"starts": 12},
     "lifted": {"starts": 2, "from_starts": 6, "rounds": 3},
     "hopping": {"generations": 3, "patience": 2, "per_elite": 4, "coordinate_moves": 2,
                 "chains": 1},
     "exact": {"starts": 2, "evaluations": 120, "restarts": 1, "restart_evaluations": 120,
-              "grid_points": 16, "checks": 12, "final_grid_points": 181,
+              "grid_points": 12, "checks": 8, "final_grid_points": 181,
               "final_bisections": 20},
     "relaxation": {"seeds": 1, "evaluations": 48, "optimise_evaluations": 40},
     "descent": {"cma_evaluations": 500, "swap_solves": 4, "kick_passes": 1,
