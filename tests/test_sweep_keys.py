@@ -204,3 +204,25 @@ def test_the_checkpoint_key_holds_the_contents_of_the_robot_and_patient_files(tm
     s = load_study(tmp_path / "study.toml")
     shutil.copy(tmp_path / "p.toml", tmp_path / "q.toml")
     assert fingerprint(replace(s, patient=str(tmp_path / "q.toml"))) == robot_changed
+
+
+def test_a_cell_runs_only_its_robots_tables_of_the_base(tmp_path):
+    """Rule: a cell of fewer robots than its base keeps only their ``[robot.<name>]`` tables.
+
+    The default study changes the UR5's, the UR5+1's and the Panda's tool; a sweep on it that
+    runs the UR5 alone gives each cell a study that loads, with the UR5's change and no table
+    for the robots it does not run.
+    """
+    from optdesign.study.config import load_study
+    from optdesign.study.problem import design_problem
+    from optdesign.sweep.overrides import cell_files
+
+    sweep_file = tmp_path / "sweep.toml"
+    sweep_file.write_text('name = "one_robot"\nbase = "filippeschi2021"\n'
+                          '[fixed]\nrobots = ["ur5"]\nmethods = ["nested"]\n'
+                          '[[axes]]\nkey = "index.kappa_max.ur5"\nvalues = [40.0, 60.0]\n')
+    sweep = load_sweep(sweep_file)
+    for cell in sweep.cells():
+        study = load_study(cell_files(sweep, cell, tmp_path / "cells" / cell.id))
+        assert list(study.robots) == ["ur5"]
+        assert design_problem(study, "ur5").spec.tool.contact_offset == 0.08

@@ -177,6 +177,15 @@ def cell_files(sweep, cell, folder: Path) -> Path:
     shutil.rmtree(folder / "robots", ignore_errors=True)  # no robot of an earlier cell file
     overrides = _robot_overrides(sweep, cell)
     robots = study.get("robots")
+    if isinstance(study.get("robot"), dict) and isinstance(robots, list):
+        # the base's [robot.<name>] tables of robots the cell does not run are left out, as
+        # a study leaves out those of its base (optdesign.study.config)
+        run = {r if r in study["robot"] else _robot_name(sweep, r) for r in robots}
+        kept = {n: t for n, t in study["robot"].items() if n in run}
+        if kept:
+            study["robot"] = kept
+        else:
+            study.pop("robot")
     beside_base = [r for r in robots if _beside_base(sweep, r)] if isinstance(robots, list) else []
     for name in sorted(set(overrides) | set(beside_base)):
         _write_robot(sweep, name, overrides.get(name, {}), folder / "robots")
@@ -190,6 +199,17 @@ def cell_files(sweep, cell, folder: Path) -> Path:
     path = folder / "study.toml"
     path.write_text(tomli_w.dumps(study))
     return path
+
+
+def _robot_name(sweep, entry: str) -> str:
+    """The name a ``robots`` entry is known by: itself, or the ``name`` in its robot file."""
+    from optdesign.robots import read_chain_spec
+
+    try:
+        return read_chain_spec(resolve_data_file(entry, "robots",
+                                                 near=Path(sweep.base).parent)).name
+    except ConfigError:
+        return entry  # the study's loader names the bad entry
 
 
 def _beside_base(sweep, name) -> bool:
