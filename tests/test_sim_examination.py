@@ -249,7 +249,7 @@ def test_unstable_force_gains_stop_with_the_time_and_state_and_exit_2(tmp_path, 
 
     windows = ('windows = ["E1", "E2", "E3", "E4", "E5", "P1", "P2", "P3", "P4", "P5", "P6", '
                '"P7", "P8",\n           "P9", "P10", "P11", "P12", "P13", "P14", "P15", "P16"]')
-    p = _scenario_copy(tmp_path, **{"k_p = 0.5 ": "k_p = 5000.0 ",
+    p = _scenario_copy(tmp_path, **{"\nk_p = 3.0 ": "\nk_p = 5000.0 ",
                                     windows: 'windows = ["E4", "E2"]'})
     out = tmp_path / "out"
     assert main(["simulate", str(p), "--out", str(out), "--no-progress"]) == 2
@@ -261,11 +261,12 @@ def test_unstable_force_gains_stop_with_the_time_and_state_and_exit_2(tmp_path, 
 def test_examination_scenarios_load_with_their_robots_gains():
     """Examination scenarios load with their robots' gains.
 
-    Rule (data as data): the three examination scenarios validate; each has one null-space
-    gain per joint of its robot (6 for the UR5, 7 for the UR5+1, 8 for the Panda on its
-    axis) and the explicit force law.
+    Rule (data as data): the four examination scenarios validate; each has one null-space
+    gain per joint of its robot (6 for the UR5, 7 for the UR5+1 and the Panda on its fixed
+    base, 8 for the Panda on its axis) and the explicit force law.
     """
-    for name, n in (("examination", 8), ("examination_ur5", 6), ("examination_ur5p1", 7)):
+    for name, n in (("examination", 8), ("examination_panda", 7), ("examination_ur5", 6),
+                    ("examination_ur5p1", 7)):
         sc = load_scenario(name)
         assert len(sc.K_p_null) == n, name
         assert sc.force["law"] == "explicit" and sc.link_contacts
@@ -313,7 +314,11 @@ def test_a_panda_record_runs_on_its_fixed_base_or_on_the_axis_as_the_scenario_na
 
     src = (REPO_ROOT / "studies" / "sim" / "examination.toml").read_text()
     record = FIXTURE_RESULTS / "filippeschi2021" / "panda.json"
-    src = src.replace('record = "results/filippeschi2021/panda.json"', f'record = "{record}"')
+    shipped = 'record = "results/filippeschi2021/relaxed/panda.json"'
+    assert shipped in src
+    # the fixture's Panda record (a design failing P9) examined without the buildable verdict
+    src = (src.replace(shipped, f'record = "{record}"')
+           .replace("require_buildable = true", "require_buildable = false"))
     fixed = (src.replace('robot = "panda_axis"', 'robot = "panda"')
              .replace("K_p_null = [100.0, 7.0,", "K_p_null = [7.0,")
              .replace("K_d_null_factor = [26.0, 0.9,", "K_d_null_factor = [0.9,"))

@@ -1,7 +1,8 @@
 """``optdesign bench sim``: the torque family's controller + plant loop at 1 kHz, per robot.
 
 Workload: each robot's examination scenario (``studies/sim/examination.toml`` for the Panda
-on its axis, ``examination_ur5.toml``, ``examination_ur5p1.toml``): the chosen design, the
+on its axis, ``examination_panda.toml`` on its fixed base, ``examination_ur5.toml``,
+``examination_ur5p1.toml``): the chosen design, the
 fully redundant Cartesian compliance (compiled law), the explicit force loop, the skin
 contact and MuJoCo's link contacts with chest and table, for the scenario's whole reference.
 The process is pinned to one core. Target: every examination ≥ 30× faster than real time.
@@ -31,8 +32,8 @@ import numpy as np
 TARGET_REALTIME = 30.0
 
 #: The examination scenario of each robot.
-SCENARIOS = {"panda_axis": "examination", "ur5": "examination_ur5",
-             "ur5p1": "examination_ur5p1"}
+SCENARIOS = {"panda_axis": "examination", "panda": "examination_panda",
+             "ur5": "examination_ur5", "ur5p1": "examination_ur5p1"}
 
 
 def add_arguments(p) -> None:
