@@ -142,7 +142,8 @@ def test_the_judged_M_is_the_M_of_the_lowest_passing_candidates(ur5p1):
 def test_the_search_repeats_with_its_seed(ur5p1):
     """Rule: the same seed gives the same best design and M (CMA-ES is seeded)."""
     problem, req, _ = ur5p1
-    s = ExactSettings(evaluations=9, population=4, sigma=0.1)
+    s = ExactSettings(evaluations=9, population=4, sigma=0.1, final_grid_points=31,
+                      final_bisections=0)  # a coarse final choice: the rule is the seeding
     runs = [exact_search((problem, req, s), [("study", UR5P1_DESIGN)], problem.lower,
                          problem.upper, s, seed=5) for _ in range(2)]
     assert runs[0].evaluations == runs[1].evaluations == 9
